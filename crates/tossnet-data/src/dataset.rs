@@ -1,0 +1,316 @@
+//! Dataset presets of the paper (Sec. IV-A) and their deterministic, resumable generation.
+
+use crate::npz::{read_npz, NpzError};
+use crate::shard::{shard_arrays, TossMeta, SCHEMA};
+use crate::splits::write_splits;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use tossnet_sim::grasp::{sample_grasps, GraspSet};
+use tossnet_sim::object::{ObjectLibrary, ObjectSet, ObjectSpec};
+use tossnet_sim::rng::Rng;
+use tossnet_sim::toss::simulate_toss;
+use tossnet_sim::SimConfig;
+
+/// Version of the file layout; bump on any change of arrays or manifest fields.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// The paper's simulated datasets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Preset {
+    /// M_s: one cuboid, one fixed grasp, random release position/velocity (10 K).
+    #[serde(rename = "M_s")]
+    Ms,
+    /// G_s: one cuboid, random grasps and motions (20 K).
+    #[serde(rename = "G_s")]
+    Gs,
+    /// O_s: the 20 seen objects, random grasps and motions (20 K).
+    #[serde(rename = "O_s")]
+    Os,
+    /// The 11 unseen objects (400), for evaluation only.
+    #[serde(rename = "unseen")]
+    Unseen,
+}
+
+impl Preset {
+    /// Parse "M_s", "G_s", "O_s" or "unseen" (case-insensitive, underscore optional).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().replace('_', "").as_str() {
+            "ms" => Ok(Self::Ms),
+            "gs" => Ok(Self::Gs),
+            "os" => Ok(Self::Os),
+            "unseen" => Ok(Self::Unseen),
+            _ => Err(format!("unknown preset '{s}': expected one of M_s, G_s, O_s, unseen")),
+        }
+    }
+    /// Paper name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Ms => "M_s",
+            Self::Gs => "G_s",
+            Self::Os => "O_s",
+            Self::Unseen => "unseen",
+        }
+    }
+    /// Number of tosses in the paper.
+    pub fn default_count(&self) -> usize {
+        match self {
+            Self::Ms => 10_000,
+            Self::Gs | Self::Os => 20_000,
+            Self::Unseen => 400,
+        }
+    }
+    /// The objects this preset tosses.
+    pub fn objects<'a>(&self, lib: &'a ObjectLibrary) -> Result<Vec<&'a ObjectSpec>, String> {
+        let objs = match self {
+            Self::Ms | Self::Gs => vec![lib.get("cuboid").map_err(|e| e.to_string())?],
+            Self::Os => lib.by_set(ObjectSet::Seen),
+            Self::Unseen => lib.by_set(ObjectSet::Unseen),
+        };
+        if objs.is_empty() {
+            return Err(format!("preset {}: the object library has no objects for it", self.name()));
+        }
+        Ok(objs)
+    }
+    /// M_s holds one fixed grasp with one grip force; the others randomise both.
+    pub fn fixed_grasp(&self) -> bool {
+        matches!(self, Self::Ms)
+    }
+}
+
+/// Options of one generation run.
+#[derive(Clone, Debug)]
+pub struct GenerateOptions {
+    /// Which dataset.
+    pub preset: Preset,
+    /// Number of tosses.
+    pub n: usize,
+    /// Seed: same seed and parameters give byte-identical files.
+    pub seed: u64,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Tosses per shard file.
+    pub shard_size: usize,
+    /// Simulator parameters.
+    pub sim: SimConfig,
+    /// Object library.
+    pub library: ObjectLibrary,
+}
+
+/// Errors of dataset generation and loading; each names the file or field.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    /// I/O on a path.
+    #[error("{path}: {source}")]
+    Io {
+        /// Path.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// npz encoding or decoding.
+    #[error(transparent)]
+    Npz(#[from] NpzError),
+    /// Invalid request or data.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
+    move |source| DataError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// One shard as listed in the manifest.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ShardInfo {
+    /// File name inside the dataset directory.
+    pub file: String,
+    /// Global index of its first toss.
+    pub first_toss: usize,
+    /// Tosses in it.
+    pub count: usize,
+}
+
+/// `manifest.json`: everything needed to interpret (and regenerate) the dataset.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Manifest {
+    /// File layout version.
+    pub schema_version: u32,
+    /// Generator.
+    pub generator: String,
+    /// Preset name.
+    pub preset: Preset,
+    /// Seed.
+    pub seed: u64,
+    /// Tosses.
+    pub n_tosses: usize,
+    /// Tosses per shard.
+    pub shard_size: usize,
+    /// "complete" or "incomplete" (generation interrupted; re-run the same command).
+    pub status: String,
+    /// Simulator parameters.
+    pub sim_config: SimConfig,
+    /// Objects of the preset in object_id order, with their computed mass properties.
+    pub objects: serde_json::Value,
+    /// Verified grasps per object (same order as objects).
+    pub grasp_sets: Vec<GraspSet>,
+    /// Fixed grip force of M_s, if any.
+    pub fixed_grip_force_n: Option<f64>,
+    /// Array name → [shape, dtype, description].
+    pub arrays: serde_json::Value,
+    /// Shards.
+    pub shards: Vec<ShardInfo>,
+}
+
+impl Manifest {
+    /// Read and check `DIR/manifest.json`.
+    pub fn load(dir: &Path) -> Result<Self, DataError> {
+        let path = dir.join("manifest.json");
+        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+        let m: Manifest = serde_json::from_str(&text)
+            .map_err(|e| DataError::Invalid(format!("{}: {e}", path.display())))?;
+        if m.schema_version != SCHEMA_VERSION {
+            return Err(DataError::Invalid(format!(
+                "{}: schema_version {} not supported (this build reads {SCHEMA_VERSION})",
+                path.display(),
+                m.schema_version
+            )));
+        }
+        Ok(m)
+    }
+}
+
+/// Write `bytes` to `path` atomically (temp file in the same directory, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+/// Per-object rng stream for grasp sampling, disjoint from the per-toss streams.
+const GRASP_STREAM: u64 = 1 << 62;
+
+/// Sample the verified grasp sets of the preset's objects (deterministic by seed).
+pub fn grasp_sets(objects: &[&ObjectSpec], sim: &SimConfig, seed: u64) -> Result<Vec<GraspSet>, DataError> {
+    objects
+        .par_iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let mut rng = Rng::derive(seed, GRASP_STREAM + i as u64);
+            sample_grasps(o, &sim.grasp, &mut rng).map_err(DataError::Invalid)
+        })
+        .collect()
+}
+
+/// Generate (or finish) a dataset; `on_toss` is called once per simulated toss.
+pub fn generate(opts: &GenerateOptions, on_toss: &(dyn Fn() + Sync)) -> Result<Manifest, DataError> {
+    opts.sim.validate().map_err(|e| DataError::Invalid(format!("config: {e}")))?;
+    if opts.n == 0 {
+        return Err(DataError::Invalid("--n: must be at least 1".into()));
+    }
+    if opts.shard_size == 0 {
+        return Err(DataError::Invalid("--shard-size: must be at least 1".into()));
+    }
+    let objects = opts.preset.objects(&opts.library).map_err(DataError::Invalid)?;
+    std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
+    let grasps = grasp_sets(&objects, &opts.sim, opts.seed)?;
+    let fixed_force = opts.preset.fixed_grasp().then(|| {
+        let r = opts.sim.grasp.grip_force_n;
+        0.5 * (r.lo + r.hi)
+    });
+    let n_shards = opts.n.div_ceil(opts.shard_size);
+    let shards: Vec<ShardInfo> = (0..n_shards)
+        .map(|s| ShardInfo {
+            file: format!("shard_{s:05}.npz"),
+            first_toss: s * opts.shard_size,
+            count: opts.shard_size.min(opts.n - s * opts.shard_size),
+        })
+        .collect();
+    let arrays: serde_json::Map<String, serde_json::Value> = SCHEMA
+        .iter()
+        .map(|(n, s, d, doc)| (n.to_string(), serde_json::json!([s, d, doc])))
+        .collect();
+    let mut manifest = Manifest {
+        schema_version: SCHEMA_VERSION,
+        generator: format!("tossnet-data {}", env!("CARGO_PKG_VERSION")),
+        preset: opts.preset,
+        seed: opts.seed,
+        n_tosses: opts.n,
+        shard_size: opts.shard_size,
+        status: "incomplete".into(),
+        sim_config: opts.sim.clone(),
+        objects: serde_json::to_value(&objects).map_err(|e| DataError::Invalid(e.to_string()))?,
+        grasp_sets: grasps,
+        fixed_grip_force_n: fixed_force,
+        arrays: serde_json::Value::Object(arrays),
+        shards: shards.clone(),
+    };
+    let manifest_path = opts.out.join("manifest.json");
+    if manifest_path.exists() {
+        // Resume only a run with identical parameters; anything else would mix datasets.
+        let old = Manifest::load(&opts.out)?;
+        let same = |m: &Manifest| {
+            let mut m = m.clone();
+            m.status = String::new();
+            serde_json::to_string(&m).unwrap_or_default()
+        };
+        if same(&old) != same(&manifest) {
+            return Err(DataError::Invalid(format!(
+                "{}: holds a dataset made with other parameters; choose a new --out",
+                manifest_path.display()
+            )));
+        }
+    }
+    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
+    write_atomic(&manifest_path, &json)?;
+
+    for shard in &shards {
+        let path = opts.out.join(&shard.file);
+        if shard_complete(&path, shard.count) {
+            for _ in 0..shard.count {
+                on_toss();
+            }
+            continue;
+        }
+        let records: Result<Vec<_>, DataError> = (shard.first_toss..shard.first_toss + shard.count)
+            .into_par_iter()
+            .map(|i| {
+                let mut rng = Rng::derive(opts.seed, i as u64);
+                let object_id = rng.below(objects.len());
+                let set = &manifest.grasp_sets[object_id];
+                let (grasp_id, force) = match fixed_force {
+                    Some(f) => (0, f),
+                    None => (rng.below(set.grasps.len()), opts.sim.grasp.grip_force_n.sample(&mut rng)),
+                };
+                let obj = objects[object_id];
+                let rec = simulate_toss(&opts.sim, obj, &set.grasps[grasp_id], force, &mut rng)
+                    .map_err(|e| DataError::Invalid(format!("toss {i} (object '{}'): {e}", obj.name)))?;
+                on_toss();
+                let meta = TossMeta {
+                    toss_index: i as u64,
+                    object_id,
+                    grasp_id,
+                };
+                Ok((meta, rec, obj.mass.clone()))
+            })
+            .collect();
+        let w = shard_arrays(&records?)?;
+        w.write_atomic(&path)?;
+    }
+    write_splits(&opts.out, opts.n, opts.seed)?;
+    manifest.status = "complete".into();
+    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
+    write_atomic(&manifest_path, &json)?;
+    Ok(manifest)
+}
+
+/// A shard file that reads back with the expected number of tosses.
+fn shard_complete(path: &Path, count: usize) -> bool {
+    match read_npz(path) {
+        Ok(a) => a.get("toss_index").is_some_and(|t| t.shape == [count]),
+        Err(_) => false,
+    }
+}

@@ -1,0 +1,10 @@
+//! tossnet-data: the paper's simulated datasets (M_s, G_s, O_s, unseen) as npz shards that
+//! numpy opens directly, with a JSON manifest, deterministic splits and summaries.
+
+pub mod dataset;
+pub mod npz;
+pub mod shard;
+pub mod splits;
+pub mod summary;
+
+pub use dataset::{generate, DataError, GenerateOptions, Manifest, Preset};

@@ -1,0 +1,461 @@
+//! Every simulator parameter, with the defaults used by the dataset presets.
+//!
+//! The whole struct is written into each dataset manifest, so a dataset records exactly how it
+//! was made. Units are in the field names.
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// A closed interval [lo, hi] to sample uniformly from.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Range {
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+impl Range {
+    /// Interval [lo, hi].
+    pub const fn new(lo: f64, hi: f64) -> Self {
+        Self { lo, hi }
+    }
+    /// Degenerate interval holding one value.
+    pub const fn fixed(v: f64) -> Self {
+        Self { lo: v, hi: v }
+    }
+    /// Whether `v` lies in [lo, hi].
+    pub fn contains(&self, v: f64) -> bool {
+        v >= self.lo && v <= self.hi
+    }
+    /// Uniform sample.
+    pub fn sample(&self, rng: &mut crate::rng::Rng) -> f64 {
+        rng.range(self.lo, self.hi)
+    }
+    fn check(&self, field: &str, errors: &mut Vec<String>) {
+        if !(self.lo.is_finite() && self.hi.is_finite()) || self.lo > self.hi {
+            errors.push(format!("{field}: need finite lo <= hi, got [{}, {}]", self.lo, self.hi));
+        }
+    }
+}
+
+/// Robot, tool stack and velocity-control tracking.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    /// F/T sensor frame origin above the flange along flange z (Mini45 + adapter).
+    pub sensor_offset_m: f64,
+    /// TCP (between the fingertip pads) above the sensor frame along z (2F-85 body + fingers).
+    pub tcp_in_sensor_m: f64,
+    /// Gripper mass including coupling and fingers (2F-85 ≈ 0.9 kg).
+    pub gripper_mass_kg: f64,
+    /// Gripper centre of mass above the sensor frame along z.
+    pub gripper_com_in_sensor_m: f64,
+    /// Gripper modelled as a solid cylinder of this radius for its inertia.
+    pub gripper_radius_m: f64,
+    /// Gripper cylinder length for its inertia.
+    pub gripper_length_m: f64,
+    /// Joint speed limit used to accept a toss (UR5: π rad/s), times this safety factor.
+    pub joint_speed_margin: f64,
+    /// Velocity-loop time constant: realised joint velocity lags the command by this first-order lag.
+    pub velocity_lag_s: f64,
+    /// Position-feedback gain of the velocity controller [1/s].
+    pub position_gain_per_s: f64,
+    /// Lowest allowed TCP height above the robot base plane during a toss.
+    pub min_tcp_height_m: f64,
+    /// Smallest allowed TCP distance from the base z axis (keeps away from the shoulder singularity).
+    pub min_tcp_radius_m: f64,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        Self {
+            sensor_offset_m: 0.0157,
+            tcp_in_sensor_m: 0.15,
+            gripper_mass_kg: 0.9,
+            gripper_com_in_sensor_m: 0.06,
+            gripper_radius_m: 0.045,
+            gripper_length_m: 0.13,
+            joint_speed_margin: 0.95,
+            velocity_lag_s: 0.008,
+            position_gain_per_s: 30.0,
+            min_tcp_height_m: 0.05,
+            min_tcp_radius_m: 0.2,
+        }
+    }
+}
+
+/// Ranges of the random toss actions (Sec. IV-A: random release position and velocity).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TossConfig {
+    /// Joint configuration at the centre of the release region [rad] (elbow up, gripper down,
+    /// facing +x).
+    pub release_joint_center_rad: [f64; 6],
+    /// Half-width of the uniform release configuration region per joint [rad].
+    pub release_joint_halfwidth_rad: [f64; 6],
+    /// Relative weight of each joint in the random release joint velocity direction.
+    pub release_joint_speed_weight: [f64; 6],
+    /// Fastest release joint speed as a fraction of the UR5 limit (π rad/s).
+    pub release_joint_speed_fraction: Range,
+    /// Accepted release TCP speed.
+    pub release_speed_m_s: Range,
+    /// Accepted release velocity elevation above the horizontal.
+    pub release_elevation_rad: Range,
+    /// Accepted release TCP height in the robot base frame.
+    pub release_z_m: Range,
+    /// Toss motion duration from rest to release; must be at least the recorded window.
+    pub duration_s: Range,
+    /// Duration of the throw segment (wind-up pose at rest → release).
+    pub throw_duration_s: Range,
+    /// Throw displacement as a fraction of release speed · throw duration (1/3: acceleration
+    /// grows linearly from zero; smaller values swing back before throwing).
+    pub windup_fraction: Range,
+    /// Throw rotation angle as a fraction of release angular speed · throw duration.
+    pub rotation_fraction: Range,
+    /// Random offset of the initial toss pose from the wind-up pose, per axis.
+    pub start_offset_m: f64,
+    /// Rotation of the initial toss pose away from the wind-up orientation.
+    pub start_rotation_rad: Range,
+    /// Maximum attempts to sample a feasible toss before giving up.
+    pub max_attempts: usize,
+}
+
+impl Default for TossConfig {
+    fn default() -> Self {
+        Self {
+            release_joint_center_rad: [PI, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0],
+            release_joint_halfwidth_rad: [0.6, 0.5, 0.6, 0.8, 0.5, PI],
+            release_joint_speed_weight: [0.6, 1.0, 1.0, 0.8, 0.3, 0.3],
+            release_joint_speed_fraction: Range::new(0.35, 0.85),
+            release_speed_m_s: Range::new(1.0, 3.0),
+            release_elevation_rad: Range::new(0.2, 1.2),
+            release_z_m: Range::new(0.1, 0.8),
+            duration_s: Range::new(1.0, 1.3),
+            throw_duration_s: Range::new(0.25, 0.45),
+            windup_fraction: Range::new(0.2, 0.4),
+            rotation_fraction: Range::new(0.2, 0.5),
+            start_offset_m: 0.08,
+            start_rotation_rad: Range::new(0.0, 0.3),
+            max_attempts: 200,
+        }
+    }
+}
+
+/// In-hand contact phase (rapier3d) and grasping.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraspConfig {
+    /// Physics step of the contact phase.
+    pub dt_s: f64,
+    /// Solver iterations per step.
+    pub solver_iterations: usize,
+    /// Natural frequency of rapier's soft contacts (stiffness ∝ effective mass · ω²); high
+    /// values make contacts near-rigid (the 30 Hz default lets a light finger sink in).
+    pub contact_frequency_hz: f64,
+    /// Grip force pushing the moving finger.
+    pub grip_force_n: Range,
+    /// Static hold before the toss motion starts (lets the contacts settle).
+    pub settle_s: f64,
+    /// Finger pad width (2F-85 ≈ 22 mm), along the gripper x axis.
+    pub pad_width_m: f64,
+    /// Finger pad length along the approach (z) axis.
+    pub pad_length_m: f64,
+    /// Finger pad thickness along the closing (y) axis.
+    pub pad_thickness_m: f64,
+    /// Gripper stroke (2F-85: 85 mm).
+    pub stroke_m: f64,
+    /// Mass of the motor-driven finger (small so its inertia barely changes the grip force).
+    pub finger_mass_kg: f64,
+    /// Number of verified grasps sampled per object.
+    pub grasps_per_object: usize,
+    /// Slip allowed in the static verification of a grasp (translation).
+    pub verify_max_slip_m: f64,
+    /// Slip allowed in the static verification of a grasp (rotation).
+    pub verify_max_slip_rad: f64,
+    /// Static verification hold time per gravity direction.
+    pub verify_hold_s: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.001,
+            solver_iterations: 4,
+            contact_frequency_hz: 10000.0,
+            grip_force_n: Range::new(25.0, 80.0),
+            settle_s: 0.1,
+            pad_width_m: 0.022,
+            pad_length_m: 0.037,
+            pad_thickness_m: 0.008,
+            stroke_m: 0.085,
+            finger_mass_kg: 0.02,
+            grasps_per_object: 16,
+            verify_max_slip_m: 0.002,
+            verify_max_slip_rad: 0.035,
+            verify_hold_s: 0.15,
+        }
+    }
+}
+
+/// Free flight after release (ground truth).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlightConfig {
+    /// Recorded flight duration.
+    pub horizon_s: f64,
+    /// Waypoint rate of the recorded trajectory (100 Hz → T = 10 ms).
+    pub waypoint_rate_hz: f64,
+    /// RK4 step for rotation (and translation when drag is on).
+    pub integration_dt_s: f64,
+    /// Quadratic drag coefficient k in a = g − k|v|v [1/m] (½ρC_dA/m); 0 disables drag.
+    pub drag_per_m: f64,
+    /// Height of the landing plane (table/floor) in the robot base frame.
+    pub landing_plane_z_m: f64,
+}
+
+impl Default for FlightConfig {
+    fn default() -> Self {
+        Self {
+            horizon_s: 0.6,
+            waypoint_rate_hz: 100.0,
+            integration_dt_s: 1e-4,
+            drag_per_m: 0.0,
+            landing_plane_z_m: -1.5,
+        }
+    }
+}
+
+/// Taring convention of the F/T sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tare {
+    /// Zeroed unloaded (factory zero): readings contain gripper and object weight; only a random residual bias remains.
+    Unloaded,
+    /// Zeroed while holding the object at rest at the initial toss pose (the mean static reading is subtracted).
+    InitialPose,
+}
+
+/// Sensor rates, noise, bias and the recorded window.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Window of proprioception recorded before release.
+    pub window_s: f64,
+    /// Robot state stream rate (UR e-Series RTDE: 500 Hz).
+    pub robot_rate_hz: f64,
+    /// Robot stream timestamp jitter (uniform ±).
+    pub robot_jitter_s: f64,
+    /// Joint encoder noise (std).
+    pub joint_position_noise_rad: f64,
+    /// Joint velocity noise (std).
+    pub joint_velocity_noise_rad_s: f64,
+    /// F/T stream rate.
+    pub ft_rate_hz: f64,
+    /// F/T timestamp jitter (uniform ±).
+    pub ft_jitter_s: f64,
+    /// F/T white noise (std) per force axis.
+    pub ft_noise_force_n: f64,
+    /// F/T white noise (std) per torque axis.
+    pub ft_noise_torque_nm: f64,
+    /// Force resolution (Mini45 SI-145-5: 1/16 N).
+    pub ft_resolution_force_n: f64,
+    /// Torque resolution (Mini45 SI-145-5: 1/752 N·m).
+    pub ft_resolution_torque_nm: f64,
+    /// Residual bias per toss (std) per force axis.
+    pub ft_bias_force_n: f64,
+    /// Residual bias per toss (std) per torque axis.
+    pub ft_bias_torque_nm: f64,
+    /// First-order low-pass cutoff of the sensor's filter; 0 disables it.
+    pub ft_lowpass_hz: f64,
+    /// Saturation of Fx, Fy (Mini45: 145 N).
+    pub ft_range_fxy_n: f64,
+    /// Saturation of Fz (Mini45: 290 N).
+    pub ft_range_fz_n: f64,
+    /// Saturation of torques (Mini45: 5 N·m).
+    pub ft_range_torque_nm: f64,
+    /// Taring convention.
+    pub tare: Tare,
+    /// Rate of the synchronized (resampled) multimodal stream.
+    pub sync_rate_hz: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            window_s: 1.0,
+            robot_rate_hz: 500.0,
+            robot_jitter_s: 0.0002,
+            joint_position_noise_rad: 2e-5,
+            joint_velocity_noise_rad_s: 1e-3,
+            ft_rate_hz: 1000.0,
+            ft_jitter_s: 0.0001,
+            ft_noise_force_n: 0.06,
+            ft_noise_torque_nm: 0.0015,
+            ft_resolution_force_n: 1.0 / 16.0,
+            ft_resolution_torque_nm: 1.0 / 752.0,
+            ft_bias_force_n: 0.2,
+            ft_bias_torque_nm: 0.005,
+            ft_lowpass_hz: 0.0,
+            ft_range_fxy_n: 145.0,
+            ft_range_fz_n: 290.0,
+            ft_range_torque_nm: 5.0,
+            tare: Tare::Unloaded,
+            sync_rate_hz: 100.0,
+        }
+    }
+}
+
+/// The complete simulator configuration.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Robot and tracking.
+    pub robot: RobotConfig,
+    /// Toss action sampling.
+    pub toss: TossConfig,
+    /// Grasp and in-hand phase.
+    pub grasp: GraspConfig,
+    /// Flight.
+    pub flight: FlightConfig,
+    /// Sensors.
+    pub sensor: SensorConfig,
+}
+
+impl SimConfig {
+    /// Check the configuration; Err lists every bad field.
+    pub fn validate(&self) -> Result<(), String> {
+        let mut e = Vec::new();
+        let pos = |v: f64, name: &str, e: &mut Vec<String>| {
+            if !(v.is_finite() && v > 0.0) {
+                e.push(format!("{name}: must be finite and > 0, got {v}"));
+            }
+        };
+        let nonneg = |v: f64, name: &str, e: &mut Vec<String>| {
+            if !(v.is_finite() && v >= 0.0) {
+                e.push(format!("{name}: must be finite and >= 0, got {v}"));
+            }
+        };
+        let t = &self.toss;
+        for (r, n) in [
+            (&t.release_joint_speed_fraction, "toss.release_joint_speed_fraction"),
+            (&t.release_speed_m_s, "toss.release_speed_m_s"),
+            (&t.release_elevation_rad, "toss.release_elevation_rad"),
+            (&t.release_z_m, "toss.release_z_m"),
+            (&t.duration_s, "toss.duration_s"),
+            (&t.throw_duration_s, "toss.throw_duration_s"),
+            (&t.start_rotation_rad, "toss.start_rotation_rad"),
+            (&t.windup_fraction, "toss.windup_fraction"),
+            (&t.rotation_fraction, "toss.rotation_fraction"),
+            (&self.grasp.grip_force_n, "grasp.grip_force_n"),
+        ] {
+            r.check(n, &mut e);
+        }
+        if t.duration_s.lo < self.sensor.window_s {
+            e.push(format!(
+                "toss.duration_s: lower bound {} s is shorter than sensor.window_s {} s",
+                t.duration_s.lo, self.sensor.window_s
+            ));
+        }
+        if t.throw_duration_s.lo <= 0.0 || t.throw_duration_s.hi > t.duration_s.lo {
+            e.push("toss.throw_duration_s: must be > 0 and not longer than toss.duration_s".into());
+        }
+        if !(t.start_offset_m.is_finite() && t.start_offset_m >= 0.0) {
+            e.push("toss.start_offset_m: must be finite and >= 0".into());
+        }
+        if t.release_speed_m_s.lo < 0.0 {
+            e.push("toss.release_speed_m_s: must be >= 0".into());
+        }
+        if t.release_joint_speed_fraction.lo <= 0.0 || t.release_joint_speed_fraction.hi > 1.0 {
+            e.push("toss.release_joint_speed_fraction: must lie in (0, 1]".into());
+        }
+        if t.release_joint_speed_weight.iter().any(|w| !w.is_finite() || *w < 0.0)
+            || t.release_joint_speed_weight.iter().all(|w| *w == 0.0)
+        {
+            e.push("toss.release_joint_speed_weight: need finite weights >= 0, not all 0".into());
+        }
+        if t.release_joint_center_rad.iter().chain(&t.release_joint_halfwidth_rad).any(|x| !x.is_finite()) {
+            e.push("toss.release_joint_center_rad/halfwidth: must be finite".into());
+        }
+        if t.max_attempts == 0 {
+            e.push("toss.max_attempts: must be >= 1".into());
+        }
+        let g = &self.grasp;
+        if g.grip_force_n.lo < 20.0 || g.grip_force_n.hi > 235.0 {
+            e.push(format!(
+                "grasp.grip_force_n: 2F-85 grip force is 20–235 N, got [{}, {}]",
+                g.grip_force_n.lo, g.grip_force_n.hi
+            ));
+        }
+        pos(g.dt_s, "grasp.dt_s", &mut e);
+        if g.solver_iterations == 0 {
+            e.push("grasp.solver_iterations: must be >= 1".into());
+        }
+        for (v, n) in [
+            (g.pad_width_m, "grasp.pad_width_m"),
+            (g.pad_length_m, "grasp.pad_length_m"),
+            (g.pad_thickness_m, "grasp.pad_thickness_m"),
+            (g.stroke_m, "grasp.stroke_m"),
+            (g.finger_mass_kg, "grasp.finger_mass_kg"),
+            (g.contact_frequency_hz, "grasp.contact_frequency_hz"),
+            (g.verify_max_slip_m, "grasp.verify_max_slip_m"),
+            (g.verify_max_slip_rad, "grasp.verify_max_slip_rad"),
+            (g.verify_hold_s, "grasp.verify_hold_s"),
+        ] {
+            pos(v, n, &mut e);
+        }
+        nonneg(g.settle_s, "grasp.settle_s", &mut e);
+        if g.grasps_per_object == 0 {
+            e.push("grasp.grasps_per_object: must be >= 1".into());
+        }
+        let f = &self.flight;
+        pos(f.horizon_s, "flight.horizon_s", &mut e);
+        pos(f.waypoint_rate_hz, "flight.waypoint_rate_hz", &mut e);
+        pos(f.integration_dt_s, "flight.integration_dt_s", &mut e);
+        nonneg(f.drag_per_m, "flight.drag_per_m", &mut e);
+        if !f.landing_plane_z_m.is_finite() {
+            e.push("flight.landing_plane_z_m: must be finite".into());
+        }
+        if f.integration_dt_s * f.waypoint_rate_hz > 1.0 {
+            e.push("flight.integration_dt_s: must not exceed the waypoint interval".into());
+        }
+        let s = &self.sensor;
+        for (v, n) in [
+            (s.window_s, "sensor.window_s"),
+            (s.robot_rate_hz, "sensor.robot_rate_hz"),
+            (s.ft_rate_hz, "sensor.ft_rate_hz"),
+            (s.sync_rate_hz, "sensor.sync_rate_hz"),
+            (s.ft_range_fxy_n, "sensor.ft_range_fxy_n"),
+            (s.ft_range_fz_n, "sensor.ft_range_fz_n"),
+            (s.ft_range_torque_nm, "sensor.ft_range_torque_nm"),
+        ] {
+            pos(v, n, &mut e);
+        }
+        for (v, n) in [
+            (s.robot_jitter_s, "sensor.robot_jitter_s"),
+            (s.ft_jitter_s, "sensor.ft_jitter_s"),
+            (s.joint_position_noise_rad, "sensor.joint_position_noise_rad"),
+            (s.joint_velocity_noise_rad_s, "sensor.joint_velocity_noise_rad_s"),
+            (s.ft_noise_force_n, "sensor.ft_noise_force_n"),
+            (s.ft_noise_torque_nm, "sensor.ft_noise_torque_nm"),
+            (s.ft_resolution_force_n, "sensor.ft_resolution_force_n"),
+            (s.ft_resolution_torque_nm, "sensor.ft_resolution_torque_nm"),
+            (s.ft_bias_force_n, "sensor.ft_bias_force_n"),
+            (s.ft_bias_torque_nm, "sensor.ft_bias_torque_nm"),
+            (s.ft_lowpass_hz, "sensor.ft_lowpass_hz"),
+        ] {
+            nonneg(v, n, &mut e);
+        }
+        if s.robot_jitter_s * s.robot_rate_hz >= 0.5 || s.ft_jitter_s * s.ft_rate_hz >= 0.5 {
+            e.push("sensor: jitter must be below half the sample interval".into());
+        }
+        if s.robot_rate_hz * g.dt_s > 1.0 || s.ft_rate_hz * g.dt_s > 1.0 {
+            e.push("sensor: stream rates must not exceed the physics rate 1/grasp.dt_s".into());
+        }
+        if e.is_empty() {
+            Ok(())
+        } else {
+            Err(e.join("; "))
+        }
+    }
+}

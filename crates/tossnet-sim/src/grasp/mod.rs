@@ -1,0 +1,7 @@
+//! Grasping: antipodal grasp sampling and the rapier in-hand contact phase.
+
+pub mod in_hand;
+pub mod sampler;
+
+pub use in_hand::{Grasp, InHandSim};
+pub use sampler::{sample_grasps, GraspSet};

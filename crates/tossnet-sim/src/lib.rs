@@ -1,0 +1,20 @@
+//! tossnet-sim: a simulator of a UR5 + Robotiq 2F-85 + ATI Mini45 robot tossing rigid objects.
+//!
+//! Pipeline of one toss ([`toss::simulate_toss`]): a toss action ([`robot::toss_plan`]) is
+//! realised by the velocity-controlled arm ([`robot::tracking`]); the object rides in the
+//! gripper in rapier3d ([`grasp::in_hand`]), where it may slip; the wrist F/T and robot state
+//! streams are measured ([`sensor`]); at release the exact free flight ([`flight`]) gives the
+//! ground truth, parameterized in the paper's mock body frame ([`trajectory`]).
+
+pub mod config;
+pub mod flight;
+pub mod grasp;
+pub mod math;
+pub mod object;
+pub mod rng;
+pub mod robot;
+pub mod sensor;
+pub mod toss;
+pub mod trajectory;
+
+pub use config::SimConfig;

@@ -1,0 +1,62 @@
+//! The robot: UR5 kinematics, the flange → F/T sensor → gripper tool stack, toss planning and
+//! velocity-control tracking.
+
+pub mod toss_plan;
+pub mod tracking;
+pub mod ur5;
+
+use crate::config::RobotConfig;
+use nalgebra::{Isometry3, Matrix3, Translation3, Vector3};
+
+/// Frames and inertia of the tool mounted on the flange: Mini45 sensor, then the 2F-85 gripper.
+///
+/// Gripper frame g = TCP frame: z along the approach direction, y the closing axis.
+#[derive(Clone, Debug)]
+pub struct ToolStack {
+    /// F/T sensor frame in the flange frame.
+    pub sensor_in_flange: Isometry3<f64>,
+    /// TCP (gripper frame) in the sensor frame.
+    pub tcp_in_sensor: Isometry3<f64>,
+    /// Gripper mass on the tool side of the sensor [kg].
+    pub gripper_mass_kg: f64,
+    /// Gripper CoM in the TCP frame.
+    pub gripper_com_in_tcp_m: Vector3<f64>,
+    /// Gripper inertia about its CoM in TCP axes [kg·m²].
+    pub gripper_inertia_tcp_kg_m2: Matrix3<f64>,
+}
+
+impl ToolStack {
+    /// Tool stack from the robot configuration (gripper inertia: solid cylinder along z).
+    pub fn from_config(cfg: &RobotConfig) -> Self {
+        let m = cfg.gripper_mass_kg;
+        let (r, l) = (cfg.gripper_radius_m, cfg.gripper_length_m);
+        let ixx = m * (3.0 * r * r + l * l) / 12.0;
+        let izz = 0.5 * m * r * r;
+        Self {
+            sensor_in_flange: Translation3::new(0.0, 0.0, cfg.sensor_offset_m).into(),
+            tcp_in_sensor: Translation3::new(0.0, 0.0, cfg.tcp_in_sensor_m).into(),
+            gripper_mass_kg: m,
+            gripper_com_in_tcp_m: Vector3::new(
+                0.0,
+                0.0,
+                cfg.gripper_com_in_sensor_m - cfg.tcp_in_sensor_m,
+            ),
+            gripper_inertia_tcp_kg_m2: Matrix3::from_diagonal(&Vector3::new(ixx, ixx, izz)),
+        }
+    }
+
+    /// TCP in the flange frame.
+    pub fn tcp_in_flange(&self) -> Isometry3<f64> {
+        self.sensor_in_flange * self.tcp_in_sensor
+    }
+
+    /// Sensor frame in the TCP frame.
+    pub fn sensor_in_tcp(&self) -> Isometry3<f64> {
+        self.tcp_in_sensor.inverse()
+    }
+
+    /// The UR5 with this tool's TCP.
+    pub fn ur5(&self) -> ur5::Ur5 {
+        ur5::Ur5::with_tcp(self.tcp_in_flange())
+    }
+}

@@ -1,0 +1,256 @@
+//! Joint-space realisation of a toss plan under UR velocity control.
+//!
+//! The plan is converted to joint positions by IK at the physics rate; the realised motion comes
+//! from a velocity-controlled joint model (feed-forward planned velocity plus position feedback,
+//! followed by a first-order velocity lag), so the arm lags the plan like a real UR5 does.
+
+use super::toss_plan::TossPlan;
+use super::ur5::Ur5;
+use crate::config::RobotConfig;
+use nalgebra::{Isometry3, Vector3, Vector6};
+
+/// Why a toss action was rejected.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rejection {
+    /// One-line reason, e.g. "joint 2 speed 3.30 rad/s exceeds 2.98 rad/s at t = -0.12 s".
+    pub reason: String,
+}
+
+/// The realised arm motion sampled at the physics rate.
+#[derive(Clone, Debug)]
+pub struct RealizedMotion {
+    /// Physics step [s].
+    pub dt_s: f64,
+    /// Time of sample k relative to release: t_k = t0_s + k·dt_s; the last sample is at 0.
+    pub t0_s: f64,
+    /// Realised joint positions [rad].
+    pub q: Vec<[f64; 6]>,
+    /// Realised joint velocities [rad/s].
+    pub qd: Vec<[f64; 6]>,
+    /// Realised TCP pose, robot base frame.
+    pub tcp_pose: Vec<Isometry3<f64>>,
+    /// Realised TCP twist [v; ω], world frame.
+    pub tcp_twist: Vec<Vector6<f64>>,
+    /// Realised TCP linear acceleration over the step ending at sample k, world frame.
+    pub tcp_acceleration: Vec<Vector3<f64>>,
+    /// Realised angular acceleration, world frame.
+    pub tcp_angular_acceleration: Vec<Vector3<f64>>,
+}
+
+impl RealizedMotion {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.q.len()
+    }
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.q.is_empty()
+    }
+    /// Time of sample k.
+    pub fn time(&self, k: usize) -> f64 {
+        self.t0_s + k as f64 * self.dt_s
+    }
+    /// Joint state at an arbitrary time by cubic Hermite interpolation of (q, q̇).
+    pub fn joint_state_at(&self, t_s: f64) -> ([f64; 6], [f64; 6]) {
+        let x = ((t_s - self.t0_s) / self.dt_s).clamp(0.0, (self.len() - 1) as f64);
+        let k = (x.floor() as usize).min(self.len() - 2);
+        let s = x - k as f64;
+        let h = self.dt_s;
+        let (mut q, mut qd) = ([0.0; 6], [0.0; 6]);
+        for j in 0..6 {
+            let (p0, p1) = (self.q[k][j], self.q[k + 1][j]);
+            let (m0, m1) = (self.qd[k][j] * h, self.qd[k + 1][j] * h);
+            let (s2, s3) = (s * s, s * s * s);
+            q[j] = (2.0 * s3 - 3.0 * s2 + 1.0) * p0
+                + (s3 - 2.0 * s2 + s) * m0
+                + (-2.0 * s3 + 3.0 * s2) * p1
+                + (s3 - s2) * m1;
+            qd[j] = ((6.0 * s2 - 6.0 * s) * p0
+                + (3.0 * s2 - 4.0 * s + 1.0) * m0
+                + (-6.0 * s2 + 6.0 * s) * p1
+                + (3.0 * s2 - 2.0 * s) * m1)
+                / h;
+        }
+        (q, qd)
+    }
+}
+
+/// Nominal elbow-up, gripper-down configuration facing +x (with the UR5's DH table the arm
+/// points along −x at q1 = 0), used to pick the IK branch at the start of a toss.
+pub const HOME_Q: [f64; 6] = [
+    std::f64::consts::PI,
+    -std::f64::consts::FRAC_PI_2,
+    std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    0.0,
+];
+
+/// Plan joint motion for `plan`, check UR5 limits, and simulate velocity-control tracking.
+///
+/// The arm rests at the start pose for `settle_s` before the motion (the grasp settles then).
+pub fn realize(
+    plan: &TossPlan,
+    ur5: &Ur5,
+    cfg: &RobotConfig,
+    dt_s: f64,
+    settle_s: f64,
+) -> Result<RealizedMotion, Rejection> {
+    let n = ((plan.duration_s + settle_s) / dt_s).round() as usize + 1;
+    let t0 = -((n - 1) as f64) * dt_s;
+    let speed_limit = ur5.joint_speed_limit_rad_s * cfg.joint_speed_margin;
+    let reject = |reason: String| Rejection { reason };
+
+    // 1. Planned joint trajectory by IK, branch chosen nearest the home configuration.
+    let mut q_plan = Vec::with_capacity(n);
+    let mut qd_plan = Vec::with_capacity(n);
+    let mut seed = HOME_Q;
+    for k in 0..n {
+        let t = t0 + k as f64 * dt_s;
+        let s = plan.state(t);
+        let p = s.pose.translation.vector;
+        if p.z < cfg.min_tcp_height_m {
+            return Err(reject(format!(
+                "TCP height {:.3} m below {:.3} m at t = {t:.3} s",
+                p.z, cfg.min_tcp_height_m
+            )));
+        }
+        if p.xy().norm() < cfg.min_tcp_radius_m {
+            return Err(reject(format!(
+                "TCP {:.3} m from the base axis (< {:.3} m) at t = {t:.3} s",
+                p.xy().norm(),
+                cfg.min_tcp_radius_m
+            )));
+        }
+        let q = if k == 0 {
+            let sols = ur5.ik_all(&s.pose);
+            let best = sols.iter().min_by(|a, b| {
+                joint_dist(a, &HOME_Q)
+                    .partial_cmp(&joint_dist(b, &HOME_Q))
+                    .unwrap()
+            });
+            match best {
+                Some(b) => ur5
+                    .ik_near(&s.pose, b)
+                    .map_err(|e| reject(format!("start pose: {e}")))?,
+                None => return Err(reject("start pose unreachable".into())),
+            }
+        } else {
+            ur5.ik_near(&s.pose, &seed)
+                .map_err(|e| reject(format!("t = {t:.3} s: {e}")))?
+        };
+        if k > 0 {
+            let jump = joint_dist(&q, &seed);
+            if jump > 2.0 * speed_limit * dt_s {
+                return Err(reject(format!(
+                    "IK branch switch ({jump:.3} rad in one step) at t = {t:.3} s"
+                )));
+            }
+        }
+        let twist = Vector6::new(
+            s.velocity.x,
+            s.velocity.y,
+            s.velocity.z,
+            s.angular_velocity.x,
+            s.angular_velocity.y,
+            s.angular_velocity.z,
+        );
+        let qd = ur5
+            .joint_velocity(&q, &twist)
+            .map_err(|e| reject(format!("t = {t:.3} s: {e}")))?;
+        check_joint_limits(ur5, &q, &qd, speed_limit, t).map_err(reject)?;
+        q_plan.push(q);
+        qd_plan.push(qd);
+        seed = q;
+    }
+
+    // 2. Velocity-controlled tracking, integrated with 10 sub-steps per physics step.
+    let sub = 10;
+    let h = dt_s / sub as f64;
+    let mut q = q_plan[0];
+    let mut qd = [0.0; 6];
+    let mut q_real = Vec::with_capacity(n);
+    let mut qd_real = Vec::with_capacity(n);
+    q_real.push(q);
+    qd_real.push(qd);
+    for k in 0..n - 1 {
+        for i in 0..sub {
+            let s = (i as f64 + 0.5) / sub as f64;
+            for j in 0..6 {
+                let qp = q_plan[k][j] + s * (q_plan[k + 1][j] - q_plan[k][j]);
+                let qdp = qd_plan[k][j] + s * (qd_plan[k + 1][j] - qd_plan[k][j]);
+                let cmd = qdp + cfg.position_gain_per_s * (qp - q[j]);
+                let qdd = (cmd - qd[j]) / cfg.velocity_lag_s;
+                qd[j] += h * qdd;
+                q[j] += h * qd[j];
+            }
+        }
+        let t = t0 + (k + 1) as f64 * dt_s;
+        check_joint_limits(ur5, &q, &qd, ur5.joint_speed_limit_rad_s, t)
+            .map_err(|r| reject(format!("tracking: {r}")))?;
+        q_real.push(q);
+        qd_real.push(qd);
+    }
+
+    // 3. Realised TCP kinematics. Accelerations are backward differences of the twist: the mean
+    // acceleration over the step ending at sample k, the same convention as the object's
+    // Newton–Euler wrench from rapier's velocity updates, so the two are directly comparable.
+    let tcp_pose: Vec<_> = q_real.iter().map(|q| ur5.tcp_pose(q)).collect();
+    let tcp_twist: Vec<_> = q_real
+        .iter()
+        .zip(&qd_real)
+        .map(|(q, qd)| ur5.tcp_twist(q, qd))
+        .collect();
+    let mut acc = vec![Vector3::zeros(); n];
+    let mut alpha = vec![Vector3::zeros(); n];
+    for k in 1..n {
+        let d = (tcp_twist[k] - tcp_twist[k - 1]) / dt_s;
+        acc[k] = d.fixed_rows::<3>(0).into_owned();
+        alpha[k] = d.fixed_rows::<3>(3).into_owned();
+    }
+    Ok(RealizedMotion {
+        dt_s,
+        t0_s: t0,
+        q: q_real,
+        qd: qd_real,
+        tcp_pose,
+        tcp_twist,
+        tcp_acceleration: acc,
+        tcp_angular_acceleration: alpha,
+    })
+}
+
+fn joint_dist(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn check_joint_limits(
+    ur5: &Ur5,
+    q: &[f64; 6],
+    qd: &[f64; 6],
+    speed_limit: f64,
+    t: f64,
+) -> Result<(), String> {
+    for j in 0..6 {
+        if q[j].abs() > ur5.joint_limit_rad {
+            return Err(format!(
+                "joint {} position {:.3} rad beyond ±{:.3} rad at t = {t:.3} s",
+                j + 1,
+                q[j],
+                ur5.joint_limit_rad
+            ));
+        }
+        if qd[j].abs() > speed_limit {
+            return Err(format!(
+                "joint {} speed {:.3} rad/s exceeds {:.3} rad/s at t = {t:.3} s",
+                j + 1,
+                qd[j].abs(),
+                speed_limit
+            ));
+        }
+    }
+    Ok(())
+}

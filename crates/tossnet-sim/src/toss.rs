@@ -1,0 +1,274 @@
+//! One complete toss: plan → arm tracking → in-hand contact (rapier) → sensors → release →
+//! exact flight → mock-frame trajectory.
+
+use crate::config::SimConfig;
+use crate::flight::{Flight, FlightInit, FlightIntegrator};
+use crate::grasp::in_hand::{inertia_world, BodyState, Grasp, InHandSim};
+use crate::math::gravity_world;
+use crate::object::ObjectSpec;
+use crate::rng::Rng;
+use crate::robot::toss_plan::TossPlan;
+use crate::robot::tracking::{realize, RealizedMotion};
+use crate::robot::ToolStack;
+use crate::sensor::ft::{true_reading, BodyMotion, FtSensor};
+use crate::sensor::streams::{robot_stream, sample_times, sync_times, synchronize, RobotStream};
+use crate::trajectory::{mock_frame_trajectory, MockTrajectory};
+use nalgebra::{Isometry3, Vector3, Vector6};
+
+/// Everything recorded about one toss.
+#[derive(Clone, Debug)]
+pub struct TossRecord {
+    /// The executed toss action.
+    pub plan: TossPlan,
+    /// Toss actions sampled before this one was feasible (rejected ones included).
+    pub attempts: usize,
+    /// Grip force [N].
+    pub grip_force_n: f64,
+    /// The nominal grasp (object pose in the gripper frame when grasped).
+    pub grasp: Grasp,
+    /// Object pose in the gripper frame when the toss motion starts (after the static hold).
+    pub object_in_gripper_start: Isometry3<f64>,
+    /// Object pose in the gripper frame at release.
+    pub object_in_gripper_release: Isometry3<f64>,
+    /// In-hand slip between motion start and release: translation [m].
+    pub slip_translation_m: f64,
+    /// In-hand slip between motion start and release: rotation angle [rad].
+    pub slip_rotation_rad: f64,
+    /// Realised TCP pose at release.
+    pub tcp_pose_release: Isometry3<f64>,
+    /// Realised TCP twist at release [v; ω].
+    pub tcp_twist_release: Vector6<f64>,
+    /// Object state at release (start of the flight).
+    pub release: FlightInit,
+    /// Robot state stream.
+    pub robot: RobotStream,
+    /// F/T stream time stamps [s].
+    pub ft_t_s: Vec<f64>,
+    /// F/T stream readings (sensor frame) [N, N·m].
+    pub ft: Vec<[f64; 6]>,
+    /// Residual F/T bias of this toss.
+    pub ft_bias: Vector6<f64>,
+    /// Synchronized stream time stamps.
+    pub sync_t_s: Vec<f64>,
+    /// Synchronized stream: pose 7 + twist 6 + wrench 6.
+    pub sync: Vec<[f64; 19]>,
+    /// Ground-truth flight (absolute CoM and object orientation).
+    pub flight: Flight,
+    /// Flight in the mock-frame parameterization.
+    pub mock: MockTrajectory,
+}
+
+/// Why a toss could not be simulated.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TossError {
+    /// No feasible toss action found.
+    #[error("no feasible toss after {attempts} attempts; last rejection: {last_reason}")]
+    Unreachable {
+        /// Attempts made.
+        attempts: usize,
+        /// The last reason.
+        last_reason: String,
+    },
+}
+
+/// The arm motion and in-hand simulation of one accepted toss, before sensing.
+pub struct InHandRun {
+    /// Realised arm motion at the physics rate.
+    pub motion: RealizedMotion,
+    /// Object state at every physics tick.
+    pub object: Vec<BodyState>,
+}
+
+/// Simulate one toss of `object` held by `grasp` with `grip_force_n`.
+pub fn simulate_toss(
+    cfg: &SimConfig,
+    object: &ObjectSpec,
+    grasp: &Grasp,
+    grip_force_n: f64,
+    rng: &mut Rng,
+) -> Result<TossRecord, TossError> {
+    let tool = ToolStack::from_config(&cfg.robot);
+    let ur5 = tool.ur5();
+    let dt = cfg.grasp.dt_s;
+    let mut last_reason = String::new();
+    let mut found = None;
+    let mut attempts = 0;
+    while attempts < cfg.toss.max_attempts {
+        attempts += 1;
+        let mut plan = TossPlan::sample(&cfg.toss, &ur5, rng);
+        plan.duration_s = (plan.duration_s / dt).round() * dt;
+        let motion = match realize(&plan, &ur5, &cfg.robot, dt, cfg.grasp.settle_s) {
+            Ok(m) => m,
+            Err(r) => {
+                last_reason = r.reason;
+                continue;
+            }
+        };
+        let run = run_in_hand(cfg, object, grasp, grip_force_n, motion);
+        // An object that left the fingers was dropped, not tossed: sample another action.
+        let last = run.object.last().unwrap();
+        let tcp = run.motion.tcp_pose.last().unwrap();
+        let rel = tcp.inverse() * last.pose_world;
+        if (rel.translation.vector - grasp.object_in_gripper.translation.vector).norm() > 0.03 {
+            last_reason = "object dropped from the grasp during the toss".into();
+            continue;
+        }
+        found = Some((plan, run));
+        break;
+    }
+    let Some((plan, run)) = found else {
+        return Err(TossError::Unreachable {
+            attempts,
+            last_reason,
+        });
+    };
+    Ok(record(cfg, &tool, object, grasp, grip_force_n, plan, attempts, run, rng))
+}
+
+/// Run rapier along the realised arm motion; the object state is read at every tick.
+pub fn run_in_hand(
+    cfg: &SimConfig,
+    object: &ObjectSpec,
+    grasp: &Grasp,
+    grip_force_n: f64,
+    motion: RealizedMotion,
+) -> InHandRun {
+    let mut sim = InHandSim::new(object, grasp, grip_force_n, &cfg.grasp, &motion.tcp_pose[0]);
+    let mut states = Vec::with_capacity(motion.len());
+    states.push(sim.object_state());
+    for pose in &motion.tcp_pose[1..] {
+        sim.step(pose);
+        states.push(sim.object_state());
+    }
+    sim.release();
+    InHandRun {
+        motion,
+        object: states,
+    }
+}
+
+/// True F/T reading at every physics tick: gripper inertial wrench + the object's Newton–Euler
+/// wrench from its simulated motion (so slip shows up), in the sensor frame.
+pub fn true_ft_series(tool: &ToolStack, object: &ObjectSpec, run: &InHandRun) -> Vec<Vector6<f64>> {
+    let m = &run.motion;
+    let dt = m.dt_s;
+    let n = m.len();
+    let sensor_in_tcp = tool.sensor_in_tcp();
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let tcp = &m.tcp_pose[k];
+        let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
+        let r = tcp.rotation * tool.gripper_com_in_tcp_m;
+        let a = m.tcp_acceleration[k];
+        let alpha = m.tcp_angular_acceleration[k];
+        let rot = tcp.rotation.to_rotation_matrix().into_inner();
+        let gripper = BodyMotion {
+            com: tcp.translation.vector + r,
+            acceleration: a + alpha.cross(&r) + w.cross(&w.cross(&r)),
+            angular_velocity: w,
+            angular_acceleration: alpha,
+            inertia_world: rot * tool.gripper_inertia_tcp_kg_m2 * rot.transpose(),
+            mass_kg: tool.gripper_mass_kg,
+        };
+        // The object's mean acceleration over the step ending at tick k (rapier's update).
+        let kk = k.max(1);
+        let (s0, s1) = (&run.object[kk - 1], &run.object[kk]);
+        let obj = BodyMotion {
+            com: s1.com_world,
+            acceleration: (s1.com_velocity_world - s0.com_velocity_world) / dt,
+            angular_velocity: s1.angular_velocity_world,
+            angular_acceleration: (s1.angular_velocity_world - s0.angular_velocity_world) / dt,
+            inertia_world: inertia_world(object, &s1.pose_world.rotation),
+            mass_kg: object.mass.mass_kg,
+        };
+        let (fo, to) = if k == 0 {
+            // At rest before the first step: the grasp holds the object's weight.
+            (-object.mass.mass_kg * gravity_world(), Vector3::zeros())
+        } else {
+            obj.required_wrench()
+        };
+        let sensor_pose = tcp * sensor_in_tcp;
+        out.push(true_reading(&sensor_pose, &gripper, Some((fo, to, s1.com_world))));
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn record(
+    cfg: &SimConfig,
+    tool: &ToolStack,
+    object: &ObjectSpec,
+    grasp: &Grasp,
+    grip_force_n: f64,
+    plan: TossPlan,
+    attempts: usize,
+    run: InHandRun,
+    rng: &mut Rng,
+) -> TossRecord {
+    let ur5 = tool.ur5();
+    let m = &run.motion;
+    let n = m.len();
+    let sc = &cfg.sensor;
+    let settle_ticks = ((cfg.grasp.settle_s / m.dt_s).round() as usize).min(n - 1);
+
+    // Sensors.
+    let robot_t = sample_times(sc.window_s, sc.robot_rate_hz, sc.robot_jitter_s, rng);
+    let robot = robot_stream(
+        m,
+        &ur5,
+        &robot_t,
+        sc.joint_position_noise_rad,
+        sc.joint_velocity_noise_rad_s,
+        rng,
+    );
+    let truth = true_ft_series(tool, object, &run);
+    let sensor = FtSensor::new(sc, rng);
+    let ft_t = sample_times(sc.window_s, sc.ft_rate_hz, sc.ft_jitter_s, rng);
+    let tare_ticks = 1..settle_ticks.max(2);
+    let ft = sensor.measure(&truth, m.t0_s, m.dt_s, &ft_t, tare_ticks, rng);
+    let sync_t = sync_times(sc.window_s, sc.sync_rate_hz);
+    let sync = synchronize(&robot, &ft_t, &ft, &sync_t);
+
+    // Release and slip.
+    let tcp_release = m.tcp_pose[n - 1];
+    let obj_release = run.object[n - 1];
+    let start_rel = m.tcp_pose[settle_ticks].inverse() * run.object[settle_ticks].pose_world;
+    let release_rel = tcp_release.inverse() * obj_release.pose_world;
+    let slip_t = (release_rel.translation.vector - start_rel.translation.vector).norm();
+    let slip_r = release_rel.rotation.angle_to(&start_rel.rotation);
+    let release = FlightInit {
+        com_world: obj_release.com_world,
+        com_velocity_world: obj_release.com_velocity_world,
+        orientation_world: obj_release.pose_world.rotation,
+        angular_velocity_world: obj_release.angular_velocity_world,
+    };
+
+    // Flight and its parameterization.
+    let flight = FlightIntegrator::new(&object.mass, &cfg.flight).run(
+        &release,
+        |p| object.min_z_world(p),
+        object.bounding_radius_m(),
+    );
+    let mock = mock_frame_trajectory(&flight, &release.orientation_world, &tcp_release.rotation);
+    TossRecord {
+        plan,
+        attempts,
+        grip_force_n,
+        grasp: grasp.clone(),
+        object_in_gripper_start: start_rel,
+        object_in_gripper_release: release_rel,
+        slip_translation_m: slip_t,
+        slip_rotation_rad: slip_r,
+        tcp_pose_release: tcp_release,
+        tcp_twist_release: m.tcp_twist[n - 1],
+        release,
+        robot,
+        ft_t_s: ft_t,
+        ft,
+        ft_bias: sensor.bias(),
+        sync_t_s: sync_t,
+        sync,
+        flight,
+        mock,
+    }
+}

@@ -1,0 +1,269 @@
+//! `tossnet`: simulate robot tosses, build the paper's datasets, and (later) train and evaluate
+//! TossNet. Run `tossnet --help`.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tossnet_data::summary::summarize;
+use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_sim::object::ObjectLibrary;
+use tossnet_sim::SimConfig;
+
+#[derive(Parser)]
+#[command(name = "tossnet", version, about = "Predict where a robot-tossed object will fly, from proprioception (TossNet)")]
+struct Cli {
+    /// Object library file (TOML, see docs/objects.md) instead of the built-in library.
+    #[arg(long, global = true)]
+    objects: Option<PathBuf>,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Simulate a small O_s dataset and print its summary (the main job on defaults).
+    Demo {
+        /// Output directory.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Tosses.
+        #[arg(long, default_value_t = 200)]
+        n: usize,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Generate a dataset: M_s, G_s, O_s or unseen (paper Sec. IV-A).
+    Simulate {
+        /// Preset: M_s, G_s, O_s or unseen.
+        #[arg(long)]
+        preset: String,
+        /// Tosses (default: the paper's count for the preset).
+        #[arg(long)]
+        n: Option<usize>,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output directory (re-running the same command resumes an interrupted run).
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Simulator configuration (TOML; missing fields take defaults).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Tosses per shard file.
+        #[arg(long, default_value_t = 500)]
+        shard_size: usize,
+    },
+    /// Print counts, slip and flight statistics of a dataset.
+    Summary {
+        /// Dataset directory.
+        #[arg(long)]
+        data: PathBuf,
+    },
+    /// The object library.
+    Objects {
+        #[command(subcommand)]
+        cmd: ObjectsCmd,
+    },
+    /// Benchmarks printing medians.
+    Bench {
+        #[command(subcommand)]
+        cmd: BenchCmd,
+    },
+    /// Print the default simulator configuration as TOML (a starting point for --config).
+    Config,
+}
+
+#[derive(Subcommand)]
+enum ObjectsCmd {
+    /// List objects with their mass properties.
+    List,
+    /// Show one object's parts and mass properties.
+    Show {
+        /// Object name.
+        name: String,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCmd {
+    /// Toss simulation throughput on O_s (tosses per second).
+    Sim {
+        /// Tosses per repetition.
+        #[arg(long, default_value_t = 200)]
+        n: usize,
+        /// Repetitions (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+fn library(path: &Option<PathBuf>) -> Result<ObjectLibrary> {
+    Ok(match path {
+        Some(p) => ObjectLibrary::from_file(p)?,
+        None => ObjectLibrary::builtin(),
+    })
+}
+
+fn sim_config(path: &Option<PathBuf>) -> Result<SimConfig> {
+    let Some(p) = path else { return Ok(SimConfig::default()) };
+    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+    let cfg: SimConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.message()))?;
+    cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    Ok(cfg)
+}
+
+fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        if t == 0 {
+            bail!("--threads: must be at least 1");
+        }
+        b = b.num_threads(t);
+    }
+    Ok(b.build()?)
+}
+
+fn run_generate(opts: &GenerateOptions, threads: Option<usize>, quiet: bool) -> Result<f64> {
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(opts.n as u64) };
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} tosses {per_sec} eta {eta}")?
+            .progress_chars("=> "),
+    );
+    bar.set_message(format!("{} → {}", opts.preset.name(), opts.out.display()));
+    let t0 = Instant::now();
+    pool(threads)?.install(|| generate(opts, &|| bar.inc(1)))?;
+    bar.finish_and_clear();
+    Ok(t0.elapsed().as_secs_f64())
+}
+
+fn print_objects(lib: &ObjectLibrary) {
+    println!(
+        "{:<18} {:<7} {:>5} {:>8}  {:>22}  {:>26}  material",
+        "name", "set", "parts", "mass g", "CoM mm (object frame)", "principal inertia g·cm²"
+    );
+    for o in &lib.objects {
+        let m = &o.mass;
+        let c = m.com_in_object_m * 1e3;
+        let i = m.principal_moments_kg_m2 * 1e7;
+        let mats: Vec<&str> = o.parts.iter().map(|p| p.material.as_str()).collect();
+        let mut mats = mats;
+        mats.dedup();
+        println!(
+            "{:<18} {:<7} {:>5} {:>8.1}  {:>6.1} {:>6.1} {:>6.1}  {:>8.1} {:>8.1} {:>8.1}  {}",
+            o.name,
+            format!("{:?}", o.set).to_lowercase(),
+            o.parts.len(),
+            m.mass_kg * 1e3,
+            c.x,
+            c.y,
+            c.z,
+            i.x,
+            i.y,
+            i.z,
+            mats.join("+")
+        );
+    }
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Demo { out, n, threads } => {
+            let opts = GenerateOptions {
+                preset: Preset::Os,
+                n,
+                seed: 0,
+                out: out.clone(),
+                shard_size: 100,
+                sim: SimConfig::default(),
+                library: library(&cli.objects)?,
+            };
+            println!("tossnet demo: simulating {n} O_s tosses into {}", out.display());
+            let secs = run_generate(&opts, threads, false)?;
+            println!("simulated {n} tosses in {secs:.1} s ({:.1} tosses/s)\n", n as f64 / secs);
+            print!("{}", summarize(&out)?.report());
+            println!("\nload a shard in Python: see docs/dataset.md");
+        }
+        Cmd::Simulate { preset, n, seed, out, threads, config, shard_size } => {
+            let preset = Preset::parse(&preset).map_err(anyhow::Error::msg)?;
+            let opts = GenerateOptions {
+                preset,
+                n: n.unwrap_or(preset.default_count()),
+                seed,
+                out: out.clone(),
+                shard_size,
+                sim: sim_config(&config)?,
+                library: library(&cli.objects)?,
+            };
+            let secs = run_generate(&opts, threads, false)?;
+            println!(
+                "{}: {} tosses in {secs:.1} s ({:.1} tosses/s) → {}",
+                preset.name(),
+                opts.n,
+                opts.n as f64 / secs,
+                out.display()
+            );
+        }
+        Cmd::Summary { data } => print!("{}", summarize(&data)?.report()),
+        Cmd::Objects { cmd } => {
+            let lib = library(&cli.objects)?;
+            match cmd {
+                ObjectsCmd::List => print_objects(&lib),
+                ObjectsCmd::Show { name } => {
+                    let o = lib.get(&name)?;
+                    println!("{}", serde_json::to_string_pretty(o)?);
+                }
+            }
+        }
+        Cmd::Bench { cmd: BenchCmd::Sim { n, reps, threads } } => bench_sim(&cli.objects, n, reps, threads)?,
+        Cmd::Config => print!("{}", toml::to_string_pretty(&SimConfig::default())?),
+    }
+    Ok(())
+}
+
+fn bench_sim(objects: &Option<PathBuf>, n: usize, reps: usize, threads: Option<usize>) -> Result<()> {
+    let lib = library(objects)?;
+    let dir = std::env::temp_dir().join(format!("tossnet-bench-{}", std::process::id()));
+    let mut times = Vec::new();
+    for r in 0..reps.max(1) {
+        let out = dir.join(format!("rep{r}"));
+        let opts = GenerateOptions {
+            preset: Preset::Os,
+            n,
+            seed: r as u64,
+            out: out.clone(),
+            shard_size: 500,
+            sim: SimConfig::default(),
+            library: lib.clone(),
+        };
+        let secs = run_generate(&opts, threads, true)?;
+        println!("rep {r}: {n} O_s tosses in {secs:.2} s ({:.1} tosses/s)", n as f64 / secs);
+        times.push(secs);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    let _ = std::fs::remove_dir_all(Path::new(&dir));
+    times.sort_by(|a, b| a.total_cmp(b));
+    let med = times[times.len() / 2];
+    let threads = threads.unwrap_or_else(rayon::current_num_threads);
+    println!(
+        "median: {:.1} tosses/s on {threads} threads (incl. grasp sampling); 20,000 O_s tosses ≈ {:.1} min",
+        n as f64 / med,
+        20_000.0 * med / n as f64 / 60.0
+    );
+    Ok(())
+}
