@@ -1,0 +1,133 @@
+//! Dataset generation end to end on tiny datasets: determinism across thread counts, schema,
+//! resumption, and refusal to mix parameters.
+
+use std::path::{Path, PathBuf};
+use tossnet_data::npz::read_npz;
+use tossnet_data::shard::SCHEMA;
+use tossnet_data::{generate, GenerateOptions, Manifest, Preset};
+use tossnet_sim::object::ObjectLibrary;
+use tossnet_sim::SimConfig;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tossnet-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn opts(out: &Path, preset: Preset, n: usize) -> GenerateOptions {
+    let mut sim = SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    GenerateOptions {
+        preset,
+        n,
+        seed: 42,
+        out: out.to_path_buf(),
+        shard_size: 4,
+        sim,
+        library: ObjectLibrary::builtin(),
+    }
+}
+
+fn run(o: &GenerateOptions, threads: usize) -> Manifest {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| generate(o, &|| {}))
+        .unwrap()
+}
+
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().to_string(), std::fs::read(&p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn same_seed_same_bytes_for_any_thread_count_and_resume() {
+    let a = tmp("det-a");
+    let b = tmp("det-b");
+    let o = opts(&a, Preset::Os, 6);
+    let m = run(&o, 1);
+    run(&GenerateOptions { out: b.clone(), ..o.clone() }, 2);
+    let fa = files(&a);
+    assert_eq!(fa, files(&b), "thread count changed the bytes");
+    let names: Vec<_> = fa.iter().map(|f| f.0.as_str()).collect();
+    assert_eq!(names, ["manifest.json", "shard_00000.npz", "shard_00001.npz", "splits.npz"]);
+    assert_eq!(m.status, "complete");
+    assert_eq!(m.shards.iter().map(|s| s.count).collect::<Vec<_>>(), [4, 2]);
+
+    // Interrupted run: one shard missing, one truncated; re-running restores identical bytes.
+    std::fs::remove_file(b.join("shard_00000.npz")).unwrap();
+    let p1 = b.join("shard_00001.npz");
+    let bytes = std::fs::read(&p1).unwrap();
+    std::fs::write(&p1, &bytes[..bytes.len() / 2]).unwrap();
+    run(&GenerateOptions { out: b.clone(), ..o.clone() }, 2);
+    assert_eq!(fa, files(&b), "resumed run differs");
+
+    // Other parameters into the same directory are refused.
+    let mut other = o.clone();
+    other.seed = 43;
+    let err = generate(&other, &|| {}).unwrap_err().to_string();
+    assert!(err.contains("manifest.json") && err.contains("other parameters"), "{err}");
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+#[test]
+fn shards_hold_exactly_the_documented_arrays() {
+    let d = tmp("schema");
+    let o = opts(&d, Preset::Ms, 3);
+    let m = run(&o, 2);
+    let a = read_npz(&d.join("shard_00000.npz")).unwrap();
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/dataset.md")).unwrap();
+    assert_eq!(a.len(), SCHEMA.len());
+    for (name, shape, dtype, _) in SCHEMA {
+        let arr = a.get(*name).unwrap_or_else(|| panic!("missing {name}"));
+        assert_eq!(arr.dtype_name(), *dtype, "{name}");
+        let rank = shape.matches(',').count() + 1;
+        assert_eq!(arr.shape.len(), rank, "{name} {shape}");
+        assert!(doc.contains(&format!("`{name}`")), "{name} undocumented in docs/dataset.md");
+    }
+    let n = m.sim_config.flight.horizon_s * m.sim_config.flight.waypoint_rate_hz;
+    assert_eq!(a["traj_pos"].shape, [3, n.round() as usize, 3]);
+    assert_eq!(a["robot_pose"].shape, [3, 501, 7]);
+    assert_eq!(a["ft_wrench"].shape, [3, 1001, 6]);
+    assert_eq!(a["sync"].shape, [3, 101, 19]);
+    // M_s: one object, one grasp, one grip force.
+    assert!(a["grasp_id"].as_i32().unwrap().iter().all(|g| *g == 0));
+    let f = a["grip_force_n"].as_f64().unwrap();
+    assert!(f.iter().all(|x| *x == f[0]));
+    // The trajectory starts where the release state says, and its first waypoint is one
+    // ballistic step away (a cross-check of shard assembly, not of the integrator).
+    let p0 = a["release_com_world"].as_f64().unwrap();
+    let v0 = a["release_com_velocity_world"].as_f64().unwrap();
+    let tp = a["traj_pos"].as_f64().unwrap();
+    for i in 0..3 {
+        for k in 0..3 {
+            let g = if k == 2 { -9.80665 } else { 0.0 };
+            let expect = p0[3 * i + k] + v0[3 * i + k] * 0.01 + 0.5 * g * 1e-4;
+            assert!((tp[i * 180 + k] - expect).abs() < 1e-12);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_requests_give_clear_errors() {
+    let d = tmp("bad");
+    let mut o = opts(&d, Preset::Ms, 0);
+    let e = generate(&o, &|| {}).unwrap_err().to_string();
+    assert!(e.contains("--n"), "{e}");
+    o.n = 2;
+    o.sim.sensor.window_s = 2.0;
+    let e = generate(&o, &|| {}).unwrap_err().to_string();
+    assert!(e.contains("toss.duration_s"), "{e}");
+    assert!(Preset::parse("X_s").unwrap_err().contains("unknown preset"));
+    assert_eq!(Preset::parse("o_s").unwrap(), Preset::Os);
+    assert!(!d.join("manifest.json").exists(), "no partial output on bad input");
+}
