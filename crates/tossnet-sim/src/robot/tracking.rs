@@ -55,21 +55,16 @@ impl RealizedMotion {
         let x = ((t_s - self.t0_s) / self.dt_s).clamp(0.0, (self.len() - 1) as f64);
         let k = (x.floor() as usize).min(self.len() - 2);
         let s = x - k as f64;
-        let h = self.dt_s;
         let (mut q, mut qd) = ([0.0; 6], [0.0; 6]);
         for j in 0..6 {
-            let (p0, p1) = (self.q[k][j], self.q[k + 1][j]);
-            let (m0, m1) = (self.qd[k][j] * h, self.qd[k + 1][j] * h);
-            let (s2, s3) = (s * s, s * s * s);
-            q[j] = (2.0 * s3 - 3.0 * s2 + 1.0) * p0
-                + (s3 - 2.0 * s2 + s) * m0
-                + (-2.0 * s3 + 3.0 * s2) * p1
-                + (s3 - s2) * m1;
-            qd[j] = ((6.0 * s2 - 6.0 * s) * p0
-                + (3.0 * s2 - 4.0 * s + 1.0) * m0
-                + (-6.0 * s2 + 6.0 * s) * p1
-                + (3.0 * s2 - 2.0 * s) * m1)
-                / h;
+            (q[j], qd[j]) = hermite(
+                self.q[k][j],
+                self.q[k + 1][j],
+                self.qd[k][j],
+                self.qd[k + 1][j],
+                self.dt_s,
+                s,
+            );
         }
         (q, qd)
     }
@@ -101,11 +96,17 @@ pub fn realize(
     let speed_limit = ur5.joint_speed_limit_rad_s * cfg.joint_speed_margin;
     let reject = |reason: String| Rejection { reason };
 
-    // 1. Planned joint trajectory by IK, branch chosen nearest the home configuration.
-    let mut q_plan = Vec::with_capacity(n);
-    let mut qd_plan = Vec::with_capacity(n);
+    // 1. Planned joint trajectory by IK at knots every PLAN_STRIDE ticks (branch chosen nearest
+    // the home configuration); between knots the plan is a cubic Hermite in (q, q̇), whose
+    // error over 5 ms is negligible next to the tracking lag, at a fifth of the IK cost.
+    let knots: Vec<usize> = (0..n)
+        .step_by(PLAN_STRIDE)
+        .chain(((n - 1) % PLAN_STRIDE != 0).then_some(n - 1))
+        .collect();
+    let mut q_plan = Vec::with_capacity(knots.len());
+    let mut qd_plan = Vec::with_capacity(knots.len());
     let mut seed = HOME_Q;
-    for k in 0..n {
+    for (i, &k) in knots.iter().enumerate() {
         let t = t0 + k as f64 * dt_s;
         let s = plan.state(t);
         let p = s.pose.translation.vector;
@@ -122,7 +123,7 @@ pub fn realize(
                 cfg.min_tcp_radius_m
             )));
         }
-        let q = if k == 0 {
+        let q = if i == 0 {
             let sols = ur5.ik_all(&s.pose);
             let best = sols.iter().min_by(|a, b| {
                 joint_dist(a, &HOME_Q)
@@ -139,9 +140,9 @@ pub fn realize(
             ur5.ik_near(&s.pose, &seed)
                 .map_err(|e| reject(format!("t = {t:.3} s: {e}")))?
         };
-        if k > 0 {
+        if i > 0 {
             let jump = joint_dist(&q, &seed);
-            if jump > 2.0 * speed_limit * dt_s {
+            if jump > 2.0 * speed_limit * (k - knots[i - 1]) as f64 * dt_s {
                 return Err(reject(format!(
                     "IK branch switch ({jump:.3} rad in one step) at t = {t:.3} s"
                 )));
@@ -173,12 +174,24 @@ pub fn realize(
     let mut qd_real = Vec::with_capacity(n);
     q_real.push(q);
     qd_real.push(qd);
+    let mut seg = 0;
     for k in 0..n - 1 {
         for i in 0..sub {
-            let s = (i as f64 + 0.5) / sub as f64;
+            let tick = k as f64 + (i as f64 + 0.5) / sub as f64;
+            while tick > knots[seg + 1] as f64 {
+                seg += 1;
+            }
+            let span = (knots[seg + 1] - knots[seg]) as f64;
+            let u = (tick - knots[seg] as f64) / span;
             for j in 0..6 {
-                let qp = q_plan[k][j] + s * (q_plan[k + 1][j] - q_plan[k][j]);
-                let qdp = qd_plan[k][j] + s * (qd_plan[k + 1][j] - qd_plan[k][j]);
+                let (qp, qdp) = hermite(
+                    q_plan[seg][j],
+                    q_plan[seg + 1][j],
+                    qd_plan[seg][j],
+                    qd_plan[seg + 1][j],
+                    span * dt_s,
+                    u,
+                );
                 let cmd = qdp + cfg.position_gain_per_s * (qp - q[j]);
                 let qdd = (cmd - qd[j]) / cfg.velocity_lag_s;
                 qd[j] += h * qdd;
@@ -218,6 +231,25 @@ pub fn realize(
         tcp_acceleration: acc,
         tcp_angular_acceleration: alpha,
     })
+}
+
+/// Physics ticks between IK knots of the planned joint trajectory.
+pub const PLAN_STRIDE: usize = 5;
+
+/// Cubic Hermite value and derivative at u ∈ [0, 1] of a span of `h` seconds.
+fn hermite(p0: f64, p1: f64, v0: f64, v1: f64, h: f64, u: f64) -> (f64, f64) {
+    let (m0, m1) = (v0 * h, v1 * h);
+    let (u2, u3) = (u * u, u * u * u);
+    let p = (2.0 * u3 - 3.0 * u2 + 1.0) * p0
+        + (u3 - 2.0 * u2 + u) * m0
+        + (-2.0 * u3 + 3.0 * u2) * p1
+        + (u3 - u2) * m1;
+    let d = ((6.0 * u2 - 6.0 * u) * p0
+        + (3.0 * u2 - 4.0 * u + 1.0) * m0
+        + (-6.0 * u2 + 6.0 * u) * p1
+        + (3.0 * u2 - 2.0 * u) * m1)
+        / h;
+    (p, d)
 }
 
 fn joint_dist(a: &[f64; 6], b: &[f64; 6]) -> f64 {

@@ -1,0 +1,194 @@
+//! Physics of the in-hand phase and the wrist F/T sensor, against closed forms.
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+use tossnet_sim::grasp::in_hand::{inertia_world, Grasp};
+use tossnet_sim::math::{gravity_world, rotation_between};
+use tossnet_sim::object::{ObjectLibrary, ObjectSpec};
+use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::toss_plan::TossPlan;
+use tossnet_sim::robot::tracking::{realize, RealizedMotion};
+use tossnet_sim::robot::ToolStack;
+use tossnet_sim::sensor::ft::{true_reading, BodyMotion};
+use tossnet_sim::toss::{run_in_hand, true_ft_series};
+use tossnet_sim::SimConfig;
+
+/// A 40 × 60 × 100 mm block of 1000 kg/m³ (0.24 kg) with Coulomb μ = `mu` against the pads.
+fn block(mu: f64) -> ObjectSpec {
+    let toml = format!(
+        r#"
+[[objects]]
+name = "block"
+set = "seen"
+description = "test block"
+[[objects.parts]]
+shape = "box"
+half_extents_m = [0.02, 0.03, 0.05]
+density_kg_m3 = 1000.0
+friction = {mu}
+"#
+    );
+    ObjectLibrary::from_toml_str(&toml, "test.toml")
+        .expect("test object")
+        .objects
+        .remove(0)
+}
+
+/// Grasp across the block's x faces (width 40 mm), centred on its CoM, approach along object z.
+fn centred_grasp() -> Grasp {
+    // Gripper axes in the object frame: x_g = −y_o, y_g = x_o (closing), z_g = z_o (approach).
+    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+        -Vector3::y(),
+        Vector3::x(),
+        Vector3::z(),
+    ]));
+    let gripper_in_object = Isometry3::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_rotation_matrix(&r),
+    );
+    Grasp {
+        object_in_gripper: gripper_in_object.inverse(),
+        width_m: 0.04,
+    }
+}
+
+/// A motion that holds the gripper still at `pose` for `n` ticks.
+fn hold(pose: Isometry3<f64>, n: usize, dt: f64) -> RealizedMotion {
+    RealizedMotion {
+        dt_s: dt,
+        t0_s: -((n - 1) as f64) * dt,
+        q: vec![[0.0; 6]; n],
+        qd: vec![[0.0; 6]; n],
+        tcp_pose: vec![pose; n],
+        tcp_twist: vec![Vector6::zeros(); n],
+        tcp_acceleration: vec![Vector3::zeros(); n],
+        tcp_angular_acceleration: vec![Vector3::zeros(); n],
+    }
+}
+
+/// Gripper pose with its approach axis (z) pointing straight down.
+fn approach_down() -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(0.4, 0.1, 0.5),
+        rotation_between(&Vector3::z(), &(-Vector3::z())),
+    )
+}
+
+#[test]
+fn object_held_still_reads_its_weight() {
+    let cfg = SimConfig::default();
+    let tool = ToolStack::from_config(&cfg.robot);
+    let obj = block(0.8);
+    // A tilted hold so that force and torque have components on every sensor axis.
+    let tilt = UnitQuaternion::from_euler_angles(0.4, -0.3, 0.8);
+    let pose = Isometry3::from_parts(Translation3::new(0.4, 0.1, 0.5), tilt * approach_down().rotation);
+    let run = run_in_hand(&cfg, &obj, &centred_grasp(), 50.0, hold(pose, 400, cfg.grasp.dt_s));
+    let ft = true_ft_series(&tool, &obj, &run);
+    let mean: Vector6<f64> = ft[200..].iter().sum::<Vector6<f64>>() / (ft.len() - 200) as f64;
+    // Closed form: the tool (gripper + object) weighs on the sensor; torque of each weight about it.
+    let sensor = pose * tool.sensor_in_tcp();
+    let s = sensor.translation.vector;
+    let g = gravity_world();
+    let (mg, mo) = (tool.gripper_mass_kg, obj.mass.mass_kg);
+    let c_g = pose * nalgebra::Point3::from(tool.gripper_com_in_tcp_m);
+    let c_o = run.object.last().unwrap().com_world;
+    let f_world = (mg + mo) * g;
+    let t_world = (c_g.coords - s).cross(&(mg * g)) + (c_o - s).cross(&(mo * g));
+    let f = sensor.rotation.inverse() * f_world;
+    let t = sensor.rotation.inverse() * t_world;
+    let weight = (mg + mo) * 9.80665;
+    for i in 0..3 {
+        assert!((mean[i] - f[i]).abs() < 1e-3 * weight, "F{i}: {} vs {}", mean[i], f[i]);
+        assert!((mean[3 + i] - t[i]).abs() < 1e-4, "T{i}: {} vs {}", mean[3 + i], t[i]);
+    }
+    assert!((f.norm() - weight).abs() < 1e-12);
+}
+
+#[test]
+fn slip_starts_when_required_friction_exceeds_mu_times_grip() {
+    // Hanging from the pads (approach down): friction on two pads must carry the weight m·g.
+    // Coulomb capacity is 2·μ·F_grip. Below it the object slides out; above it holds.
+    let cfg = SimConfig::default();
+    let mu = 0.5;
+    let obj = block(mu);
+    let weight = obj.mass.mass_kg * 9.80665;
+    let slide = |capacity_over_weight: f64| {
+        let grip = capacity_over_weight * weight / (2.0 * mu);
+        let run = run_in_hand(&cfg, &obj, &centred_grasp(), grip, hold(approach_down(), 301, cfg.grasp.dt_s));
+        let start = run.object[0].com_world;
+        (run.object.last().unwrap().com_world - start).norm()
+    };
+    let held_well = slide(2.0);
+    let held = slide(1.25);
+    let slipped = slide(0.8);
+    let dropped = slide(0.3);
+    assert!(held_well < 2e-4, "2× capacity moved {held_well} m");
+    assert!(held < 5e-4, "1.25× capacity moved {held} m");
+    // Net downward acceleration g·(1 − capacity/weight): 0.2·g over 0.3 s ≈ 9 cm.
+    assert!(slipped > 0.03, "0.8× capacity moved only {slipped} m");
+    assert!(dropped > 0.2, "0.3× capacity moved only {dropped} m");
+}
+
+#[test]
+fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
+    // With a grip that cannot slip, the simulated F/T must equal the Newton–Euler wrench of the
+    // gripper and the object moving rigidly with the hand, computed here from the arm motion only.
+    let cfg = SimConfig::default();
+    let tool = ToolStack::from_config(&cfg.robot);
+    let ur5 = tool.ur5();
+    let obj = block(3.0);
+    let mut rng = Rng::new(5);
+    let motion = loop {
+        let plan = TossPlan::sample(&cfg.toss, &ur5, &mut rng);
+        if let Ok(m) = realize(&plan, &ur5, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
+            break m;
+        }
+    };
+    let run = run_in_hand(&cfg, &obj, &centred_grasp(), 200.0, motion);
+    let ft = true_ft_series(&tool, &obj, &run);
+    let m = &run.motion;
+    let k0 = (cfg.grasp.settle_s / m.dt_s) as usize;
+    // Object pose in the hand once settled: from then on it is rigidly attached.
+    let in_hand = m.tcp_pose[k0].inverse() * run.object[k0].pose_world;
+    let com_in_tcp = in_hand * nalgebra::Point3::from(obj.mass.com_in_object_m);
+    let (mut err_f, mut sig_f, mut err_t, mut sig_t) = (0.0, 0.0, 0.0, 0.0);
+    let mut max_slip: f64 = 0.0;
+    for k in k0 + 1..m.len() {
+        let tcp = &m.tcp_pose[k];
+        let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
+        let (a, alpha) = (m.tcp_acceleration[k], m.tcp_angular_acceleration[k]);
+        let body = |r: Vector3<f64>, mass: f64, inertia: Matrix3<f64>| BodyMotion {
+            com: tcp.translation.vector + r,
+            acceleration: a + alpha.cross(&r) + w.cross(&w.cross(&r)),
+            angular_velocity: w,
+            angular_acceleration: alpha,
+            inertia_world: inertia,
+            mass_kg: mass,
+        };
+        let rot = tcp.rotation.to_rotation_matrix().into_inner();
+        let gripper = body(
+            tcp.rotation * tool.gripper_com_in_tcp_m,
+            tool.gripper_mass_kg,
+            rot * tool.gripper_inertia_tcp_kg_m2 * rot.transpose(),
+        );
+        let o = body(
+            tcp.rotation * com_in_tcp.coords,
+            obj.mass.mass_kg,
+            inertia_world(&obj, &(tcp.rotation * in_hand.rotation)),
+        );
+        let (fo, to) = o.required_wrench();
+        let expect = true_reading(&(tcp * tool.sensor_in_tcp()), &gripper, Some((fo, to, o.com)));
+        let d = ft[k] - expect;
+        err_f += d.fixed_rows::<3>(0).norm_squared();
+        err_t += d.fixed_rows::<3>(3).norm_squared();
+        sig_f += expect.fixed_rows::<3>(0).norm_squared();
+        sig_t += expect.fixed_rows::<3>(3).norm_squared();
+        let rel = tcp.inverse() * run.object[k].pose_world;
+        max_slip = max_slip.max((rel.translation.vector - in_hand.translation.vector).norm());
+    }
+    let n = (m.len() - k0 - 1) as f64;
+    let (rms_f, rms_t) = ((err_f / n).sqrt(), (err_t / n).sqrt());
+    let (sf, st) = ((sig_f / n).sqrt(), (sig_t / n).sqrt());
+    assert!(max_slip < 2e-4, "grasp slipped {max_slip} m");
+    assert!(rms_f < 0.01 * sf, "force RMS error {rms_f} N vs signal {sf} N");
+    assert!(rms_t < 0.01 * st, "torque RMS error {rms_t} N·m vs signal {st} N·m");
+}

@@ -1,0 +1,94 @@
+//! The command line: bad input gives one clear error line and a non-zero exit, no partial output.
+
+use std::process::Command;
+
+fn tossnet(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tossnet")).args(args).output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("tossnet-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn assert_one_line_error(stderr: &str, needle: &str) {
+    let lines: Vec<_> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "expected one error line, got: {stderr}");
+    assert!(lines[0].contains(needle), "'{needle}' not in: {stderr}");
+}
+
+#[test]
+fn unknown_preset() {
+    let out = tmp("preset");
+    let (code, _, err) = tossnet(&["simulate", "--preset", "X_s", "--out", out.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "unknown preset 'X_s'");
+    assert!(!out.exists());
+}
+
+#[test]
+fn unknown_object_lists_the_available_ones() {
+    let (code, _, err) = tossnet(&["objects", "show", "no_such_thing"]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "no_such_thing");
+    assert!(err.contains("cuboid"), "{err}");
+}
+
+#[test]
+fn missing_and_bad_object_files_name_the_file() {
+    let (code, _, err) = tossnet(&["--objects", "/nonexistent/objs.toml", "objects", "list"]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "/nonexistent/objs.toml");
+    let d = tmp("badobj");
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("objs.toml");
+    std::fs::write(
+        &f,
+        "[[objects]]\nname = \"x\"\nset = \"seen\"\ndescription = \"\"\n[[objects.parts]]\nshape = \"sphere\"\nradius_m = -0.02\nmaterial = \"wood\"\n",
+    )
+    .unwrap();
+    let (code, _, err) = tossnet(&["--objects", f.to_str().unwrap(), "objects", "list"]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "radius_m");
+    assert!(err.contains("objs.toml"), "{err}");
+}
+
+#[test]
+fn bad_config_names_the_field() {
+    let d = tmp("badcfg");
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("sim.toml");
+    std::fs::write(&f, "[flight]\nhorizon_s = -1.0\n").unwrap();
+    let out = d.join("out");
+    let (code, _, err) = tossnet(&[
+        "simulate", "--preset", "M_s", "--n", "2", "--out", out.to_str().unwrap(), "--config", f.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "flight.horizon_s");
+    assert!(!out.exists(), "no partial output");
+    std::fs::write(&f, "[flight]\nhorizon = 1.0\n").unwrap();
+    let (code, _, err) = tossnet(&[
+        "simulate", "--preset", "M_s", "--n", "2", "--out", out.to_str().unwrap(), "--config", f.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "horizon");
+    let (code, _, err) = tossnet(&["simulate", "--preset", "M_s", "--n", "2", "--out", out.to_str().unwrap(), "--threads", "0"]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "--threads");
+}
+
+#[test]
+fn corrupt_dataset_is_reported_with_its_file() {
+    let d = tmp("corrupt");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("manifest.json"), "{ not json").unwrap();
+    let (code, _, err) = tossnet(&["summary", "--data", d.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "manifest.json");
+}
