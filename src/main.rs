@@ -12,7 +12,11 @@ use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
 #[derive(Parser)]
-#[command(name = "tossnet", version, about = "Predict where a robot-tossed object will fly, from proprioception (TossNet)")]
+#[command(
+    name = "tossnet",
+    version,
+    about = "Predict where a robot-tossed object will fly, from proprioception (TossNet)"
+)]
 struct Cli {
     /// Object library file (TOML, see docs/objects.md) instead of the built-in library.
     #[arg(long, global = true)]
@@ -114,10 +118,15 @@ fn library(path: &Option<PathBuf>) -> Result<ObjectLibrary> {
 }
 
 fn sim_config(path: &Option<PathBuf>) -> Result<SimConfig> {
-    let Some(p) = path else { return Ok(SimConfig::default()) };
-    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-    let cfg: SimConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.message()))?;
-    cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    let Some(p) = path else {
+        return Ok(SimConfig::default());
+    };
+    let text =
+        std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+    let cfg: SimConfig =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.message()))?;
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
     Ok(cfg)
 }
 
@@ -133,7 +142,11 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
 }
 
 fn run_generate(opts: &GenerateOptions, threads: Option<usize>, quiet: bool) -> Result<f64> {
-    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(opts.n as u64) };
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(opts.n as u64)
+    };
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} tosses {per_sec} eta {eta}")?
             .progress_chars("=> "),
@@ -193,13 +206,27 @@ fn run(cli: Cli) -> Result<()> {
                 sim: SimConfig::default(),
                 library: library(&cli.objects)?,
             };
-            println!("tossnet demo: simulating {n} O_s tosses into {}", out.display());
+            println!(
+                "tossnet demo: simulating {n} O_s tosses into {}",
+                out.display()
+            );
             let secs = run_generate(&opts, threads, false)?;
-            println!("simulated {n} tosses in {secs:.1} s ({:.1} tosses/s)\n", n as f64 / secs);
+            println!(
+                "simulated {n} tosses in {secs:.1} s ({:.1} tosses/s)\n",
+                n as f64 / secs
+            );
             print!("{}", summarize(&out)?.report());
             println!("\nload a shard in Python: see docs/dataset.md");
         }
-        Cmd::Simulate { preset, n, seed, out, threads, config, shard_size } => {
+        Cmd::Simulate {
+            preset,
+            n,
+            seed,
+            out,
+            threads,
+            config,
+            shard_size,
+        } => {
             let preset = Preset::parse(&preset).map_err(anyhow::Error::msg)?;
             let opts = GenerateOptions {
                 preset,
@@ -230,13 +257,20 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Cmd::Bench { cmd: BenchCmd::Sim { n, reps, threads } } => bench_sim(&cli.objects, n, reps, threads)?,
+        Cmd::Bench {
+            cmd: BenchCmd::Sim { n, reps, threads },
+        } => bench_sim(&cli.objects, n, reps, threads)?,
         Cmd::Config => print!("{}", toml::to_string_pretty(&SimConfig::default())?),
     }
     Ok(())
 }
 
-fn bench_sim(objects: &Option<PathBuf>, n: usize, reps: usize, threads: Option<usize>) -> Result<()> {
+fn bench_sim(
+    objects: &Option<PathBuf>,
+    n: usize,
+    reps: usize,
+    threads: Option<usize>,
+) -> Result<()> {
     let lib = library(objects)?;
     let dir = std::env::temp_dir().join(format!("tossnet-bench-{}", std::process::id()));
     let mut times = Vec::new();
@@ -252,7 +286,10 @@ fn bench_sim(objects: &Option<PathBuf>, n: usize, reps: usize, threads: Option<u
             library: lib.clone(),
         };
         let secs = run_generate(&opts, threads, true)?;
-        println!("rep {r}: {n} O_s tosses in {secs:.2} s ({:.1} tosses/s)", n as f64 / secs);
+        println!(
+            "rep {r}: {n} O_s tosses in {secs:.2} s ({:.1} tosses/s)",
+            n as f64 / secs
+        );
         times.push(secs);
         let _ = std::fs::remove_dir_all(&out);
     }

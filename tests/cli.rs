@@ -3,7 +3,10 @@
 use std::process::Command;
 
 fn tossnet(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tossnet")).args(args).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tossnet"))
+        .args(args)
+        .output()
+        .unwrap();
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).to_string(),
@@ -26,7 +29,13 @@ fn assert_one_line_error(stderr: &str, needle: &str) {
 #[test]
 fn unknown_preset() {
     let out = tmp("preset");
-    let (code, _, err) = tossnet(&["simulate", "--preset", "X_s", "--out", out.to_str().unwrap()]);
+    let (code, _, err) = tossnet(&[
+        "simulate",
+        "--preset",
+        "X_s",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_ne!(code, 0);
     assert_one_line_error(&err, "unknown preset 'X_s'");
     assert!(!out.exists());
@@ -67,18 +76,44 @@ fn bad_config_names_the_field() {
     std::fs::write(&f, "[flight]\nhorizon_s = -1.0\n").unwrap();
     let out = d.join("out");
     let (code, _, err) = tossnet(&[
-        "simulate", "--preset", "M_s", "--n", "2", "--out", out.to_str().unwrap(), "--config", f.to_str().unwrap(),
+        "simulate",
+        "--preset",
+        "M_s",
+        "--n",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--config",
+        f.to_str().unwrap(),
     ]);
     assert_ne!(code, 0);
     assert_one_line_error(&err, "flight.horizon_s");
     assert!(!out.exists(), "no partial output");
     std::fs::write(&f, "[flight]\nhorizon = 1.0\n").unwrap();
     let (code, _, err) = tossnet(&[
-        "simulate", "--preset", "M_s", "--n", "2", "--out", out.to_str().unwrap(), "--config", f.to_str().unwrap(),
+        "simulate",
+        "--preset",
+        "M_s",
+        "--n",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--config",
+        f.to_str().unwrap(),
     ]);
     assert_ne!(code, 0);
     assert_one_line_error(&err, "horizon");
-    let (code, _, err) = tossnet(&["simulate", "--preset", "M_s", "--n", "2", "--out", out.to_str().unwrap(), "--threads", "0"]);
+    let (code, _, err) = tossnet(&[
+        "simulate",
+        "--preset",
+        "M_s",
+        "--n",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "0",
+    ]);
     assert_ne!(code, 0);
     assert_one_line_error(&err, "--threads");
 }

@@ -40,7 +40,9 @@ impl Preset {
             "gs" => Ok(Self::Gs),
             "os" => Ok(Self::Os),
             "unseen" => Ok(Self::Unseen),
-            _ => Err(format!("unknown preset '{s}': expected one of M_s, G_s, O_s, unseen")),
+            _ => Err(format!(
+                "unknown preset '{s}': expected one of M_s, G_s, O_s, unseen"
+            )),
         }
     }
     /// Paper name.
@@ -68,7 +70,10 @@ impl Preset {
             Self::Unseen => lib.by_set(ObjectSet::Unseen),
         };
         if objs.is_empty() {
-            return Err(format!("preset {}: the object library has no objects for it", self.name()));
+            return Err(format!(
+                "preset {}: the object library has no objects for it",
+                self.name()
+            ));
         }
         Ok(objs)
     }
@@ -194,7 +199,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
 const GRASP_STREAM: u64 = 1 << 62;
 
 /// Sample the verified grasp sets of the preset's objects (deterministic by seed).
-pub fn grasp_sets(objects: &[&ObjectSpec], sim: &SimConfig, seed: u64) -> Result<Vec<GraspSet>, DataError> {
+pub fn grasp_sets(
+    objects: &[&ObjectSpec],
+    sim: &SimConfig,
+    seed: u64,
+) -> Result<Vec<GraspSet>, DataError> {
     objects
         .par_iter()
         .enumerate()
@@ -206,15 +215,25 @@ pub fn grasp_sets(objects: &[&ObjectSpec], sim: &SimConfig, seed: u64) -> Result
 }
 
 /// Generate (or finish) a dataset; `on_toss` is called once per simulated toss.
-pub fn generate(opts: &GenerateOptions, on_toss: &(dyn Fn() + Sync)) -> Result<Manifest, DataError> {
-    opts.sim.validate().map_err(|e| DataError::Invalid(format!("config: {e}")))?;
+pub fn generate(
+    opts: &GenerateOptions,
+    on_toss: &(dyn Fn() + Sync),
+) -> Result<Manifest, DataError> {
+    opts.sim
+        .validate()
+        .map_err(|e| DataError::Invalid(format!("config: {e}")))?;
     if opts.n == 0 {
         return Err(DataError::Invalid("--n: must be at least 1".into()));
     }
     if opts.shard_size == 0 {
-        return Err(DataError::Invalid("--shard-size: must be at least 1".into()));
+        return Err(DataError::Invalid(
+            "--shard-size: must be at least 1".into(),
+        ));
     }
-    let objects = opts.preset.objects(&opts.library).map_err(DataError::Invalid)?;
+    let objects = opts
+        .preset
+        .objects(&opts.library)
+        .map_err(DataError::Invalid)?;
     std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
     let grasps = grasp_sets(&objects, &opts.sim, opts.seed)?;
     let fixed_force = opts.preset.fixed_grasp().then(|| {
@@ -264,7 +283,8 @@ pub fn generate(opts: &GenerateOptions, on_toss: &(dyn Fn() + Sync)) -> Result<M
             )));
         }
     }
-    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
+    let json =
+        serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
     write_atomic(&manifest_path, &json)?;
 
     for shard in &shards {
@@ -283,11 +303,16 @@ pub fn generate(opts: &GenerateOptions, on_toss: &(dyn Fn() + Sync)) -> Result<M
                 let set = &manifest.grasp_sets[object_id];
                 let (grasp_id, force) = match fixed_force {
                     Some(f) => (0, f),
-                    None => (rng.below(set.grasps.len()), opts.sim.grasp.grip_force_n.sample(&mut rng)),
+                    None => (
+                        rng.below(set.grasps.len()),
+                        opts.sim.grasp.grip_force_n.sample(&mut rng),
+                    ),
                 };
                 let obj = objects[object_id];
                 let rec = simulate_toss(&opts.sim, obj, &set.grasps[grasp_id], force, &mut rng)
-                    .map_err(|e| DataError::Invalid(format!("toss {i} (object '{}'): {e}", obj.name)))?;
+                    .map_err(|e| {
+                        DataError::Invalid(format!("toss {i} (object '{}'): {e}", obj.name))
+                    })?;
                 on_toss();
                 let meta = TossMeta {
                     toss_index: i as u64,
@@ -302,7 +327,8 @@ pub fn generate(opts: &GenerateOptions, on_toss: &(dyn Fn() + Sync)) -> Result<M
     }
     write_splits(&opts.out, opts.n, opts.seed)?;
     manifest.status = "complete".into();
-    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
+    let json =
+        serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
     write_atomic(&manifest_path, &json)?;
     Ok(manifest)
 }

@@ -10,47 +10,237 @@ use tossnet_sim::toss::TossRecord;
 
 /// Array name, shape (symbolic), dtype, unit and frame.
 pub const SCHEMA: &[(&str, &str, &str, &str)] = &[
-    ("toss_index", "[N]", "int64", "global toss index in the dataset"),
+    (
+        "toss_index",
+        "[N]",
+        "int64",
+        "global toss index in the dataset",
+    ),
     ("object_id", "[N]", "int32", "index into manifest.objects"),
-    ("grasp_id", "[N]", "int32", "index into manifest.grasp_sets[object].grasps"),
+    (
+        "grasp_id",
+        "[N]",
+        "int32",
+        "index into manifest.grasp_sets[object].grasps",
+    ),
     ("mass_kg", "[N]", "float64", "object mass [kg]"),
-    ("com_in_object_m", "[N,3]", "float64", "CoM in the object frame [m]"),
-    ("inertia_com_object_kg_m2", "[N,3,3]", "float64", "inertia about the CoM, object axes [kg m^2]"),
+    (
+        "com_in_object_m",
+        "[N,3]",
+        "float64",
+        "CoM in the object frame [m]",
+    ),
+    (
+        "inertia_com_object_kg_m2",
+        "[N,3,3]",
+        "float64",
+        "inertia about the CoM, object axes [kg m^2]",
+    ),
     ("grip_force_n", "[N]", "float64", "grip force [N]"),
-    ("attempts", "[N]", "int32", "toss actions sampled until a feasible one (1 = first)"),
-    ("grasp_object_in_gripper", "[N,7]", "float64", "nominal grasp: object frame in gripper (TCP) frame, (x,y,z,qw,qx,qy,qz) [m]"),
-    ("object_in_gripper_start", "[N,7]", "float64", "object in gripper when the toss motion starts"),
-    ("object_in_gripper_release", "[N,7]", "float64", "object in gripper at release"),
-    ("slip_translation_m", "[N]", "float64", "in-hand slip from motion start to release, translation [m]"),
-    ("slip_rotation_rad", "[N]", "float64", "in-hand slip from motion start to release, rotation [rad]"),
-    ("release_tcp_pose", "[N,7]", "float64", "realised TCP pose at release, robot frame"),
-    ("release_tcp_twist", "[N,6]", "float64", "realised TCP twist (v [m/s], w [rad/s]) at release, robot frame"),
-    ("release_com_world", "[N,3]", "float64", "object CoM at release, robot frame [m]"),
-    ("release_object_quat_world", "[N,4]", "float64", "object frame orientation at release (qw,qx,qy,qz)"),
-    ("release_com_velocity_world", "[N,3]", "float64", "CoM velocity at release [m/s]"),
-    ("release_angular_velocity_world", "[N,3]", "float64", "object angular velocity at release [rad/s]"),
-    ("plan_release_pose", "[N,7]", "float64", "planned TCP release pose"),
-    ("plan_release_twist", "[N,6]", "float64", "planned TCP release twist"),
-    ("plan_duration_s", "[N]", "float64", "toss motion duration from rest [s]"),
-    ("robot_t_s", "[N,m1]", "float32", "robot state time stamps relative to release [s] (<= 0)"),
-    ("robot_pose", "[N,m1,7]", "float32", "measured TCP pose (x,y,z [m], qw,qx,qy,qz), robot frame; quaternion sign continuous"),
-    ("robot_twist", "[N,m1,6]", "float32", "measured TCP twist (v [m/s], w [rad/s]), robot frame"),
-    ("ft_t_s", "[N,m3]", "float32", "F/T time stamps relative to release [s] (<= 0)"),
-    ("ft_wrench", "[N,m3,6]", "float32", "F/T reading (Fx,Fy,Fz [N], Tx,Ty,Tz [N m]), sensor frame"),
-    ("ft_bias", "[N,6]", "float64", "residual F/T bias of the toss (already included in ft_wrench)"),
-    ("sync_t_s", "[mc]", "float32", "synchronized clock, ends at 0 (release) [s]"),
-    ("sync", "[N,mc,19]", "float32", "robot_pose(7) + robot_twist(6) + ft_wrench(6) resampled on sync_t_s"),
-    ("traj_t_s", "[n]", "float64", "waypoint times after release, j*T for j = 1..n [s]"),
-    ("traj_pos", "[N,n,3]", "float64", "p_j: CoM (= mock frame origin) in the robot frame [m]"),
-    ("traj_rotvec", "[N,n,3]", "float64", "o_j: rotation vector of the mock frame b' in the robot frame, continuous in time [rad]"),
-    ("traj_delta_rotvec", "[N,n,3]", "float64", "rotation vector of R_b'(t) R_b'(0)^T: rotation since release, continuous [rad]"),
-    ("traj_object_quat", "[N,n,4]", "float64", "object frame orientation (qw,qx,qy,qz), robot frame"),
-    ("traj_com_velocity", "[N,n,3]", "float64", "CoM velocity [m/s]"),
-    ("traj_angular_velocity", "[N,n,3]", "float64", "angular velocity, robot frame [rad/s]"),
-    ("traj_valid", "[N,n]", "bool", "false after landing (such waypoints repeat the touchdown state)"),
-    ("landed", "[N]", "bool", "touched the landing plane within the horizon"),
-    ("landing_t_s", "[N]", "float64", "touchdown time after release [s]; -1 if not landed"),
-    ("landing_com_world", "[N,3]", "float64", "CoM at touchdown [m]; 0 if not landed"),
+    (
+        "attempts",
+        "[N]",
+        "int32",
+        "toss actions sampled until a feasible one (1 = first)",
+    ),
+    (
+        "grasp_object_in_gripper",
+        "[N,7]",
+        "float64",
+        "nominal grasp: object frame in gripper (TCP) frame, (x,y,z,qw,qx,qy,qz) [m]",
+    ),
+    (
+        "object_in_gripper_start",
+        "[N,7]",
+        "float64",
+        "object in gripper when the toss motion starts",
+    ),
+    (
+        "object_in_gripper_release",
+        "[N,7]",
+        "float64",
+        "object in gripper at release",
+    ),
+    (
+        "slip_translation_m",
+        "[N]",
+        "float64",
+        "in-hand slip from motion start to release, translation [m]",
+    ),
+    (
+        "slip_rotation_rad",
+        "[N]",
+        "float64",
+        "in-hand slip from motion start to release, rotation [rad]",
+    ),
+    (
+        "release_tcp_pose",
+        "[N,7]",
+        "float64",
+        "realised TCP pose at release, robot frame",
+    ),
+    (
+        "release_tcp_twist",
+        "[N,6]",
+        "float64",
+        "realised TCP twist (v [m/s], w [rad/s]) at release, robot frame",
+    ),
+    (
+        "release_com_world",
+        "[N,3]",
+        "float64",
+        "object CoM at release, robot frame [m]",
+    ),
+    (
+        "release_object_quat_world",
+        "[N,4]",
+        "float64",
+        "object frame orientation at release (qw,qx,qy,qz)",
+    ),
+    (
+        "release_com_velocity_world",
+        "[N,3]",
+        "float64",
+        "CoM velocity at release [m/s]",
+    ),
+    (
+        "release_angular_velocity_world",
+        "[N,3]",
+        "float64",
+        "object angular velocity at release [rad/s]",
+    ),
+    (
+        "plan_release_pose",
+        "[N,7]",
+        "float64",
+        "planned TCP release pose",
+    ),
+    (
+        "plan_release_twist",
+        "[N,6]",
+        "float64",
+        "planned TCP release twist",
+    ),
+    (
+        "plan_duration_s",
+        "[N]",
+        "float64",
+        "toss motion duration from rest [s]",
+    ),
+    (
+        "robot_t_s",
+        "[N,m1]",
+        "float32",
+        "robot state time stamps relative to release [s] (<= 0)",
+    ),
+    (
+        "robot_pose",
+        "[N,m1,7]",
+        "float32",
+        "measured TCP pose (x,y,z [m], qw,qx,qy,qz), robot frame; quaternion sign continuous",
+    ),
+    (
+        "robot_twist",
+        "[N,m1,6]",
+        "float32",
+        "measured TCP twist (v [m/s], w [rad/s]), robot frame",
+    ),
+    (
+        "ft_t_s",
+        "[N,m3]",
+        "float32",
+        "F/T time stamps relative to release [s] (<= 0)",
+    ),
+    (
+        "ft_wrench",
+        "[N,m3,6]",
+        "float32",
+        "F/T reading (Fx,Fy,Fz [N], Tx,Ty,Tz [N m]), sensor frame",
+    ),
+    (
+        "ft_bias",
+        "[N,6]",
+        "float64",
+        "residual F/T bias of the toss (already included in ft_wrench)",
+    ),
+    (
+        "sync_t_s",
+        "[mc]",
+        "float32",
+        "synchronized clock, ends at 0 (release) [s]",
+    ),
+    (
+        "sync",
+        "[N,mc,19]",
+        "float32",
+        "robot_pose(7) + robot_twist(6) + ft_wrench(6) resampled on sync_t_s",
+    ),
+    (
+        "traj_t_s",
+        "[n]",
+        "float64",
+        "waypoint times after release, j*T for j = 1..n [s]",
+    ),
+    (
+        "traj_pos",
+        "[N,n,3]",
+        "float64",
+        "p_j: CoM (= mock frame origin) in the robot frame [m]",
+    ),
+    (
+        "traj_rotvec",
+        "[N,n,3]",
+        "float64",
+        "o_j: rotation vector of the mock frame b' in the robot frame, continuous in time [rad]",
+    ),
+    (
+        "traj_delta_rotvec",
+        "[N,n,3]",
+        "float64",
+        "rotation vector of R_b'(t) R_b'(0)^T: rotation since release, continuous [rad]",
+    ),
+    (
+        "traj_object_quat",
+        "[N,n,4]",
+        "float64",
+        "object frame orientation (qw,qx,qy,qz), robot frame",
+    ),
+    (
+        "traj_com_velocity",
+        "[N,n,3]",
+        "float64",
+        "CoM velocity [m/s]",
+    ),
+    (
+        "traj_angular_velocity",
+        "[N,n,3]",
+        "float64",
+        "angular velocity, robot frame [rad/s]",
+    ),
+    (
+        "traj_valid",
+        "[N,n]",
+        "bool",
+        "false after landing (such waypoints repeat the touchdown state)",
+    ),
+    (
+        "landed",
+        "[N]",
+        "bool",
+        "touched the landing plane within the horizon",
+    ),
+    (
+        "landing_t_s",
+        "[N]",
+        "float64",
+        "touchdown time after release [s]; -1 if not landed",
+    ),
+    (
+        "landing_com_world",
+        "[N,3]",
+        "float64",
+        "CoM at touchdown [m]; 0 if not landed",
+    ),
 ];
 
 /// Per-toss bookkeeping that is not in the [`TossRecord`] itself.
@@ -84,10 +274,26 @@ pub fn shard_arrays(
     let nw = first.flight.t_s.len();
     let mut w = NpzWriter::new();
     let it = || records.iter();
-    w.add_i64("toss_index", &[n], &it().map(|r| r.0.toss_index as i64).collect::<Vec<_>>())?;
-    w.add_i32("object_id", &[n], &it().map(|r| r.0.object_id as i32).collect::<Vec<_>>())?;
-    w.add_i32("grasp_id", &[n], &it().map(|r| r.0.grasp_id as i32).collect::<Vec<_>>())?;
-    w.add_f64("mass_kg", &[n], &it().map(|r| r.2.mass_kg).collect::<Vec<_>>())?;
+    w.add_i64(
+        "toss_index",
+        &[n],
+        &it().map(|r| r.0.toss_index as i64).collect::<Vec<_>>(),
+    )?;
+    w.add_i32(
+        "object_id",
+        &[n],
+        &it().map(|r| r.0.object_id as i32).collect::<Vec<_>>(),
+    )?;
+    w.add_i32(
+        "grasp_id",
+        &[n],
+        &it().map(|r| r.0.grasp_id as i32).collect::<Vec<_>>(),
+    )?;
+    w.add_f64(
+        "mass_kg",
+        &[n],
+        &it().map(|r| r.2.mass_kg).collect::<Vec<_>>(),
+    )?;
     w.add_f64(
         "com_in_object_m",
         &[n, 3],
@@ -104,8 +310,16 @@ pub fn shard_arrays(
             })
             .collect::<Vec<_>>(),
     )?;
-    w.add_f64("grip_force_n", &[n], &it().map(|r| r.1.grip_force_n).collect::<Vec<_>>())?;
-    w.add_i32("attempts", &[n], &it().map(|r| r.1.attempts as i32).collect::<Vec<_>>())?;
+    w.add_f64(
+        "grip_force_n",
+        &[n],
+        &it().map(|r| r.1.grip_force_n).collect::<Vec<_>>(),
+    )?;
+    w.add_i32(
+        "attempts",
+        &[n],
+        &it().map(|r| r.1.attempts as i32).collect::<Vec<_>>(),
+    )?;
     w.add_f64(
         "grasp_object_in_gripper",
         &[n, 7],
@@ -121,15 +335,31 @@ pub fn shard_arrays(
         &[n, 7],
         &flat(it().map(|r| pose7(&r.1.object_in_gripper_release))),
     )?;
-    w.add_f64("slip_translation_m", &[n], &it().map(|r| r.1.slip_translation_m).collect::<Vec<_>>())?;
-    w.add_f64("slip_rotation_rad", &[n], &it().map(|r| r.1.slip_rotation_rad).collect::<Vec<_>>())?;
-    w.add_f64("release_tcp_pose", &[n, 7], &flat(it().map(|r| pose7(&r.1.tcp_pose_release))))?;
+    w.add_f64(
+        "slip_translation_m",
+        &[n],
+        &it().map(|r| r.1.slip_translation_m).collect::<Vec<_>>(),
+    )?;
+    w.add_f64(
+        "slip_rotation_rad",
+        &[n],
+        &it().map(|r| r.1.slip_rotation_rad).collect::<Vec<_>>(),
+    )?;
+    w.add_f64(
+        "release_tcp_pose",
+        &[n, 7],
+        &flat(it().map(|r| pose7(&r.1.tcp_pose_release))),
+    )?;
     w.add_f64(
         "release_tcp_twist",
         &[n, 6],
         &flat(it().map(|r| r.1.tcp_twist_release.into())),
     )?;
-    w.add_f64("release_com_world", &[n, 3], &flat(it().map(|r| r.1.release.com_world.into())))?;
+    w.add_f64(
+        "release_com_world",
+        &[n, 3],
+        &flat(it().map(|r| r.1.release.com_world.into())),
+    )?;
     w.add_f64(
         "release_object_quat_world",
         &[n, 4],
@@ -148,17 +378,32 @@ pub fn shard_arrays(
         &[n, 3],
         &flat(it().map(|r| r.1.release.angular_velocity_world.into())),
     )?;
-    w.add_f64("plan_release_pose", &[n, 7], &flat(it().map(|r| pose7(&r.1.plan.release_pose_world))))?;
+    w.add_f64(
+        "plan_release_pose",
+        &[n, 7],
+        &flat(it().map(|r| pose7(&r.1.plan.release_pose_world))),
+    )?;
     w.add_f64(
         "plan_release_twist",
         &[n, 6],
         &flat(it().map(|r| {
-            let (v, o) = (r.1.plan.release_velocity_world, r.1.plan.release_angular_velocity_world);
+            let (v, o) = (
+                r.1.plan.release_velocity_world,
+                r.1.plan.release_angular_velocity_world,
+            );
             [v.x, v.y, v.z, o.x, o.y, o.z]
         })),
     )?;
-    w.add_f64("plan_duration_s", &[n], &it().map(|r| r.1.plan.duration_s).collect::<Vec<_>>())?;
-    w.add_f32("robot_t_s", &[n, m1], &f32s(it().flat_map(|r| r.1.robot.t_s.iter().copied()).collect()))?;
+    w.add_f64(
+        "plan_duration_s",
+        &[n],
+        &it().map(|r| r.1.plan.duration_s).collect::<Vec<_>>(),
+    )?;
+    w.add_f32(
+        "robot_t_s",
+        &[n, m1],
+        &f32s(it().flat_map(|r| r.1.robot.t_s.iter().copied()).collect()),
+    )?;
     w.add_f32(
         "robot_pose",
         &[n, m1, 7],
@@ -169,7 +414,11 @@ pub fn shard_arrays(
         &[n, m1, 6],
         &f32s(flat(it().flat_map(|r| r.1.robot.twist.iter().copied()))),
     )?;
-    w.add_f32("ft_t_s", &[n, m3], &f32s(it().flat_map(|r| r.1.ft_t_s.iter().copied()).collect()))?;
+    w.add_f32(
+        "ft_t_s",
+        &[n, m3],
+        &f32s(it().flat_map(|r| r.1.ft_t_s.iter().copied()).collect()),
+    )?;
     w.add_f32(
         "ft_wrench",
         &[n, m3, 6],
@@ -218,18 +467,33 @@ pub fn shard_arrays(
     w.add_f64(
         "traj_angular_velocity",
         &[n, nw, 3],
-        &flat(it().flat_map(|r| r.1.flight.angular_velocity_world.iter().map(|v| (*v).into()))),
+        &flat(it().flat_map(|r| {
+            r.1.flight
+                .angular_velocity_world
+                .iter()
+                .map(|v| (*v).into())
+        })),
     )?;
     w.add_bool(
         "traj_valid",
         &[n, nw],
-        &it().flat_map(|r| r.1.flight.valid.iter().copied()).collect::<Vec<_>>(),
+        &it()
+            .flat_map(|r| r.1.flight.valid.iter().copied())
+            .collect::<Vec<_>>(),
     )?;
-    w.add_bool("landed", &[n], &it().map(|r| r.1.flight.landing.is_some()).collect::<Vec<_>>())?;
+    w.add_bool(
+        "landed",
+        &[n],
+        &it()
+            .map(|r| r.1.flight.landing.is_some())
+            .collect::<Vec<_>>(),
+    )?;
     w.add_f64(
         "landing_t_s",
         &[n],
-        &it().map(|r| r.1.flight.landing.map_or(-1.0, |l| l.t_s)).collect::<Vec<_>>(),
+        &it()
+            .map(|r| r.1.flight.landing.map_or(-1.0, |l| l.t_s))
+            .collect::<Vec<_>>(),
     )?;
     w.add_f64(
         "landing_com_world",

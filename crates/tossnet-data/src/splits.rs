@@ -58,7 +58,11 @@ pub fn fold_split(n: usize, seed: u64, k: usize) -> Split {
     let rest = &p[n_test..];
     let bounds: Vec<usize> = (0..=FOLDS).map(|f| f * rest.len() / FOLDS).collect();
     let val = rest[bounds[k]..bounds[k + 1]].to_vec();
-    let train = rest[..bounds[k]].iter().chain(&rest[bounds[k + 1]..]).copied().collect();
+    let train = rest[..bounds[k]]
+        .iter()
+        .chain(&rest[bounds[k + 1]..])
+        .copied()
+        .collect();
     Split {
         test: sorted(p[..n_test].to_vec()),
         val: sorted(val),
@@ -91,7 +95,13 @@ mod tests {
     fn default_split_is_a_70_20_10_partition() {
         let s = default_split(1000, 3);
         assert_eq!((s.train.len(), s.val.len(), s.test.len()), (700, 200, 100));
-        let mut all: Vec<usize> = s.train.iter().chain(&s.val).chain(&s.test).copied().collect();
+        let mut all: Vec<usize> = s
+            .train
+            .iter()
+            .chain(&s.val)
+            .chain(&s.test)
+            .copied()
+            .collect();
         all.sort_unstable();
         assert_eq!(all, (0..1000).collect::<Vec<_>>());
         assert_eq!(s, default_split(1000, 3));
@@ -110,7 +120,9 @@ mod tests {
             vals.extend(f.val);
         }
         vals.sort_unstable();
-        let mut rest: Vec<usize> = (0..n).filter(|i| default_split(n, 9).test.binary_search(i).is_err()).collect();
+        let mut rest: Vec<usize> = (0..n)
+            .filter(|i| default_split(n, 9).test.binary_search(i).is_err())
+            .collect();
         rest.sort_unstable();
         assert_eq!(vals, rest);
     }

@@ -29,15 +29,24 @@ pub struct Summary {
     pub landed: usize,
 }
 
-fn get<'a>(arrays: &'a BTreeMap<String, NpyArray>, file: &Path, name: &str) -> Result<&'a NpyArray, DataError> {
+fn get<'a>(
+    arrays: &'a BTreeMap<String, NpyArray>,
+    file: &Path,
+    name: &str,
+) -> Result<&'a NpyArray, DataError> {
     arrays
         .get(name)
         .ok_or_else(|| DataError::Invalid(format!("{}: missing array '{name}'", file.display())))
 }
 
 fn f64s<'a>(a: &'a NpyArray, file: &Path, name: &str) -> Result<&'a [f64], DataError> {
-    a.as_f64()
-        .ok_or_else(|| DataError::Invalid(format!("{}: array '{name}' is {}, expected float64", file.display(), a.dtype_name())))
+    a.as_f64().ok_or_else(|| {
+        DataError::Invalid(format!(
+            "{}: array '{name}' is {}, expected float64",
+            file.display(),
+            a.dtype_name()
+        ))
+    })
 }
 
 /// Read every shard of `dir` and summarise it.
@@ -46,7 +55,11 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
     let names: Vec<String> = m
         .objects
         .as_array()
-        .map(|a| a.iter().map(|o| o["name"].as_str().unwrap_or("?").to_string()).collect())
+        .map(|a| {
+            a.iter()
+                .map(|o| o["name"].as_str().unwrap_or("?").to_string())
+                .collect()
+        })
         .unwrap_or_default();
     let horizon = m.sim_config.flight.horizon_s;
     let mut s = Summary {
@@ -56,9 +69,9 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
     for shard in &m.shards {
         let path = dir.join(&shard.file);
         let a = read_npz(&path)?;
-        let ids = get(&a, &path, "object_id")?
-            .as_i32()
-            .ok_or_else(|| DataError::Invalid(format!("{}: object_id must be int32", path.display())))?;
+        let ids = get(&a, &path, "object_id")?.as_i32().ok_or_else(|| {
+            DataError::Invalid(format!("{}: object_id must be int32", path.display()))
+        })?;
         if ids.len() != shard.count {
             return Err(DataError::Invalid(format!(
                 "{}: holds {} tosses, manifest says {}",
@@ -68,22 +81,37 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
             )));
         }
         for &id in ids {
-            let name = names
-                .get(id as usize)
-                .ok_or_else(|| DataError::Invalid(format!("{}: object_id {id} not in the manifest", path.display())))?;
+            let name = names.get(id as usize).ok_or_else(|| {
+                DataError::Invalid(format!(
+                    "{}: object_id {id} not in the manifest",
+                    path.display()
+                ))
+            })?;
             *s.per_object.entry(name.clone()).or_default() += 1;
         }
-        s.slip_translation_m
-            .extend_from_slice(f64s(get(&a, &path, "slip_translation_m")?, &path, "slip_translation_m")?);
-        s.slip_rotation_rad
-            .extend_from_slice(f64s(get(&a, &path, "slip_rotation_rad")?, &path, "slip_rotation_rad")?);
+        s.slip_translation_m.extend_from_slice(f64s(
+            get(&a, &path, "slip_translation_m")?,
+            &path,
+            "slip_translation_m",
+        )?);
+        s.slip_rotation_rad.extend_from_slice(f64s(
+            get(&a, &path, "slip_rotation_rad")?,
+            &path,
+            "slip_rotation_rad",
+        )?);
         let landing = f64s(get(&a, &path, "landing_t_s")?, &path, "landing_t_s")?;
         s.landed += landing.iter().filter(|t| **t >= 0.0).count();
         s.flight_s
             .extend(landing.iter().map(|&t| if t >= 0.0 { t } else { horizon }));
-        let v = f64s(get(&a, &path, "release_com_velocity_world")?, &path, "release_com_velocity_world")?;
-        s.release_speed_m_s
-            .extend(v.chunks_exact(3).map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()));
+        let v = f64s(
+            get(&a, &path, "release_com_velocity_world")?,
+            &path,
+            "release_com_velocity_world",
+        )?;
+        s.release_speed_m_s.extend(
+            v.chunks_exact(3)
+                .map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()),
+        );
         if let Some(att) = get(&a, &path, "attempts")?.as_i32() {
             s.attempts.extend(att.iter().map(|&x| x as f64));
         }
@@ -107,7 +135,13 @@ impl Summary {
     /// Human-readable report.
     pub fn report(&self) -> String {
         let mut o = String::new();
-        let _ = writeln!(o, "dataset {}: {} tosses, {} objects", self.preset, self.tosses, self.per_object.len());
+        let _ = writeln!(
+            o,
+            "dataset {}: {} tosses, {} objects",
+            self.preset,
+            self.tosses,
+            self.per_object.len()
+        );
         for (name, c) in &self.per_object {
             let _ = writeln!(o, "  {name:<20} {c:>6}");
         }
@@ -123,14 +157,40 @@ impl Summary {
         };
         let _ = writeln!(o, "in-hand slip (motion start → release):");
         row(&mut o, "translation", &self.slip_translation_m, 1e3, "mm");
-        row(&mut o, "rotation", &self.slip_rotation_rad, 180.0 / std::f64::consts::PI, "deg");
-        let slipped = self.slip_translation_m.iter().filter(|s| **s > 1e-3).count();
-        let _ = writeln!(o, "  tosses slipping > 1 mm: {slipped} ({:.1} %)", 100.0 * slipped as f64 / self.tosses.max(1) as f64);
+        row(
+            &mut o,
+            "rotation",
+            &self.slip_rotation_rad,
+            180.0 / std::f64::consts::PI,
+            "deg",
+        );
+        let slipped = self
+            .slip_translation_m
+            .iter()
+            .filter(|s| **s > 1e-3)
+            .count();
+        let _ = writeln!(
+            o,
+            "  tosses slipping > 1 mm: {slipped} ({:.1} %)",
+            100.0 * slipped as f64 / self.tosses.max(1) as f64
+        );
         let _ = writeln!(o, "flight:");
         row(&mut o, "recorded length", &self.flight_s, 1.0, "s ");
-        row(&mut o, "release CoM speed", &self.release_speed_m_s, 1.0, "m/s");
+        row(
+            &mut o,
+            "release CoM speed",
+            &self.release_speed_m_s,
+            1.0,
+            "m/s",
+        );
         let _ = writeln!(o, "  landed within the horizon: {}", self.landed);
-        row(&mut o, "toss actions sampled/toss", &self.attempts, 1.0, "  ");
+        row(
+            &mut o,
+            "toss actions sampled/toss",
+            &self.attempts,
+            1.0,
+            "  ",
+        );
         o
     }
 }

@@ -41,7 +41,12 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .map(|p| (p.file_name().unwrap().to_string_lossy().to_string(), std::fs::read(&p).unwrap()))
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().to_string(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
         .collect();
     v.sort();
     v
@@ -53,11 +58,25 @@ fn same_seed_same_bytes_for_any_thread_count_and_resume() {
     let b = tmp("det-b");
     let o = opts(&a, Preset::Os, 6);
     let m = run(&o, 1);
-    run(&GenerateOptions { out: b.clone(), ..o.clone() }, 2);
+    run(
+        &GenerateOptions {
+            out: b.clone(),
+            ..o.clone()
+        },
+        2,
+    );
     let fa = files(&a);
     assert_eq!(fa, files(&b), "thread count changed the bytes");
     let names: Vec<_> = fa.iter().map(|f| f.0.as_str()).collect();
-    assert_eq!(names, ["manifest.json", "shard_00000.npz", "shard_00001.npz", "splits.npz"]);
+    assert_eq!(
+        names,
+        [
+            "manifest.json",
+            "shard_00000.npz",
+            "shard_00001.npz",
+            "splits.npz"
+        ]
+    );
     assert_eq!(m.status, "complete");
     assert_eq!(m.shards.iter().map(|s| s.count).collect::<Vec<_>>(), [4, 2]);
 
@@ -66,14 +85,23 @@ fn same_seed_same_bytes_for_any_thread_count_and_resume() {
     let p1 = b.join("shard_00001.npz");
     let bytes = std::fs::read(&p1).unwrap();
     std::fs::write(&p1, &bytes[..bytes.len() / 2]).unwrap();
-    run(&GenerateOptions { out: b.clone(), ..o.clone() }, 2);
+    run(
+        &GenerateOptions {
+            out: b.clone(),
+            ..o.clone()
+        },
+        2,
+    );
     assert_eq!(fa, files(&b), "resumed run differs");
 
     // Other parameters into the same directory are refused.
     let mut other = o.clone();
     other.seed = 43;
     let err = generate(&other, &|| {}).unwrap_err().to_string();
-    assert!(err.contains("manifest.json") && err.contains("other parameters"), "{err}");
+    assert!(
+        err.contains("manifest.json") && err.contains("other parameters"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }
@@ -84,14 +112,21 @@ fn shards_hold_exactly_the_documented_arrays() {
     let o = opts(&d, Preset::Ms, 3);
     let m = run(&o, 2);
     let a = read_npz(&d.join("shard_00000.npz")).unwrap();
-    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/dataset.md")).unwrap();
+    let doc = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/dataset.md"
+    ))
+    .unwrap();
     assert_eq!(a.len(), SCHEMA.len());
     for (name, shape, dtype, _) in SCHEMA {
         let arr = a.get(*name).unwrap_or_else(|| panic!("missing {name}"));
         assert_eq!(arr.dtype_name(), *dtype, "{name}");
         let rank = shape.matches(',').count() + 1;
         assert_eq!(arr.shape.len(), rank, "{name} {shape}");
-        assert!(doc.contains(&format!("`{name}`")), "{name} undocumented in docs/dataset.md");
+        assert!(
+            doc.contains(&format!("`{name}`")),
+            "{name} undocumented in docs/dataset.md"
+        );
     }
     let n = m.sim_config.flight.horizon_s * m.sim_config.flight.waypoint_rate_hz;
     assert_eq!(a["traj_pos"].shape, [3, n.round() as usize, 3]);
@@ -129,5 +164,8 @@ fn bad_requests_give_clear_errors() {
     assert!(e.contains("toss.duration_s"), "{e}");
     assert!(Preset::parse("X_s").unwrap_err().contains("unknown preset"));
     assert_eq!(Preset::parse("o_s").unwrap(), Preset::Os);
-    assert!(!d.join("manifest.json").exists(), "no partial output on bad input");
+    assert!(
+        !d.join("manifest.json").exists(),
+        "no partial output on bad input"
+    );
 }

@@ -9,7 +9,10 @@ use tossnet_sim::robot::ToolStack;
 use tossnet_sim::SimConfig;
 
 fn main() {
-    let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(1000);
+    let n: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1000);
     let cfg = SimConfig::default();
     let tool = ToolStack::from_config(&cfg.robot);
     let ur5 = tool.ur5();
@@ -24,15 +27,25 @@ fn main() {
                 if std::env::var("VERBOSE").is_ok() {
                     let v = plan.release_velocity_world;
                     let p = plan.release_pose_world.translation.vector;
-                    println!("{} | p=({:.2},{:.2},{:.2}) v=({:.2},{:.2},{:.2}) |v|={:.2}", r.reason, p.x, p.y, p.z, v.x, v.y, v.z, v.norm());
+                    println!(
+                        "{} | p=({:.2},{:.2},{:.2}) v=({:.2},{:.2},{:.2}) |v|={:.2}",
+                        r.reason,
+                        p.x,
+                        p.y,
+                        p.z,
+                        v.x,
+                        v.y,
+                        v.z,
+                        v.norm()
+                    );
                 }
                 let key: String = r
                     .reason
-                    .replace(|c: char| c.is_ascii_digit() && false, "")
+                    .as_str()
                     .split(" at t")
                     .next()
                     .unwrap_or("")
-                    .split(|c: char| c == '.')
+                    .split('.')
                     .next()
                     .unwrap_or("")
                     .chars()

@@ -8,14 +8,22 @@ use tossnet_sim::SimConfig;
 
 fn main() {
     let name = std::env::args().nth(1).unwrap_or_else(|| "cuboid".into());
-    let n: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let n: usize = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5);
     let lib = ObjectLibrary::builtin();
     let obj = lib.get(&name).expect("object");
     let cfg = SimConfig::default();
     let mut rng = Rng::new(11);
     let t = std::time::Instant::now();
     let set = sample_grasps(obj, &cfg.grasp, &mut rng).expect("grasps");
-    println!("{} grasps from {} candidates in {:.2} s", set.grasps.len(), set.candidates, t.elapsed().as_secs_f64());
+    println!(
+        "{} grasps from {} candidates in {:.2} s",
+        set.grasps.len(),
+        set.candidates,
+        t.elapsed().as_secs_f64()
+    );
     for i in 0..n {
         let g = &set.grasps[i % set.grasps.len()];
         let t = std::time::Instant::now();

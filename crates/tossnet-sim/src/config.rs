@@ -34,7 +34,10 @@ impl Range {
     }
     fn check(&self, field: &str, errors: &mut Vec<String>) {
         if !(self.lo.is_finite() && self.hi.is_finite()) || self.lo > self.hi {
-            errors.push(format!("{field}: need finite lo <= hi, got [{}, {}]", self.lo, self.hi));
+            errors.push(format!(
+                "{field}: need finite lo <= hi, got [{}, {}]",
+                self.lo, self.hi
+            ));
         }
     }
 }
@@ -163,12 +166,16 @@ pub struct GraspConfig {
     pub pad_length_m: f64,
     /// Finger pad thickness along the closing (y) axis.
     pub pad_thickness_m: f64,
+    /// Distance from the TCP back to the palm face along −z (2F-85 finger length ≈ 50 mm).
+    pub palm_offset_m: f64,
     /// Gripper stroke (2F-85: 85 mm).
     pub stroke_m: f64,
     /// Mass of the motor-driven finger (small so its inertia barely changes the grip force).
     pub finger_mass_kg: f64,
     /// Number of verified grasps sampled per object.
     pub grasps_per_object: usize,
+    /// Fewest verified grasps an object may have (else it is rejected as ungraspable).
+    pub min_grasps_per_object: usize,
     /// Slip allowed in the static verification of a grasp (translation).
     pub verify_max_slip_m: f64,
     /// Slip allowed in the static verification of a grasp (rotation).
@@ -188,9 +195,11 @@ impl Default for GraspConfig {
             pad_width_m: 0.022,
             pad_length_m: 0.037,
             pad_thickness_m: 0.008,
+            palm_offset_m: 0.05,
             stroke_m: 0.085,
             finger_mass_kg: 0.02,
             grasps_per_object: 16,
+            min_grasps_per_object: 4,
             verify_max_slip_m: 0.002,
             verify_max_slip_rad: 0.035,
             verify_hold_s: 0.15,
@@ -338,7 +347,10 @@ impl SimConfig {
         };
         let t = &self.toss;
         for (r, n) in [
-            (&t.release_joint_speed_fraction, "toss.release_joint_speed_fraction"),
+            (
+                &t.release_joint_speed_fraction,
+                "toss.release_joint_speed_fraction",
+            ),
             (&t.release_speed_m_s, "toss.release_speed_m_s"),
             (&t.release_elevation_rad, "toss.release_elevation_rad"),
             (&t.release_z_m, "toss.release_z_m"),
@@ -369,12 +381,18 @@ impl SimConfig {
         if t.release_joint_speed_fraction.lo <= 0.0 || t.release_joint_speed_fraction.hi > 1.0 {
             e.push("toss.release_joint_speed_fraction: must lie in (0, 1]".into());
         }
-        if t.release_joint_speed_weight.iter().any(|w| !w.is_finite() || *w < 0.0)
+        if t.release_joint_speed_weight
+            .iter()
+            .any(|w| !w.is_finite() || *w < 0.0)
             || t.release_joint_speed_weight.iter().all(|w| *w == 0.0)
         {
             e.push("toss.release_joint_speed_weight: need finite weights >= 0, not all 0".into());
         }
-        if t.release_joint_center_rad.iter().chain(&t.release_joint_halfwidth_rad).any(|x| !x.is_finite()) {
+        if t.release_joint_center_rad
+            .iter()
+            .chain(&t.release_joint_halfwidth_rad)
+            .any(|x| !x.is_finite())
+        {
             e.push("toss.release_joint_center_rad/halfwidth: must be finite".into());
         }
         if t.max_attempts == 0 {
@@ -396,6 +414,7 @@ impl SimConfig {
             (g.pad_length_m, "grasp.pad_length_m"),
             (g.pad_thickness_m, "grasp.pad_thickness_m"),
             (g.stroke_m, "grasp.stroke_m"),
+            (g.palm_offset_m, "grasp.palm_offset_m"),
             (g.finger_mass_kg, "grasp.finger_mass_kg"),
             (g.contact_frequency_hz, "grasp.contact_frequency_hz"),
             (g.verify_max_slip_m, "grasp.verify_max_slip_m"),
@@ -405,8 +424,8 @@ impl SimConfig {
             pos(v, n, &mut e);
         }
         nonneg(g.settle_s, "grasp.settle_s", &mut e);
-        if g.grasps_per_object == 0 {
-            e.push("grasp.grasps_per_object: must be >= 1".into());
+        if g.grasps_per_object == 0 || g.min_grasps_per_object == 0 {
+            e.push("grasp.grasps_per_object, grasp.min_grasps_per_object: must be >= 1".into());
         }
         let f = &self.flight;
         pos(f.horizon_s, "flight.horizon_s", &mut e);
@@ -434,8 +453,14 @@ impl SimConfig {
         for (v, n) in [
             (s.robot_jitter_s, "sensor.robot_jitter_s"),
             (s.ft_jitter_s, "sensor.ft_jitter_s"),
-            (s.joint_position_noise_rad, "sensor.joint_position_noise_rad"),
-            (s.joint_velocity_noise_rad_s, "sensor.joint_velocity_noise_rad_s"),
+            (
+                s.joint_position_noise_rad,
+                "sensor.joint_position_noise_rad",
+            ),
+            (
+                s.joint_velocity_noise_rad_s,
+                "sensor.joint_velocity_noise_rad_s",
+            ),
             (s.ft_noise_force_n, "sensor.ft_noise_force_n"),
             (s.ft_noise_torque_nm, "sensor.ft_noise_torque_nm"),
             (s.ft_resolution_force_n, "sensor.ft_resolution_force_n"),

@@ -57,7 +57,10 @@ pub fn pose7(p: &Isometry3<f64>) -> [f64; 7] {
 }
 
 /// Quaternion sign chosen to be in the same hemisphere as `previous` (q and −q are one rotation).
-pub fn quat_continuous(q: &UnitQuaternion<f64>, previous: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+pub fn quat_continuous(
+    q: &UnitQuaternion<f64>,
+    previous: &UnitQuaternion<f64>,
+) -> UnitQuaternion<f64> {
     if q.quaternion().dot(previous.quaternion()) < 0.0 {
         UnitQuaternion::new_unchecked(-q.into_inner())
     } else {
@@ -73,7 +76,11 @@ pub fn rotation_angle_between(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) 
 /// Rotation taking unit vector `from` to `to` by the shortest arc (handles the antiparallel case).
 pub fn rotation_between(from: &Vector3<f64>, to: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::rotation_between(from, to).unwrap_or_else(|| {
-        let ortho = if from.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let ortho = if from.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
         let axis = nalgebra::Unit::new_normalize(from.cross(&ortho));
         UnitQuaternion::from_axis_angle(&axis, PI)
     })

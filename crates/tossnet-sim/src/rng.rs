@@ -33,7 +33,9 @@ impl Rng {
 
     /// Independent generator for stream `stream` of `seed` (e.g. one per toss).
     pub fn derive(seed: u64, stream: u64) -> Self {
-        Self::new(splitmix64(seed ^ splitmix64(stream.wrapping_add(0xA5A5_5A5A))))
+        Self::new(splitmix64(
+            seed ^ splitmix64(stream.wrapping_add(0xA5A5_5A5A)),
+        ))
     }
 
     /// Next raw 64-bit value.

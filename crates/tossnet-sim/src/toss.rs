@@ -122,7 +122,17 @@ pub fn simulate_toss(
             last_reason,
         });
     };
-    Ok(record(cfg, &tool, object, grasp, grip_force_n, plan, attempts, run, rng))
+    Ok(record(
+        cfg,
+        &tool,
+        object,
+        grasp,
+        grip_force_n,
+        plan,
+        attempts,
+        run,
+        rng,
+    ))
 }
 
 /// Run rapier along the realised arm motion; the object state is read at every tick.
@@ -188,7 +198,11 @@ pub fn true_ft_series(tool: &ToolStack, object: &ObjectSpec, run: &InHandRun) ->
             obj.required_wrench()
         };
         let sensor_pose = tcp * sensor_in_tcp;
-        out.push(true_reading(&sensor_pose, &gripper, Some((fo, to, s1.com_world))));
+        out.push(true_reading(
+            &sensor_pose,
+            &gripper,
+            Some((fo, to, s1.com_world)),
+        ));
     }
     out
 }

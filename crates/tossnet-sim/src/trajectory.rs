@@ -84,8 +84,10 @@ mod tests {
             principal_moments_kg_m2: moments,
             principal_axes_in_object: Matrix3::identity(),
         };
-        let mut cfg = FlightConfig::default();
-        cfg.landing_plane_z_m = -1e6;
+        let cfg = FlightConfig {
+            landing_plane_z_m: -1e6,
+            ..Default::default()
+        };
         let init = FlightInit {
             com_world: Vector3::zeros(),
             com_velocity_world: Vector3::new(1.0, 0.0, 1.0),
@@ -101,16 +103,27 @@ mod tests {
         // its rotation vector must grow linearly to 24 rad/s · 0.6 s = 14.4 rad (> 4π).
         let q0 = UnitQuaternion::from_euler_angles(0.5, 0.2, -0.4);
         let w = 24.0;
-        let flight = flight_of(Vector3::new(0.0, 0.0, w), Vector3::new(2e-4, 3e-4, 4e-4), q0);
+        let flight = flight_of(
+            Vector3::new(0.0, 0.0, w),
+            Vector3::new(2e-4, 3e-4, 4e-4),
+            q0,
+        );
         let grip = UnitQuaternion::from_euler_angles(2.9, -0.3, 1.2);
         let traj = mock_frame_trajectory(&flight, &q0, &grip);
         let axis = q0 * Vector3::z();
         for j in 0..traj.t_s.len() {
             let expect = axis * (w * traj.t_s[j]);
-            assert!((traj.delta_rotvec[j] - expect).norm() < 1e-9, "waypoint {j}");
+            assert!(
+                (traj.delta_rotvec[j] - expect).norm() < 1e-9,
+                "waypoint {j}"
+            );
             let r_mock = flight.orientation_world[j] * q0.inverse() * grip;
             assert!(UnitQuaternion::from_scaled_axis(traj.rotvec[j]).angle_to(&r_mock) < 1e-9);
-            let prev = if j == 0 { grip.scaled_axis() } else { traj.rotvec[j - 1] };
+            let prev = if j == 0 {
+                grip.scaled_axis()
+            } else {
+                traj.rotvec[j - 1]
+            };
             assert!((traj.rotvec[j] - prev).norm() < 1.0, "branch jump at {j}");
         }
         assert!(traj.delta_rotvec.last().unwrap().norm() > 4.0 * std::f64::consts::PI);
@@ -133,12 +146,18 @@ mod tests {
             .windows(2)
             .map(|w| w[0].angle_to(&w[1]))
             .sum();
-        assert!(travelled > std::f64::consts::TAU, "tumbled only {travelled} rad");
+        assert!(
+            travelled > std::f64::consts::TAU,
+            "tumbled only {travelled} rad"
+        );
         let step = w.norm() * 0.01 * 1.01;
         let mut prev: Vector3<f64> = Vector3::zeros();
         for j in 0..traj.t_s.len() {
             let d: Vector3<f64> = traj.delta_rotvec[j];
-            assert!((d.norm() - prev.norm()).abs() <= step, "angle jump at {j}: {prev:?} -> {d:?}");
+            assert!(
+                (d.norm() - prev.norm()).abs() <= step,
+                "angle jump at {j}: {prev:?} -> {d:?}"
+            );
             let r_delta = flight.orientation_world[j] * q0.inverse();
             assert!(UnitQuaternion::from_scaled_axis(d).angle_to(&r_delta) < 1e-9);
             prev = d;
@@ -160,8 +179,10 @@ mod tests {
         let c = UnitQuaternion::from_euler_angles(0.7, 1.1, -2.0);
         let m1 = mk(Matrix3::identity());
         let m2 = mk(c.inverse().to_rotation_matrix().into_inner());
-        let mut cfg = FlightConfig::default();
-        cfg.landing_plane_z_m = -1e6;
+        let cfg = FlightConfig {
+            landing_plane_z_m: -1e6,
+            ..Default::default()
+        };
         let q1 = UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3);
         let w = Vector3::new(3.0, -8.0, 5.0);
         let i1 = FlightInit {
@@ -170,7 +191,10 @@ mod tests {
             orientation_world: q1,
             angular_velocity_world: w,
         };
-        let i2 = FlightInit { orientation_world: q1 * c, ..i1 };
+        let i2 = FlightInit {
+            orientation_world: q1 * c,
+            ..i1
+        };
         let f1 = FlightIntegrator::new(&m1, &cfg).run(&i1, |_| 0.0, 0.1);
         let f2 = FlightIntegrator::new(&m2, &cfg).run(&i2, |_| 0.0, 0.1);
         let g = UnitQuaternion::from_euler_angles(-0.4, 0.0, 0.9);

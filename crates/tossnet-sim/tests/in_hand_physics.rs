@@ -1,4 +1,5 @@
 //! Physics of the in-hand phase and the wrist F/T sensor, against closed forms.
+#![allow(clippy::needless_range_loop)] // parallel arrays indexed by physics tick
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
 use tossnet_sim::grasp::in_hand::{inertia_world, Grasp};
@@ -80,8 +81,17 @@ fn object_held_still_reads_its_weight() {
     let obj = block(0.8);
     // A tilted hold so that force and torque have components on every sensor axis.
     let tilt = UnitQuaternion::from_euler_angles(0.4, -0.3, 0.8);
-    let pose = Isometry3::from_parts(Translation3::new(0.4, 0.1, 0.5), tilt * approach_down().rotation);
-    let run = run_in_hand(&cfg, &obj, &centred_grasp(), 50.0, hold(pose, 400, cfg.grasp.dt_s));
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.4, 0.1, 0.5),
+        tilt * approach_down().rotation,
+    );
+    let run = run_in_hand(
+        &cfg,
+        &obj,
+        &centred_grasp(),
+        50.0,
+        hold(pose, 400, cfg.grasp.dt_s),
+    );
     let ft = true_ft_series(&tool, &obj, &run);
     let mean: Vector6<f64> = ft[200..].iter().sum::<Vector6<f64>>() / (ft.len() - 200) as f64;
     // Closed form: the tool (gripper + object) weighs on the sensor; torque of each weight about it.
@@ -96,9 +106,25 @@ fn object_held_still_reads_its_weight() {
     let f = sensor.rotation.inverse() * f_world;
     let t = sensor.rotation.inverse() * t_world;
     let weight = (mg + mo) * 9.80665;
+    eprintln!(
+        "static: mean {:.4?} expected F {:.4?} T {:.5?}",
+        mean.as_slice(),
+        f.as_slice(),
+        t.as_slice()
+    );
     for i in 0..3 {
-        assert!((mean[i] - f[i]).abs() < 1e-3 * weight, "F{i}: {} vs {}", mean[i], f[i]);
-        assert!((mean[3 + i] - t[i]).abs() < 1e-4, "T{i}: {} vs {}", mean[3 + i], t[i]);
+        assert!(
+            (mean[i] - f[i]).abs() < 1e-3 * weight,
+            "F{i}: {} vs {}",
+            mean[i],
+            f[i]
+        );
+        assert!(
+            (mean[3 + i] - t[i]).abs() < 1e-4,
+            "T{i}: {} vs {}",
+            mean[3 + i],
+            t[i]
+        );
     }
     assert!((f.norm() - weight).abs() < 1e-12);
 }
@@ -113,7 +139,13 @@ fn slip_starts_when_required_friction_exceeds_mu_times_grip() {
     let weight = obj.mass.mass_kg * 9.80665;
     let slide = |capacity_over_weight: f64| {
         let grip = capacity_over_weight * weight / (2.0 * mu);
-        let run = run_in_hand(&cfg, &obj, &centred_grasp(), grip, hold(approach_down(), 301, cfg.grasp.dt_s));
+        let run = run_in_hand(
+            &cfg,
+            &obj,
+            &centred_grasp(),
+            grip,
+            hold(approach_down(), 301, cfg.grasp.dt_s),
+        );
         let start = run.object[0].com_world;
         (run.object.last().unwrap().com_world - start).norm()
     };
@@ -121,6 +153,7 @@ fn slip_starts_when_required_friction_exceeds_mu_times_grip() {
     let held = slide(1.25);
     let slipped = slide(0.8);
     let dropped = slide(0.3);
+    eprintln!("slip: 2x {held_well:.2e} 1.25x {held:.2e} 0.8x {slipped:.3} 0.3x {dropped:.3} m");
     assert!(held_well < 2e-4, "2× capacity moved {held_well} m");
     assert!(held < 5e-4, "1.25× capacity moved {held} m");
     // Net downward acceleration g·(1 − capacity/weight): 0.2·g over 0.3 s ≈ 9 cm.
@@ -176,7 +209,11 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
             inertia_world(&obj, &(tcp.rotation * in_hand.rotation)),
         );
         let (fo, to) = o.required_wrench();
-        let expect = true_reading(&(tcp * tool.sensor_in_tcp()), &gripper, Some((fo, to, o.com)));
+        let expect = true_reading(
+            &(tcp * tool.sensor_in_tcp()),
+            &gripper,
+            Some((fo, to, o.com)),
+        );
         let d = ft[k] - expect;
         err_f += d.fixed_rows::<3>(0).norm_squared();
         err_t += d.fixed_rows::<3>(3).norm_squared();
@@ -188,7 +225,14 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
     let n = (m.len() - k0 - 1) as f64;
     let (rms_f, rms_t) = ((err_f / n).sqrt(), (err_t / n).sqrt());
     let (sf, st) = ((sig_f / n).sqrt(), (sig_t / n).sqrt());
+    eprintln!("rigid grasp: force RMS err {rms_f:.4} N of {sf:.3} N, torque {rms_t:.5} of {st:.4} N·m, slip {max_slip:.2e} m");
     assert!(max_slip < 2e-4, "grasp slipped {max_slip} m");
-    assert!(rms_f < 0.01 * sf, "force RMS error {rms_f} N vs signal {sf} N");
-    assert!(rms_t < 0.01 * st, "torque RMS error {rms_t} N·m vs signal {st} N·m");
+    assert!(
+        rms_f < 0.01 * sf,
+        "force RMS error {rms_f} N vs signal {sf} N"
+    );
+    assert!(
+        rms_t < 0.01 * st,
+        "torque RMS error {rms_t} N·m vs signal {st} N·m"
+    );
 }

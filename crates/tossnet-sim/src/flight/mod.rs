@@ -79,7 +79,10 @@ fn rot_deriv(s: &RotState, i: &Vector3<f64>) -> RotState {
     );
     // q̇ = ½ q ⊗ (0, ω_body).
     let qdot = s.q * Quaternion::from_parts(0.0, w) * 0.5;
-    RotState { q: qdot, w_body: wdot }
+    RotState {
+        q: qdot,
+        w_body: wdot,
+    }
 }
 
 fn rot_axpy(s: &RotState, d: &RotState, h: f64) -> RotState {
@@ -264,7 +267,8 @@ impl<'a> FlightIntegrator<'a> {
             out.com_world.push(s.tr.p);
             out.orientation_world.push(self.orientation(&s));
             out.com_velocity_world.push(s.tr.v);
-            out.angular_velocity_world.push(self.angular_velocity_world(&s));
+            out.angular_velocity_world
+                .push(self.angular_velocity_world(&s));
             out.valid.push(out.landing.is_none());
             if out.landing.is_none() {
                 // Re-anchor on the waypoint clock so rounding of h·sub never accumulates.

@@ -39,7 +39,11 @@ fn translation_matches_closed_form_ballistics() {
         let expect: Vector3<f64> = init.com_world
             + init.com_velocity_world * t
             + Vector3::new(0.0, 0.0, -9.80665) * (0.5 * t * t);
-        assert!((p - expect).norm() <= 1e-9, "t={t}: {}", (p - expect).norm());
+        assert!(
+            (p - expect).norm() <= 1e-9,
+            "t={t}: {}",
+            (p - expect).norm()
+        );
     }
     assert!(f.valid.iter().all(|v| *v) && f.landing.is_none());
 }
@@ -51,7 +55,11 @@ fn quadratic_drag_matches_closed_form_fall() {
     let mut cfg = FlightConfig::default();
     no_landing(&mut cfg);
     cfg.drag_per_m = 0.5;
-    let m = body(Vector3::new(1e-4, 1e-4, 1e-4), UnitQuaternion::identity(), Vector3::zeros());
+    let m = body(
+        Vector3::new(1e-4, 1e-4, 1e-4),
+        UnitQuaternion::identity(),
+        Vector3::zeros(),
+    );
     let init = FlightInit {
         com_world: Vector3::new(0.0, 0.0, 1.0),
         com_velocity_world: Vector3::zeros(),
@@ -79,7 +87,11 @@ fn tumbling_conserves_angular_momentum_and_energy() {
     let mut cfg = FlightConfig::default();
     no_landing(&mut cfg);
     let axes = UnitQuaternion::from_euler_angles(0.4, -0.7, 0.2);
-    let m = body(Vector3::new(2e-4, 5e-4, 6e-4), axes, Vector3::new(0.02, 0.0, -0.01));
+    let m = body(
+        Vector3::new(2e-4, 5e-4, 6e-4),
+        axes,
+        Vector3::new(0.02, 0.0, -0.01),
+    );
     let w_body = Vector3::new(0.2, 25.0, 0.3);
     let q0 = UnitQuaternion::from_euler_angles(1.0, 0.5, -0.3);
     let init = FlightInit {
@@ -92,7 +104,8 @@ fn tumbling_conserves_angular_momentum_and_energy() {
     let f = FlightIntegrator::new(&m, &cfg).run(&init, |_| 0.0, 0.1);
     let mut max_angle_change: f64 = 0.0;
     for j in 0..f.t_s.len() {
-        let (l, e) = rotational_invariants(&m, &f.orientation_world[j], &f.angular_velocity_world[j]);
+        let (l, e) =
+            rotational_invariants(&m, &f.orientation_world[j], &f.angular_velocity_world[j]);
         assert!((l - l0).norm() / l0.norm() <= 1e-9, "L drift at {j}");
         assert!((e - e0).abs() / e0 <= 1e-9, "E drift at {j}");
         max_angle_change = max_angle_change.max(f.orientation_world[j].angle_to(&q0));
@@ -106,7 +119,11 @@ fn symmetric_top_precesses_at_closed_form_rate() {
     let mut cfg = FlightConfig::default();
     no_landing(&mut cfg);
     let (i1, i3) = (3e-4, 1e-4);
-    let m = body(Vector3::new(i1, i1, i3), UnitQuaternion::identity(), Vector3::zeros());
+    let m = body(
+        Vector3::new(i1, i1, i3),
+        UnitQuaternion::identity(),
+        Vector3::zeros(),
+    );
     let (wp, w3) = (4.0, 30.0);
     let init = FlightInit {
         com_world: Vector3::zeros(),
@@ -120,16 +137,26 @@ fn symmetric_top_precesses_at_closed_form_rate() {
         let t = f.t_s[j];
         let w_body = f.orientation_world[j].inverse() * f.angular_velocity_world[j];
         let expect = Vector3::new(wp * (omega * t).cos(), wp * (omega * t).sin(), w3);
-        assert!((w_body - expect).norm() < 1e-8, "t={t}: {}", (w_body - expect).norm());
+        assert!(
+            (w_body - expect).norm() < 1e-8,
+            "t={t}: {}",
+            (w_body - expect).norm()
+        );
     }
 }
 
 #[test]
 fn landing_time_of_a_dropped_sphere() {
-    let mut cfg = FlightConfig::default();
-    cfg.landing_plane_z_m = 0.0;
+    let cfg = FlightConfig {
+        landing_plane_z_m: 0.0,
+        ..Default::default()
+    };
     let r = 0.03;
-    let m = body(Vector3::new(1e-4, 1e-4, 1e-4), UnitQuaternion::identity(), Vector3::zeros());
+    let m = body(
+        Vector3::new(1e-4, 1e-4, 1e-4),
+        UnitQuaternion::identity(),
+        Vector3::zeros(),
+    );
     let init = FlightInit {
         com_world: Vector3::new(0.1, 0.2, 0.5),
         com_velocity_world: Vector3::zeros(),
@@ -139,7 +166,12 @@ fn landing_time_of_a_dropped_sphere() {
     let f = FlightIntegrator::new(&m, &cfg).run(&init, |p| p.translation.vector.z - r, r);
     let land = f.landing.expect("must land");
     let t_expect = (2.0 * (0.5 - r) / 9.80665_f64).sqrt();
-    assert!((land.t_s - t_expect).abs() < 1e-9, "{} vs {}", land.t_s, t_expect);
+    assert!(
+        (land.t_s - t_expect).abs() < 1e-9,
+        "{} vs {}",
+        land.t_s,
+        t_expect
+    );
     assert!((land.com_world.z - r).abs() < 1e-9);
     let first_invalid = f.valid.iter().position(|v| !v).unwrap();
     assert!((f.t_s[first_invalid] - t_expect).abs() <= 0.01 + 1e-12);

@@ -88,8 +88,10 @@ impl InHandSim {
         cfg: &GraspConfig,
         gripper_pose_world: &Isometry3<f64>,
     ) -> Self {
-        let mut world = PhysicsWorld::default();
-        world.gravity = Vector::new(0.0, 0.0, -crate::math::G_M_S2 as f32);
+        let mut world = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -crate::math::G_M_S2 as f32),
+            ..Default::default()
+        };
         let ip = &mut world.integration_parameters;
         ip.dt = cfg.dt_s as f32;
         ip.num_solver_iterations = cfg.solver_iterations;

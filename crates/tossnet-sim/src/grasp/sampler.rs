@@ -28,8 +28,13 @@ fn vec_f(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
 }
 
-/// Sample `cfg.grasps_per_object` verified grasps; Err if the object cannot be grasped.
-pub fn sample_grasps(object: &ObjectSpec, cfg: &GraspConfig, rng: &mut Rng) -> Result<GraspSet, String> {
+/// Sample up to `cfg.grasps_per_object` verified grasps; Err if fewer than
+/// `cfg.min_grasps_per_object` exist within the candidate budget.
+pub fn sample_grasps(
+    object: &ObjectSpec,
+    cfg: &GraspConfig,
+    rng: &mut Rng,
+) -> Result<GraspSet, String> {
     let shape = object.shared_shape();
     let mu = object
         .parts
@@ -41,7 +46,7 @@ pub fn sample_grasps(object: &ObjectSpec, cfg: &GraspConfig, rng: &mut Rng) -> R
     let aabb = shape.compute_local_aabb();
     let (lo, hi) = (aabb.mins, aabb.maxs);
     let mut grasps = Vec::new();
-    let budget = 400 * cfg.grasps_per_object;
+    let budget = 2000 * cfg.grasps_per_object.max(16);
     let mut candidates = 0;
     while grasps.len() < cfg.grasps_per_object && candidates < budget {
         candidates += 1;
@@ -66,7 +71,9 @@ pub fn sample_grasps(object: &ObjectSpec, cfg: &GraspConfig, rng: &mut Rng) -> R
         if width < 0.01 || width > cfg.stroke_m - 0.005 {
             continue;
         }
-        if n_plus.dot(&d) < cone_cos || n_minus.dot(&(-d)) < cone_cos {
+        if !antipodal(&shape, &p_plus, &n_plus, &d, cone_cos)
+            || !antipodal(&shape, &p_minus, &n_minus, &(-d), cone_cos)
+        {
             continue;
         }
         // Gripper frame in the object frame: y = closing axis d, z = random approach ⟂ d.
@@ -94,12 +101,13 @@ pub fn sample_grasps(object: &ObjectSpec, cfg: &GraspConfig, rng: &mut Rng) -> R
             grasps.push(grasp);
         }
     }
-    if grasps.len() < cfg.grasps_per_object {
+    // Objects with few stable parallel-jaw grasps keep the ones found, down to a minimum.
+    if grasps.len() < cfg.min_grasps_per_object.min(cfg.grasps_per_object) {
         return Err(format!(
-            "object '{}': found only {} of {} stable grasps in {} candidates (too wide, too heavy or too slippery for the 2F-85?)",
+            "object '{}': found only {} stable grasps (need {}) in {} candidates (too wide, too heavy or too slippery for the 2F-85?)",
             object.name,
             grasps.len(),
-            cfg.grasps_per_object,
+            cfg.min_grasps_per_object,
             candidates
         ));
     }
@@ -110,24 +118,91 @@ pub fn sample_grasps(object: &ObjectSpec, cfg: &GraspConfig, rng: &mut Rng) -> R
     })
 }
 
-fn cast(shape: &SharedShape, origin: &Vector3<f64>, dir: &Vector3<f64>, max: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
+fn cast(
+    shape: &SharedShape,
+    origin: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    max: f64,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let ray = Ray::new(vec_f(origin), vec_f(dir));
     let hit = shape.cast_local_ray_and_get_normal(&ray, max as f32, true)?;
     let p = origin + dir * hit.time_of_impact as f64;
-    let n = Vector3::new(hit.normal.x as f64, hit.normal.y as f64, hit.normal.z as f64);
+    let n = Vector3::new(
+        hit.normal.x as f64,
+        hit.normal.y as f64,
+        hit.normal.z as f64,
+    );
     Some((p, n))
 }
 
+/// Is pushing along −`d` at `p` (surface normal `n` there) inside the contact's friction cone?
+///
+/// At a face the normal must lie within the cone. At an edge or vertex of a polyhedron (flat pads
+/// grasp a tetrahedron across opposite edges) the normal is the cone spanned by the adjacent
+/// faces' normals, probed by casting rays 0.5 mm around the contact: `d` must lie between two of
+/// them, or within the friction cone of one.
+fn antipodal(
+    shape: &SharedShape,
+    p: &Vector3<f64>,
+    n: &Vector3<f64>,
+    d: &Vector3<f64>,
+    cone_cos: f64,
+) -> bool {
+    if n.dot(d) >= cone_cos {
+        return true;
+    }
+    let e1 = if d.x.abs() < 0.9 {
+        d.cross(&Vector3::x())
+    } else {
+        d.cross(&Vector3::y())
+    }
+    .normalize();
+    let e2 = d.cross(&e1);
+    let mut normals = vec![*n];
+    for off in [e1, -e1, e2, -e2] {
+        let o = p + off * 5e-4 + d * 0.01;
+        if let Some((_, m)) = cast(shape, &o, &(-d), 0.02) {
+            normals.push(m);
+        }
+    }
+    let angle = |a: &Vector3<f64>, b: &Vector3<f64>| a.dot(b).clamp(-1.0, 1.0).acos();
+    normals.iter().any(|m| m.dot(d) >= cone_cos)
+        || normals.iter().enumerate().any(|(i, a)| {
+            normals[i + 1..]
+                .iter()
+                .any(|b| angle(a, d) + angle(d, b) <= angle(a, b) + 0.02)
+        })
+}
+
 /// Pads (1 mm outside the contact planes) or the palm intersect the object?
-fn collides(shape: &SharedShape, gripper_in_object: &Isometry3<f64>, width: f64, cfg: &GraspConfig) -> bool {
-    let (px, pz, pt) = (0.5 * cfg.pad_width_m, 0.5 * cfg.pad_length_m, 0.5 * cfg.pad_thickness_m);
+fn collides(
+    shape: &SharedShape,
+    gripper_in_object: &Isometry3<f64>,
+    width: f64,
+    cfg: &GraspConfig,
+) -> bool {
+    let (px, pz, pt) = (
+        0.5 * cfg.pad_width_m,
+        0.5 * cfg.pad_length_m,
+        0.5 * cfg.pad_thickness_m,
+    );
     let pad = SharedShape::cuboid(px as f32, pt as f32, pz as f32);
-    let palm_depth = 0.04;
-    let palm = SharedShape::cuboid(0.03, (0.5 * cfg.stroke_m + 2.0 * pt) as f32, palm_depth as f32);
+    let palm_depth = 0.02;
+    let palm = SharedShape::cuboid(
+        0.03,
+        (0.5 * cfg.stroke_m + 2.0 * pt) as f32,
+        palm_depth as f32,
+    );
     let boxes = [
-        (pad.clone(), Vector3::new(0.0, -(0.5 * width + pt + 0.001), 0.0)),
+        (
+            pad.clone(),
+            Vector3::new(0.0, -(0.5 * width + pt + 0.001), 0.0),
+        ),
         (pad, Vector3::new(0.0, 0.5 * width + pt + 0.001, 0.0)),
-        (palm, Vector3::new(0.0, 0.0, -(pz + 0.005 + palm_depth))),
+        (
+            palm,
+            Vector3::new(0.0, 0.0, -(cfg.palm_offset_m + palm_depth)),
+        ),
     ];
     let obj_pose = to_pose(&Isometry3::identity());
     boxes.iter().any(|(b, off)| {

@@ -8,9 +8,9 @@
 //! accelerations are therefore exact in closed form. A single cubic over the whole ≥ 1 s window
 //! would need ~0.5 m of travel at 2 m/s, more than the UR5 workspace in front of the robot allows.
 
+use super::ur5::Ur5;
 use crate::config::TossConfig;
 use crate::rng::Rng;
-use super::ur5::Ur5;
 use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
 use serde::Serialize;
 
@@ -111,7 +111,9 @@ impl TossPlan {
             rng.range(-1.0, 1.0),
             rng.range(-1.0, 1.0),
         ) * cfg.start_offset_m;
-        let start_rot = UnitQuaternion::from_scaled_axis(rng.unit_vector() * cfg.start_rotation_rad.sample(rng)) * windup_rot;
+        let start_rot = UnitQuaternion::from_scaled_axis(
+            rng.unit_vector() * cfg.start_rotation_rad.sample(rng),
+        ) * windup_rot;
         Self {
             release_pose_world: crate::math::iso(p, r),
             release_velocity_world: v,
@@ -146,7 +148,11 @@ impl TossPlan {
         let w1 = self.release_angular_velocity_world;
         let ws = w1.norm();
         let (rot, w, alpha) = if ws < 1e-12 {
-            (self.release_pose_world.rotation, Vector3::zeros(), Vector3::zeros())
+            (
+                self.release_pose_world.rotation,
+                Vector3::zeros(),
+                Vector3::zeros(),
+            )
         } else {
             let axis = Unit::new_unchecked(w1 / ws);
             let big = self.rotation_angle_rad;

@@ -101,7 +101,7 @@ pub fn realize(
     // error over 5 ms is negligible next to the tracking lag, at a fifth of the IK cost.
     let knots: Vec<usize> = (0..n)
         .step_by(PLAN_STRIDE)
-        .chain(((n - 1) % PLAN_STRIDE != 0).then_some(n - 1))
+        .chain((!(n - 1).is_multiple_of(PLAN_STRIDE)).then_some(n - 1))
         .collect();
     let mut q_plan = Vec::with_capacity(knots.len());
     let mut qd_plan = Vec::with_capacity(knots.len());

@@ -81,7 +81,10 @@ impl FtSensor {
             rng.gauss(bt),
             rng.gauss(bt),
         );
-        Self { cfg: cfg.clone(), bias }
+        Self {
+            cfg: cfg.clone(),
+            bias,
+        }
     }
 
     /// Residual bias of this toss.
@@ -135,13 +138,25 @@ impl FtSensor {
                 let mut out = [0.0; 6];
                 for i in 0..6 {
                     let (sigma, res, range) = if i < 3 {
-                        let r = if i == 2 { c.ft_range_fz_n } else { c.ft_range_fxy_n };
+                        let r = if i == 2 {
+                            c.ft_range_fz_n
+                        } else {
+                            c.ft_range_fxy_n
+                        };
                         (c.ft_noise_force_n, c.ft_resolution_force_n, r)
                     } else {
-                        (c.ft_noise_torque_nm, c.ft_resolution_torque_nm, c.ft_range_torque_nm)
+                        (
+                            c.ft_noise_torque_nm,
+                            c.ft_resolution_torque_nm,
+                            c.ft_range_torque_nm,
+                        )
                     };
                     let noisy = v[i] + rng.gauss(sigma);
-                    let q = if res > 0.0 { (noisy / res).round() * res } else { noisy };
+                    let q = if res > 0.0 {
+                        (noisy / res).round() * res
+                    } else {
+                        noisy
+                    };
                     out[i] = q.clamp(-range, range);
                 }
                 out

@@ -93,7 +93,12 @@ pub fn interp<const D: usize>(t_s: &[f64], x: &[[f64; D]], t: f64) -> [f64; D] {
 }
 
 /// Synchronized multimodal sample: pose (7) + twist (6) + wrench (6) resampled on `times`.
-pub fn synchronize(robot: &RobotStream, ft_t_s: &[f64], ft: &[[f64; 6]], times: &[f64]) -> Vec<[f64; 19]> {
+pub fn synchronize(
+    robot: &RobotStream,
+    ft_t_s: &[f64],
+    ft: &[[f64; 6]],
+    times: &[f64],
+) -> Vec<[f64; 19]> {
     times
         .iter()
         .map(|&t| {
@@ -125,12 +130,17 @@ mod tests {
         assert!(a.windows(2).all(|w| w[1] > w[0]));
         assert!(*a.last().unwrap() <= 0.0 && *a.last().unwrap() > -0.0025);
         assert!(a[0] < -0.999 && a[0] > -1.0025);
-        assert!((a[10] - b[10]).abs() > 1e-9, "streams have independent phases");
+        assert!(
+            (a[10] - b[10]).abs() > 1e-9,
+            "streams have independent phases"
+        );
     }
 
     #[test]
     fn interp_is_exact_on_linear_signals_and_holds_outside() {
-        let t: Vec<f64> = (0..10).map(|k| -1.0 + 0.1 * k as f64 + 0.01 * (k % 3) as f64).collect();
+        let t: Vec<f64> = (0..10)
+            .map(|k| -1.0 + 0.1 * k as f64 + 0.01 * (k % 3) as f64)
+            .collect();
         let x: Vec<[f64; 2]> = t.iter().map(|&s| [2.0 * s + 1.0, -s]).collect();
         for &q in &[-0.95, -0.5, -0.33] {
             let v = interp(&t, &x, q);
