@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use tossnet_sim::grasp::{sample_grasps, GraspSet};
 use tossnet_sim::object::{ObjectLibrary, ObjectSet, ObjectSpec};
 use tossnet_sim::rng::Rng;
-use tossnet_sim::toss::simulate_toss;
+use tossnet_sim::toss::{simulate_toss, TossError};
 use tossnet_sim::SimConfig;
 
 /// Version of the file layout; bump on any change of arrays or manifest fields.
@@ -195,6 +195,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
     std::fs::rename(&tmp, path).map_err(io(path))
 }
 
+/// Grasp/force redraws allowed for one toss before generation fails.
+const MAX_REDRAWS: usize = 20;
+
 /// Per-object rng stream for grasp sampling, disjoint from the per-toss streams.
 const GRASP_STREAM: u64 = 1 << 62;
 
@@ -301,18 +304,33 @@ pub fn generate(
                 let mut rng = Rng::derive(opts.seed, i as u64);
                 let object_id = rng.below(objects.len());
                 let set = &manifest.grasp_sets[object_id];
-                let (grasp_id, force) = match fixed_force {
-                    Some(f) => (0, f),
-                    None => (
-                        rng.below(set.grasps.len()),
-                        opts.sim.grasp.grip_force_n.sample(&mut rng),
-                    ),
-                };
                 let obj = objects[object_id];
-                let rec = simulate_toss(&opts.sim, obj, &set.grasps[grasp_id], force, &mut rng)
-                    .map_err(|e| {
-                        DataError::Invalid(format!("toss {i} (object '{}'): {e}", obj.name))
-                    })?;
+                // A grasp/force pair that keeps dropping the object is redrawn (a real robot
+                // would regrasp); M_s has one fixed pair, so there it is an error.
+                let mut redraws = 0;
+                let (grasp_id, rec) = loop {
+                    let (grasp_id, force) = match fixed_force {
+                        Some(f) => (0, f),
+                        None => (
+                            rng.below(set.grasps.len()),
+                            opts.sim.grasp.grip_force_n.sample(&mut rng),
+                        ),
+                    };
+                    match simulate_toss(&opts.sim, obj, &set.grasps[grasp_id], force, &mut rng) {
+                        Ok(rec) => break (grasp_id, rec),
+                        Err(TossError::Dropped { .. })
+                            if fixed_force.is_none() && redraws < MAX_REDRAWS =>
+                        {
+                            redraws += 1
+                        }
+                        Err(e) => {
+                            return Err(DataError::Invalid(format!(
+                                "toss {i} (object '{}'): {e}",
+                                obj.name
+                            )))
+                        }
+                    }
+                };
                 on_toss();
                 let meta = TossMeta {
                     toss_index: i as u64,

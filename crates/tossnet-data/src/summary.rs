@@ -143,7 +143,7 @@ impl Summary {
             self.per_object.len()
         );
         for (name, c) in &self.per_object {
-            let _ = writeln!(o, "  {name:<20} {c:>6}");
+            let _ = writeln!(o, "  {name:<32} {c:>6}");
         }
         let row = |o: &mut String, label: &str, v: &[f64], scale: f64, unit: &str| {
             let (mean, med, max) = stats(v);

@@ -130,11 +130,11 @@ impl Default for TossConfig {
             release_joint_center_rad: [PI, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0],
             release_joint_halfwidth_rad: [0.6, 0.5, 0.6, 0.8, 0.5, PI],
             release_joint_speed_weight: [0.6, 1.0, 1.0, 0.8, 0.3, 0.3],
-            release_joint_speed_fraction: Range::new(0.35, 0.85),
+            release_joint_speed_fraction: Range::new(0.5, 0.95),
             release_speed_m_s: Range::new(1.0, 3.0),
             release_elevation_rad: Range::new(0.2, 1.2),
             release_z_m: Range::new(0.1, 0.8),
-            duration_s: Range::new(1.0, 1.3),
+            duration_s: Range::new(1.0, 1.2),
             throw_duration_s: Range::new(0.25, 0.45),
             windup_fraction: Range::new(0.2, 0.4),
             rotation_fraction: Range::new(0.2, 0.5),
@@ -191,7 +191,7 @@ impl Default for GraspConfig {
             solver_iterations: 4,
             contact_frequency_hz: 10000.0,
             grip_force_n: Range::new(25.0, 80.0),
-            settle_s: 0.1,
+            settle_s: 0.05,
             pad_width_m: 0.022,
             pad_length_m: 0.037,
             pad_thickness_m: 0.008,
@@ -275,7 +275,7 @@ pub struct SensorConfig {
     pub ft_bias_force_n: f64,
     /// Residual bias per toss (std) per torque axis.
     pub ft_bias_torque_nm: f64,
-    /// First-order low-pass cutoff of the sensor's filter; 0 disables it.
+    /// First-order low-pass cutoff of the sensor's filter (Net F/T setting); 0 disables it.
     pub ft_lowpass_hz: f64,
     /// Saturation of Fx, Fy (Mini45: 145 N).
     pub ft_range_fxy_n: f64,
@@ -305,7 +305,7 @@ impl Default for SensorConfig {
             ft_resolution_torque_nm: 1.0 / 752.0,
             ft_bias_force_n: 0.2,
             ft_bias_torque_nm: 0.005,
-            ft_lowpass_hz: 0.0,
+            ft_lowpass_hz: 200.0,
             ft_range_fxy_n: 145.0,
             ft_range_fz_n: 290.0,
             ft_range_torque_nm: 5.0,

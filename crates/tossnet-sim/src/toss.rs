@@ -69,7 +69,19 @@ pub enum TossError {
         /// The last reason.
         last_reason: String,
     },
+    /// The grasp dropped the object in several feasible toss motions.
+    #[error("the grasp dropped the object in {drops} toss motions")]
+    Dropped {
+        /// Drops.
+        drops: usize,
+    },
 }
+
+/// Toss motions a grasp may drop the object in before it is given up.
+pub const MAX_DROPS: usize = 3;
+
+/// Distance the object may move in the hand before it counts as dropped [m].
+pub const DROP_DISTANCE_M: f64 = 0.03;
 
 /// The arm motion and in-hand simulation of one accepted toss, before sensing.
 pub struct InHandRun {
@@ -93,6 +105,7 @@ pub fn simulate_toss(
     let mut last_reason = String::new();
     let mut found = None;
     let mut attempts = 0;
+    let mut drops = 0;
     while attempts < cfg.toss.max_attempts {
         attempts += 1;
         let mut plan = TossPlan::sample(&cfg.toss, &ur5, rng);
@@ -104,15 +117,16 @@ pub fn simulate_toss(
                 continue;
             }
         };
-        let run = run_in_hand(cfg, object, grasp, grip_force_n, motion);
-        // An object that left the fingers was dropped, not tossed: sample another action.
-        let last = run.object.last().unwrap();
-        let tcp = run.motion.tcp_pose.last().unwrap();
-        let rel = tcp.inverse() * last.pose_world;
-        if (rel.translation.vector - grasp.object_in_gripper.translation.vector).norm() > 0.03 {
+        let Some(run) = run_in_hand_until_drop(cfg, object, grasp, grip_force_n, motion) else {
+            // The object left the fingers: dropped, not tossed. A grasp that drops repeatedly
+            // is too weak for tossing; the caller picks another grasp or grip force.
+            drops += 1;
             last_reason = "object dropped from the grasp during the toss".into();
+            if drops >= MAX_DROPS {
+                return Err(TossError::Dropped { drops });
+            }
             continue;
-        }
+        };
         found = Some((plan, run));
         break;
     }
@@ -143,18 +157,49 @@ pub fn run_in_hand(
     grip_force_n: f64,
     motion: RealizedMotion,
 ) -> InHandRun {
+    simulate_in_hand(cfg, object, grasp, grip_force_n, motion, f64::INFINITY)
+        .expect("no drop limit")
+}
+
+/// Like [`run_in_hand`], but None as soon as the object has moved [`DROP_DISTANCE_M`] in the hand.
+pub fn run_in_hand_until_drop(
+    cfg: &SimConfig,
+    object: &ObjectSpec,
+    grasp: &Grasp,
+    grip_force_n: f64,
+    motion: RealizedMotion,
+) -> Option<InHandRun> {
+    simulate_in_hand(cfg, object, grasp, grip_force_n, motion, DROP_DISTANCE_M)
+}
+
+fn simulate_in_hand(
+    cfg: &SimConfig,
+    object: &ObjectSpec,
+    grasp: &Grasp,
+    grip_force_n: f64,
+    motion: RealizedMotion,
+    drop_m: f64,
+) -> Option<InHandRun> {
     let mut sim = InHandSim::new(object, grasp, grip_force_n, &cfg.grasp, &motion.tcp_pose[0]);
     let mut states = Vec::with_capacity(motion.len());
     states.push(sim.object_state());
-    for pose in &motion.tcp_pose[1..] {
+    let nominal = grasp.object_in_gripper.translation.vector;
+    for (k, pose) in motion.tcp_pose.iter().enumerate().skip(1) {
         sim.step(pose);
-        states.push(sim.object_state());
+        let s = sim.object_state();
+        if k % 50 == 0 || k + 1 == motion.len() {
+            let rel = pose.inverse() * s.pose_world;
+            if (rel.translation.vector - nominal).norm() > drop_m {
+                return None;
+            }
+        }
+        states.push(s);
     }
     sim.release();
-    InHandRun {
+    Some(InHandRun {
         motion,
         object: states,
-    }
+    })
 }
 
 /// True F/T reading at every physics tick: gripper inertial wrench + the object's Newton–Euler

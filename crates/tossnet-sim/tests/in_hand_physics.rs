@@ -183,8 +183,9 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
     // Object pose in the hand once settled: from then on it is rigidly attached.
     let in_hand = m.tcp_pose[k0].inverse() * run.object[k0].pose_world;
     let com_in_tcp = in_hand * nalgebra::Point3::from(obj.mass.com_in_object_m);
-    let (mut err_f, mut sig_f, mut err_t, mut sig_t) = (0.0, 0.0, 0.0, 0.0);
     let mut max_slip: f64 = 0.0;
+    let mut sim = Vec::new();
+    let mut model = Vec::new();
     for k in k0 + 1..m.len() {
         let tcp = &m.tcp_pose[k];
         let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
@@ -214,15 +215,32 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
             &gripper,
             Some((fo, to, o.com)),
         );
-        let d = ft[k] - expect;
-        err_f += d.fixed_rows::<3>(0).norm_squared();
-        err_t += d.fixed_rows::<3>(3).norm_squared();
-        sig_f += expect.fixed_rows::<3>(0).norm_squared();
-        sig_t += expect.fixed_rows::<3>(3).norm_squared();
+        sim.push(ft[k]);
+        model.push(expect);
         let rel = tcp.inverse() * run.object[k].pose_world;
         max_slip = max_slip.max((rel.translation.vector - in_hand.translation.vector).norm());
     }
-    let n = (m.len() - k0 - 1) as f64;
+    // Compare 10 ms means: the contact solver adds kHz chatter (the object rattles by microns
+    // in the pads), which a real sensor's bandwidth and our optional filter remove.
+    let (mut err_f, mut sig_f, mut err_t, mut sig_t) = (0.0, 0.0, 0.0, 0.0);
+    let blocks: Vec<(Vector6<f64>, Vector6<f64>)> = sim
+        .chunks_exact(10)
+        .zip(model.chunks_exact(10))
+        .map(|(a, b)| {
+            (
+                a.iter().sum::<Vector6<f64>>() / 10.0,
+                b.iter().sum::<Vector6<f64>>() / 10.0,
+            )
+        })
+        .collect();
+    for (a, b) in &blocks {
+        let d = a - b;
+        err_f += d.fixed_rows::<3>(0).norm_squared();
+        err_t += d.fixed_rows::<3>(3).norm_squared();
+        sig_f += b.fixed_rows::<3>(0).norm_squared();
+        sig_t += b.fixed_rows::<3>(3).norm_squared();
+    }
+    let n = blocks.len() as f64;
     let (rms_f, rms_t) = ((err_f / n).sqrt(), (err_t / n).sqrt());
     let (sf, st) = ((sig_f / n).sqrt(), (sig_t / n).sqrt());
     eprintln!("rigid grasp: force RMS err {rms_f:.4} N of {sf:.3} N, torque {rms_t:.5} of {st:.4} N·m, slip {max_slip:.2e} m");

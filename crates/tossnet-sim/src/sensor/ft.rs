@@ -164,3 +164,123 @@ impl FtSensor {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quiet() -> SensorConfig {
+        SensorConfig {
+            ft_noise_force_n: 0.0,
+            ft_noise_torque_nm: 0.0,
+            ft_bias_force_n: 0.0,
+            ft_bias_torque_nm: 0.0,
+            ft_resolution_force_n: 0.0,
+            ft_resolution_torque_nm: 0.0,
+            ft_lowpass_hz: 0.0,
+            ..SensorConfig::default()
+        }
+    }
+
+    fn ticks(n: usize, f: impl Fn(usize) -> Vector6<f64>) -> Vec<Vector6<f64>> {
+        (0..n).map(f).collect()
+    }
+
+    #[test]
+    fn point_mass_at_rest_reads_weight_and_lever_torque() {
+        // 1 kg at 0.1 m along sensor x, sensor rotated 90° about z: torque = r × m g.
+        let sensor = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.2, 0.0, 0.5),
+            nalgebra::UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                std::f64::consts::FRAC_PI_2,
+            ),
+        );
+        let body = BodyMotion {
+            com: (sensor * nalgebra::Point3::new(0.1, 0.0, 0.0)).coords,
+            acceleration: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+            angular_acceleration: Vector3::zeros(),
+            inertia_world: Matrix3::identity() * 1e-3,
+            mass_kg: 1.0,
+        };
+        let r = true_reading(&sensor, &body, None);
+        let g = 9.80665;
+        // Weight (0, 0, −g) in the world is (0, 0, −g) in the sensor frame (rotation about z).
+        assert!((r[2] + g).abs() < 1e-12 && r[0].abs() < 1e-12 && r[1].abs() < 1e-12);
+        // r × F = (0.1, 0, 0) × (0, 0, −g) = (0, 0.1 g, 0) in the sensor frame.
+        assert!((r[4] - 0.1 * g).abs() < 1e-12 && r[3].abs() < 1e-12 && r[5].abs() < 1e-12);
+        // Accelerating upward at g doubles the reading.
+        let up = BodyMotion {
+            acceleration: Vector3::new(0.0, 0.0, g),
+            ..body
+        };
+        assert!((true_reading(&sensor, &up, None)[2] + 2.0 * g).abs() < 1e-12);
+    }
+
+    #[test]
+    fn quantization_bias_saturation_and_tare() {
+        let mut rng = Rng::new(1);
+        let mut cfg = quiet();
+        cfg.ft_resolution_force_n = 1.0 / 16.0;
+        cfg.ft_resolution_torque_nm = 1.0 / 752.0;
+        let truth = ticks(100, |_| {
+            Vector6::new(1.03, -200.0, 400.0, 0.0101, -9.0, 0.0)
+        });
+        let times: Vec<f64> = (0..10).map(|i| -0.05 + 0.001 * i as f64).collect();
+        let s = FtSensor::new(&cfg, &mut rng);
+        let out = s.measure(&truth, -0.099, 0.001, &times, 1..50, &mut rng);
+        for o in &out {
+            assert_eq!(o[0], (1.03_f64 * 16.0).round() / 16.0);
+            assert_eq!(o[1], -145.0, "Fy saturates at the Mini45 range");
+            assert_eq!(o[2], 290.0, "Fz saturates");
+            assert_eq!(o[3], (0.0101_f64 * 752.0).round() / 752.0);
+            assert_eq!(o[4], -5.0);
+        }
+        // Residual bias is added when tared unloaded, and removed by taring at the initial pose.
+        let mut cfg = quiet();
+        cfg.ft_bias_force_n = 0.5;
+        let s = FtSensor::new(&cfg, &mut rng);
+        let flat = ticks(100, |_| Vector6::new(2.0, 0.0, 0.0, 0.0, 0.0, 0.0));
+        let out = s.measure(&flat, -0.099, 0.001, &times, 1..50, &mut rng);
+        assert!((out[0][0] - (2.0 + s.bias()[0])).abs() < 1e-12 && s.bias()[0] != 0.0);
+        cfg.tare = Tare::InitialPose;
+        let s = FtSensor::new(&cfg, &mut rng);
+        let out = s.measure(&flat, -0.099, 0.001, &times, 1..50, &mut rng);
+        assert!(out.iter().all(|o| o[0].abs() < 1e-12));
+    }
+
+    #[test]
+    fn lowpass_step_response_and_noise_level() {
+        let mut rng = Rng::new(2);
+        let mut cfg = quiet();
+        cfg.ft_lowpass_hz = 100.0;
+        let dt = 1e-4;
+        let truth = ticks(2001, |k| {
+            if k >= 1000 {
+                Vector6::repeat(1.0)
+            } else {
+                Vector6::zeros()
+            }
+        });
+        let t0 = -0.2;
+        let tau = 1.0 / (std::f64::consts::TAU * 100.0);
+        let s = FtSensor::new(&cfg, &mut rng);
+        // One time constant after the step: 1 − e^{−1} (first-order filter, discretised exactly).
+        let out = s.measure(&truth, t0, dt, &[t0 + 0.1 - dt + tau], 0..1, &mut rng);
+        assert!(
+            (out[0][0] - (1.0 - (-1.0_f64).exp())).abs() < 2e-3,
+            "{}",
+            out[0][0]
+        );
+        // White noise has the configured standard deviation.
+        let mut cfg = quiet();
+        cfg.ft_noise_force_n = 0.06;
+        let s = FtSensor::new(&cfg, &mut rng);
+        let times: Vec<f64> = (0..20000).map(|i| t0 + 1e-5 * i as f64).collect();
+        let zero = ticks(2001, |_| Vector6::zeros());
+        let out = s.measure(&zero, t0, dt, &times, 0..1, &mut rng);
+        let var = out.iter().map(|o| o[0] * o[0]).sum::<f64>() / out.len() as f64;
+        assert!((var.sqrt() - 0.06).abs() < 0.002, "σ = {}", var.sqrt());
+    }
+}
