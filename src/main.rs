@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 use tossnet_data::summary::summarize;
 use tossnet_data::{generate, GenerateOptions, Preset};
@@ -272,9 +272,17 @@ fn bench_sim(
     threads: Option<usize>,
 ) -> Result<()> {
     let lib = library(objects)?;
+    let sim = SimConfig::default();
+    let pool = pool(threads)?;
+    let threads = pool.current_num_threads();
     let dir = std::env::temp_dir().join(format!("tossnet-bench-{}", std::process::id()));
-    let mut times = Vec::new();
+    let objs = Preset::Os.objects(&lib).map_err(anyhow::Error::msg)?;
+    let (mut totals, mut grasps) = (Vec::new(), Vec::new());
     for r in 0..reps.max(1) {
+        // Grasp sampling is a once-per-dataset cost; time it alone, then the whole generation.
+        let t0 = Instant::now();
+        pool.install(|| tossnet_data::dataset::grasp_sets(&objs, &sim, r as u64))?;
+        let g = t0.elapsed().as_secs_f64();
         let out = dir.join(format!("rep{r}"));
         let opts = GenerateOptions {
             preset: Preset::Os,
@@ -282,25 +290,30 @@ fn bench_sim(
             seed: r as u64,
             out: out.clone(),
             shard_size: 500,
-            sim: SimConfig::default(),
+            sim: sim.clone(),
             library: lib.clone(),
         };
-        let secs = run_generate(&opts, threads, true)?;
+        let t0 = Instant::now();
+        pool.install(|| generate(&opts, &|| {}))?;
+        let total = t0.elapsed().as_secs_f64();
         println!(
-            "rep {r}: {n} O_s tosses in {secs:.2} s ({:.1} tosses/s)",
-            n as f64 / secs
+            "rep {r}: {n} O_s tosses in {total:.2} s incl. {g:.2} s grasp sampling → {:.1} tosses/s",
+            n as f64 / (total - g)
         );
-        times.push(secs);
+        totals.push(total);
+        grasps.push(g);
         let _ = std::fs::remove_dir_all(&out);
     }
-    let _ = std::fs::remove_dir_all(Path::new(&dir));
-    times.sort_by(|a, b| a.total_cmp(b));
-    let med = times[times.len() / 2];
-    let threads = threads.unwrap_or_else(rayon::current_num_threads);
+    let _ = std::fs::remove_dir_all(&dir);
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let (t, g) = (median(&mut totals), median(&mut grasps));
+    let rate = n as f64 / (t - g);
     println!(
-        "median: {:.1} tosses/s on {threads} threads (incl. grasp sampling); 20,000 O_s tosses ≈ {:.1} min",
-        n as f64 / med,
-        20_000.0 * med / n as f64 / 60.0
+        "median on {threads} threads: {rate:.1} tosses/s (simulation + files), grasp sampling {g:.2} s; 20,000 O_s tosses ≈ {:.1} min",
+        (20_000.0 / rate + g) / 60.0
     );
     Ok(())
 }

@@ -73,47 +73,24 @@ fn bad_config_names_the_field() {
     let d = tmp("badcfg");
     std::fs::create_dir_all(&d).unwrap();
     let f = d.join("sim.toml");
-    std::fs::write(&f, "[flight]\nhorizon_s = -1.0\n").unwrap();
     let out = d.join("out");
-    let (code, _, err) = tossnet(&[
-        "simulate",
-        "--preset",
-        "M_s",
-        "--n",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-        "--config",
-        f.to_str().unwrap(),
-    ]);
-    assert_ne!(code, 0);
-    assert_one_line_error(&err, "flight.horizon_s");
-    assert!(!out.exists(), "no partial output");
-    std::fs::write(&f, "[flight]\nhorizon = 1.0\n").unwrap();
-    let (code, _, err) = tossnet(&[
-        "simulate",
-        "--preset",
-        "M_s",
-        "--n",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-        "--config",
-        f.to_str().unwrap(),
-    ]);
-    assert_ne!(code, 0);
-    assert_one_line_error(&err, "horizon");
-    let (code, _, err) = tossnet(&[
-        "simulate",
-        "--preset",
-        "M_s",
-        "--n",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-        "--threads",
-        "0",
-    ]);
+    let (o, c) = (out.to_str().unwrap(), f.to_str().unwrap());
+    let simulate = |extra: &[&str]| {
+        let mut args = vec!["simulate", "--preset", "M_s", "--n", "2", "--out", o];
+        args.extend_from_slice(extra);
+        tossnet(&args)
+    };
+    for (text, field) in [
+        ("[flight]\nhorizon_s = -1.0\n", "flight.horizon_s"),
+        ("[flight]\nhorizon = 1.0\n", "horizon"),
+    ] {
+        std::fs::write(&f, text).unwrap();
+        let (code, _, err) = simulate(&["--config", c]);
+        assert_ne!(code, 0);
+        assert_one_line_error(&err, field);
+        assert!(!out.exists(), "no partial output");
+    }
+    let (code, _, err) = simulate(&["--threads", "0"]);
     assert_ne!(code, 0);
     assert_one_line_error(&err, "--threads");
 }

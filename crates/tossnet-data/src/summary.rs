@@ -120,15 +120,15 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
     Ok(s)
 }
 
-/// Mean, median and maximum of a sample.
-pub fn stats(v: &[f64]) -> (f64, f64, f64) {
+/// Mean, median, minimum and maximum of a sample.
+pub fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
     if v.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
+        return (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
     }
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     let mean = s.iter().sum::<f64>() / s.len() as f64;
-    (mean, s[s.len() / 2], s[s.len() - 1])
+    (mean, s[s.len() / 2], s[0], s[s.len() - 1])
 }
 
 impl Summary {
@@ -146,12 +146,13 @@ impl Summary {
             let _ = writeln!(o, "  {name:<32} {c:>6}");
         }
         let row = |o: &mut String, label: &str, v: &[f64], scale: f64, unit: &str| {
-            let (mean, med, max) = stats(v);
+            let (mean, med, min, max) = stats(v);
             let _ = writeln!(
                 o,
-                "  {label:<26} mean {:>9.3} {unit}  median {:>9.3} {unit}  max {:>9.3} {unit}",
+                "  {label:<26} mean {:>8.3}  median {:>8.3}  min {:>8.3}  max {:>8.3}  {unit}",
                 mean * scale,
                 med * scale,
+                min * scale,
                 max * scale
             );
         };
@@ -175,7 +176,7 @@ impl Summary {
             100.0 * slipped as f64 / self.tosses.max(1) as f64
         );
         let _ = writeln!(o, "flight:");
-        row(&mut o, "recorded length", &self.flight_s, 1.0, "s ");
+        row(&mut o, "recorded length", &self.flight_s, 1.0, "s");
         row(
             &mut o,
             "release CoM speed",
