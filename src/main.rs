@@ -81,6 +81,21 @@ enum Cmd {
     },
     /// Print the default simulator configuration as TOML (a starting point for --config).
     Config,
+    /// Score a predictor on a dataset split: rooted ADE and FDE (paper Sec. IV-A).
+    Eval {
+        /// Dataset directory.
+        #[arg(long)]
+        data: PathBuf,
+        /// Split: test, val, train or all (default 70/20/10 split).
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// Physics baseline to score: ballistic (end-effector release state, constant velocity).
+        #[arg(long, default_value = "ballistic")]
+        baseline: String,
+        /// Also write the per-toss errors and the summary as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -261,6 +276,12 @@ fn run(cli: Cli) -> Result<()> {
             cmd: BenchCmd::Sim { n, reps, threads },
         } => bench_sim(&cli.objects, n, reps, threads)?,
         Cmd::Config => print!("{}", toml::to_string_pretty(&SimConfig::default())?),
+        Cmd::Eval {
+            data,
+            split,
+            baseline,
+            json,
+        } => eval(&data, &split, &baseline, json.as_deref())?,
     }
     Ok(())
 }
@@ -315,5 +336,62 @@ fn bench_sim(
         "median on {threads} threads: {rate:.1} tosses/s (simulation + files), grasp sampling {g:.2} s; 20,000 O_s tosses ≈ {:.1} min",
         (20_000.0 / rate + g) / 60.0
     );
+    Ok(())
+}
+
+fn parse_split(s: &str) -> Result<tossnet_data::loader::Subset> {
+    use tossnet_data::loader::Subset;
+    Ok(match s {
+        "test" => Subset::Test,
+        "val" => Subset::Val(None),
+        "train" => Subset::Train(None),
+        "all" => Subset::All,
+        _ => bail!("--split: unknown split '{s}': expected test, val, train or all"),
+    })
+}
+
+fn eval(
+    data: &std::path::Path,
+    split: &str,
+    baseline: &str,
+    json: Option<&std::path::Path>,
+) -> Result<()> {
+    use tossnet_model::metrics::summarize;
+    let subset = parse_split(split)?;
+    if baseline != "ballistic" {
+        bail!("--baseline: unknown baseline '{baseline}': expected ballistic");
+    }
+    let d = tossnet_data::loader::TossData::load(data, subset)?;
+    let errors = tossnet_model::baseline::evaluate_ballistic(&d);
+    let s = summarize(&errors);
+    println!(
+        "{} {} split ({} tosses), {baseline} baseline",
+        d.manifest.preset.name(),
+        split,
+        s.n
+    );
+    println!("| metric | ADE | FDE |\n|---|---|---|");
+    println!(
+        "| position [m] | {:.3e} ({:.3e}) | {:.3e} ({:.3e}) |",
+        s.mean.ade_pos_m, s.std.ade_pos_m, s.mean.fde_pos_m, s.std.fde_pos_m
+    );
+    println!(
+        "| orientation, rotation-vector L2 [rad] | {:.3e} ({:.3e}) | {:.3e} ({:.3e}) |",
+        s.mean.ade_rotvec_rad, s.std.ade_rotvec_rad, s.mean.fde_rotvec_rad, s.std.fde_rotvec_rad
+    );
+    println!(
+        "| orientation, geodesic [rad] | {:.3e} ({:.3e}) | {:.3e} ({:.3e}) |",
+        s.mean.ade_geodesic_rad,
+        s.std.ade_geodesic_rad,
+        s.mean.fde_geodesic_rad,
+        s.std.fde_geodesic_rad
+    );
+    if let Some(path) = json {
+        let v = serde_json::json!({ "dataset": data, "split": split, "predictor": baseline, "summary": s, "per_toss": errors });
+        let tmp = path.with_extension("json.tmp");
+        std::fs::write(&tmp, serde_json::to_vec_pretty(&v)?)
+            .with_context(|| format!("{}: cannot write", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! numpy opens directly, with a JSON manifest, deterministic splits and summaries.
 
 pub mod dataset;
+pub mod loader;
 pub mod npz;
 pub mod shard;
 pub mod splits;

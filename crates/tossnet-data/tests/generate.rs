@@ -149,6 +149,49 @@ fn shards_hold_exactly_the_documented_arrays() {
             assert!((tp[i * 180 + k] - expect).abs() < 1e-12);
         }
     }
+    // The loader returns the same rows, by global toss index, for any subset.
+    use tossnet_data::loader::{Subset, TossData};
+    let all = TossData::load(&d, Subset::All).unwrap();
+    assert_eq!(all.indices, [0, 1, 2]);
+    assert_eq!(all.column("traj_pos").row_shape, [60, 3]);
+    let first: Vec<f32> = tp[..180].iter().map(|&x| x as f32).collect();
+    assert_eq!(all.column("traj_pos").row(0), first.as_slice());
+    assert_eq!(all.sync_t_s.len(), 101);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn loader_splits_partition_the_dataset() {
+    use tossnet_data::loader::{Subset, TossData};
+    let d = tmp("loader");
+    run(&opts(&d, Preset::Ms, 10), 2);
+    let (tr, va, te) = (
+        TossData::load(&d, Subset::Train(None)).unwrap(),
+        TossData::load(&d, Subset::Val(None)).unwrap(),
+        TossData::load(&d, Subset::Test).unwrap(),
+    );
+    assert_eq!((tr.len(), va.len(), te.len()), (7, 2, 1));
+    let mut all: Vec<usize> = tr
+        .indices
+        .iter()
+        .chain(&va.indices)
+        .chain(&te.indices)
+        .copied()
+        .collect();
+    all.sort_unstable();
+    assert_eq!(all, (0..10).collect::<Vec<_>>());
+    let full = TossData::load(&d, Subset::All).unwrap();
+    let i = te.indices[0];
+    assert_eq!(
+        te.column("ft_wrench").row(0),
+        full.column("ft_wrench").row(i)
+    );
+    // A truncated shard is reported with its file name.
+    let shard = d.join("shard_00001.npz");
+    let bytes = std::fs::read(&shard).unwrap();
+    std::fs::write(&shard, &bytes[..100]).unwrap();
+    let e = TossData::load(&d, Subset::All).unwrap_err().to_string();
+    assert!(e.contains("shard_00001.npz"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }
 
