@@ -4,4 +4,5 @@
 //! physics guesses every learned model must beat.
 
 pub mod baseline;
+pub mod features;
 pub mod metrics;
