@@ -7,9 +7,12 @@
 //! streams are asynchronous. The synchronized stream c concatenates pose, twist and wrench on the
 //! common clock. Streams are reduced to ~100 Hz: every 5th robot sample; F/T block means of 10.
 //!
-//! Targets, per waypoint: the CoM displacement from the end-effector position at release (the
-//! last robot sample extrapolated to t = 0) and the rotation vector of the mock frame's rotation
-//! since release. Both are re-expressed as the paper's absolute p_j and o_j for scoring.
+//! Targets, per waypoint, are residuals over the ballistic guess from the end-effector release
+//! state (the last robot sample extrapolated to t = 0; `baseline::ballistic`), which the network
+//! can compute from its own inputs: the CoM position minus the ballistic position, and the
+//! rotation vector of R^r_b'(t_j)·R_ball(t_j)ᵀ. A zero output is the ballistic guess, so the
+//! network learns only what proprioception adds (grasp offset, CoM, slip, tumbling). Outputs are
+//! re-expressed as the paper's absolute p_j and o_j for scoring.
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -56,8 +59,8 @@ pub struct Features {
     pub target: Vec<f32>,
     /// Valid waypoints `[n, tw]`.
     pub valid: Vec<bool>,
-    /// Release reference per toss: end-effector position at t = 0 and orientation (w, x, y, z).
-    pub reference: Vec<([f64; 3], [f64; 4])>,
+    /// Release reference per toss: the end-effector state extrapolated to t = 0.
+    pub reference: Vec<Reference>,
 }
 
 fn rot6(q: &UnitQuaternion<f64>) -> [f64; 6] {
@@ -82,20 +85,43 @@ fn quat(p: &[f32]) -> UnitQuaternion<f64> {
     ))
 }
 
+/// End-effector state at release estimated from the last robot sample (constant twist).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference {
+    /// Position at t = 0.
+    pub position: Vector3<f64>,
+    /// Orientation at t = 0.
+    pub orientation: UnitQuaternion<f64>,
+    /// Linear velocity.
+    pub velocity: Vector3<f64>,
+    /// Angular velocity.
+    pub angular_velocity: Vector3<f64>,
+}
+
+impl Reference {
+    /// Ballistic guess at time t after release: position and rotation of the mock frame.
+    pub fn ballistic(&self, t: f64) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        (
+            self.position + self.velocity * t + tossnet_sim::math::gravity_world() * (0.5 * t * t),
+            UnitQuaternion::from_scaled_axis(self.angular_velocity * t) * self.orientation,
+        )
+    }
+}
+
 /// Release reference from the last robot sample, extrapolated to t = 0 at constant twist.
-pub fn release_reference(
-    robot_t: &[f32],
-    robot_pose: &[f32],
-    robot_twist: &[f32],
-) -> ([f64; 3], [f64; 4]) {
+pub fn release_reference(robot_t: &[f32], robot_pose: &[f32], robot_twist: &[f32]) -> Reference {
     let k = robot_t.len() - 1;
     let p = &robot_pose[7 * k..7 * k + 7];
     let tw = &robot_twist[6 * k..6 * k + 6];
     let dt = -(robot_t[k] as f64);
-    let pos = [0, 1, 2].map(|i| p[i] as f64 + tw[i] as f64 * dt);
+    let v = Vector3::new(tw[0] as f64, tw[1] as f64, tw[2] as f64);
     let w = Vector3::new(tw[3] as f64, tw[4] as f64, tw[5] as f64);
-    let q = UnitQuaternion::from_scaled_axis(w * dt) * quat(p);
-    (pos, [q.w, q.i, q.j, q.k])
+    Reference {
+        position: Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) + v * dt,
+        orientation: UnitQuaternion::from_scaled_axis(w * dt) * quat(p),
+        velocity: v,
+        angular_velocity: w,
+    }
 }
 
 /// Which part of the recorded window the model sees.
@@ -177,15 +203,18 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
                 .extend(rot6(&quat(&s[..7])).iter().map(|&x| x as f32));
             f.sync.extend_from_slice(&s[7..19]);
         }
-        let (p_ref, q_ref) = release_reference(t, pose, twist);
-        f.reference.push((p_ref, q_ref));
+        let r = release_reference(t, pose, twist);
+        f.reference.push(r);
         let tp = data.column("traj_pos").row(i);
-        let td = data.column("traj_delta_rotvec").row(i);
+        let to = data.column("traj_rotvec").row(i);
         for j in 0..tw {
-            for d in 0..3 {
-                f.target.push((tp[3 * j + d] as f64 - p_ref[d]) as f32);
-            }
-            f.target.extend_from_slice(&td[3 * j..3 * j + 3]);
+            let (pb, qb) = r.ballistic(data.traj_t_s[j] as f64);
+            let v =
+                |a: &[f32]| Vector3::new(a[3 * j] as f64, a[3 * j + 1] as f64, a[3 * j + 2] as f64);
+            let dp = v(tp) - pb;
+            let dq = (UnitQuaternion::from_scaled_axis(v(to)) * qb.inverse()).scaled_axis();
+            f.target
+                .extend(dp.iter().chain(dq.iter()).map(|&x| x as f32));
         }
         f.valid
             .extend(data.column("traj_valid").row(i).iter().map(|&v| v > 0.5));
@@ -193,19 +222,16 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
     Ok(f)
 }
 
-/// Turn a predicted output row `[tw, OUT_DIM]` into the paper's (p_j, o_j) in the robot frame.
-pub fn to_trajectory(
-    out: &[f32],
-    reference: &([f64; 3], [f64; 4]),
-) -> Vec<(Vector3<f64>, Vector3<f64>)> {
-    let (p, q) = reference;
-    let r0 = UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]));
-    let mut prev = r0.scaled_axis();
+/// Turn a predicted output row `[tw, OUT_DIM]` at times `t_s` into the paper's (p_j, o_j).
+pub fn to_trajectory(out: &[f32], t_s: &[f32], r: &Reference) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    let mut prev = r.orientation.scaled_axis();
     out.chunks_exact(OUT_DIM)
-        .map(|o| {
-            let pos = Vector3::new(p[0] + o[0] as f64, p[1] + o[1] as f64, p[2] + o[2] as f64);
-            let delta = Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
-            prev = rotvec_continuous(&(UnitQuaternion::from_scaled_axis(delta) * r0), &prev);
+        .zip(t_s)
+        .map(|(o, &t)| {
+            let (pb, qb) = r.ballistic(t as f64);
+            let pos = pb + Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+            let res = Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
+            prev = rotvec_continuous(&(UnitQuaternion::from_scaled_axis(res) * qb), &prev);
             (pos, prev)
         })
         .collect()
@@ -288,25 +314,29 @@ mod tests {
     }
 
     #[test]
-    fn trajectory_reconstruction_inverts_the_targets() {
-        // A target row built from a known trajectory maps back to it.
+    fn zero_residual_is_the_ballistic_guess() {
         let r0 = UnitQuaternion::from_euler_angles(2.5, -0.4, 1.0);
-        let reference = ([0.4, 0.0, 0.3], [r0.w, r0.i, r0.j, r0.k]);
-        let w = Vector3::new(0.0, 8.0, 3.0);
-        let mut out = Vec::new();
-        let mut truth = Vec::new();
+        let r = Reference {
+            position: Vector3::new(0.4, 0.0, 0.3),
+            orientation: r0,
+            velocity: Vector3::new(1.0, 0.0, 2.0),
+            angular_velocity: Vector3::new(0.0, 8.0, 3.0),
+        };
+        let t: Vec<f32> = (1..=60).map(|j| 0.01 * j as f32).collect();
+        let traj = to_trajectory(&vec![0.0; 60 * OUT_DIM], &t, &r);
         let mut prev = r0.scaled_axis();
-        for j in 1..=60 {
-            let t = 0.01 * j as f64;
-            let p = Vector3::new(0.4 + t, 0.0, 0.3 - 4.9 * t * t);
-            out.extend([(p.x - 0.4) as f32, p.y as f32, (p.z - 0.3) as f32]);
-            out.extend((w * t).iter().map(|&x| x as f32));
-            prev = rotvec_continuous(&(UnitQuaternion::from_scaled_axis(w * t) * r0), &prev);
-            truth.push((p, prev));
-        }
-        let traj = to_trajectory(&out, &reference);
-        for (a, b) in traj.iter().zip(&truth) {
-            assert!((a.0 - b.0).norm() < 1e-6 && (a.1 - b.1).norm() < 1e-5);
+        for (j, (p, o)) in traj.iter().enumerate() {
+            let s = t[j] as f64;
+            let expect = Vector3::new(0.4 + s, 0.0, 0.3 + 2.0 * s - 0.5 * 9.80665 * s * s);
+            assert!((p - expect).norm() < 1e-6);
+            prev = rotvec_continuous(
+                &(UnitQuaternion::from_scaled_axis(r.angular_velocity * s) * r0),
+                &prev,
+            );
+            assert!(
+                (o - prev).norm() < 1e-9,
+                "continuous through π at waypoint {j}"
+            );
         }
     }
 }

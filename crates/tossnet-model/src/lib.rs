@@ -1,8 +1,14 @@
-//! tossnet-model: trajectory predictors and the paper's metrics (Sec. IV-A).
+//! tossnet-model: TossNet and its variants (Sec. III-C), training (Sec. III-D), inference,
+//! and the paper's metrics (Sec. IV-A).
 //!
-//! `metrics` implements rooted ADE and FDE for positions and orientations; `baseline` holds the
-//! physics guesses every learned model must beat.
+//! `features` turns dataset rows into network inputs and targets, `model` is the network,
+//! `training` the loss, optimizer and run directory, `inference` loads a run and predicts,
+//! `metrics` computes rooted ADE/FDE, and `baseline` holds the physics guess every learned model
+//! must beat. The backend (burn's `flex` CPU backend) is chosen in `training` and `inference`.
 
 pub mod baseline;
 pub mod features;
+pub mod inference;
 pub mod metrics;
+pub mod model;
+pub mod training;

@@ -32,7 +32,7 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
     for i in 0..f.n {
         let row = &f.target[i * f.tw * OUT_DIM..(i + 1) * f.tw * OUT_DIM];
         let (t, _) = truth(&data, i);
-        let back = to_trajectory(row, &f.reference[i]);
+        let back = to_trajectory(row, &data.traj_t_s, &f.reference[i]);
         for (a, b) in back.iter().zip(&t) {
             assert!((a.0 - b.0).norm() < 1e-5, "position");
             // The release orientation is estimated from the last (noisy) robot sample.

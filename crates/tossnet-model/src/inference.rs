@@ -1,0 +1,121 @@
+//! Using a trained run: load it, predict trajectories, score them with the paper's metrics.
+
+use crate::baseline::{truth, Trajectory};
+use crate::features::{build, to_trajectory, InputWindow, OUT_DIM};
+use crate::metrics::{toss_errors, TossErrors};
+use crate::model::TossNet;
+use crate::training::{
+    batch, load_weights, prepare, ModelError, Normalization, RunFiles, TrainConfig,
+};
+use burn::prelude::*;
+use std::path::Path;
+use tossnet_data::loader::{Subset, TossData};
+
+/// A trained run ready for inference (CPU, f32).
+pub struct TrainedRun {
+    /// Training configuration (architecture, window, …).
+    pub config: TrainConfig,
+    /// Input/target normalization.
+    pub normalization: Normalization,
+    /// The network.
+    pub model: TossNet,
+    /// Device.
+    pub device: Device,
+}
+
+impl TrainedRun {
+    /// Load `RUN/config.json`, `RUN/normalization.json` and the best checkpoint.
+    pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
+        let files = RunFiles {
+            dir: run_dir.to_path_buf(),
+        };
+        let config = TrainConfig::load(files.config())
+            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.config().display())))?;
+        let text = std::fs::read_to_string(files.normalization())
+            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.normalization().display())))?;
+        let normalization: Normalization = serde_json::from_str(&text)
+            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.normalization().display())))?;
+        let mods = config.model.variant.modalities();
+        if normalization.inputs.len() != mods.len()
+            || normalization
+                .inputs
+                .iter()
+                .zip(mods)
+                .any(|(n, m)| n.mean.len() != m.dim())
+            || normalization.target.mean.len() != OUT_DIM
+        {
+            return Err(ModelError::Msg(format!(
+                "{}: normalization does not match the model variant in config.json",
+                files.normalization().display()
+            )));
+        }
+        let device = Device::flex();
+        let mut model_cfg = config.model.clone();
+        model_cfg.waypoints = normalization.waypoints;
+        let mut model = model_cfg.init(&device);
+        load_weights(&mut model, &files.best())?;
+        Ok(Self {
+            config,
+            normalization,
+            model,
+            device,
+        })
+    }
+
+    /// Predicted (p_j, o_j) trajectories for every toss of `data`.
+    pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
+        let f = build(
+            data,
+            InputWindow {
+                window_s: self.config.window_s,
+            },
+        )
+        .map_err(ModelError::Msg)?;
+        if f.tw != self.normalization.waypoints {
+            return Err(ModelError::Msg(format!(
+                "{}: trajectories have {} waypoints, the model predicts {}",
+                data.dir.display(),
+                f.tw,
+                self.normalization.waypoints
+            )));
+        }
+        let mut model_cfg = self.config.model.clone();
+        model_cfg.waypoints = f.tw;
+        let p = prepare(f, &model_cfg, &self.normalization);
+        let rows: Vec<usize> = (0..p.features.n).collect();
+        let mut out = Vec::with_capacity(rows.len());
+        for chunk in rows.chunks(256) {
+            let (x, _, _) = batch(&p, chunk, &self.device);
+            let mut y: Vec<f32> = self
+                .model
+                .forward(x)
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| ModelError::Msg(format!("{e:?}")))?;
+            self.normalization.target.invert(&mut y);
+            let l = p.features.tw * OUT_DIM;
+            for (k, &r) in chunk.iter().enumerate() {
+                out.push(to_trajectory(
+                    &y[k * l..(k + 1) * l],
+                    &data.traj_t_s,
+                    &p.features.reference[r],
+                ));
+            }
+        }
+        Ok(out)
+    }
+
+    /// Per-toss errors on `subset` of the dataset in `data_dir`.
+    pub fn evaluate(&self, data_dir: &Path, subset: Subset) -> Result<Vec<TossErrors>, ModelError> {
+        let data = TossData::load(data_dir, subset)?;
+        let pred = self.predict(&data)?;
+        Ok(pred
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let (t, valid) = truth(&data, i);
+                toss_errors(&t, p, &valid)
+            })
+            .collect())
+    }
+}

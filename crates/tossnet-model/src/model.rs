@@ -1,0 +1,186 @@
+//! TossNet (paper Sec. III-C, Fig. 9): single-modal LSTM encoders, multimodal fusion, and an
+//! autoregressive LSTM decoder of the mock-frame trajectory.
+//!
+//! e = tanh(W_fuse [e_x, e_ẋ, e_f(, e_c)] + b)           (Eq. 1, multimodal fusion)
+//! h_j = LSTM_dec([e, ŷ_{j−1}], h_{j−1}),  ŷ_j = W_out h_j  (Eq. 2, autoregressive decoder)
+//!
+//! Variants: TossNet (x, ẋ, f), syn-TossNet (+ the synchronized stream c, cascaded fusion =
+//! per-timestep concatenation), r-TossNet (x, ẋ) and ft-TossNet (f).
+
+use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig, LstmState};
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// One proprioceptive input stream.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Modality {
+    /// End-effector pose x.
+    Pose,
+    /// End-effector velocity ẋ.
+    Twist,
+    /// Wrist force/torque f.
+    Ft,
+    /// Synchronized multimodal stream c.
+    Sync,
+}
+
+impl Modality {
+    /// Features per sample.
+    pub fn dim(&self) -> usize {
+        use crate::features::*;
+        match self {
+            Modality::Pose => POSE_DIM,
+            Modality::Twist => TWIST_DIM,
+            Modality::Ft => FT_DIM,
+            Modality::Sync => SYNC_DIM,
+        }
+    }
+}
+
+/// The model variants of the paper (Tables V–VIII).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Variant {
+    /// Asynchronous TossNet: x, ẋ, f.
+    #[serde(rename = "tossnet")]
+    TossNet,
+    /// syn-TossNet: x, ẋ, f and the synchronized stream.
+    #[serde(rename = "syn-tossnet")]
+    SynTossNet,
+    /// r-TossNet: robot motion only.
+    #[serde(rename = "r-tossnet")]
+    RTossNet,
+    /// ft-TossNet: F/T only.
+    #[serde(rename = "ft-tossnet")]
+    FtTossNet,
+}
+
+impl Variant {
+    /// Parse a CLI name.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "tossnet" => Ok(Self::TossNet),
+            "syn-tossnet" => Ok(Self::SynTossNet),
+            "r-tossnet" => Ok(Self::RTossNet),
+            "ft-tossnet" => Ok(Self::FtTossNet),
+            _ => Err(format!(
+                "unknown model '{s}': expected tossnet, syn-tossnet, r-tossnet or ft-tossnet"
+            )),
+        }
+    }
+    /// CLI name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::TossNet => "tossnet",
+            Self::SynTossNet => "syn-tossnet",
+            Self::RTossNet => "r-tossnet",
+            Self::FtTossNet => "ft-tossnet",
+        }
+    }
+    /// Encoded modalities, in input order.
+    pub fn modalities(&self) -> &'static [Modality] {
+        use Modality::*;
+        match self {
+            Self::TossNet => &[Pose, Twist, Ft],
+            Self::SynTossNet => &[Pose, Twist, Ft, Sync],
+            Self::RTossNet => &[Pose, Twist],
+            Self::FtTossNet => &[Ft],
+        }
+    }
+}
+
+/// Architecture hyperparameters.
+#[derive(Config, Debug, PartialEq)]
+pub struct TossNetConfig {
+    /// Which variant.
+    pub variant: Variant,
+    /// Hidden size of each encoder LSTM.
+    #[config(default = 128)]
+    pub encoder_hidden: usize,
+    /// Width of the fused toss embedding e.
+    #[config(default = 128)]
+    pub embedding: usize,
+    /// Hidden size of the decoder LSTM.
+    #[config(default = 128)]
+    pub decoder_hidden: usize,
+    /// Waypoints to generate (n).
+    #[config(default = 60)]
+    pub waypoints: usize,
+}
+
+/// The network.
+#[derive(Module, Debug)]
+pub struct TossNet {
+    encoders: Vec<Lstm>,
+    fusion: Linear,
+    decoder: Lstm,
+    head: Linear,
+    decoder_hidden: usize,
+    waypoints: usize,
+}
+
+/// Output values per waypoint.
+pub const OUT: usize = crate::features::OUT_DIM;
+
+impl TossNetConfig {
+    /// Build with random weights on `device`.
+    pub fn init(&self, device: &Device) -> TossNet {
+        let mods = self.variant.modalities();
+        TossNet {
+            encoders: mods
+                .iter()
+                .map(|m| LstmConfig::new(m.dim(), self.encoder_hidden, true).init(device))
+                .collect(),
+            fusion: LinearConfig::new(self.encoder_hidden * mods.len(), self.embedding)
+                .init(device),
+            decoder: LstmConfig::new(self.embedding + OUT, self.decoder_hidden, true).init(device),
+            head: LinearConfig::new(self.decoder_hidden, OUT).init(device),
+            decoder_hidden: self.decoder_hidden,
+            waypoints: self.waypoints,
+        }
+    }
+}
+
+impl TossNet {
+    /// Encoder `k` over a whole `[B, T, F]` stream from a zero state: its final state.
+    pub fn encode(&self, k: usize, x: Tensor<3>) -> LstmState<2> {
+        self.encoders[k].forward(x, None).1
+    }
+
+    /// Encoder `k` advanced by one `[B, F]` sample from `state` (streaming, Algorithm 1).
+    pub fn encode_step(&self, k: usize, x: Tensor<2>, state: Option<LstmState<2>>) -> LstmState<2> {
+        self.encoders[k].forward(x.unsqueeze_dim::<3>(1), state).1
+    }
+
+    /// Multimodal fusion of the encoders' final hidden states into e `[B, E]`.
+    pub fn fuse(&self, finals: Vec<Tensor<2>>) -> Tensor<2> {
+        self.fusion.forward(Tensor::cat(finals, 1)).tanh()
+    }
+
+    /// Autoregressive decoder: n waypoints `[B, n, 6]` (normalized) from e.
+    pub fn decode(&self, e: Tensor<2>) -> Tensor<3> {
+        let [b, _] = e.dims();
+        let device = e.device();
+        let mut state = LstmState::initial([b, self.decoder_hidden], &device);
+        let mut prev = Tensor::<2>::zeros([b, OUT], &device);
+        let mut outs = Vec::with_capacity(self.waypoints);
+        for _ in 0..self.waypoints {
+            let x = Tensor::cat(vec![e.clone(), prev], 1).unsqueeze_dim::<3>(1);
+            let (_, s) = self.decoder.forward(x, Some(state));
+            let y = self.head.forward(s.hidden.clone());
+            state = s;
+            prev = y.clone();
+            outs.push(y);
+        }
+        Tensor::stack(outs, 1)
+    }
+
+    /// Batched forward pass over one `[B, T_k, F_k]` tensor per modality.
+    pub fn forward(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
+        let finals = inputs
+            .into_iter()
+            .enumerate()
+            .map(|(k, x)| self.encode(k, x).hidden)
+            .collect();
+        self.decode(self.fuse(finals))
+    }
+}

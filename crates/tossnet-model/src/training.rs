@@ -1,0 +1,403 @@
+//! Training (paper Sec. III-D): the weighted L2 loss of Eq. (4), Adam, early stopping on the
+//! validation split, best checkpoint kept, resumable runs.
+
+use crate::features::{build, Features, InputWindow, Normalizer, OUT_DIM};
+use crate::model::{Modality, TossNet, TossNetConfig};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_sim::rng::Rng;
+
+/// Every training hyperparameter.
+#[derive(Config, Debug)]
+pub struct TrainConfig {
+    /// The network.
+    pub model: TossNetConfig,
+    /// Input window before release [s] (Table IX: 0.1, 0.5, 1.0).
+    #[config(default = 1.0)]
+    pub window_s: f64,
+    /// Position loss weight w_p (Eq. 4).
+    #[config(default = 1.0)]
+    pub w_p: f64,
+    /// Orientation loss weight w_o (Eq. 4).
+    #[config(default = 1.0)]
+    pub w_o: f64,
+    /// Adam learning rate.
+    #[config(default = 1e-3)]
+    pub learning_rate: f64,
+    /// Mini-batch size.
+    #[config(default = 64)]
+    pub batch_size: usize,
+    /// Maximum epochs.
+    #[config(default = 30)]
+    pub epochs: usize,
+    /// Epochs without validation improvement before stopping.
+    #[config(default = 5)]
+    pub patience: usize,
+    /// Seed of initialization and batch order.
+    #[config(default = 0)]
+    pub seed: u64,
+    /// Cross-validation fold (None: the default 70/20/10 split).
+    #[config(default = "None")]
+    pub fold: Option<usize>,
+}
+
+/// Input and target normalization, fitted on the training split and saved with the model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Normalization {
+    /// One normalizer per encoded modality, in the variant's order.
+    pub inputs: Vec<Normalizer>,
+    /// Targets, one mean/std per output (3 position + 3 rotation residuals), shared by all
+    /// waypoints so the loss keeps Eq. (4)'s weighting along the trajectory.
+    pub target: Normalizer,
+    /// Waypoints the model predicts.
+    pub waypoints: usize,
+}
+
+/// Per-epoch record.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EpochLog {
+    /// Epoch (1-based).
+    pub epoch: usize,
+    /// Mean training loss.
+    pub train_loss: f64,
+    /// Validation loss.
+    pub val_loss: f64,
+    /// Wall time of the epoch [s].
+    pub seconds: f64,
+}
+
+/// Resumable training state (`state.json`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Epochs completed.
+    pub epochs_done: usize,
+    /// Best validation loss so far.
+    pub best_val: Option<f64>,
+    /// Epoch of the best checkpoint.
+    pub best_epoch: usize,
+    /// Epochs since the last improvement.
+    pub stale: usize,
+    /// History.
+    pub log: Vec<EpochLog>,
+    /// Set once early stopping or the epoch limit ended training.
+    pub finished: bool,
+}
+
+/// Errors of training and inference, naming the file or field.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// Data problem.
+    #[error(transparent)]
+    Data(#[from] tossnet_data::DataError),
+    /// Anything else, already one line.
+    #[error("{0}")]
+    Msg(String),
+}
+
+fn msg(e: impl std::fmt::Display) -> ModelError {
+    ModelError::Msg(e.to_string())
+}
+
+/// The modality slices of features, by modality.
+pub fn modality_data(f: &Features, m: Modality) -> (&[f32], usize) {
+    match m {
+        Modality::Pose => (&f.pose, f.tx),
+        Modality::Twist => (&f.twist, f.tx),
+        Modality::Ft => (&f.ft, f.tf),
+        Modality::Sync => (&f.sync, f.tc),
+    }
+}
+
+impl Normalization {
+    /// Fit on training features.
+    pub fn fit(f: &Features, cfg: &TossNetConfig) -> Self {
+        Self {
+            inputs: cfg
+                .variant
+                .modalities()
+                .iter()
+                .map(|m| Normalizer::fit(modality_data(f, *m).0, m.dim()))
+                .collect(),
+            target: Normalizer::fit(&f.target, OUT_DIM),
+            waypoints: f.tw,
+        }
+    }
+}
+
+/// Normalized, model-ready arrays of a split.
+pub struct Prepared {
+    /// Raw features (with the release references).
+    pub features: Features,
+    /// Normalized inputs, one per modality.
+    pub inputs: Vec<(Vec<f32>, usize, usize)>,
+    /// Normalized targets `[n, tw, 6]`.
+    pub target: Vec<f32>,
+}
+
+/// Normalize `f` for `cfg`'s modalities.
+pub fn prepare(f: Features, cfg: &TossNetConfig, norm: &Normalization) -> Prepared {
+    let inputs = cfg
+        .variant
+        .modalities()
+        .iter()
+        .zip(&norm.inputs)
+        .map(|(m, n)| {
+            let (d, t) = modality_data(&f, *m);
+            let mut d = d.to_vec();
+            n.apply(&mut d);
+            (d, t, m.dim())
+        })
+        .collect();
+    let mut target = f.target.clone();
+    norm.target.apply(&mut target);
+    Prepared {
+        features: f,
+        inputs,
+        target,
+    }
+}
+
+/// Tensors of the rows `rows` of `p` on `device`: inputs, targets, valid mask `[B, n, 1]`.
+pub fn batch(
+    p: &Prepared,
+    rows: &[usize],
+    device: &Device,
+) -> (Vec<Tensor<3>>, Tensor<3>, Tensor<3>) {
+    let b = rows.len();
+    let inputs = p
+        .inputs
+        .iter()
+        .map(|(d, t, dim)| {
+            let l = t * dim;
+            let mut v = Vec::with_capacity(b * l);
+            for &r in rows {
+                v.extend_from_slice(&d[r * l..(r + 1) * l]);
+            }
+            Tensor::<3>::from_data(TensorData::new(v, [b, *t, *dim]), device)
+        })
+        .collect();
+    let tw = p.features.tw;
+    let l = tw * OUT_DIM;
+    let mut y = Vec::with_capacity(b * l);
+    let mut mask = Vec::with_capacity(b * tw);
+    for &r in rows {
+        y.extend_from_slice(&p.target[r * l..(r + 1) * l]);
+        mask.extend(
+            p.features.valid[r * tw..(r + 1) * tw]
+                .iter()
+                .map(|&v| v as u8 as f32),
+        );
+    }
+    (
+        inputs,
+        Tensor::<3>::from_data(TensorData::new(y, [b, tw, OUT_DIM]), device),
+        Tensor::<3>::from_data(TensorData::new(mask, [b, tw, 1]), device),
+    )
+}
+
+/// Eq. (4) on normalized targets over valid waypoints:
+/// w_p Σ_j ‖p_j − p̂_j‖² / n + w_o Σ_j ‖o_j − ô_j‖² / n, averaged over the batch.
+pub fn loss(pred: Tensor<3>, y: Tensor<3>, mask: Tensor<3>, w_p: f64, w_o: f64) -> Tensor<1> {
+    let n = mask.clone().sum();
+    let se = (pred - y).powi_scalar(2) * mask;
+    let lp = se.clone().slice(s![.., .., 0..3]).sum() / n.clone();
+    let lo = se.slice(s![.., .., 3..6]).sum() / n;
+    lp.mul_scalar(w_p) + lo.mul_scalar(w_o)
+}
+
+/// Files of a run directory.
+pub struct RunFiles {
+    /// Directory.
+    pub dir: PathBuf,
+}
+
+impl RunFiles {
+    /// `RUN/config.json`.
+    pub fn config(&self) -> PathBuf {
+        self.dir.join("config.json")
+    }
+    /// `RUN/normalization.json`.
+    pub fn normalization(&self) -> PathBuf {
+        self.dir.join("normalization.json")
+    }
+    /// `RUN/model.safetensors`: the best checkpoint.
+    pub fn best(&self) -> PathBuf {
+        self.dir.join("model.safetensors")
+    }
+    /// `RUN/last.safetensors`: the latest epoch (for resuming).
+    pub fn last(&self) -> PathBuf {
+        self.dir.join("last.safetensors")
+    }
+    /// `RUN/state.json`.
+    pub fn state(&self) -> PathBuf {
+        self.dir.join("state.json")
+    }
+}
+
+fn write_json(path: &Path, v: &impl Serialize) -> Result<(), ModelError> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_vec_pretty(v).map_err(msg)?)
+        .map_err(|e| msg(format!("{}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, path).map_err(|e| msg(format!("{}: {e}", path.display())))
+}
+
+fn save_weights(model: &TossNet, path: &Path) -> Result<(), ModelError> {
+    let tmp = path.with_extension("safetensors.tmp");
+    let mut store = SafetensorsStore::from_file(&tmp).overwrite(true);
+    model
+        .save_into(&mut store)
+        .map_err(|e| msg(format!("{}: cannot save weights: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, path).map_err(|e| msg(format!("{}: {e}", path.display())))
+}
+
+/// Load weights into `model`; every tensor must be present and match.
+pub fn load_weights(model: &mut TossNet, path: &Path) -> Result<(), ModelError> {
+    if !path.exists() {
+        return Err(msg(format!("{}: no such checkpoint", path.display())));
+    }
+    let r = model
+        .load_from(&mut SafetensorsStore::from_file(path))
+        .map_err(|e| {
+            msg(format!(
+                "{}: corrupt or incompatible checkpoint: {e}",
+                path.display()
+            ))
+        })?;
+    if !r.missing.is_empty() || !r.errors.is_empty() {
+        return Err(msg(format!(
+            "{}: checkpoint does not match the config ({} tensors missing, {} mismatched{})",
+            path.display(),
+            r.missing.len(),
+            r.errors.len(),
+            r.errors
+                .first()
+                .map(|e| format!(": {e:?}"))
+                .unwrap_or_default()
+        )));
+    }
+    Ok(())
+}
+
+/// Mean loss of `model` (inference mode) over `p`.
+pub fn evaluate_loss(model: &TossNet, p: &Prepared, cfg: &TrainConfig, device: &Device) -> f64 {
+    let rows: Vec<usize> = (0..p.features.n).collect();
+    let (mut total, mut count) = (0.0, 0.0);
+    for chunk in rows.chunks(cfg.batch_size.max(1)) {
+        let (x, y, m) = batch(p, chunk, device);
+        let l = loss(model.forward(x), y, m, cfg.w_p, cfg.w_o).into_scalar::<f32>() as f64;
+        total += l * chunk.len() as f64;
+        count += chunk.len() as f64;
+    }
+    total / count.max(1.0)
+}
+
+/// Train (or resume) a run in `run_dir` on the dataset in `data_dir`.
+pub fn train(
+    data_dir: &Path,
+    run_dir: &Path,
+    cfg: &TrainConfig,
+    on_step: &mut dyn FnMut(usize, usize, f64),
+    on_epoch: &mut dyn FnMut(&EpochLog),
+) -> Result<TrainState, ModelError> {
+    let files = RunFiles {
+        dir: run_dir.to_path_buf(),
+    };
+    std::fs::create_dir_all(run_dir).map_err(|e| msg(format!("{}: {e}", run_dir.display())))?;
+    let mut state = TrainState::default();
+    if files.config().exists() {
+        let old = TrainConfig::load(files.config())
+            .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
+        if format!("{old:?}") != format!("{cfg:?}") {
+            return Err(msg(format!(
+                "{}: run was started with another configuration; choose a new --out",
+                files.config().display()
+            )));
+        }
+        if files.state().exists() {
+            let text = std::fs::read_to_string(files.state()).map_err(msg)?;
+            state = serde_json::from_str(&text)
+                .map_err(|e| msg(format!("{}: {e}", files.state().display())))?;
+        }
+    }
+    if state.finished {
+        return Ok(state);
+    }
+    let win = InputWindow {
+        window_s: cfg.window_s,
+    };
+    let train_data = TossData::load(data_dir, Subset::Train(cfg.fold))?;
+    let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
+    let mut model_cfg = cfg.model.clone();
+    model_cfg.waypoints = train_data.traj_t_s.len();
+    let ftr = build(&train_data, win).map_err(msg)?;
+    let fva = build(&val_data, win).map_err(msg)?;
+    drop((train_data, val_data));
+    let norm = Normalization::fit(&ftr, &model_cfg);
+    let train_p = prepare(ftr, &model_cfg, &norm);
+    let val_p = prepare(fva, &model_cfg, &norm);
+    cfg.save(files.config())
+        .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
+    write_json(&files.normalization(), &norm)?;
+
+    let plain = Device::flex();
+    let device = plain.clone().autodiff();
+    device.seed(cfg.seed);
+    let mut model = model_cfg.init(&device);
+    if state.epochs_done > 0 {
+        load_weights(&mut model, &files.last())?;
+    }
+    // Adam moments restart on resume (only weights are checkpointed).
+    let mut optim = AdamConfig::new().init();
+    let n = train_p.features.n;
+    let steps = n.div_ceil(cfg.batch_size.max(1));
+    for epoch in state.epochs_done + 1..=cfg.epochs {
+        let t0 = std::time::Instant::now();
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut rng = Rng::derive(cfg.seed, epoch as u64);
+        for i in (1..n).rev() {
+            order.swap(i, rng.below(i + 1));
+        }
+        let mut sum = 0.0;
+        for (s, rows) in order.chunks(cfg.batch_size.max(1)).enumerate() {
+            let (x, y, m) = batch(&train_p, rows, &device);
+            let l = loss(model.forward(x), y, m, cfg.w_p, cfg.w_o);
+            let lv = l.clone().into_scalar::<f32>() as f64;
+            let grads = GradientsParams::from_grads(l.backward(), &model);
+            model = optim.step(cfg.learning_rate, model, grads);
+            sum += lv * rows.len() as f64;
+            on_step(s + 1, steps, lv);
+        }
+        let val = evaluate_loss(&model.valid(), &val_p, cfg, &plain);
+        let log = EpochLog {
+            epoch,
+            train_loss: sum / n as f64,
+            val_loss: val,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        on_epoch(&log);
+        state.log.push(log);
+        state.epochs_done = epoch;
+        let improved = state.best_val.is_none_or(|b| val < b);
+        if improved {
+            state.best_val = Some(val);
+            state.best_epoch = epoch;
+            state.stale = 0;
+            save_weights(&model.valid(), &files.best())?;
+        } else {
+            state.stale += 1;
+        }
+        save_weights(&model.valid(), &files.last())?;
+        state.finished = state.stale >= cfg.patience || epoch == cfg.epochs;
+        write_json(&files.state(), &state)?;
+        if state.finished {
+            break;
+        }
+    }
+    state.finished = true;
+    write_json(&files.state(), &state)?;
+    Ok(state)
+}

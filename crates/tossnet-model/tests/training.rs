@@ -1,0 +1,117 @@
+//! TossNet end to end on a tiny dataset and a tiny model: training lowers the loss, the trained
+//! model beats the ballistic guess on held-out tosses, runs reload to identical predictions, and
+//! broken runs give clear errors.
+
+use std::path::PathBuf;
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_model::baseline::evaluate_ballistic;
+use tossnet_model::inference::TrainedRun;
+use tossnet_model::metrics::summarize;
+use tossnet_model::model::{TossNetConfig, Variant};
+use tossnet_model::training::{train, TrainConfig};
+use tossnet_sim::object::ObjectLibrary;
+use tossnet_sim::SimConfig;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tossnet-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn tiny(variant: Variant, epochs: usize) -> TrainConfig {
+    TrainConfig::new(
+        TossNetConfig::new(variant)
+            .with_encoder_hidden(24)
+            .with_embedding(24)
+            .with_decoder_hidden(24),
+    )
+    .with_window_s(0.2)
+    .with_batch_size(16)
+    .with_epochs(epochs)
+    .with_patience(epochs)
+    .with_learning_rate(5e-3)
+}
+
+#[test]
+fn train_beats_ballistic_and_reloads_identically() {
+    let data = tmp("data");
+    let mut sim = SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    let o = GenerateOptions {
+        preset: Preset::Ms,
+        n: 160,
+        seed: 3,
+        out: data.clone(),
+        shard_size: 80,
+        sim,
+        library: ObjectLibrary::builtin(),
+    };
+    generate(&o, &|| {}).unwrap();
+    let run = tmp("run");
+    let cfg = tiny(Variant::TossNet, 40);
+    let state = train(&data, &run, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
+    let first = state.log.first().unwrap().train_loss;
+    let best = state.best_val.unwrap();
+    eprintln!(
+        "train loss {first:.4} → {:.4}; best val {best:.4}",
+        state.log.last().unwrap().train_loss
+    );
+    assert!(
+        state.log.last().unwrap().train_loss < 0.5 * first,
+        "training did not lower the loss"
+    );
+
+    let trained = TrainedRun::load(&run).unwrap();
+    let errs = summarize(&trained.evaluate(&data, Subset::Test).unwrap());
+    let test = TossData::load(&data, Subset::Test).unwrap();
+    let ball = summarize(&evaluate_ballistic(&test));
+    eprintln!(
+        "test ADE: model {:.4} m / {:.4} rad, ballistic {:.4} m / {:.4} rad",
+        errs.mean.ade_pos_m,
+        errs.mean.ade_geodesic_rad,
+        ball.mean.ade_pos_m,
+        ball.mean.ade_geodesic_rad
+    );
+    assert!(
+        errs.mean.ade_pos_m < ball.mean.ade_pos_m,
+        "model does not beat the ballistic guess"
+    );
+
+    // Save → load gives identical predictions.
+    let again = TrainedRun::load(&run).unwrap();
+    assert_eq!(
+        trained.predict(&test).unwrap(),
+        again.predict(&test).unwrap()
+    );
+
+    // A finished run resumes as finished; another config into the same run is refused.
+    let e = train(
+        &data,
+        &run,
+        &tiny(Variant::RTossNet, 40),
+        &mut |_, _, _| {},
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("config.json"), "{e}");
+
+    // Corrupt checkpoint and mismatched config give clear errors naming the file.
+    let ck = run.join("model.safetensors");
+    let bytes = std::fs::read(&ck).unwrap();
+    std::fs::write(&ck, &bytes[..bytes.len() / 3]).unwrap();
+    let e = TrainedRun::load(&run).err().unwrap().to_string();
+    assert!(e.contains("model.safetensors"), "{e}");
+    std::fs::write(&ck, &bytes).unwrap();
+    let cfg_path = run.join("config.json");
+    let text = std::fs::read_to_string(&cfg_path).unwrap();
+    std::fs::write(
+        &cfg_path,
+        text.replace("\"encoder_hidden\": 24", "\"encoder_hidden\": 32"),
+    )
+    .unwrap();
+    let e = TrainedRun::load(&run).err().unwrap().to_string();
+    assert!(e.contains("model.safetensors"), "{e}");
+    let _ = std::fs::remove_dir_all(&data);
+    let _ = std::fs::remove_dir_all(&run);
+}
