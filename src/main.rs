@@ -81,7 +81,31 @@ enum Cmd {
     },
     /// Print the default simulator configuration as TOML (a starting point for --config).
     Config,
-    /// Score a predictor on a dataset split: rooted ADE and FDE (paper Sec. IV-A).
+    /// Train a model (TossNet and its variants) on a dataset; resumes an interrupted run.
+    Train {
+        /// Dataset directory.
+        #[arg(long)]
+        data: PathBuf,
+        /// tossnet, syn-tossnet, r-tossnet or ft-tossnet.
+        #[arg(long, default_value = "tossnet")]
+        model: String,
+        /// Run directory (config, normalization, checkpoints, log).
+        #[arg(long)]
+        out: PathBuf,
+        /// Training configuration (JSON as written to RUN/config.json); flags override it.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Maximum epochs.
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Input window before release [s].
+        #[arg(long)]
+        window: Option<f64>,
+        /// Cross-validation fold 0..4 (default: the 70/20/10 split).
+        #[arg(long)]
+        fold: Option<usize>,
+    },
+    /// Score a trained run or a physics baseline on a dataset split: rooted ADE and FDE.
     Eval {
         /// Dataset directory.
         #[arg(long)]
@@ -89,7 +113,10 @@ enum Cmd {
         /// Split: test, val, train or all (default 70/20/10 split).
         #[arg(long, default_value = "test")]
         split: String,
-        /// Physics baseline to score: ballistic (end-effector release state, constant velocity).
+        /// Trained run directory (from `tossnet train`).
+        #[arg(long)]
+        run: Option<PathBuf>,
+        /// Physics baseline to score when no --run is given: ballistic.
         #[arg(long, default_value = "ballistic")]
         baseline: String,
         /// Also write the per-toss errors and the summary as JSON here.
@@ -279,9 +306,19 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Eval {
             data,
             split,
+            run,
             baseline,
             json,
-        } => eval(&data, &split, &baseline, json.as_deref())?,
+        } => eval(&data, &split, run.as_deref(), &baseline, json.as_deref())?,
+        Cmd::Train {
+            data,
+            model,
+            out,
+            config,
+            epochs,
+            window,
+            fold,
+        } => train_cmd(&data, &model, &out, config.as_deref(), epochs, window, fold)?,
     }
     Ok(())
 }
@@ -353,21 +390,33 @@ fn parse_split(s: &str) -> Result<tossnet_data::loader::Subset> {
 fn eval(
     data: &std::path::Path,
     split: &str,
+    run: Option<&std::path::Path>,
     baseline: &str,
     json: Option<&std::path::Path>,
 ) -> Result<()> {
     use tossnet_model::metrics::summarize;
     let subset = parse_split(split)?;
-    if baseline != "ballistic" {
-        bail!("--baseline: unknown baseline '{baseline}': expected ballistic");
-    }
-    let d = tossnet_data::loader::TossData::load(data, subset)?;
-    let errors = tossnet_model::baseline::evaluate_ballistic(&d);
+    let (errors, predictor) = match run {
+        Some(r) => {
+            let trained = tossnet_model::inference::TrainedRun::load(r)?;
+            let name = format!("{} ({})", trained.config.model.variant.name(), r.display());
+            (trained.evaluate(data, subset)?, name)
+        }
+        None => {
+            if baseline != "ballistic" {
+                bail!("--baseline: unknown baseline '{baseline}': expected ballistic");
+            }
+            let d = tossnet_data::loader::TossData::load(data, subset)?;
+            (
+                tossnet_model::baseline::evaluate_ballistic(&d),
+                format!("{baseline} baseline"),
+            )
+        }
+    };
     let s = summarize(&errors);
     println!(
-        "{} {} split ({} tosses), {baseline} baseline",
-        d.manifest.preset.name(),
-        split,
+        "{split} split of {} ({} tosses), {predictor}",
+        data.display(),
         s.n
     );
     println!("| metric | ADE | FDE |\n|---|---|---|");
@@ -387,11 +436,78 @@ fn eval(
         s.std.fde_geodesic_rad
     );
     if let Some(path) = json {
-        let v = serde_json::json!({ "dataset": data, "split": split, "predictor": baseline, "summary": s, "per_toss": errors });
+        let v = serde_json::json!({ "dataset": data, "split": split, "predictor": predictor, "summary": s, "per_toss": errors });
         let tmp = path.with_extension("json.tmp");
         std::fs::write(&tmp, serde_json::to_vec_pretty(&v)?)
             .with_context(|| format!("{}: cannot write", tmp.display()))?;
         std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
     }
+    Ok(())
+}
+
+fn train_cmd(
+    data: &std::path::Path,
+    model: &str,
+    out: &std::path::Path,
+    config: Option<&std::path::Path>,
+    epochs: Option<usize>,
+    window: Option<f64>,
+    fold: Option<usize>,
+) -> Result<()> {
+    use tossnet_model::model::{TossNetConfig, Variant};
+    use tossnet_model::training::{train, TrainConfig};
+    let variant = Variant::parse(model).map_err(|e| anyhow::anyhow!("--model: {e}"))?;
+    let mut cfg = match config {
+        Some(p) => TrainConfig::read(p)?,
+        None => TrainConfig::new(TossNetConfig::new(variant)),
+    };
+    cfg.model.variant = variant;
+    if let Some(e) = epochs {
+        cfg.epochs = e;
+    }
+    if let Some(w) = window {
+        cfg.window_s = w;
+    }
+    if let Some(f) = fold {
+        if f >= tossnet_data::splits::FOLDS {
+            bail!("--fold: {f} is not in 0..{}", tossnet_data::splits::FOLDS);
+        }
+        cfg.fold = Some(f);
+    }
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "epoch {prefix} [{bar:30}] {pos}/{len} steps, loss {msg} eta {eta}",
+        )?
+        .progress_chars("=> "),
+    );
+    let epoch_no = std::cell::Cell::new(1);
+    let state = train(
+        data,
+        out,
+        &cfg,
+        &mut |step, steps, loss| {
+            bar.set_length(steps as u64);
+            bar.set_position(step as u64);
+            bar.set_prefix(epoch_no.get().to_string());
+            bar.set_message(format!("{loss:.4}"));
+        },
+        &mut |log| {
+            bar.println(format!(
+                "epoch {:>3}: train {:.5}  val {:.5}  ({:.1} s)",
+                log.epoch, log.train_loss, log.val_loss, log.seconds
+            ));
+            epoch_no.set(log.epoch + 1);
+        },
+    )?;
+    bar.finish_and_clear();
+    println!(
+        "{}: best val loss {:.5} at epoch {} of {} → {}",
+        variant.name(),
+        state.best_val.unwrap_or(f64::NAN),
+        state.best_epoch,
+        state.epochs_done,
+        out.join("model.safetensors").display()
+    );
     Ok(())
 }

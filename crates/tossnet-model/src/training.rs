@@ -45,6 +45,13 @@ pub struct TrainConfig {
     pub fold: Option<usize>,
 }
 
+impl TrainConfig {
+    /// Read a configuration written by a previous run (`RUN/config.json`) or by hand.
+    pub fn read(path: &Path) -> Result<Self, ModelError> {
+        Self::load(path).map_err(|e| msg(format!("{}: {e}", path.display())))
+    }
+}
+
 /// Input and target normalization, fitted on the training split and saved with the model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Normalization {
