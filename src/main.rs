@@ -493,10 +493,16 @@ fn train_cmd(
             bar.set_message(format!("{loss:.4}"));
         },
         &mut |log| {
-            bar.println(format!(
+            let line = format!(
                 "epoch {:>3}: train {:.5}  val {:.5}  ({:.1} s)",
                 log.epoch, log.train_loss, log.val_loss, log.seconds
-            ));
+            );
+            // A hidden bar (output not a terminal) drops println; logs still need the line.
+            if bar.is_hidden() {
+                eprintln!("{line}");
+            } else {
+                bar.println(line);
+            }
             epoch_no.set(log.epoch + 1);
         },
     )?;
