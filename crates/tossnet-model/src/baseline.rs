@@ -4,47 +4,24 @@
 //! sample extrapolated to release at constant velocity — and to fly ballistically while turning
 //! at the end-effector's angular velocity. It ignores the grasp offset, the CoM and slip.
 
+use crate::features::{release_reference, to_trajectory, OUT_DIM};
 use crate::metrics::{toss_errors, TossErrors};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use tossnet_data::loader::TossData;
-use tossnet_sim::math::{gravity_world, rotvec_continuous};
 
 /// A predicted trajectory: (position, mock-frame rotation vector) per waypoint.
 pub type Trajectory = Vec<(Vector3<f64>, Vector3<f64>)>;
 
-/// The constant-velocity ballistic guess from the end-effector release state.
+/// The constant-velocity ballistic guess from the end-effector release state: TossNet's
+/// output with a zero residual (see `features`).
 pub fn ballistic(
     robot_t_s: &[f32],
     robot_pose: &[f32],
     robot_twist: &[f32],
     traj_t_s: &[f32],
 ) -> Trajectory {
-    let k = robot_t_s.len() - 1;
-    let pose = &robot_pose[7 * k..7 * k + 7];
-    let tw = &robot_twist[6 * k..6 * k + 6];
-    let f = |x: &[f32]| Vector3::new(x[0] as f64, x[1] as f64, x[2] as f64);
-    let (p, v, w) = (f(&pose[..3]), f(&tw[..3]), f(&tw[3..]));
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(
-        pose[3] as f64,
-        pose[4] as f64,
-        pose[5] as f64,
-        pose[6] as f64,
-    ));
-    // Extrapolate the last sample (at t_k ≤ 0) to the release instant t = 0.
-    let dt = -(robot_t_s[k] as f64);
-    let p0 = p + v * dt;
-    let r0 = UnitQuaternion::from_scaled_axis(w * dt) * q;
-    let mut prev = r0.scaled_axis();
-    traj_t_s
-        .iter()
-        .map(|&t| {
-            let t = t as f64;
-            let pos = p0 + v * t + gravity_world() * (0.5 * t * t);
-            let r = UnitQuaternion::from_scaled_axis(w * t) * r0;
-            prev = rotvec_continuous(&r, &prev);
-            (pos, prev)
-        })
-        .collect()
+    let r = release_reference(robot_t_s, robot_pose, robot_twist);
+    to_trajectory(&vec![0.0; traj_t_s.len() * OUT_DIM], traj_t_s, &r)
 }
 
 /// True trajectory and valid mask of toss row `i` of `data`.
