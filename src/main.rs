@@ -27,7 +27,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Simulate a small O_s dataset, train a small TossNet on it and score it against the
+    /// Simulate a small dataset (M_s by default), train a small TossNet on it and score it against the
     /// ballistic baseline (the main job on defaults).
     Demo {
         /// Output directory.
@@ -36,6 +36,10 @@ enum Cmd {
         /// Tosses.
         #[arg(long, default_value_t = 300)]
         n: usize,
+        /// Preset to simulate: M_s (one cuboid, one grasp: learnable from a few hundred tosses),
+        /// G_s, O_s or unseen.
+        #[arg(long, default_value = "M_s")]
+        preset: String,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -239,9 +243,15 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
-        Cmd::Demo { out, n, threads } => {
+        Cmd::Demo {
+            out,
+            n,
+            preset,
+            threads,
+        } => {
+            let preset = Preset::parse(&preset).map_err(anyhow::Error::msg)?;
             let opts = GenerateOptions {
-                preset: Preset::Os,
+                preset,
                 n,
                 seed: 0,
                 out: out.clone(),
@@ -250,7 +260,8 @@ fn run(cli: Cli) -> Result<()> {
                 library: library(&cli.objects)?,
             };
             println!(
-                "tossnet demo: simulating {n} O_s tosses into {}",
+                "tossnet demo: simulating {n} {} tosses into {}",
+                preset.name(),
                 out.display()
             );
             let secs = run_generate(&opts, threads, false)?;
