@@ -127,6 +127,9 @@ enum Cmd {
         /// Also write the per-toss errors and the summary as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Also write the per-toss errors as CSV here.
+        #[arg(long)]
+        csv: Option<PathBuf>,
     },
 }
 
@@ -322,7 +325,15 @@ fn run(cli: Cli) -> Result<()> {
             run,
             baseline,
             json,
-        } => eval(&data, &split, run.as_deref(), &baseline, json.as_deref())?,
+            csv,
+        } => eval(
+            &data,
+            &split,
+            run.as_deref(),
+            &baseline,
+            json.as_deref(),
+            csv.as_deref(),
+        )?,
         Cmd::Train {
             data,
             model,
@@ -406,6 +417,7 @@ fn eval(
     run: Option<&std::path::Path>,
     baseline: &str,
     json: Option<&std::path::Path>,
+    csv: Option<&std::path::Path>,
 ) -> Result<()> {
     use tossnet_model::metrics::summarize;
     let subset = parse_split(split)?;
@@ -453,6 +465,29 @@ fn eval(
         let tmp = path.with_extension("json.tmp");
         std::fs::write(&tmp, serde_json::to_vec_pretty(&v)?)
             .with_context(|| format!("{}: cannot write", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if let Some(path) = csv {
+        let mut text = String::from(
+            "toss,ade_pos_m,fde_pos_m,ade_rotvec_rad,fde_rotvec_rad,ade_geodesic_rad,fde_geodesic_rad\n",
+        );
+        // Rows are the split's tosses in ascending global index (the loader's order).
+        let m = tossnet_data::Manifest::load(data)?;
+        let mut idx = subset.indices(m.n_tosses, m.seed);
+        idx.sort_unstable();
+        for (i, e) in idx.iter().zip(&errors) {
+            text += &format!(
+                "{i},{},{},{},{},{},{}\n",
+                e.ade_pos_m,
+                e.fde_pos_m,
+                e.ade_rotvec_rad,
+                e.fde_rotvec_rad,
+                e.ade_geodesic_rad,
+                e.fde_geodesic_rad
+            );
+        }
+        let tmp = path.with_extension("csv.tmp");
+        std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
         std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
     }
     Ok(())
