@@ -462,10 +462,7 @@ fn eval(
     );
     if let Some(path) = json {
         let v = serde_json::json!({ "dataset": data, "split": split, "predictor": predictor, "summary": s, "per_toss": errors });
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, serde_json::to_vec_pretty(&v)?)
-            .with_context(|| format!("{}: cannot write", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+        tossnet_data::dataset::write_atomic(path, &serde_json::to_vec_pretty(&v)?)?;
     }
     if let Some(path) = csv {
         let mut text = String::from(
@@ -486,9 +483,7 @@ fn eval(
                 e.fde_geodesic_rad
             );
         }
-        let tmp = path.with_extension("csv.tmp");
-        std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+        tossnet_data::dataset::write_atomic(path, text.as_bytes())?;
     }
     Ok(())
 }

@@ -246,10 +246,10 @@ impl RunFiles {
 }
 
 fn write_json(path: &Path, v: &impl Serialize) -> Result<(), ModelError> {
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(v).map_err(msg)?)
-        .map_err(|e| msg(format!("{}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, path).map_err(|e| msg(format!("{}: {e}", path.display())))
+    Ok(tossnet_data::dataset::write_atomic(
+        path,
+        &serde_json::to_vec_pretty(v).map_err(msg)?,
+    )?)
 }
 
 fn save_weights(model: &TossNet, path: &Path) -> Result<(), ModelError> {

@@ -9,7 +9,7 @@
 //! rather than opening the fingers, which could strike the object again.
 
 use crate::config::GraspConfig;
-use crate::object::ObjectSpec;
+use crate::object::{to_rapier_pose, ObjectSpec};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
@@ -50,15 +50,6 @@ pub struct InHandSim {
     /// The gripper's last two positions (for its acceleration by finite differences).
     history: [Vector; 2],
     dt_s: f32,
-}
-
-pub(crate) fn to_pose(p: &Isometry3<f64>) -> Pose {
-    let t = p.translation.vector;
-    let q = p.rotation.quaternion();
-    Pose::from_parts(
-        Vector::new(t.x as f32, t.y as f32, t.z as f32),
-        Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
-    )
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -113,7 +104,7 @@ impl InHandSim {
         );
         let gripper = world.insert_body(
             RigidBodyBuilder::kinematic_position_based()
-                .pose(to_pose(gripper_pose_world))
+                .pose(to_rapier_pose(gripper_pose_world))
                 .can_sleep(false),
         );
         let groups = |g: Group, f: Group| InteractionGroups::new(g, f, InteractionTestMode::And);
@@ -133,7 +124,7 @@ impl InHandSim {
         let finger_inertia = fm / 12.0 * (4.0 * (px * px + pz * pz));
         let finger = world.insert_body(
             RigidBodyBuilder::dynamic()
-                .pose(to_pose(&finger_pose))
+                .pose(to_rapier_pose(&finger_pose))
                 .gravity_scale(0.0)
                 .can_sleep(false)
                 .additional_mass_properties(MassProperties::new(
@@ -176,7 +167,7 @@ impl InHandSim {
         let object_pose = gripper_pose_world * grasp.object_in_gripper;
         let obj = world.insert_body(
             RigidBodyBuilder::dynamic()
-                .pose(to_pose(&object_pose))
+                .pose(to_rapier_pose(&object_pose))
                 .can_sleep(false)
                 .gyroscopic_forces_enabled(true)
                 .additional_mass_properties(mprops),
@@ -200,14 +191,14 @@ impl InHandSim {
             finger,
             grip_force_n: grip_force_n as f32,
             finger_mass_kg: fm,
-            history: [to_pose(gripper_pose_world).translation; 2],
+            history: [to_rapier_pose(gripper_pose_world).translation; 2],
             dt_s: cfg.dt_s as f32,
         }
     }
 
     /// Advance one physics step with the gripper moving to `next_gripper_pose_world`.
     pub fn step(&mut self, next_gripper_pose_world: &Isometry3<f64>) {
-        let next = to_pose(next_gripper_pose_world);
+        let next = to_rapier_pose(next_gripper_pose_world);
         self.world.bodies[self.gripper].set_next_kinematic_position(next);
         let closing = next.rotation * Vector::Y;
         let [p0, p1] = self.history;

@@ -5,8 +5,9 @@
 //! normals lie inside the friction cone, neither pad nor the palm penetrates the object, and a
 //! rapier simulation shows the object held still under gravity in two gripper orientations.
 
-use super::in_hand::{to_pose, Grasp, InHandSim};
+use super::in_hand::{Grasp, InHandSim};
 use crate::config::GraspConfig;
+use crate::object::to_rapier_pose;
 use crate::object::ObjectSpec;
 use crate::rng::Rng;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -204,9 +205,9 @@ fn collides(
             Vector3::new(0.0, 0.0, -(cfg.palm_offset_m + palm_depth)),
         ),
     ];
-    let obj_pose = to_pose(&Isometry3::identity());
+    let obj_pose = to_rapier_pose(&Isometry3::identity());
     boxes.iter().any(|(b, off)| {
-        let pose = to_pose(&(gripper_in_object * Translation3::from(*off)));
+        let pose = to_rapier_pose(&(gripper_in_object * Translation3::from(*off)));
         intersection_test(&obj_pose, shape.as_ref(), &pose, b.as_ref())
             .map(|r| r.intersecting)
             .unwrap_or(true)
