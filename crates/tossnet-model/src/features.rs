@@ -5,7 +5,12 @@
 //! quaternions or the ±π wrap of rotation vectors — plus the sample's time stamp), velocity ẋ
 //! (twist + time stamp) and F/T f (wrench + time stamp). Time stamps are inputs because the
 //! streams are asynchronous. The synchronized stream c concatenates pose, twist and wrench on the
-//! common clock. Streams are reduced to ~100 Hz: every 5th robot sample; F/T block means of 10.
+//! common clock. Every stream is reduced to one step per 10 ms bin on a grid anchored at the
+//! release (bin b holds time stamps t with round(−t / 10 ms) = b, b = 0 … round(window / 10 ms)):
+//! the last robot (or synchronized) sample of each bin, the mean of each bin's F/T samples (an
+//! anti-aliasing box filter). An empty bin repeats the previous step (zero-order hold). The rule
+//! depends only on time stamps, so the streaming predictor (`realtime`) applies it sample by
+//! sample and reproduces these batched features exactly.
 //!
 //! Targets, per waypoint, are residuals over the ballistic guess from the end-effector release
 //! state (the last robot sample extrapolated to t = 0; `baseline::ballistic`), which the network
@@ -29,10 +34,216 @@ pub const FT_DIM: usize = 7;
 pub const SYNC_DIM: usize = 21;
 /// Outputs per waypoint: displacement 3 + rotation vector 3.
 pub const OUT_DIM: usize = 6;
-/// Robot samples are kept every this many (500 Hz → 100 Hz).
-pub const ROBOT_STRIDE: usize = 5;
-/// F/T samples are averaged in blocks of this many (1 kHz → 100 Hz).
-pub const FT_BLOCK: usize = 10;
+/// Width of one input step (the 100 Hz grid), seconds.
+pub const BIN_S: f64 = 0.01;
+/// Largest raw sample handled by a [`Binner`] (the synchronized row has 19 values).
+pub const MAX_RAW: usize = 19;
+
+/// The bin of a time stamp relative to release (≥ 0 before release).
+pub fn bin_of(t_s: f32) -> i64 {
+    (-(t_s as f64) / BIN_S).round() as i64
+}
+
+/// Steps per stream for an input window: bins round(window / 10 ms) … 0.
+pub fn steps_for(window_s: f64) -> usize {
+    (window_s / BIN_S).round() as usize + 1
+}
+
+/// Why a raw sample was not accepted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SampleError {
+    /// A value or the time stamp is NaN or infinite.
+    NonFinite,
+    /// The time stamp is after the release (t > 0).
+    AfterRelease,
+    /// The time stamp is not later than the previous accepted one (out of order or duplicate).
+    NotIncreasing,
+    /// Wrong number of values for the stream.
+    WrongLength,
+    /// The orientation quaternion is far from unit length (|q| outside [0.9, 1.1]).
+    BadQuaternion,
+}
+
+impl std::fmt::Display for SampleError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::NonFinite => "NaN or infinite value",
+            Self::AfterRelease => "time stamp after release (t > 0)",
+            Self::NotIncreasing => "time stamp not later than the previous sample",
+            Self::WrongLength => "wrong number of values",
+            Self::BadQuaternion => "orientation quaternion is not unit length",
+        })
+    }
+}
+
+/// Check a raw sample: `dim` finite values, a finite time stamp t ≤ 0 later than `last_t`.
+pub fn validate(t_s: f32, values: &[f32], dim: usize, last_t: f32) -> Result<(), SampleError> {
+    if values.len() != dim {
+        return Err(SampleError::WrongLength);
+    }
+    if !t_s.is_finite() || values.iter().any(|v| !v.is_finite()) {
+        return Err(SampleError::NonFinite);
+    }
+    if t_s > 0.0 {
+        return Err(SampleError::AfterRelease);
+    }
+    if t_s <= last_t {
+        return Err(SampleError::NotIncreasing);
+    }
+    Ok(())
+}
+
+/// Check the quaternion (w x y z) of a pose: near unit length, so normalizing it is harmless.
+pub fn validate_quat(q: &[f32]) -> Result<(), SampleError> {
+    let n2: f32 = q.iter().map(|x| x * x).sum();
+    if (0.81..=1.21).contains(&n2) {
+        Ok(())
+    } else {
+        Err(SampleError::BadQuaternion)
+    }
+}
+
+/// How a bin summarizes its samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BinMode {
+    /// The last sample of the bin (robot and synchronized streams).
+    Last,
+    /// The mean of the bin's samples and time stamps (F/T).
+    Mean,
+}
+
+/// Reduces one raw stream to one step per 10 ms bin, sample by sample, without allocating.
+#[derive(Clone, Debug)]
+pub struct Binner {
+    mode: BinMode,
+    dim: usize,
+    oldest_bin: i64,
+    current: Option<i64>,
+    acc: [f32; MAX_RAW],
+    t_acc: f32,
+    count: u32,
+    held: [f32; MAX_RAW],
+    held_t: f32,
+    last_t: f32,
+    steps: usize,
+}
+
+impl Binner {
+    /// A binner for samples of `dim` values over the last `window_s` seconds.
+    pub fn new(mode: BinMode, dim: usize, window_s: f64) -> Self {
+        assert!(dim <= MAX_RAW);
+        Self {
+            mode,
+            dim,
+            oldest_bin: steps_for(window_s) as i64 - 1,
+            current: None,
+            acc: [0.0; MAX_RAW],
+            t_acc: 0.0,
+            count: 0,
+            held: [0.0; MAX_RAW],
+            held_t: 0.0,
+            last_t: f32::NEG_INFINITY,
+            steps: 0,
+        }
+    }
+
+    /// Forget all samples (start a new toss).
+    pub fn reset(&mut self) {
+        self.current = None;
+        self.last_t = f32::NEG_INFINITY;
+        self.steps = 0;
+    }
+
+    /// Steps emitted so far.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Close the current bin: emit its summary, then hold it through empty bins down to `to`.
+    fn close(&mut self, to: i64, emit: &mut impl FnMut(&[f32], f32)) {
+        let Some(b) = self.current else { return };
+        if self.mode == BinMode::Mean {
+            let n = self.count as f32;
+            for d in 0..self.dim {
+                self.held[d] = self.acc[d] / n;
+            }
+            self.held_t = self.t_acc / n;
+        }
+        for _ in to..b {
+            emit(&self.held[..self.dim], self.held_t);
+            self.steps += 1;
+        }
+        self.current = None;
+    }
+
+    /// Add a sample; `emit(values, t)` receives every completed step.
+    pub fn push(
+        &mut self,
+        t_s: f32,
+        values: &[f32],
+        emit: &mut impl FnMut(&[f32], f32),
+    ) -> Result<(), SampleError> {
+        validate(t_s, values, self.dim, self.last_t)?;
+        self.last_t = t_s;
+        let b = bin_of(t_s);
+        if b > self.oldest_bin {
+            return Ok(());
+        }
+        if self.current.is_some_and(|c| c != b) {
+            self.close(b, emit);
+        }
+        if self.current.is_none() {
+            self.current = Some(b);
+            self.acc = [0.0; MAX_RAW];
+            self.t_acc = 0.0;
+            self.count = 0;
+        }
+        match self.mode {
+            BinMode::Last => {
+                self.held[..self.dim].copy_from_slice(values);
+                self.held_t = t_s;
+            }
+            BinMode::Mean => {
+                for (a, v) in self.acc.iter_mut().zip(values) {
+                    *a += v;
+                }
+                self.t_acc += t_s;
+                self.count += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// At release: emit the last bin and hold it down to bin 0.
+    pub fn finish(&mut self, emit: &mut impl FnMut(&[f32], f32)) {
+        // Bin −1 is the first after release, so the hold fills bins … 0.
+        self.close(-1, emit);
+    }
+}
+
+/// Pose features of a raw pose sample (x y z qw qx qy qz) at time t.
+pub fn pose_features(p: &[f32], t: f32, out: &mut [f32]) {
+    out[..3].copy_from_slice(&p[..3]);
+    for (o, r) in out[3..9].iter_mut().zip(rot6(&quat(p))) {
+        *o = r as f32;
+    }
+    out[9] = t;
+}
+
+/// Synchronized features of a raw sync row (pose 7, twist 6, wrench 6).
+pub fn sync_features(s: &[f32], out: &mut [f32]) {
+    out[..3].copy_from_slice(&s[..3]);
+    for (o, r) in out[3..9].iter_mut().zip(rot6(&quat(&s[..7]))) {
+        *o = r as f32;
+    }
+    out[9..21].copy_from_slice(&s[7..19]);
+}
+
+/// Value-and-time features (twist, F/T): the values followed by t.
+pub fn timed_features(v: &[f32], t: f32, out: &mut [f32]) {
+    out[..v.len()].copy_from_slice(v);
+    out[v.len()] = t;
+}
 
 /// Network-ready arrays for a set of tosses (row-major, f32).
 #[derive(Clone, Debug, Default)]
@@ -111,16 +322,25 @@ impl Reference {
 /// Release reference from the last robot sample, extrapolated to t = 0 at constant twist.
 pub fn release_reference(robot_t: &[f32], robot_pose: &[f32], robot_twist: &[f32]) -> Reference {
     let k = robot_t.len() - 1;
-    let p = &robot_pose[7 * k..7 * k + 7];
-    let tw = &robot_twist[6 * k..6 * k + 6];
-    let dt = -(robot_t[k] as f64);
-    let v = Vector3::new(tw[0] as f64, tw[1] as f64, tw[2] as f64);
-    let w = Vector3::new(tw[3] as f64, tw[4] as f64, tw[5] as f64);
-    Reference {
-        position: Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) + v * dt,
-        orientation: UnitQuaternion::from_scaled_axis(w * dt) * quat(p),
-        velocity: v,
-        angular_velocity: w,
+    Reference::extrapolate(
+        robot_t[k],
+        &robot_pose[7 * k..7 * k + 7],
+        &robot_twist[6 * k..6 * k + 6],
+    )
+}
+
+impl Reference {
+    /// The last pose (x y z qw qx qy qz) and twist, sampled at `t_s`, carried to t = 0.
+    pub fn extrapolate(t_s: f32, p: &[f32], tw: &[f32]) -> Self {
+        let dt = -(t_s as f64);
+        let v = Vector3::new(tw[0] as f64, tw[1] as f64, tw[2] as f64);
+        let w = Vector3::new(tw[3] as f64, tw[4] as f64, tw[5] as f64);
+        Reference {
+            position: Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) + v * dt,
+            orientation: UnitQuaternion::from_scaled_axis(w * dt) * quat(p),
+            velocity: v,
+            angular_velocity: w,
+        }
     }
 }
 
@@ -142,16 +362,8 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
         ));
     }
     let rt = data.column("robot_t_s");
-    let m1 = rt.row_shape[0];
-    let m3 = data.column("ft_t_s").row_shape[0];
-    let mc = data.sync_t_s.len();
-    let rate = data.manifest.sim_config.sensor.robot_rate_hz / ROBOT_STRIDE as f64;
-    let tx = ((win.window_s * rate).round() as usize + 1).min(m1.div_ceil(ROBOT_STRIDE));
-    let tf = ((win.window_s * data.manifest.sim_config.sensor.ft_rate_hz / FT_BLOCK as f64).round()
-        as usize)
-        .min(m3 / FT_BLOCK);
-    let tc = ((win.window_s * data.manifest.sim_config.sensor.sync_rate_hz).round() as usize + 1)
-        .min(mc);
+    let steps = steps_for(win.window_s);
+    let (tx, tf, tc) = (steps, steps, steps);
     let tw = data.traj_t_s.len();
     let n = data.len();
     let mut f = Features {
@@ -162,46 +374,76 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
         tw,
         ..Default::default()
     };
+    let mut buf = [0.0f32; SYNC_DIM];
     for i in 0..n {
         let (t, pose, twist) = (
             rt.row(i),
             data.column("robot_pose").row(i),
             data.column("robot_twist").row(i),
         );
-        // Robot stream: every ROBOT_STRIDE-th sample, ending at the last one.
-        for s in (0..tx).rev() {
-            let k = m1 - 1 - s * ROBOT_STRIDE;
-            let p = &pose[7 * k..7 * k + 7];
-            f.pose.extend(p[..3].iter().copied());
-            f.pose.extend(rot6(&quat(p)).iter().map(|&x| x as f32));
-            f.pose.push(t[k]);
-            f.twist.extend_from_slice(&twist[6 * k..6 * k + 6]);
-            f.twist.push(t[k]);
+        let bad = |what: &str, k: usize, e: SampleError| {
+            format!(
+                "{}: toss {}: {what} sample {k}: {e}",
+                data.dir.display(),
+                data.indices[i]
+            )
+        };
+        let short = |what: &str, got: usize| {
+            format!(
+                "{}: toss {}: {what} covers {got} of the {steps} 10 ms steps of a {} s window",
+                data.dir.display(),
+                data.indices[i],
+                win.window_s
+            )
+        };
+        // Pose and twist share the robot clock; each is binned on its own, like the predictor.
+        let mut bp = Binner::new(BinMode::Last, 7, win.window_s);
+        let mut bt = Binner::new(BinMode::Last, 6, win.window_s);
+        let mut emit_p = |v: &[f32], t: f32| {
+            pose_features(v, t, &mut buf[..POSE_DIM]);
+            f.pose.extend_from_slice(&buf[..POSE_DIM]);
+        };
+        for (k, &tk) in t.iter().enumerate() {
+            bp.push(tk, &pose[7 * k..7 * k + 7], &mut emit_p)
+                .map_err(|e| bad("robot", k, e))?;
         }
-        // F/T: block means ending at the last sample (an anti-aliasing box filter).
+        bp.finish(&mut emit_p);
+        let mut emit_t = |v: &[f32], t: f32| f.twist.extend(v.iter().copied().chain([t]));
+        for (k, &tk) in t.iter().enumerate() {
+            bt.push(tk, &twist[6 * k..6 * k + 6], &mut emit_t)
+                .map_err(|e| bad("robot", k, e))?;
+        }
+        bt.finish(&mut emit_t);
+        if bp.steps() != steps {
+            return Err(short("robot stream", bp.steps()));
+        }
         let (ft_t, ft) = (
             data.column("ft_t_s").row(i),
             data.column("ft_wrench").row(i),
         );
-        for b in (0..tf).rev() {
-            let end = m3 - b * FT_BLOCK;
-            let mut acc = [0.0f32; 7];
-            for k in end - FT_BLOCK..end {
-                for d in 0..6 {
-                    acc[d] += ft[6 * k + d];
-                }
-                acc[6] += ft_t[k];
-            }
-            f.ft.extend(acc.iter().map(|x| x / FT_BLOCK as f32));
+        let mut bf = Binner::new(BinMode::Mean, 6, win.window_s);
+        let mut emit_f = |v: &[f32], t: f32| f.ft.extend(v.iter().copied().chain([t]));
+        for (k, &tk) in ft_t.iter().enumerate() {
+            bf.push(tk, &ft[6 * k..6 * k + 6], &mut emit_f)
+                .map_err(|e| bad("F/T", k, e))?;
         }
-        // Synchronized stream: pose 7 → position 3 + rotation 6, then twist and wrench.
+        bf.finish(&mut emit_f);
+        if bf.steps() != steps {
+            return Err(short("F/T stream", bf.steps()));
+        }
         let sync = data.column("sync").row(i);
-        for k in mc - tc..mc {
-            let s = &sync[19 * k..19 * k + 19];
-            f.sync.extend_from_slice(&s[..3]);
-            f.sync
-                .extend(rot6(&quat(&s[..7])).iter().map(|&x| x as f32));
-            f.sync.extend_from_slice(&s[7..19]);
+        let mut bs = Binner::new(BinMode::Last, 19, win.window_s);
+        let mut emit_s = |v: &[f32], _t: f32| {
+            sync_features(v, &mut buf);
+            f.sync.extend_from_slice(&buf);
+        };
+        for (k, &tk) in data.sync_t_s.iter().enumerate() {
+            bs.push(tk, &sync[19 * k..19 * k + 19], &mut emit_s)
+                .map_err(|e| bad("synchronized", k, e))?;
+        }
+        bs.finish(&mut emit_s);
+        if bs.steps() != steps {
+            return Err(short("synchronized stream", bs.steps()));
         }
         let r = release_reference(t, pose, twist);
         f.reference.push(r);
@@ -224,17 +466,26 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
 
 /// Turn a predicted output row `[tw, OUT_DIM]` at times `t_s` into the paper's (p_j, o_j).
 pub fn to_trajectory(out: &[f32], t_s: &[f32], r: &Reference) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    let mut traj = vec![(Vector3::zeros(), Vector3::zeros()); t_s.len()];
+    to_trajectory_into(out, t_s, r, &mut traj);
+    traj
+}
+
+/// [`to_trajectory`] into a caller-owned buffer of `t_s.len()` waypoints (no allocation).
+pub fn to_trajectory_into(
+    out: &[f32],
+    t_s: &[f32],
+    r: &Reference,
+    traj: &mut [(Vector3<f64>, Vector3<f64>)],
+) {
     let mut prev = r.orientation.scaled_axis();
-    out.chunks_exact(OUT_DIM)
-        .zip(t_s)
-        .map(|(o, &t)| {
-            let (pb, qb) = r.ballistic(t as f64);
-            let pos = pb + Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
-            let res = Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
-            prev = rotvec_continuous(&(UnitQuaternion::from_scaled_axis(res) * qb), &prev);
-            (pos, prev)
-        })
-        .collect()
+    for ((o, &t), w) in out.chunks_exact(OUT_DIM).zip(t_s).zip(traj.iter_mut()) {
+        let (pb, qb) = r.ballistic(t as f64);
+        let pos = pb + Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+        let res = Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
+        prev = rotvec_continuous(&(UnitQuaternion::from_scaled_axis(res) * qb), &prev);
+        *w = (pos, prev);
+    }
 }
 
 /// Per-feature affine normalization: (x − mean) / std.
@@ -311,6 +562,54 @@ mod tests {
         }
         n.invert(&mut x);
         assert!(x.iter().zip(&data).all(|(a, b)| (a - b).abs() < 1e-4));
+    }
+
+    #[test]
+    fn binner_keeps_the_last_or_mean_per_10ms_bin_and_holds_gaps() {
+        // Window 0.04 s: bins 4 … 0. −46 ms is bin 5 (ignored), −38 ms bin 4, −32 and −31 ms
+        // bin 3, then a gap over bins 2 and 1, then −4 ms in bin 0.
+        let times = [-0.046f32, -0.038, -0.032, -0.031, -0.004];
+        for (mode, want) in [
+            (
+                BinMode::Last,
+                [
+                    [2.0, -0.038],
+                    [4.0, -0.031],
+                    [4.0, -0.031],
+                    [4.0, -0.031],
+                    [5.0, -0.004],
+                ],
+            ),
+            (
+                BinMode::Mean,
+                [
+                    [2.0, -0.038],
+                    [3.5, -0.0315],
+                    [3.5, -0.0315],
+                    [3.5, -0.0315],
+                    [5.0, -0.004],
+                ],
+            ),
+        ] {
+            let mut b = Binner::new(mode, 1, 0.04);
+            let mut got = Vec::new();
+            let mut emit = |v: &[f32], t: f32| got.push([v[0], t]);
+            for (k, &t) in times.iter().enumerate() {
+                b.push(t, &[k as f32 + 1.0], &mut emit).unwrap();
+            }
+            assert_eq!(
+                b.push(-0.004, &[0.0], &mut emit),
+                Err(SampleError::NotIncreasing)
+            );
+            b.finish(&mut emit);
+            assert_eq!(got.len(), 5, "{mode:?}");
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (g[0] - w[0]).abs() < 1e-6 && (g[1] - w[1]).abs() < 1e-7,
+                    "{mode:?}: {got:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //!
 //! `features` turns dataset rows into network inputs and targets, `model` is the network,
 //! `training` the loss, optimizer and run directory, `inference` loads a run and predicts,
-//! `metrics` computes rooted ADE/FDE, and `baseline` holds the physics guess every learned model
+//! `realtime` is the streaming, allocation-free predictor of Algorithm 1, `metrics` computes
+//! rooted ADE/FDE, and `baseline` holds the physics guess every learned model
 //! must beat. The backend (burn's `flex` CPU backend) is chosen in `training` and `inference`.
 
 pub mod baseline;
@@ -11,4 +12,5 @@ pub mod features;
 pub mod inference;
 pub mod metrics;
 pub mod model;
+pub mod realtime;
 pub mod training;

@@ -110,12 +110,12 @@ pub struct TossNetConfig {
 /// The network.
 #[derive(Module, Debug)]
 pub struct TossNet {
-    encoders: Vec<Lstm>,
-    fusion: Linear,
-    decoder: Lstm,
-    head: Linear,
-    decoder_hidden: usize,
-    waypoints: usize,
+    pub(crate) encoders: Vec<Lstm>,
+    pub(crate) fusion: Linear,
+    pub(crate) decoder: Lstm,
+    pub(crate) head: Linear,
+    pub(crate) decoder_hidden: usize,
+    pub(crate) waypoints: usize,
 }
 
 /// Output values per waypoint.

@@ -62,6 +62,9 @@ pub struct Normalization {
     pub target: Normalizer,
     /// Waypoints the model predicts.
     pub waypoints: usize,
+    /// Waypoint times after release [s].
+    #[serde(default)]
+    pub traj_t_s: Vec<f32>,
 }
 
 /// Per-epoch record.
@@ -121,7 +124,7 @@ pub fn modality_data(f: &Features, m: Modality) -> (&[f32], usize) {
 
 impl Normalization {
     /// Fit on training features.
-    pub fn fit(f: &Features, cfg: &TossNetConfig) -> Self {
+    pub fn fit(f: &Features, traj_t_s: &[f32], cfg: &TossNetConfig) -> Self {
         Self {
             inputs: cfg
                 .variant
@@ -131,6 +134,7 @@ impl Normalization {
                 .collect(),
             target: Normalizer::fit(&f.target, OUT_DIM),
             waypoints: f.tw,
+            traj_t_s: traj_t_s.to_vec(),
         }
     }
 }
@@ -342,8 +346,9 @@ pub fn train(
     model_cfg.waypoints = train_data.traj_t_s.len();
     let ftr = build(&train_data, win).map_err(msg)?;
     let fva = build(&val_data, win).map_err(msg)?;
+    let traj_t_s = train_data.traj_t_s.clone();
     drop((train_data, val_data));
-    let norm = Normalization::fit(&ftr, &model_cfg);
+    let norm = Normalization::fit(&ftr, &traj_t_s, &model_cfg);
     let train_p = prepare(ftr, &model_cfg, &norm);
     let val_p = prepare(fva, &model_cfg, &norm);
     cfg.save(files.config())

@@ -25,9 +25,9 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
     let f = build(&data, InputWindow { window_s: 1.0 }).unwrap();
-    assert_eq!((f.n, f.tx, f.tf, f.tc, f.tw), (4, 101, 100, 101, 60));
+    assert_eq!((f.n, f.tx, f.tf, f.tc, f.tw), (4, 101, 101, 101, 60));
     assert_eq!(f.pose.len(), 4 * 101 * 10);
-    assert_eq!(f.ft.len(), 4 * 100 * 7);
+    assert_eq!(f.ft.len(), 4 * 101 * 7);
     assert_eq!(f.sync.len(), 4 * 101 * 21);
     for i in 0..f.n {
         let row = &f.target[i * f.tw * OUT_DIM..(i + 1) * f.tw * OUT_DIM];
@@ -47,7 +47,7 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
         assert!((-0.0025..=0.0).contains(&last_t));
     }
     let short = build(&data, InputWindow { window_s: 0.1 }).unwrap();
-    assert_eq!((short.tx, short.tf, short.tc), (11, 10, 11));
+    assert_eq!((short.tx, short.tf, short.tc), (11, 11, 11));
     // The short window is the tail of the long one.
     assert_eq!(&short.pose[..11 * 10], &f.pose[90 * 10..101 * 10]);
     let e = build(&data, InputWindow { window_s: 2.0 }).unwrap_err();

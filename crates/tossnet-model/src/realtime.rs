@@ -1,0 +1,528 @@
+//! Real-time prediction (paper Algorithm 1): each encoder is advanced when a sample of its
+//! modality arrives, at that stream's own rate; the fusion and the decoder run at release.
+//!
+//! The predictor copies a trained run's weights into plain f32 matrices and allocates every
+//! buffer at construction, so `push_*` and `release` never touch the heap. Matrix–vector
+//! products go through the `gemm` crate (SIMD, runtime CPU detection).
+//!
+//! Input rules (the same code builds the batched training features, so results are equal):
+//! - time stamps are seconds relative to the (planned) release, t ≤ 0;
+//! - a sample with a NaN/Inf value, a time after release, a time not later than the previous
+//!   sample of its stream (out of order or duplicate), the wrong length, or a non-unit
+//!   quaternion is rejected with an error and leaves the predictor unchanged;
+//! - samples older than the model's window are ignored;
+//! - each stream is reduced to 10 ms bins (last robot sample, mean F/T); an empty bin (a gap)
+//!   repeats the previous step;
+//! - `release` fails if a stream started later than the window start (a window shorter than
+//!   trained) or has no sample, and never returns a non-finite trajectory.
+
+use crate::features::{
+    pose_features, sync_features, timed_features, to_trajectory_into, validate, validate_quat,
+    BinMode, Binner, Normalizer, Reference, SampleError, OUT_DIM,
+};
+use crate::inference::TrainedRun;
+use crate::model::Modality;
+use burn::nn::{Linear, Lstm};
+use burn::prelude::*;
+use nalgebra::Vector3;
+
+/// One predicted waypoint: CoM position [m] and mock-frame rotation vector [rad], world frame.
+pub type Waypoint = (Vector3<f64>, Vector3<f64>);
+
+/// Why a prediction could not be made.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum PredictError {
+    /// A sample was rejected (the predictor is unchanged).
+    #[error("{modality:?} sample at t = {t_s} s rejected: {error}")]
+    Sample {
+        /// Stream.
+        modality: Modality,
+        /// Its time stamp.
+        t_s: f32,
+        /// Reason.
+        error: SampleError,
+    },
+    /// A stream the model needs had too few steps at release.
+    #[error(
+        "{modality:?} stream covers {steps} of the {expected} 10 ms steps of the model's window"
+    )]
+    ShortWindow {
+        /// Stream.
+        modality: Modality,
+        /// Steps seen.
+        steps: usize,
+        /// Steps the model was trained on.
+        expected: usize,
+    },
+    /// No pose or no velocity sample arrived (the release reference needs both).
+    #[error("no end-effector {0:?} sample before release")]
+    NoRobotSample(Modality),
+    /// The network produced a non-finite value (never returned as a trajectory).
+    #[error("the network produced a non-finite output")]
+    NonFinite,
+    /// `release` was called twice without `reset`.
+    #[error("release already happened; call reset() before the next toss")]
+    Released,
+}
+
+/// y = W x + b with W row-major `[n_out, n_in]`.
+#[derive(Clone, Debug)]
+struct Dense {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    n_in: usize,
+}
+
+impl Dense {
+    fn from_linear(l: &Linear) -> Self {
+        let w = tensor_vec(l.weight.val());
+        let [n_in, n_out] = l.weight.val().dims();
+        Self {
+            w: transpose(&w, n_in, n_out),
+            b: l.bias
+                .as_ref()
+                .map_or(vec![0.0; n_out], |b| tensor_vec(b.val())),
+            n_in,
+        }
+    }
+    fn apply(&self, x: &[f32], y: &mut [f32]) {
+        y.copy_from_slice(&self.b);
+        gemv_acc(&self.w, self.b.len(), self.n_in, x, y);
+    }
+}
+
+fn tensor_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .expect("f32 tensor data converts to Vec<f32>")
+}
+
+/// `[rows, cols]` row-major → `[cols, rows]` row-major.
+fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut t = vec![0.0; a.len()];
+    for r in 0..rows {
+        for c in 0..cols {
+            t[c * rows + r] = a[r * cols + c];
+        }
+    }
+    t
+}
+
+/// y += W x, W row-major `[rows, cols]`.
+fn gemv_acc(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
+    assert!(w.len() == rows * cols && x.len() == cols && y.len() == rows);
+    // SAFETY: the asserted lengths bound every index gemm touches: dst is rows × 1 with row
+    // stride 1, lhs rows × cols with row stride cols and column stride 1, rhs cols × 1.
+    unsafe {
+        gemm::gemm(
+            rows,
+            1,
+            cols,
+            y.as_mut_ptr(),
+            rows as isize,
+            1,
+            true,
+            w.as_ptr(),
+            1,
+            cols as isize,
+            x.as_ptr(),
+            cols as isize,
+            1,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// LSTM weights packed as one `[4H, F + H]` matrix (gate blocks i, f, g, o) and a bias.
+#[derive(Clone, Debug)]
+struct LstmCell {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    n_in: usize,
+    hidden: usize,
+}
+
+impl LstmCell {
+    fn from_lstm(l: &Lstm) -> Self {
+        let gates = [
+            &l.input_gate,
+            l.forget_gate
+                .as_ref()
+                .expect("TossNet LSTMs have a forget gate"),
+            &l.cell_gate,
+            &l.output_gate,
+        ];
+        let h = l.d_hidden;
+        let n_in = gates[0].input_transform.weight.val().dims()[0];
+        let cols = n_in + h;
+        let mut w = vec![0.0; 4 * h * cols];
+        let mut b = vec![0.0; 4 * h];
+        for (g, gate) in gates.iter().enumerate() {
+            let wi = Dense::from_linear(&gate.input_transform);
+            let wh = Dense::from_linear(&gate.hidden_transform);
+            for r in 0..h {
+                let row = &mut w[(g * h + r) * cols..(g * h + r + 1) * cols];
+                row[..n_in].copy_from_slice(&wi.w[r * n_in..(r + 1) * n_in]);
+                row[n_in..].copy_from_slice(&wh.w[r * h..(r + 1) * h]);
+                b[g * h + r] = wi.b[r] + wh.b[r];
+            }
+        }
+        Self {
+            w,
+            b,
+            n_in,
+            hidden: h,
+        }
+    }
+
+    /// Gate pre-activations z = W [x; h] + b (with `z` preset to a constant term when
+    /// `z_preset`), then the state update c ← f⊙c + i⊙g, h ← o⊙tanh(c).
+    fn step(&self, xh: &[f32], z: &mut [f32], h: &mut [f32], c: &mut [f32], z_preset: bool) {
+        if !z_preset {
+            z.copy_from_slice(&self.b);
+        }
+        gemv_acc(&self.w, 4 * self.hidden, xh.len(), xh, z);
+        let n = self.hidden;
+        for k in 0..n {
+            let i = sigmoid(z[k]);
+            let f = sigmoid(z[n + k]);
+            let g = z[2 * n + k].tanh();
+            let o = sigmoid(z[3 * n + k]);
+            c[k] = f * c[k] + i * g;
+            h[k] = o * c[k].tanh();
+        }
+    }
+}
+
+/// One modality's encoder with its binner, normalizer and state.
+#[derive(Clone, Debug)]
+struct Encoder {
+    modality: Modality,
+    binner: Binner,
+    norm: Normalizer,
+    cell: LstmCell,
+    h: Vec<f32>,
+    c: Vec<f32>,
+    xh: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl Encoder {
+    /// Add a raw sample; every completed 10 ms step advances the LSTM.
+    fn push(&mut self, t_s: f32, raw: &[f32]) -> Result<(), SampleError> {
+        let (binner, mut rest) = self.split();
+        binner.push(t_s, raw, &mut |v: &[f32], t: f32| rest.step(v, t))
+    }
+
+    /// At release: the last bin (and held empty bins) advance the LSTM.
+    fn finish(&mut self) {
+        let (binner, mut rest) = self.split();
+        binner.finish(&mut |v: &[f32], t: f32| rest.step(v, t));
+    }
+
+    fn split(&mut self) -> (&mut Binner, EncoderStep<'_>) {
+        (
+            &mut self.binner,
+            EncoderStep {
+                modality: self.modality,
+                norm: &self.norm,
+                cell: &self.cell,
+                h: &mut self.h,
+                c: &mut self.c,
+                xh: &mut self.xh,
+                z: &mut self.z,
+            },
+        )
+    }
+
+    fn reset(&mut self) {
+        self.binner.reset();
+        self.h.fill(0.0);
+        self.c.fill(0.0);
+    }
+}
+
+/// The encoder minus its binner: what one step needs.
+struct EncoderStep<'a> {
+    modality: Modality,
+    norm: &'a Normalizer,
+    cell: &'a LstmCell,
+    h: &'a mut [f32],
+    c: &'a mut [f32],
+    xh: &'a mut [f32],
+    z: &'a mut [f32],
+}
+
+impl EncoderStep<'_> {
+    /// Features of one binned sample, normalized, then h, c ← LSTM(x, h, c).
+    fn step(&mut self, v: &[f32], t: f32) {
+        let n_in = self.cell.n_in;
+        let x = &mut self.xh[..n_in];
+        match self.modality {
+            Modality::Pose => pose_features(v, t, x),
+            Modality::Twist | Modality::Ft => timed_features(v, t, x),
+            Modality::Sync => sync_features(v, x),
+        }
+        self.norm.apply(x);
+        self.xh[n_in..].copy_from_slice(self.h);
+        self.cell.step(self.xh, self.z, self.h, self.c, false);
+    }
+}
+
+/// Streaming TossNet: push samples during the toss, call `release` at the release instant.
+#[derive(Clone, Debug)]
+pub struct RealtimePredictor {
+    encoders: Vec<Encoder>,
+    steps: usize,
+    fusion: Dense,
+    /// Decoder columns acting on e (with the whole bias): constant over a toss.
+    decoder_e: Dense,
+    /// Decoder columns acting on [ŷ_{j−1}; h_{j−1}].
+    decoder: LstmCell,
+    head: Dense,
+    target: Normalizer,
+    traj_t_s: Vec<f32>,
+    last_pose: Option<(f32, [f32; 7])>,
+    last_twist: Option<(f32, [f32; 6])>,
+    released: bool,
+    finals: Vec<f32>,
+    e: Vec<f32>,
+    z_e: Vec<f32>,
+    z: Vec<f32>,
+    xh: Vec<f32>,
+    h: Vec<f32>,
+    c: Vec<f32>,
+    y: Vec<f32>,
+    traj: Vec<Waypoint>,
+}
+
+impl RealtimePredictor {
+    /// Copy a trained run into a predictor (allocates every buffer once).
+    pub fn new(run: &TrainedRun) -> Result<Self, String> {
+        let m = &run.model;
+        let norm = &run.normalization;
+        let tw = norm.waypoints;
+        if norm.traj_t_s.len() != tw {
+            return Err(
+                "normalization.json: traj_t_s is missing or does not match waypoints \
+                        (a run from an older tossnet; retrain it)"
+                    .into(),
+            );
+        }
+        let window_s = run.config.window_s;
+        let steps = crate::features::steps_for(window_s);
+        let encoders: Vec<Encoder> = run
+            .config
+            .model
+            .variant
+            .modalities()
+            .iter()
+            .zip(&m.encoders)
+            .zip(&norm.inputs)
+            .map(|((&modality, l), n)| {
+                let cell = LstmCell::from_lstm(l);
+                let (mode, raw) = match modality {
+                    Modality::Pose => (BinMode::Last, 7),
+                    Modality::Twist => (BinMode::Last, 6),
+                    Modality::Ft => (BinMode::Mean, 6),
+                    Modality::Sync => (BinMode::Last, 19),
+                };
+                Encoder {
+                    modality,
+                    binner: Binner::new(mode, raw, window_s),
+                    norm: n.clone(),
+                    h: vec![0.0; cell.hidden],
+                    c: vec![0.0; cell.hidden],
+                    xh: vec![0.0; cell.n_in + cell.hidden],
+                    z: vec![0.0; 4 * cell.hidden],
+                    cell,
+                }
+            })
+            .collect();
+        let fusion = Dense::from_linear(&m.fusion);
+        let full = LstmCell::from_lstm(&m.decoder);
+        let (hd, cols) = (full.hidden, full.n_in + full.hidden);
+        let emb = full.n_in - OUT_DIM;
+        // Split the decoder input [e, ŷ] (+ hidden) into the constant e block and the rest.
+        let mut we = vec![0.0; 4 * hd * emb];
+        let mut wd = vec![0.0; 4 * hd * (cols - emb)];
+        for r in 0..4 * hd {
+            let row = &full.w[r * cols..(r + 1) * cols];
+            we[r * emb..(r + 1) * emb].copy_from_slice(&row[..emb]);
+            wd[r * (cols - emb)..(r + 1) * (cols - emb)].copy_from_slice(&row[emb..]);
+        }
+        let decoder_e = Dense {
+            w: we,
+            b: full.b.clone(),
+            n_in: emb,
+        };
+        let decoder = LstmCell {
+            w: wd,
+            b: vec![0.0; 4 * hd],
+            n_in: OUT_DIM,
+            hidden: hd,
+        };
+        let head = Dense::from_linear(&m.head);
+        let n_finals: usize = encoders.iter().map(|e| e.cell.hidden).sum();
+        if n_finals != fusion.n_in || fusion.b.len() != emb {
+            return Err("model.safetensors: encoder, fusion and decoder sizes disagree".into());
+        }
+        Ok(Self {
+            steps,
+            fusion,
+            decoder_e,
+            head,
+            target: norm.target.clone(),
+            traj_t_s: norm.traj_t_s.clone(),
+            last_pose: None,
+            last_twist: None,
+            released: false,
+            finals: vec![0.0; n_finals],
+            e: vec![0.0; emb],
+            z_e: vec![0.0; 4 * hd],
+            z: vec![0.0; 4 * hd],
+            xh: vec![0.0; OUT_DIM + hd],
+            h: vec![0.0; hd],
+            c: vec![0.0; hd],
+            y: vec![0.0; tw * OUT_DIM],
+            traj: vec![(Vector3::zeros(), Vector3::zeros()); tw],
+            encoders,
+            decoder,
+        })
+    }
+
+    /// Waypoint times after release [s].
+    pub fn waypoint_times(&self) -> &[f32] {
+        &self.traj_t_s
+    }
+
+    /// Start a new toss.
+    pub fn reset(&mut self) {
+        self.encoders.iter_mut().for_each(Encoder::reset);
+        self.last_pose = None;
+        self.last_twist = None;
+        self.released = false;
+    }
+
+    fn feed(&mut self, modality: Modality, t_s: f32, raw: &[f32]) -> Result<(), PredictError> {
+        let err = |error| PredictError::Sample {
+            modality,
+            t_s,
+            error,
+        };
+        if self.released {
+            return Err(PredictError::Released);
+        }
+        if let Some(enc) = self.encoders.iter_mut().find(|e| e.modality == modality) {
+            enc.push(t_s, raw).map_err(err)?;
+        }
+        Ok(())
+    }
+
+    /// End-effector pose sample (x y z [m], quaternion w x y z, world frame) at `t_s`.
+    pub fn push_pose(&mut self, t_s: f32, pose: &[f32; 7]) -> Result<(), PredictError> {
+        let err = |error| PredictError::Sample {
+            modality: Modality::Pose,
+            t_s,
+            error,
+        };
+        let last = self.last_pose.map_or(f32::NEG_INFINITY, |p| p.0);
+        validate(t_s, pose, 7, last).map_err(err)?;
+        validate_quat(&pose[3..]).map_err(err)?;
+        self.feed(Modality::Pose, t_s, pose)?;
+        self.last_pose = Some((t_s, *pose));
+        Ok(())
+    }
+
+    /// End-effector twist sample (v [m/s], ω [rad/s], world frame) at `t_s`.
+    pub fn push_twist(&mut self, t_s: f32, twist: &[f32; 6]) -> Result<(), PredictError> {
+        let last = self.last_twist.map_or(f32::NEG_INFINITY, |p| p.0);
+        validate(t_s, twist, 6, last).map_err(|error| PredictError::Sample {
+            modality: Modality::Twist,
+            t_s,
+            error,
+        })?;
+        self.feed(Modality::Twist, t_s, twist)?;
+        self.last_twist = Some((t_s, *twist));
+        Ok(())
+    }
+
+    /// Wrist F/T sample (force [N], torque [N·m], sensor frame) at `t_s`.
+    pub fn push_ft(&mut self, t_s: f32, wrench: &[f32; 6]) -> Result<(), PredictError> {
+        self.feed(Modality::Ft, t_s, wrench)
+    }
+
+    /// Synchronized sample (pose 7, twist 6, wrench 6) at `t_s` (used by syn-TossNet only).
+    pub fn push_sync(&mut self, t_s: f32, row: &[f32; 19]) -> Result<(), PredictError> {
+        validate_quat(&row[3..7]).map_err(|error| PredictError::Sample {
+            modality: Modality::Sync,
+            t_s,
+            error,
+        })?;
+        self.feed(Modality::Sync, t_s, row)
+    }
+
+    /// At release: close the encoders, fuse, decode the n waypoints.
+    pub fn release(&mut self) -> Result<&[Waypoint], PredictError> {
+        if self.released {
+            return Err(PredictError::Released);
+        }
+        let (Some((tp, pose)), Some((_, twist))) = (self.last_pose, self.last_twist) else {
+            let m = if self.last_pose.is_none() {
+                Modality::Pose
+            } else {
+                Modality::Twist
+            };
+            return Err(PredictError::NoRobotSample(m));
+        };
+        self.released = true;
+        let mut off = 0;
+        for enc in &mut self.encoders {
+            enc.finish();
+            if enc.binner.steps() != self.steps {
+                return Err(PredictError::ShortWindow {
+                    modality: enc.modality,
+                    steps: enc.binner.steps(),
+                    expected: self.steps,
+                });
+            }
+            self.finals[off..off + enc.h.len()].copy_from_slice(&enc.h);
+            off += enc.h.len();
+        }
+        // e = tanh(W_fuse [e_x, e_ẋ, e_f(, e_c)] + b)
+        self.fusion.apply(&self.finals, &mut self.e);
+        self.e.iter_mut().for_each(|v| *v = v.tanh());
+        // The decoder's e term is the same at every waypoint: compute it once.
+        self.decoder_e.apply(&self.e, &mut self.z_e);
+        self.h.fill(0.0);
+        self.c.fill(0.0);
+        self.xh.fill(0.0);
+        for j in 0..self.traj.len() {
+            // xh = [ŷ_{j−1}; h_{j−1}]
+            self.xh[OUT_DIM..].copy_from_slice(&self.h);
+            self.z.copy_from_slice(&self.z_e);
+            self.decoder
+                .step(&self.xh, &mut self.z, &mut self.h, &mut self.c, true);
+            let y = &mut self.y[j * OUT_DIM..(j + 1) * OUT_DIM];
+            self.head.apply(&self.h, y);
+            self.xh[..OUT_DIM].copy_from_slice(y);
+        }
+        self.target.invert(&mut self.y);
+        if self.y.iter().any(|v| !v.is_finite()) {
+            return Err(PredictError::NonFinite);
+        }
+        let r = Reference::extrapolate(tp, &pose, &twist);
+        to_trajectory_into(&self.y, &self.traj_t_s, &r, &mut self.traj);
+        Ok(&self.traj)
+    }
+}

@@ -1,0 +1,236 @@
+//! The streaming predictor (Algorithm 1) equals the batched forward pass, never allocates after
+//! construction, and handles bad samples by its documented rules.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_model::features::{build, InputWindow, SampleError};
+use tossnet_model::inference::TrainedRun;
+use tossnet_model::model::{Modality, TossNetConfig, Variant};
+use tossnet_model::realtime::{PredictError, RealtimePredictor, Waypoint};
+use tossnet_model::training::{Normalization, TrainConfig};
+
+/// Counts this thread's heap allocations.
+struct Counting;
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocs() -> usize {
+    ALLOCS.with(|c| c.get())
+}
+
+fn dataset(name: &str) -> TossData {
+    let dir = std::env::temp_dir().join(format!("tossnet-rt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut sim = tossnet_sim::SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    let o = GenerateOptions {
+        preset: Preset::Gs,
+        n: 6,
+        seed: 11,
+        out: dir.clone(),
+        shard_size: 6,
+        sim,
+        library: tossnet_sim::object::ObjectLibrary::builtin(),
+    };
+    generate(&o, &|| {}).unwrap();
+    let d = TossData::load(&dir, Subset::All).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    d
+}
+
+/// A run with random weights and normalization fitted on `data` (equality needs no training).
+fn run(data: &TossData, variant: Variant, window_s: f64, seed: u64) -> TrainedRun {
+    let mut model = TossNetConfig::new(variant)
+        .with_encoder_hidden(20)
+        .with_embedding(12)
+        .with_decoder_hidden(16);
+    model.waypoints = data.traj_t_s.len();
+    let config = TrainConfig::new(model.clone()).with_window_s(window_s);
+    let f = build(data, InputWindow { window_s }).unwrap();
+    let normalization = Normalization::fit(&f, &data.traj_t_s, &model);
+    let device = burn::prelude::Device::flex();
+    device.seed(seed);
+    TrainedRun {
+        model: model.init(&device),
+        config,
+        normalization,
+        device,
+    }
+}
+
+/// Feed toss `i` of `data` to `p` stream by stream, `skip` deciding which samples to drop.
+fn feed(
+    p: &mut RealtimePredictor,
+    data: &TossData,
+    i: usize,
+    skip: &dyn Fn(Modality, f32) -> bool,
+) {
+    let col = |n: &str| data.column(n).row(i);
+    let (rt, pose, twist) = (col("robot_t_s"), col("robot_pose"), col("robot_twist"));
+    for (k, &t) in rt.iter().enumerate() {
+        if !skip(Modality::Pose, t) {
+            p.push_pose(t, pose[7 * k..7 * k + 7].try_into().unwrap())
+                .unwrap();
+            p.push_twist(t, twist[6 * k..6 * k + 6].try_into().unwrap())
+                .unwrap();
+        }
+    }
+    let (ft_t, ft) = (col("ft_t_s"), col("ft_wrench"));
+    for (k, &t) in ft_t.iter().enumerate() {
+        if !skip(Modality::Ft, t) {
+            p.push_ft(t, ft[6 * k..6 * k + 6].try_into().unwrap())
+                .unwrap();
+        }
+    }
+    let sync = col("sync");
+    for (k, &t) in data.sync_t_s.iter().enumerate() {
+        if !skip(Modality::Sync, t) {
+            p.push_sync(t, sync[19 * k..19 * k + 19].try_into().unwrap())
+                .unwrap();
+        }
+    }
+}
+
+fn max_diff(a: &[Waypoint], b: &[Waypoint]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x.0 - y.0).amax().max((x.1 - y.1).amax()))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn streaming_equals_batched_and_does_not_allocate() {
+    let data = dataset("eq");
+    for (k, variant) in [
+        Variant::TossNet,
+        Variant::SynTossNet,
+        Variant::RTossNet,
+        Variant::FtTossNet,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let window_s = [0.2, 0.5, 1.0, 0.1][k];
+        let run = run(&data, variant, window_s, k as u64);
+        let batched = run.predict(&data).unwrap();
+        // The check means something only if predictions depend on the input.
+        assert!(max_diff(&batched[0], &batched[1]) > 1e-3);
+        let mut p = RealtimePredictor::new(&run).unwrap();
+        for (i, want) in batched.iter().enumerate() {
+            p.reset();
+            let before = allocs();
+            feed(&mut p, &data, i, &|_, _| false);
+            let got = p.release().unwrap();
+            assert_eq!(allocs(), before, "{variant:?}: the predictor allocated");
+            let d = max_diff(got, want);
+            eprintln!("{variant:?} window {window_s} s toss {i}: max |Δ| {d:.2e}");
+            assert!(d < 1e-5, "{variant:?} toss {i}: streaming differs by {d:e}");
+        }
+        assert!(matches!(p.release(), Err(PredictError::Released)));
+    }
+}
+
+#[test]
+fn bad_samples_are_rejected_and_leave_the_prediction_unchanged() {
+    let data = dataset("bad");
+    let run = run(&data, Variant::TossNet, 0.3, 5);
+    let mut p = RealtimePredictor::new(&run).unwrap();
+    feed(&mut p, &data, 0, &|_, _| false);
+    let clean = p.release().unwrap().to_vec();
+
+    // Inject NaN, duplicate, out-of-order, future, non-unit-quaternion samples mid-stream.
+    p.reset();
+    let ft_t = data.column("ft_t_s").row(0);
+    let half = ft_t.len() / 2;
+    let mut injected = 0;
+    feed(&mut p, &data, 0, &|m, t| {
+        // Interleave the bad samples right after the middle F/T sample (checked below).
+        m == Modality::Ft && t > ft_t[half]
+    });
+    let w = [1.0f32; 6];
+    let cases: [(f32, [f32; 6], SampleError); 3] = [
+        (ft_t[half], w, SampleError::NotIncreasing),
+        (ft_t[half] - 0.01, w, SampleError::NotIncreasing),
+        (
+            ft_t[half + 1],
+            [f32::NAN, 0.0, 0.0, 0.0, 0.0, 0.0],
+            SampleError::NonFinite,
+        ),
+    ];
+    for (t, v, want) in cases {
+        match p.push_ft(t, &v) {
+            Err(PredictError::Sample { error, .. }) => assert_eq!(error, want),
+            other => panic!("expected {want:?}, got {other:?}"),
+        }
+        injected += 1;
+    }
+    assert_eq!(
+        p.push_ft(0.001, &w),
+        Err(PredictError::Sample {
+            modality: Modality::Ft,
+            t_s: 0.001,
+            error: SampleError::AfterRelease
+        })
+    );
+    let later = data.column("robot_t_s").row(0)[0] + 1.0; // after the whole robot stream
+    let bad_quat = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert!(matches!(
+        p.push_pose(later.min(0.0), &bad_quat),
+        Err(PredictError::Sample {
+            error: SampleError::BadQuaternion | SampleError::NotIncreasing,
+            ..
+        })
+    ));
+    // The rest of the F/T stream, then release: identical to the clean toss.
+    let ft = data.column("ft_wrench").row(0);
+    for (k, &t) in ft_t.iter().enumerate().skip(half + 1) {
+        p.push_ft(t, ft[6 * k..6 * k + 6].try_into().unwrap())
+            .unwrap();
+    }
+    assert_eq!(injected, 3);
+    assert_eq!(max_diff(p.release().unwrap(), &clean), 0.0);
+
+    // A 40 ms F/T gap is held over (finite, different); a stream that starts too late fails.
+    p.reset();
+    feed(&mut p, &data, 0, &|m, t| {
+        m == Modality::Ft && (-0.1..-0.06).contains(&t)
+    });
+    let gap = p.release().unwrap().to_vec();
+    assert!(gap
+        .iter()
+        .all(|w| w.0.iter().chain(w.1.iter()).all(|v| v.is_finite())));
+    assert!(max_diff(&gap, &clean) > 0.0);
+    p.reset();
+    feed(&mut p, &data, 0, &|m, t| m == Modality::Pose && t < -0.2);
+    match p.release() {
+        Err(PredictError::ShortWindow {
+            modality: Modality::Pose,
+            steps,
+            expected: 31,
+        }) => assert_eq!(steps, 21),
+        other => panic!("expected a short-window error, got {other:?}"),
+    }
+    p.reset();
+    assert_eq!(
+        p.release(),
+        Err(PredictError::NoRobotSample(Modality::Pose))
+    );
+}
