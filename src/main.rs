@@ -11,6 +11,9 @@ use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
+mod predict;
+mod report;
+
 #[derive(Parser)]
 #[command(
     name = "tossnet",
@@ -107,8 +110,43 @@ enum Cmd {
         #[arg(long)]
         window: Option<f64>,
         /// Cross-validation fold 0..4 (default: the 70/20/10 split).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "folds")]
         fold: Option<usize>,
+        /// K-fold cross-validation: train folds 0..K−1 into RUN/fold-k (K ≤ 5); `eval --run RUN`
+        /// then reports mean (std) across folds.
+        #[arg(long)]
+        folds: Option<usize>,
+    },
+    /// Regenerate the paper's Tables V–IX (Markdown) from trained runs named by convention
+    /// (see experiments/ablations.sh).
+    Report {
+        /// Directory of run directories ({M_s,G_s,O_s}-{variant}, O_s-tossnet-w0.1, …).
+        #[arg(long)]
+        runs: PathBuf,
+        /// Directory holding the datasets M_s, G_s, O_s and unseen.
+        #[arg(long)]
+        data_root: PathBuf,
+        /// Also write the Markdown here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Predict one recorded toss with the real-time predictor (Algorithm 1).
+    Predict {
+        /// Trained run directory.
+        #[arg(long)]
+        run: PathBuf,
+        /// A dataset shard (.npz, with --entry) or a toss record (.json, format in docs/model.md).
+        #[arg(long)]
+        input: PathBuf,
+        /// Row of the shard to predict.
+        #[arg(long, default_value_t = 0)]
+        entry: usize,
+        /// Write the trajectory here (.json or .csv).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Also write the input streams as a JSON toss record here (an example of the format).
+        #[arg(long)]
+        save_input: Option<PathBuf>,
     },
     /// Score a trained run or a physics baseline on a dataset split: rooted ADE and FDE.
     Eval {
@@ -157,6 +195,22 @@ enum BenchCmd {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+    },
+    /// Real-time predictor timing (per-sample update, release) beside burn's batched forward
+    /// pass and the PyTorch peer in bench/ (when torch is importable).
+    Infer {
+        /// Dataset directory (its test split is replayed).
+        #[arg(long)]
+        data: PathBuf,
+        /// Trained run (default: the paper-size TossNet with random weights).
+        #[arg(long)]
+        run: Option<PathBuf>,
+        /// Input window [s] of the untrained default model.
+        #[arg(long, default_value_t = 1.0)]
+        window: f64,
+        /// Tosses to replay.
+        #[arg(long, default_value_t = 40)]
+        tosses: usize,
     },
 }
 
@@ -318,6 +372,27 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Bench {
             cmd: BenchCmd::Sim { n, reps, threads },
         } => bench_sim(&cli.objects, n, reps, threads)?,
+        Cmd::Bench {
+            cmd:
+                BenchCmd::Infer {
+                    data,
+                    run,
+                    window,
+                    tosses,
+                },
+        } => predict::bench_infer(&data, run.as_deref(), window, tosses)?,
+        Cmd::Report {
+            runs,
+            data_root,
+            out,
+        } => report::report_cmd(&runs, &data_root, out.as_deref())?,
+        Cmd::Predict {
+            run,
+            input,
+            entry,
+            out,
+            save_input,
+        } => predict::predict_cmd(&run, &input, entry, out.as_deref(), save_input.as_deref())?,
         Cmd::Config => print!("{}", toml::to_string_pretty(&SimConfig::default())?),
         Cmd::Eval {
             data,
@@ -342,7 +417,28 @@ fn run(cli: Cli) -> Result<()> {
             epochs,
             window,
             fold,
-        } => train_cmd(&data, &model, &out, config.as_deref(), epochs, window, fold)?,
+            folds,
+        } => match folds {
+            None => train_cmd(&data, &model, &out, config.as_deref(), epochs, window, fold)?,
+            Some(k) => {
+                if k == 0 || k > tossnet_data::splits::FOLDS {
+                    bail!("--folds: {k} is not in 1..={}", tossnet_data::splits::FOLDS);
+                }
+                for f in 0..k {
+                    println!("fold {f} of {k}:");
+                    let dir = out.join(format!("fold-{f}"));
+                    train_cmd(
+                        &data,
+                        &model,
+                        &dir,
+                        config.as_deref(),
+                        epochs,
+                        window,
+                        Some(f),
+                    )?;
+                }
+            }
+        },
     }
     Ok(())
 }
@@ -421,6 +517,12 @@ fn eval(
 ) -> Result<()> {
     use tossnet_model::metrics::summarize;
     let subset = parse_split(split)?;
+    if let Some(r) = run {
+        let folds = report::fold_dirs(r);
+        if !folds.is_empty() {
+            return report::eval_folds(data, split, subset, r, &folds, json);
+        }
+    }
     let (errors, predictor) = match run {
         Some(r) => {
             let trained = tossnet_model::inference::TrainedRun::load(r)?;

@@ -104,3 +104,135 @@ fn corrupt_dataset_is_reported_with_its_file() {
     assert_ne!(code, 0);
     assert_one_line_error(&err, "manifest.json");
 }
+
+#[test]
+fn folds_eval_predict_and_report_end_to_end() {
+    use tossnet_model::model::{TossNetConfig, Variant};
+    use tossnet_model::training::TrainConfig;
+    let root = tmp("e2e");
+    let (data, runs) = (root.join("M_s"), root.join("runs"));
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let (code, _, err) = tossnet(&[
+        "simulate",
+        "--preset",
+        "M_s",
+        "--n",
+        "40",
+        "--out",
+        &s(&data),
+        "--shard-size",
+        "20",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let cfg = root.join("tiny.json");
+    let tiny = TrainConfig::new(
+        TossNetConfig::new(Variant::TossNet)
+            .with_encoder_hidden(8)
+            .with_embedding(8)
+            .with_decoder_hidden(8),
+    )
+    .with_window_s(0.1)
+    .with_batch_size(8);
+    std::fs::write(&cfg, serde_json::to_string(&tiny).unwrap()).unwrap();
+    let run = runs.join("M_s-tossnet");
+    let (code, _, err) = tossnet(&[
+        "train",
+        "--data",
+        &s(&data),
+        "--out",
+        &s(&run),
+        "--config",
+        &s(&cfg),
+        "--epochs",
+        "1",
+        "--folds",
+        "2",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        run.join("fold-0/model.safetensors").exists()
+            && run.join("fold-1/model.safetensors").exists()
+    );
+    let (code, out, err) = tossnet(&["eval", "--data", &s(&data), "--run", &s(&run)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("2 folds"), "{out}");
+
+    // predict from a shard entry, then from the same toss saved as JSON: the same trajectory.
+    let fold = run.join("fold-0");
+    let shard = data.join("shard_00001.npz");
+    let (a, rec, b) = (
+        root.join("a.json"),
+        root.join("rec.json"),
+        root.join("b.json"),
+    );
+    let (code, out, err) = tossnet(&[
+        "predict",
+        "--run",
+        &s(&fold),
+        "--input",
+        &s(&shard),
+        "--entry",
+        "3",
+        "--out",
+        &s(&a),
+        "--save-input",
+        &s(&rec),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("vs the recorded flight"), "{out}");
+    let (code, _, err) = tossnet(&[
+        "predict",
+        "--run",
+        &s(&fold),
+        "--input",
+        &s(&rec),
+        "--out",
+        &s(&b),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let read = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (ja, jb) = (read(&a), read(&b));
+    assert_eq!(ja["com_position_world_m"].as_array().unwrap().len(), 60);
+    assert_eq!(ja["com_position_world_m"], jb["com_position_world_m"]);
+    // A truncated record is one error line naming the file; no output is written.
+    let text = std::fs::read_to_string(&rec).unwrap();
+    std::fs::write(&rec, &text[..text.len() / 2]).unwrap();
+    let c = root.join("c.json");
+    let (code, _, err) = tossnet(&[
+        "predict",
+        "--run",
+        &s(&fold),
+        "--input",
+        &s(&rec),
+        "--out",
+        &s(&c),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "rec.json");
+    assert!(!c.exists());
+
+    // The report fills what ran and lists what did not.
+    let md = root.join("report.md");
+    let (code, out, err) = tossnet(&[
+        "report",
+        "--runs",
+        &s(&runs),
+        "--data-root",
+        &s(&root),
+        "--out",
+        &s(&md),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("| TossNet (2 folds) |") && out.contains("Table IX"),
+        "{out}"
+    );
+    assert!(
+        out.contains("M_s-syn-tossnet"),
+        "missing runs listed: {out}"
+    );
+    assert_eq!(std::fs::read_to_string(&md).unwrap(), out);
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -62,6 +62,29 @@ impl TrainedRun {
         })
     }
 
+    /// An untrained run: random weights (seeded), normalization fitted on `data` (for
+    /// benchmarks and equality tests, where the weights' values do not matter).
+    pub fn untrained(data: &TossData, config: TrainConfig, seed: u64) -> Result<Self, ModelError> {
+        let mut model_cfg = config.model.clone();
+        model_cfg.waypoints = data.traj_t_s.len();
+        let f = build(
+            data,
+            InputWindow {
+                window_s: config.window_s,
+            },
+        )
+        .map_err(ModelError::Msg)?;
+        let normalization = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
+        let device = Device::flex();
+        device.seed(seed);
+        Ok(Self {
+            model: model_cfg.init(&device),
+            config,
+            normalization,
+            device,
+        })
+    }
+
     /// Predicted (p_j, o_j) trajectories for every toss of `data`.
     pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
         let f = build(

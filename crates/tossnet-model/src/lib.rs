@@ -13,4 +13,5 @@ pub mod inference;
 pub mod metrics;
 pub mod model;
 pub mod realtime;
+pub mod record;
 pub mod training;

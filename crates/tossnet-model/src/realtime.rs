@@ -85,6 +85,11 @@ impl Dense {
             n_in,
         }
     }
+    /// Row-major storage (construction) → column-major (products).
+    fn into_col_major(mut self) -> Self {
+        self.w = transpose(&self.w, self.b.len(), self.n_in);
+        self
+    }
     fn apply(&self, x: &[f32], y: &mut [f32]) {
         y.copy_from_slice(&self.b);
         gemv_acc(&self.w, self.b.len(), self.n_in, x, y);
@@ -109,11 +114,11 @@ fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
     t
 }
 
-/// y += W x, W row-major `[rows, cols]`.
+/// y += W x, W column-major `[rows, cols]` (gemm's fast layout for a matrix–vector product).
 fn gemv_acc(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
     assert!(w.len() == rows * cols && x.len() == cols && y.len() == rows);
     // SAFETY: the asserted lengths bound every index gemm touches: dst is rows × 1 with row
-    // stride 1, lhs rows × cols with row stride cols and column stride 1, rhs cols × 1.
+    // stride 1, lhs rows × cols with row stride 1 and column stride rows, rhs cols × 1.
     unsafe {
         gemm::gemm(
             rows,
@@ -124,8 +129,8 @@ fn gemv_acc(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
             1,
             true,
             w.as_ptr(),
+            rows as isize,
             1,
-            cols as isize,
             x.as_ptr(),
             cols as isize,
             1,
@@ -139,8 +144,35 @@ fn gemv_acc(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
     }
 }
 
-fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+/// e^x for f32, branch-free so loops over it vectorize (libm's scalar `expf` and `tanhf`
+/// were ~90 % of the decoder's time): x = n·ln2 + r, |r| ≤ ln2/2, e^r by its degree-6 Taylor
+/// polynomial (relative error < 3e-7), 2^n assembled in the exponent bits.
+#[inline(always)]
+fn exp_f32(x: f32) -> f32 {
+    const ROUND: f32 = 12_582_912.0; // 1.5·2^23: adding it rounds to an integer
+    let x = x.clamp(-87.0, 88.0);
+    let n = (x * std::f32::consts::LOG2_E + ROUND) - ROUND;
+    // r = x − n·ln2 with ln2 split in two parts (Cody–Waite) to keep r exact.
+    let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
+/// Logistic sigmoid in place.
+fn sigmoid_in_place(v: &mut [f32]) {
+    for x in v {
+        *x = 1.0 / (1.0 + exp_f32(-*x));
+    }
+}
+
+/// tanh in place, as 2σ(2x) − 1 (absolute error ~1e-7).
+fn tanh_in_place(v: &mut [f32]) {
+    for x in v {
+        *x = 2.0 / (1.0 + exp_f32(-2.0 * *x)) - 1.0;
+    }
 }
 
 /// LSTM weights packed as one `[4H, F + H]` matrix (gate blocks i, f, g, o) and a bias.
@@ -185,6 +217,12 @@ impl LstmCell {
         }
     }
 
+    /// Row-major storage (construction) → column-major (products).
+    fn into_col_major(mut self) -> Self {
+        self.w = transpose(&self.w, 4 * self.hidden, self.n_in + self.hidden);
+        self
+    }
+
     /// Gate pre-activations z = W [x; h] + b (with `z` preset to a constant term when
     /// `z_preset`), then the state update c ← f⊙c + i⊙g, h ← o⊙tanh(c).
     fn step(&self, xh: &[f32], z: &mut [f32], h: &mut [f32], c: &mut [f32], z_preset: bool) {
@@ -193,13 +231,19 @@ impl LstmCell {
         }
         gemv_acc(&self.w, 4 * self.hidden, xh.len(), xh, z);
         let n = self.hidden;
+        sigmoid_in_place(&mut z[..2 * n]);
+        tanh_in_place(&mut z[2 * n..3 * n]);
+        sigmoid_in_place(&mut z[3 * n..]);
+        let (i, rest) = z.split_at(n);
+        let (f, rest) = rest.split_at(n);
+        let (g, o) = rest.split_at(n);
         for k in 0..n {
-            let i = sigmoid(z[k]);
-            let f = sigmoid(z[n + k]);
-            let g = z[2 * n + k].tanh();
-            let o = sigmoid(z[3 * n + k]);
-            c[k] = f * c[k] + i * g;
-            h[k] = o * c[k].tanh();
+            c[k] = f[k] * c[k] + i[k] * g[k];
+            h[k] = c[k];
+        }
+        tanh_in_place(h);
+        for k in 0..n {
+            h[k] *= o[k];
         }
     }
 }
@@ -330,7 +374,7 @@ impl RealtimePredictor {
             .zip(&m.encoders)
             .zip(&norm.inputs)
             .map(|((&modality, l), n)| {
-                let cell = LstmCell::from_lstm(l);
+                let cell = LstmCell::from_lstm(l).into_col_major();
                 let (mode, raw) = match modality {
                     Modality::Pose => (BinMode::Last, 7),
                     Modality::Twist => (BinMode::Last, 6),
@@ -349,7 +393,7 @@ impl RealtimePredictor {
                 }
             })
             .collect();
-        let fusion = Dense::from_linear(&m.fusion);
+        let fusion = Dense::from_linear(&m.fusion).into_col_major();
         let full = LstmCell::from_lstm(&m.decoder);
         let (hd, cols) = (full.hidden, full.n_in + full.hidden);
         let emb = full.n_in - OUT_DIM;
@@ -365,14 +409,16 @@ impl RealtimePredictor {
             w: we,
             b: full.b.clone(),
             n_in: emb,
-        };
+        }
+        .into_col_major();
         let decoder = LstmCell {
             w: wd,
             b: vec![0.0; 4 * hd],
             n_in: OUT_DIM,
             hidden: hd,
-        };
-        let head = Dense::from_linear(&m.head);
+        }
+        .into_col_major();
+        let head = Dense::from_linear(&m.head).into_col_major();
         let n_finals: usize = encoders.iter().map(|e| e.cell.hidden).sum();
         if n_finals != fusion.n_in || fusion.b.len() != emb {
             return Err("model.safetensors: encoder, fusion and decoder sizes disagree".into());
@@ -399,6 +445,11 @@ impl RealtimePredictor {
             encoders,
             decoder,
         })
+    }
+
+    /// LSTM steps the encoders have taken in this toss (for benchmarks).
+    pub fn encoder_steps(&self) -> usize {
+        self.encoders.iter().map(|e| e.binner.steps()).sum()
     }
 
     /// Waypoint times after release [s].
@@ -524,5 +575,33 @@ impl RealtimePredictor {
         let r = Reference::extrapolate(tp, &pose, &twist);
         to_trajectory_into(&self.y, &self.traj_t_s, &r, &mut self.traj);
         Ok(&self.traj)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vectorizable_activations_match_libm() {
+        let mut worst = (0.0f64, 0.0f64);
+        for k in -40_000..=40_000 {
+            let x = k as f32 * 1e-3;
+            let e = exp_f32(x) as f64;
+            let want = (x as f64).exp();
+            worst.0 = worst.0.max((e - want).abs() / want);
+            let (mut s, mut t) = ([x], [x]);
+            sigmoid_in_place(&mut s);
+            tanh_in_place(&mut t);
+            let sw = 1.0 / (1.0 + (-(x as f64)).exp());
+            worst.1 = worst
+                .1
+                .max((s[0] as f64 - sw).abs())
+                .max((t[0] as f64 - (x as f64).tanh()).abs());
+        }
+        assert!(worst.0 < 1e-6, "exp relative error {:e}", worst.0);
+        assert!(worst.1 < 3e-7, "sigmoid/tanh absolute error {:e}", worst.1);
+        assert_eq!(exp_f32(-1000.0), exp_f32(-87.0));
+        assert!(exp_f32(1000.0).is_finite());
     }
 }

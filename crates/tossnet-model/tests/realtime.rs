@@ -5,11 +5,11 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
-use tossnet_model::features::{build, InputWindow, SampleError};
+use tossnet_model::features::SampleError;
 use tossnet_model::inference::TrainedRun;
 use tossnet_model::model::{Modality, TossNetConfig, Variant};
 use tossnet_model::realtime::{PredictError, RealtimePredictor, Waypoint};
-use tossnet_model::training::{Normalization, TrainConfig};
+use tossnet_model::training::TrainConfig;
 
 /// Counts this thread's heap allocations.
 struct Counting;
@@ -58,22 +58,11 @@ fn dataset(name: &str) -> TossData {
 
 /// A run with random weights and normalization fitted on `data` (equality needs no training).
 fn run(data: &TossData, variant: Variant, window_s: f64, seed: u64) -> TrainedRun {
-    let mut model = TossNetConfig::new(variant)
+    let model = TossNetConfig::new(variant)
         .with_encoder_hidden(20)
         .with_embedding(12)
         .with_decoder_hidden(16);
-    model.waypoints = data.traj_t_s.len();
-    let config = TrainConfig::new(model.clone()).with_window_s(window_s);
-    let f = build(data, InputWindow { window_s }).unwrap();
-    let normalization = Normalization::fit(&f, &data.traj_t_s, &model);
-    let device = burn::prelude::Device::flex();
-    device.seed(seed);
-    TrainedRun {
-        model: model.init(&device),
-        config,
-        normalization,
-        device,
-    }
+    TrainedRun::untrained(data, TrainConfig::new(model).with_window_s(window_s), seed).unwrap()
 }
 
 /// Feed toss `i` of `data` to `p` stream by stream, `skip` deciding which samples to drop.

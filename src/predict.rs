@@ -1,0 +1,301 @@
+//! `tossnet predict` (one recorded toss through the real-time predictor) and
+//! `tossnet bench infer` (its timing, beside burn's batched forward pass and PyTorch).
+
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_model::inference::TrainedRun;
+use tossnet_model::model::{TossNetConfig, Variant};
+use tossnet_model::realtime::RealtimePredictor;
+use tossnet_model::record::TossRecord;
+use tossnet_model::training::TrainConfig;
+
+/// `tossnet predict --run RUN --input FILE [--entry K] [--out FILE] [--save-input FILE]`.
+pub fn predict_cmd(
+    run: &Path,
+    input: &Path,
+    entry: usize,
+    out: Option<&Path>,
+    save_input: Option<&Path>,
+) -> Result<()> {
+    let trained = TrainedRun::load(run)?;
+    let mut p =
+        RealtimePredictor::new(&trained).map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
+    let rec = match input.extension().and_then(|e| e.to_str()) {
+        Some("npz") => TossRecord::from_shard(input, entry),
+        Some("json") => TossRecord::from_json(input),
+        _ => bail!(
+            "--input: {}: expected a dataset shard (.npz) or a toss record (.json)",
+            input.display()
+        ),
+    }
+    .map_err(anyhow::Error::msg)?;
+    if let Some(path) = save_input {
+        let mut r = rec.clone();
+        r.truth_pos = None;
+        tossnet_data::dataset::write_atomic(path, &serde_json::to_vec(&r)?)?;
+    }
+    let rejected = rec.replay(&mut p);
+    if let Some(first) = rejected.first() {
+        eprintln!(
+            "warning: {}: skipped {} samples (first: {first})",
+            input.display(),
+            rejected.len()
+        );
+    }
+    let t0 = Instant::now();
+    let traj = p
+        .release()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?
+        .to_vec();
+    let release_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let t_s = p.waypoint_times();
+    println!(
+        "{} ({}), {} waypoints predicted in {release_ms:.3} ms at release",
+        trained.config.model.variant.name(),
+        run.display(),
+        traj.len()
+    );
+    println!("| t [s] | x [m] | y [m] | z [m] | rx [rad] | ry [rad] | rz [rad] |");
+    println!("|---|---|---|---|---|---|---|");
+    for (j, (pos, o)) in traj.iter().enumerate() {
+        if j % 10 == 9 || j == 0 {
+            println!(
+                "| {:.2} | {:.4} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} |",
+                t_s[j], pos.x, pos.y, pos.z, o.x, o.y, o.z
+            );
+        }
+    }
+    if let Some(truth) = &rec.truth_pos {
+        let err: Vec<f64> = truth
+            .iter()
+            .zip(&traj)
+            .map(|(t, (p, _))| {
+                ((p.x - t[0] as f64).powi(2)
+                    + (p.y - t[1] as f64).powi(2)
+                    + (p.z - t[2] as f64).powi(2))
+                .sqrt()
+            })
+            .collect();
+        println!(
+            "vs the recorded flight: mean position error {:.4} m, final {:.4} m",
+            err.iter().sum::<f64>() / err.len().max(1) as f64,
+            err.last().copied().unwrap_or(f64::NAN)
+        );
+    }
+    if let Some(path) = out {
+        let bytes = match path.extension().and_then(|e| e.to_str()) {
+            Some("csv") => {
+                let mut s = String::from("t_s,x_m,y_m,z_m,rx_rad,ry_rad,rz_rad\n");
+                for (t, (p, o)) in t_s.iter().zip(&traj) {
+                    s += &format!("{t},{},{},{},{},{},{}\n", p.x, p.y, p.z, o.x, o.y, o.z);
+                }
+                s.into_bytes()
+            }
+            Some("json") => serde_json::to_vec_pretty(&serde_json::json!({
+                "run": run,
+                "t_s": t_s,
+                "com_position_world_m": traj.iter().map(|w| [w.0.x, w.0.y, w.0.z]).collect::<Vec<_>>(),
+                "mock_frame_rotvec_world_rad": traj.iter().map(|w| [w.1.x, w.1.y, w.1.z]).collect::<Vec<_>>(),
+            }))?,
+            _ => bail!("--out: {}: expected a .json or .csv file", path.display()),
+        };
+        tossnet_data::dataset::write_atomic(path, &bytes)?;
+    }
+    Ok(())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// `tossnet bench infer`: real-time predictor per-sample and release times, burn batch-1
+/// forward, and the PyTorch peer when it can run.
+pub fn bench_infer(data: &Path, run: Option<&Path>, window: f64, tosses: usize) -> Result<()> {
+    let d = TossData::load(data, Subset::Test)?;
+    if d.is_empty() {
+        bail!("{}: the test split is empty", data.display());
+    }
+    let trained = match run {
+        Some(r) => TrainedRun::load(r)?,
+        // Timing does not depend on the weights' values: the paper-size model, untrained.
+        None => TrainedRun::untrained(
+            &d,
+            TrainConfig::new(TossNetConfig::new(Variant::TossNet)).with_window_s(window),
+            0,
+        )?,
+    };
+    let cfg = &trained.config;
+    println!(
+        "{} (encoder {}, embedding {}, decoder {}), window {} s, {} waypoints; {} test tosses of {}",
+        cfg.model.variant.name(),
+        cfg.model.encoder_hidden,
+        cfg.model.embedding,
+        cfg.model.decoder_hidden,
+        cfg.window_s,
+        trained.normalization.waypoints,
+        tosses.min(d.len()),
+        data.display()
+    );
+    let mut p = RealtimePredictor::new(&trained).map_err(anyhow::Error::msg)?;
+    let (mut push_us, mut step_us, mut release_us) = (Vec::new(), Vec::new(), Vec::new());
+    let mut max_push_us = 0.0f64;
+    let n = tosses.min(d.len()).max(1);
+    for rep in 0..2 {
+        for i in 0..n {
+            let rec = record_of(&d, i);
+            p.reset();
+            // Samples in arrival order across streams, as a robot would deliver them.
+            let mut events: Vec<(f32, u8, usize)> = Vec::new();
+            events.extend(rec.robot.t_s.iter().enumerate().map(|(k, &t)| (t, 0, k)));
+            events.extend(rec.ft.t_s.iter().enumerate().map(|(k, &t)| (t, 1, k)));
+            events.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for &(t, s, k) in &events {
+                let steps = p.encoder_steps();
+                let t0 = Instant::now();
+                if s == 0 {
+                    p.push_pose(t, &rec.robot.pose[k])?;
+                    p.push_twist(t, &rec.robot.twist[k])?;
+                } else {
+                    p.push_ft(t, &rec.ft.wrench[k])?;
+                }
+                let us = t0.elapsed().as_secs_f64() * 1e6;
+                if rep == 1 {
+                    push_us.push(us);
+                    max_push_us = max_push_us.max(us);
+                    if p.encoder_steps() > steps {
+                        step_us.push(us);
+                    }
+                }
+            }
+            let t0 = Instant::now();
+            std::hint::black_box(p.release()?);
+            if rep == 1 {
+                release_us.push(t0.elapsed().as_secs_f64() * 1e6);
+            }
+        }
+    }
+    let n_steps = step_us.len();
+    let step_med = median(&mut step_us);
+    let step_p99 = step_us[(n_steps * 99) / 100];
+    let rel = median(&mut release_us);
+    let upd = median(&mut push_us);
+    // burn batch-1 forward over the whole window (the generic LSTM path).
+    let f = tossnet_model::features::build(
+        &d,
+        tossnet_model::features::InputWindow {
+            window_s: cfg.window_s,
+        },
+    )
+    .map_err(anyhow::Error::msg)?;
+    let mut model_cfg = cfg.model.clone();
+    model_cfg.waypoints = f.tw;
+    let prepared = tossnet_model::training::prepare(f, &model_cfg, &trained.normalization);
+    let mut burn_ms = Vec::new();
+    for i in 0..n.min(30) {
+        let (x, _, _) = tossnet_model::training::batch(&prepared, &[i], &trained.device);
+        let t0 = Instant::now();
+        let y = trained.model.forward(x).into_data();
+        std::hint::black_box(y);
+        burn_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    let burn = median(&mut burn_ms);
+    println!("| path (batch 1, one thread) | median | note |\n|---|---|---|");
+    println!(
+        "| real-time: per sample update, all samples | {upd:.2} µs | max {max_push_us:.1} µs |"
+    );
+    println!(
+        "| real-time: samples that close a 10 ms bin | {step_med:.2} µs | p99 {step_p99:.2} µs; a robot sample steps the pose and twist encoders |"
+    );
+    println!(
+        "| real-time: release → trajectory | {:.3} ms | fusion + {} decoder steps |",
+        rel / 1e3,
+        trained.normalization.waypoints
+    );
+    println!("| burn forward pass, batch 1 (generic LSTM) | {burn:.3} ms | encoders over the window + decoder |");
+    if let Some(t) = torch(data, window)? {
+        let get = |k: &str| t.get(k).and_then(|v| v.as_f64());
+        if let Some(v) = get("infer_ms_b1") {
+            println!(
+                "| PyTorch batch-1 forward | {v:.3} ms | ratio torch/real-time release {:.1}× |",
+                v * 1e3 / rel
+            );
+        }
+        if let (Some(u), Some(r)) = (get("stream_update_us"), get("release_ms")) {
+            println!("| PyTorch streaming: update / release | {u:.2} µs / {r:.3} ms | ratios {:.1}× / {:.1}× |", u / upd, r * 1e3 / rel);
+        }
+    }
+    Ok(())
+}
+
+/// The recorded streams of row `i` of `d`.
+fn record_of(d: &TossData, i: usize) -> TossRecord {
+    let c = |n: &str| d.column(n).row(i);
+    let seven = |v: &[f32]| v.chunks_exact(7).map(|c| c.try_into().unwrap()).collect();
+    let six = |v: &[f32]| v.chunks_exact(6).map(|c| c.try_into().unwrap()).collect();
+    TossRecord {
+        robot: tossnet_model::record::RobotStream {
+            t_s: c("robot_t_s").to_vec(),
+            pose: seven(c("robot_pose")),
+            twist: six(c("robot_twist")),
+        },
+        ft: tossnet_model::record::FtStream {
+            t_s: c("ft_t_s").to_vec(),
+            wrench: six(c("ft_wrench")),
+        },
+        sync: None,
+        truth_pos: None,
+    }
+}
+
+/// Run `bench/torch_tossnet.py` when a Python with torch is found; its JSON line.
+fn torch(data: &Path, window: f64) -> Result<Option<serde_json::Value>> {
+    let script = PathBuf::from("bench/torch_tossnet.py");
+    if !script.exists() {
+        println!(
+            "(PyTorch peer skipped: run from the repository root to find bench/torch_tossnet.py)"
+        );
+        return Ok(None);
+    }
+    let venv = PathBuf::from("bench/.venv/bin/python");
+    let python = if venv.exists() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    };
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .args(["--data"])
+        .arg(data)
+        .args(["--threads", "1", "--which", "infer,stream", "--window"])
+        .arg(window.to_string())
+        .output()
+        .with_context(|| format!("running {}", python.display()))?;
+    if !out.status.success() {
+        println!(
+            "(PyTorch peer skipped: {} failed: {})",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        );
+        return Ok(None);
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    for line in text.lines() {
+        if let Some(j) = line.strip_prefix("JSON: ") {
+            println!(
+                "PyTorch: {}",
+                text.lines()
+                    .find(|l| l.contains("torch"))
+                    .unwrap_or("")
+                    .trim()
+            );
+            return Ok(serde_json::from_str(j).ok());
+        }
+    }
+    Ok(None)
+}

@@ -1,0 +1,326 @@
+//! Cross-validated evaluation and `tossnet report`: the paper's Tables V–IX regenerated on our
+//! data from trained run directories.
+//!
+//! Naming convention under `--runs DIR` (what `experiments/ablations.sh` writes):
+//! `{M_s,G_s,O_s}-{tossnet,syn-tossnet,r-tossnet,ft-tossnet}` (ADE: Tables V and VI, FDE: VII
+//! and VIII; the paper's real-world columns become the unseen objects, scored with the O_s
+//! runs) and `O_s-tossnet-w0.1`, `O_s-tossnet-w0.5` beside the 1.0 s default `O_s-tossnet`
+//! (Table IX). A run is either one directory or `fold-k`
+//! subdirectories from `train --folds K` (cells are then mean (std) across folds).
+
+use anyhow::{bail, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_model::inference::TrainedRun;
+use tossnet_model::metrics::{summarize, Summary, TossErrors};
+
+/// `RUN/fold-k` directories holding a trained run, in fold order.
+pub fn fold_dirs(run: &Path) -> Vec<PathBuf> {
+    (0..tossnet_data::splits::FOLDS)
+        .map(|k| run.join(format!("fold-{k}")))
+        .filter(|d| d.join("config.json").exists())
+        .collect()
+}
+
+/// A score: mean (std) over test tosses for one run, or over fold means for K folds.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Score {
+    /// Folds averaged (1: a single run, std over tosses).
+    pub folds: usize,
+    /// Tosses scored per fold.
+    pub tosses: usize,
+    /// Mean.
+    pub mean: TossErrors,
+    /// Standard deviation.
+    pub std: TossErrors,
+}
+
+/// Score `run` (single or folds) on `subset` of `data`.
+pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
+    let folds = fold_dirs(run);
+    if folds.is_empty() {
+        let s = summarize(&TrainedRun::load(run)?.evaluate(data, subset)?);
+        return Ok(Score {
+            folds: 1,
+            tosses: s.n,
+            mean: s.mean,
+            std: s.std,
+        });
+    }
+    let per: Vec<Summary> = folds
+        .iter()
+        .map(|f| Ok(summarize(&TrainedRun::load(f)?.evaluate(data, subset)?)))
+        .collect::<Result<_>>()?;
+    let across = summarize(&per.iter().map(|s| s.mean).collect::<Vec<_>>());
+    Ok(Score {
+        folds: per.len(),
+        tosses: per[0].n,
+        mean: across.mean,
+        std: across.std,
+    })
+}
+
+/// `tossnet eval --run RUN` on a cross-validated run: each fold, then mean (std) across folds.
+pub fn eval_folds(
+    data: &Path,
+    split: &str,
+    subset: Subset,
+    run: &Path,
+    folds: &[PathBuf],
+    json: Option<&Path>,
+) -> Result<()> {
+    let mut per = Vec::new();
+    for f in folds {
+        let s = summarize(&TrainedRun::load(f)?.evaluate(data, subset)?);
+        println!(
+            "{}: position ADE {:.3e} m, FDE {:.3e} m; rotation-vector ADE {:.3e} rad, FDE {:.3e} rad",
+            f.display(),
+            s.mean.ade_pos_m,
+            s.mean.fde_pos_m,
+            s.mean.ade_rotvec_rad,
+            s.mean.fde_rotvec_rad
+        );
+        per.push(s);
+    }
+    let across = summarize(&per.iter().map(|s| s.mean).collect::<Vec<_>>());
+    println!(
+        "{split} split of {} ({} tosses), {} folds of {}: mean (std) across folds",
+        data.display(),
+        per[0].n,
+        per.len(),
+        run.display()
+    );
+    print!("{}", metric_table(&across.mean, &across.std));
+    if let Some(path) = json {
+        let v = serde_json::json!({ "dataset": data, "split": split, "run": run,
+            "folds": per, "across_folds": across });
+        tossnet_data::dataset::write_atomic(path, &serde_json::to_vec_pretty(&v)?)?;
+    }
+    Ok(())
+}
+
+/// The three-row metric table of `eval`.
+pub fn metric_table(m: &TossErrors, s: &TossErrors) -> String {
+    format!(
+        "| metric | ADE | FDE |\n|---|---|---|\n\
+         | position [m] | {:.3e} ({:.3e}) | {:.3e} ({:.3e}) |\n\
+         | orientation, rotation-vector L2 [rad] | {:.3e} ({:.3e}) | {:.3e} ({:.3e}) |\n\
+         | orientation, geodesic [rad] | {:.3e} ({:.3e}) | {:.3e} ({:.3e}) |\n",
+        m.ade_pos_m,
+        s.ade_pos_m,
+        m.fde_pos_m,
+        s.fde_pos_m,
+        m.ade_rotvec_rad,
+        s.ade_rotvec_rad,
+        m.fde_rotvec_rad,
+        s.fde_rotvec_rad,
+        m.ade_geodesic_rad,
+        s.ade_geodesic_rad,
+        m.fde_geodesic_rad,
+        s.fde_geodesic_rad
+    )
+}
+
+const VARIANTS: [(&str, &str); 4] = [
+    ("r-tossnet", "r-TossNet"),
+    ("ft-tossnet", "ft-TossNet"),
+    ("tossnet", "TossNet"),
+    ("syn-tossnet", "syn-TossNet"),
+];
+
+/// Columns of the paper's tables: (column title, training set, evaluated set, subset).
+const COLUMNS: [(&str, &str, &str, Subset); 4] = [
+    ("M_s", "M_s", "M_s", Subset::Test),
+    ("G_s", "G_s", "G_s", Subset::Test),
+    ("O_s", "O_s", "O_s", Subset::Test),
+    ("unseen objects", "O_s", "unseen", Subset::All),
+];
+
+fn cell(m: f64, s: f64) -> String {
+    format!("{m:.2e} ({s:.1e})")
+}
+
+fn ballistic(data: &Path, subset: Subset) -> Result<Score> {
+    let s = summarize(&tossnet_model::baseline::evaluate_ballistic(
+        &TossData::load(data, subset)?,
+    ));
+    Ok(Score {
+        folds: 1,
+        tosses: s.n,
+        mean: s.mean,
+        std: s.std,
+    })
+}
+
+fn has_run(run: &Path) -> bool {
+    run.join("config.json").exists() || !fold_dirs(run).is_empty()
+}
+
+/// Picks (position mean, std, orientation mean, std) out of a score.
+type Pick = fn(&Score) -> [f64; 4];
+
+/// One paper-layout table: rows `rows`, two cells (position, orientation) per column.
+fn table(title: &str, cols: &[&str], rows: &[(String, Vec<Option<Score>>)], pick: Pick) -> String {
+    let mut md = format!("\n## {title}\n\n| |");
+    for c in cols {
+        let _ = write!(md, " {c} position [m] | {c} orientation [rad] |");
+    }
+    md += "\n|---|";
+    md += &"---|---|".repeat(cols.len());
+    md += "\n";
+    for (name, scores) in rows {
+        let _ = write!(md, "| {name} |");
+        for sc in scores {
+            match sc {
+                Some(s) => {
+                    let v = pick(s);
+                    let _ = write!(md, " {} | {} |", cell(v[0], v[1]), cell(v[2], v[3]));
+                }
+                None => md += " not run | |",
+            }
+        }
+        md += "\n";
+    }
+    md
+}
+
+/// `tossnet report --runs DIR --data-root DIR [--out FILE]`.
+pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<()> {
+    if !runs.is_dir() {
+        bail!("--runs: {} is not a directory", runs.display());
+    }
+    let mut md = String::from(
+        "# TossNet ablations on tossnet data (analogues of the paper's Tables V–IX)\n\n\
+         Cells: mean (std) over the test tosses, or across folds for cross-validated runs (fold\n\
+         count after the model name). Orientation is the L2 norm of the rotation-vector\n\
+         difference, as in the paper; the last tables give the geodesic angle. Unseen objects are\n\
+         scored with the O_s models (our analogue of the paper's real-world unseen column). The\n\
+         ballistic row is the constant-velocity guess from the end-effector release state (not in\n\
+         the paper).\n",
+    );
+    let mut missing = Vec::new();
+    let mut cols = Vec::new();
+    let mut rows: Vec<(String, Vec<Option<Score>>)> = VARIANTS
+        .iter()
+        .map(|(_, n)| (n.to_string(), Vec::new()))
+        .collect();
+    rows.push(("ballistic".into(), Vec::new()));
+    for (title, train_set, eval_set, subset) in COLUMNS {
+        let data = data_root.join(eval_set);
+        if !data.join("manifest.json").exists() {
+            let _ = writeln!(
+                md,
+                "\n(dataset {} not found: column {title} left out)",
+                data.display()
+            );
+            continue;
+        }
+        cols.push(title);
+        for (k, (dir, _)) in VARIANTS.iter().enumerate() {
+            let run = runs.join(format!("{train_set}-{dir}"));
+            rows[k].1.push(if has_run(&run) {
+                Some(score(&run, &data, subset)?)
+            } else {
+                missing.push(run);
+                None
+            });
+        }
+        rows[4].1.push(Some(ballistic(&data, subset)?));
+    }
+    for (name, scores) in rows.iter_mut().take(4) {
+        if let Some(s) = scores.iter().flatten().next() {
+            if s.folds > 1 {
+                *name += &format!(" ({} folds)", s.folds);
+            }
+        }
+    }
+    let tables: [(&str, Pick); 4] = [
+        ("Tables V and VI: rooted ADE", |s| {
+            [
+                s.mean.ade_pos_m,
+                s.std.ade_pos_m,
+                s.mean.ade_rotvec_rad,
+                s.std.ade_rotvec_rad,
+            ]
+        }),
+        ("Tables VII and VIII: rooted FDE", |s| {
+            [
+                s.mean.fde_pos_m,
+                s.std.fde_pos_m,
+                s.mean.fde_rotvec_rad,
+                s.std.fde_rotvec_rad,
+            ]
+        }),
+        ("ADE with geodesic orientation error", |s| {
+            [
+                s.mean.ade_pos_m,
+                s.std.ade_pos_m,
+                s.mean.ade_geodesic_rad,
+                s.std.ade_geodesic_rad,
+            ]
+        }),
+        ("FDE with geodesic orientation error", |s| {
+            [
+                s.mean.fde_pos_m,
+                s.std.fde_pos_m,
+                s.mean.fde_geodesic_rad,
+                s.std.fde_geodesic_rad,
+            ]
+        }),
+    ];
+    for (title, pick) in tables {
+        md += &table(title, &cols, &rows, pick);
+    }
+    // Table IX: TossNet with 0.1 / 0.5 / 1.0 s windows, on O_s (test) and unseen objects.
+    let mut win_rows = Vec::new();
+    let mut win_cols = Vec::new();
+    for (title, eval_set, subset) in [
+        ("O_s", "O_s", Subset::Test),
+        ("unseen objects", "unseen", Subset::All),
+    ] {
+        if data_root.join(eval_set).join("manifest.json").exists() {
+            win_cols.push((title, eval_set, subset));
+        }
+    }
+    for (w, suffix) in [("0.1 s", "-w0.1"), ("0.5 s", "-w0.5"), ("1.0 s", "")] {
+        let run = runs.join(format!("O_s-tossnet{suffix}"));
+        let mut scores = Vec::new();
+        for (_, eval_set, subset) in &win_cols {
+            scores.push(if has_run(&run) {
+                Some(score(&run, &data_root.join(eval_set), *subset)?)
+            } else {
+                None
+            });
+        }
+        if !has_run(&run) && !suffix.is_empty() {
+            missing.push(run);
+        }
+        win_rows.push((w.to_string(), scores));
+    }
+    let titles: Vec<&str> = win_cols.iter().map(|c| c.0).collect();
+    md += &table(
+        "Table IX: TossNet ADE by input window",
+        &titles,
+        &win_rows,
+        |s| {
+            [
+                s.mean.ade_pos_m,
+                s.std.ade_pos_m,
+                s.mean.ade_rotvec_rad,
+                s.std.ade_rotvec_rad,
+            ]
+        },
+    );
+    if !missing.is_empty() {
+        md += "\nMissing runs (experiments/ablations.sh trains them):\n";
+        for m in &missing {
+            let _ = writeln!(md, "- {}", m.display());
+        }
+    }
+    print!("{md}");
+    if let Some(path) = out {
+        tossnet_data::dataset::write_atomic(path, md.as_bytes())?;
+    }
+    Ok(())
+}
