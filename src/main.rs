@@ -212,6 +212,21 @@ enum BenchCmd {
         #[arg(long, default_value_t = 40)]
         tosses: usize,
     },
+    /// Training step time (batch 64, paper-size TossNet) beside the PyTorch peer in bench/.
+    Train {
+        /// Dataset directory (its test split supplies the batches).
+        #[arg(long)]
+        data: PathBuf,
+        /// Timed steps (the median is reported).
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+        /// Input window [s].
+        #[arg(long, default_value_t = 1.0)]
+        window: f64,
+        /// Model variant.
+        #[arg(long, default_value = "tossnet")]
+        model: String,
+    },
 }
 
 fn library(path: &Option<PathBuf>) -> Result<ObjectLibrary> {
@@ -381,6 +396,15 @@ fn run(cli: Cli) -> Result<()> {
                     tosses,
                 },
         } => predict::bench_infer(&data, run.as_deref(), window, tosses)?,
+        Cmd::Bench {
+            cmd:
+                BenchCmd::Train {
+                    data,
+                    steps,
+                    window,
+                    model,
+                },
+        } => predict::bench_train(&data, steps, window, &model)?,
         Cmd::Report {
             runs,
             data_root,

@@ -250,8 +250,46 @@ fn record_of(d: &TossData, i: usize) -> TossRecord {
     }
 }
 
+/// `tossnet bench train`: median training step of the paper-size model at batch 64.
+pub fn bench_train(data: &Path, steps: usize, window: f64, model: &str) -> Result<()> {
+    let variant = Variant::parse(model).map_err(|e| anyhow::anyhow!("--model: {e}"))?;
+    let d = TossData::load(data, Subset::Test)?;
+    if d.is_empty() {
+        bail!("{}: the test split is empty", data.display());
+    }
+    let cfg = TrainConfig::new(TossNetConfig::new(variant)).with_window_s(window);
+    let mut t = tossnet_model::training::time_steps(&d, &cfg, steps.max(1))?;
+    let ms = median(&mut t);
+    println!(
+        "{} (hidden 128), batch {}, window {window} s ({} steps per stream), {} timed steps",
+        variant.name(),
+        cfg.batch_size,
+        tossnet_model::features::steps_for(window),
+        t.len()
+    );
+    println!("| training step (forward + backward + Adam), one thread | median |\n|---|---|");
+    println!("| tossnet (burn {}) | {ms:.1} ms |", "0.22, flex");
+    let key = format!("train_ms_b64_w{window:.1}");
+    if let Some(j) = torch_run(data, window, "train", variant.name())? {
+        if let Some(v) = j.get(&key).and_then(|v| v.as_f64()) {
+            println!("| PyTorch | {v:.1} ms |");
+            println!("ratio tossnet / PyTorch: {:.2}", ms / v);
+        }
+    }
+    Ok(())
+}
+
 /// Run `bench/torch_tossnet.py` when a Python with torch is found; its JSON line.
 fn torch(data: &Path, window: f64) -> Result<Option<serde_json::Value>> {
+    torch_run(data, window, "infer,stream", "tossnet")
+}
+
+fn torch_run(
+    data: &Path,
+    window: f64,
+    which: &str,
+    variant: &str,
+) -> Result<Option<serde_json::Value>> {
     let script = PathBuf::from("bench/torch_tossnet.py");
     if !script.exists() {
         println!(
@@ -269,7 +307,15 @@ fn torch(data: &Path, window: f64) -> Result<Option<serde_json::Value>> {
         .arg(&script)
         .args(["--data"])
         .arg(data)
-        .args(["--threads", "1", "--which", "infer,stream", "--window"])
+        .args([
+            "--threads",
+            "1",
+            "--which",
+            which,
+            "--variant",
+            variant,
+            "--window",
+        ])
         .arg(window.to_string())
         .output()
         .with_context(|| format!("running {}", python.display()))?;

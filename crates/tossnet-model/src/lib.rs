@@ -10,6 +10,7 @@
 pub mod baseline;
 pub mod features;
 pub mod inference;
+pub mod lstm;
 pub mod metrics;
 pub mod model;
 pub mod realtime;

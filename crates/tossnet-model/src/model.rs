@@ -7,7 +7,8 @@
 //! Variants: TossNet (x, ẋ, f), syn-TossNet (+ the synchronized stream c, cascaded fusion =
 //! per-timestep concatenation), r-TossNet (x, ẋ) and ft-TossNet (f).
 
-use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig, LstmState};
+use crate::lstm::{split_context, PackedLstm};
+use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -110,9 +111,12 @@ pub struct TossNetConfig {
 /// The network.
 #[derive(Module, Debug)]
 pub struct TossNet {
-    pub(crate) encoders: Vec<Lstm>,
+    pub(crate) encoders: Vec<PackedLstm>,
     pub(crate) fusion: Linear,
-    pub(crate) decoder: Lstm,
+    /// Decoder input e → gates (with the bias): constant over the n steps.
+    pub(crate) decoder_context: Linear,
+    /// Decoder step over [ŷ_{j−1}, h_{j−1}].
+    pub(crate) decoder: PackedLstm,
     pub(crate) head: Linear,
     pub(crate) decoder_hidden: usize,
     pub(crate) waypoints: usize,
@@ -125,14 +129,22 @@ impl TossNetConfig {
     /// Build with random weights on `device`.
     pub fn init(&self, device: &Device) -> TossNet {
         let mods = self.variant.modalities();
+        let encoders = mods
+            .iter()
+            .map(|m| PackedLstm::new(m.dim(), self.encoder_hidden, device))
+            .collect();
+        let fusion =
+            LinearConfig::new(self.encoder_hidden * mods.len(), self.embedding).init(device);
+        let (decoder_context, decoder) = split_context(
+            PackedLstm::new(self.embedding + OUT, self.decoder_hidden, device),
+            self.embedding,
+            device,
+        );
         TossNet {
-            encoders: mods
-                .iter()
-                .map(|m| LstmConfig::new(m.dim(), self.encoder_hidden, true).init(device))
-                .collect(),
-            fusion: LinearConfig::new(self.encoder_hidden * mods.len(), self.embedding)
-                .init(device),
-            decoder: LstmConfig::new(self.embedding + OUT, self.decoder_hidden, true).init(device),
+            encoders,
+            fusion,
+            decoder_context,
+            decoder,
             head: LinearConfig::new(self.decoder_hidden, OUT).init(device),
             decoder_hidden: self.decoder_hidden,
             waypoints: self.waypoints,
@@ -141,14 +153,9 @@ impl TossNetConfig {
 }
 
 impl TossNet {
-    /// Encoder `k` over a whole `[B, T, F]` stream from a zero state: its final state.
-    pub fn encode(&self, k: usize, x: Tensor<3>) -> LstmState<2> {
-        self.encoders[k].forward(x, None).1
-    }
-
-    /// Encoder `k` advanced by one `[B, F]` sample from `state` (streaming, Algorithm 1).
-    pub fn encode_step(&self, k: usize, x: Tensor<2>, state: Option<LstmState<2>>) -> LstmState<2> {
-        self.encoders[k].forward(x.unsqueeze_dim::<3>(1), state).1
+    /// Encoder `k` over a whole `[B, T, F]` stream from a zero state: its final (h, c).
+    pub fn encode(&self, k: usize, x: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
+        self.encoders[k].forward_final(x)
     }
 
     /// Multimodal fusion of the encoders' final hidden states into e `[B, E]`.
@@ -160,14 +167,17 @@ impl TossNet {
     pub fn decode(&self, e: Tensor<2>) -> Tensor<3> {
         let [b, _] = e.dims();
         let device = e.device();
-        let mut state = LstmState::initial([b, self.decoder_hidden], &device);
+        // The e part of the decoder input is the same at every step: one product per toss.
+        let context = self.decoder_context.forward(e);
+        let mut h_c = (
+            Tensor::<2>::zeros([b, self.decoder_hidden], &device),
+            Tensor::<2>::zeros([b, self.decoder_hidden], &device),
+        );
         let mut prev = Tensor::<2>::zeros([b, OUT], &device);
         let mut outs = Vec::with_capacity(self.waypoints);
         for _ in 0..self.waypoints {
-            let x = Tensor::cat(vec![e.clone(), prev], 1).unsqueeze_dim::<3>(1);
-            let (_, s) = self.decoder.forward(x, Some(state));
-            let y = self.head.forward(s.hidden.clone());
-            state = s;
+            h_c = self.decoder.step(prev, h_c, Some(context.clone()));
+            let y = self.head.forward(h_c.0.clone());
             prev = y.clone();
             outs.push(y);
         }
@@ -179,7 +189,7 @@ impl TossNet {
         let finals = inputs
             .into_iter()
             .enumerate()
-            .map(|(k, x)| self.encode(k, x).hidden)
+            .map(|(k, x)| self.encode(k, x).0)
             .collect();
         self.decode(self.fuse(finals))
     }

@@ -21,8 +21,9 @@ use crate::features::{
     BinMode, Binner, Normalizer, Reference, SampleError, OUT_DIM,
 };
 use crate::inference::TrainedRun;
+use crate::lstm::PackedLstm;
 use crate::model::Modality;
-use burn::nn::{Linear, Lstm};
+use burn::nn::Linear;
 use burn::prelude::*;
 use nalgebra::Vector3;
 
@@ -65,7 +66,7 @@ pub enum PredictError {
     Released,
 }
 
-/// y = W x + b with W row-major `[n_out, n_in]`.
+/// y = W x + b with W column-major `[n_out, n_in]` (burn's `[in, out]` row-major weight).
 #[derive(Clone, Debug)]
 struct Dense {
     w: Vec<f32>,
@@ -75,20 +76,14 @@ struct Dense {
 
 impl Dense {
     fn from_linear(l: &Linear) -> Self {
-        let w = tensor_vec(l.weight.val());
         let [n_in, n_out] = l.weight.val().dims();
         Self {
-            w: transpose(&w, n_in, n_out),
+            w: tensor_vec(l.weight.val()),
             b: l.bias
                 .as_ref()
                 .map_or(vec![0.0; n_out], |b| tensor_vec(b.val())),
             n_in,
         }
-    }
-    /// Row-major storage (construction) → column-major (products).
-    fn into_col_major(mut self) -> Self {
-        self.w = transpose(&self.w, self.b.len(), self.n_in);
-        self
     }
     fn apply(&self, x: &[f32], y: &mut [f32]) {
         y.copy_from_slice(&self.b);
@@ -101,17 +96,6 @@ fn tensor_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .convert::<f32>()
         .try_into_vec::<f32>()
         .expect("f32 tensor data converts to Vec<f32>")
-}
-
-/// `[rows, cols]` row-major → `[cols, rows]` row-major.
-fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
-    let mut t = vec![0.0; a.len()];
-    for r in 0..rows {
-        for c in 0..cols {
-            t[c * rows + r] = a[r * cols + c];
-        }
-    }
-    t
 }
 
 /// y += W x, W column-major `[rows, cols]` (gemm's fast layout for a matrix–vector product).
@@ -175,7 +159,7 @@ fn tanh_in_place(v: &mut [f32]) {
     }
 }
 
-/// LSTM weights packed as one `[4H, F + H]` matrix (gate blocks i, f, g, o) and a bias.
+/// LSTM weights as one column-major `[4H, F + H]` matrix (gate blocks i, f, g, o) and a bias.
 #[derive(Clone, Debug)]
 struct LstmCell {
     w: Vec<f32>,
@@ -185,42 +169,14 @@ struct LstmCell {
 }
 
 impl LstmCell {
-    fn from_lstm(l: &Lstm) -> Self {
-        let gates = [
-            &l.input_gate,
-            l.forget_gate
-                .as_ref()
-                .expect("TossNet LSTMs have a forget gate"),
-            &l.cell_gate,
-            &l.output_gate,
-        ];
-        let h = l.d_hidden;
-        let n_in = gates[0].input_transform.weight.val().dims()[0];
-        let cols = n_in + h;
-        let mut w = vec![0.0; 4 * h * cols];
-        let mut b = vec![0.0; 4 * h];
-        for (g, gate) in gates.iter().enumerate() {
-            let wi = Dense::from_linear(&gate.input_transform);
-            let wh = Dense::from_linear(&gate.hidden_transform);
-            for r in 0..h {
-                let row = &mut w[(g * h + r) * cols..(g * h + r + 1) * cols];
-                row[..n_in].copy_from_slice(&wi.w[r * n_in..(r + 1) * n_in]);
-                row[n_in..].copy_from_slice(&wh.w[r * h..(r + 1) * h]);
-                b[g * h + r] = wi.b[r] + wh.b[r];
-            }
-        }
+    fn from_packed(l: &PackedLstm) -> Self {
+        let d = Dense::from_linear(&l.gates);
         Self {
-            w,
-            b,
-            n_in,
-            hidden: h,
+            w: d.w,
+            b: d.b,
+            n_in: l.d_input,
+            hidden: l.d_hidden,
         }
-    }
-
-    /// Row-major storage (construction) → column-major (products).
-    fn into_col_major(mut self) -> Self {
-        self.w = transpose(&self.w, 4 * self.hidden, self.n_in + self.hidden);
-        self
     }
 
     /// Gate pre-activations z = W [x; h] + b (with `z` preset to a constant term when
@@ -374,7 +330,7 @@ impl RealtimePredictor {
             .zip(&m.encoders)
             .zip(&norm.inputs)
             .map(|((&modality, l), n)| {
-                let cell = LstmCell::from_lstm(l).into_col_major();
+                let cell = LstmCell::from_packed(l);
                 let (mode, raw) = match modality {
                     Modality::Pose => (BinMode::Last, 7),
                     Modality::Twist => (BinMode::Last, 6),
@@ -393,32 +349,12 @@ impl RealtimePredictor {
                 }
             })
             .collect();
-        let fusion = Dense::from_linear(&m.fusion).into_col_major();
-        let full = LstmCell::from_lstm(&m.decoder);
-        let (hd, cols) = (full.hidden, full.n_in + full.hidden);
-        let emb = full.n_in - OUT_DIM;
-        // Split the decoder input [e, ŷ] (+ hidden) into the constant e block and the rest.
-        let mut we = vec![0.0; 4 * hd * emb];
-        let mut wd = vec![0.0; 4 * hd * (cols - emb)];
-        for r in 0..4 * hd {
-            let row = &full.w[r * cols..(r + 1) * cols];
-            we[r * emb..(r + 1) * emb].copy_from_slice(&row[..emb]);
-            wd[r * (cols - emb)..(r + 1) * (cols - emb)].copy_from_slice(&row[emb..]);
-        }
-        let decoder_e = Dense {
-            w: we,
-            b: full.b.clone(),
-            n_in: emb,
-        }
-        .into_col_major();
-        let decoder = LstmCell {
-            w: wd,
-            b: vec![0.0; 4 * hd],
-            n_in: OUT_DIM,
-            hidden: hd,
-        }
-        .into_col_major();
-        let head = Dense::from_linear(&m.head).into_col_major();
+        let fusion = Dense::from_linear(&m.fusion);
+        // The decoder's context term (e → gates, with the bias) is constant over a toss.
+        let decoder_e = Dense::from_linear(&m.decoder_context);
+        let decoder = LstmCell::from_packed(&m.decoder);
+        let (hd, emb) = (decoder.hidden, decoder_e.n_in);
+        let head = Dense::from_linear(&m.head);
         let n_finals: usize = encoders.iter().map(|e| e.cell.hidden).sum();
         if n_finals != fusion.n_in || fusion.b.len() != emb {
             return Err("model.safetensors: encoder, fusion and decoder sizes disagree".into());

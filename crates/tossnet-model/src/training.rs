@@ -413,3 +413,42 @@ pub fn train(
     write_json(&files.state(), &state)?;
     Ok(state)
 }
+
+/// Wall time [ms] of `steps` training steps (forward, Eq. 4 loss, backward, Adam) on batches
+/// of `data`, after two warm-up steps: what `tossnet bench train` reports.
+pub fn time_steps(
+    data: &TossData,
+    cfg: &TrainConfig,
+    steps: usize,
+) -> Result<Vec<f64>, ModelError> {
+    let mut model_cfg = cfg.model.clone();
+    model_cfg.waypoints = data.traj_t_s.len();
+    let f = build(
+        data,
+        InputWindow {
+            window_s: cfg.window_s,
+        },
+    )
+    .map_err(msg)?;
+    let norm = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
+    let p = prepare(f, &model_cfg, &norm);
+    let device = Device::flex().autodiff();
+    device.seed(cfg.seed);
+    let mut model = model_cfg.init(&device);
+    let mut optim = AdamConfig::new().init();
+    let n = p.features.n;
+    let mut rng = Rng::derive(cfg.seed, 1);
+    let mut times = Vec::with_capacity(steps);
+    for s in 0..steps + 2 {
+        let rows: Vec<usize> = (0..cfg.batch_size).map(|_| rng.below(n)).collect();
+        let t0 = std::time::Instant::now();
+        let (x, y, m) = batch(&p, &rows, &device);
+        let l = loss(model.forward(x), y, m, cfg.w_p, cfg.w_o);
+        let grads = GradientsParams::from_grads(l.backward(), &model);
+        model = optim.step(cfg.learning_rate, model, grads);
+        if s >= 2 {
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(times)
+}
