@@ -268,7 +268,7 @@ pub fn bench_train(data: &Path, steps: usize, window: f64, model: &str) -> Resul
         t.len()
     );
     println!("| training step (forward + backward + Adam), one thread | median |\n|---|---|");
-    println!("| tossnet (burn {}) | {ms:.1} ms |", "0.22, flex");
+    println!("| tossnet (burn 0.22, flex) | {ms:.1} ms |");
     let key = format!("train_ms_b64_w{window:.1}");
     if let Some(j) = torch_run(data, window, "train", variant.name())? {
         if let Some(v) = j.get(&key).and_then(|v| v.as_f64()) {
