@@ -11,6 +11,7 @@ use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
+mod figures;
 mod predict;
 mod report;
 
@@ -129,6 +130,25 @@ enum Cmd {
         /// Also write the Markdown here.
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Draw Fig. 14 (learning curves of the variants) and Fig. 13 (predicted vs true trajectory
+    /// of one test toss) as PNG and SVG.
+    Figures {
+        /// Directory of run directories (as for `report`).
+        #[arg(long)]
+        runs: PathBuf,
+        /// The dataset the runs were trained on.
+        #[arg(long)]
+        data: PathBuf,
+        /// Dataset name in the run names ({set}-tossnet, …).
+        #[arg(long, default_value = "O_s")]
+        set: String,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Test-split toss (row) for Fig. 13.
+        #[arg(long, default_value_t = 0)]
+        toss: usize,
     },
     /// Predict one recorded toss with the real-time predictor (Algorithm 1).
     Predict {
@@ -410,6 +430,13 @@ fn run(cli: Cli) -> Result<()> {
             data_root,
             out,
         } => report::report_cmd(&runs, &data_root, out.as_deref())?,
+        Cmd::Figures {
+            runs,
+            data,
+            set,
+            out,
+            toss,
+        } => figures::figures_cmd(&runs, &data, &set, &out, toss)?,
         Cmd::Predict {
             run,
             input,

@@ -234,5 +234,29 @@ fn folds_eval_predict_and_report_end_to_end() {
         "missing runs listed: {out}"
     );
     assert_eq!(std::fs::read_to_string(&md).unwrap(), out);
+
+    // Figures: PNG and SVG of Fig. 14 (fold mean ± std) and Fig. 13.
+    let figs = root.join("figs");
+    let (code, _, err) = tossnet(&[
+        "figures",
+        "--runs",
+        &s(&runs),
+        "--data",
+        &s(&data),
+        "--set",
+        "M_s",
+        "--out",
+        &s(&figs),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for name in ["fig14_learning_curves", "fig13_trajectory"] {
+        let png = std::fs::read(figs.join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{name}.png");
+        let svg = std::fs::read_to_string(figs.join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.contains("<svg") && svg.contains("TossNet"),
+            "{name}.svg"
+        );
+    }
     let _ = std::fs::remove_dir_all(&root);
 }
