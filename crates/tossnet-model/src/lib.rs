@@ -8,9 +8,11 @@
 //! must beat. The backend (burn's `flex` CPU backend) is chosen in `training` and `inference`.
 
 pub mod baseline;
+pub mod fastmath;
 pub mod features;
 pub mod inference;
 pub mod lstm;
+pub mod lstm_fused;
 pub mod metrics;
 pub mod model;
 pub mod realtime;

@@ -7,12 +7,12 @@
 //! (gate blocks i, f, g, o), the gate nonlinearities, and nothing stored but (h, c).
 //! Same mathematics as `nn::Lstm` (sigmoid gates, tanh cell and output, forget gate, no clip);
 //! [`PackedLstm::from_lstm`] packs a burn LSTM exactly, which the tests use to check equality
-//! of outputs and gradients against the generic path.
+//! of outputs and gradients against the generic path. The gate nonlinearities and the state
+//! update run as one fused operation with its own backward pass (`lstm_fused`).
 
 use burn::module::Param;
 use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig};
 use burn::prelude::*;
-use burn::tensor::activation::sigmoid;
 
 /// One LSTM layer with packed gates.
 #[derive(Module, Debug)]
@@ -114,15 +114,7 @@ impl PackedLstm {
 
     /// One step from pre-activations `z` `[B, 4H]` (input part already added) and state.
     pub fn update(&self, z: Tensor<2>, h_c: (Tensor<2>, Tensor<2>)) -> (Tensor<2>, Tensor<2>) {
-        let mut g = z.chunk(4, 1).into_iter();
-        let (i, f, gc, o) = (
-            sigmoid(g.next().unwrap()),
-            sigmoid(g.next().unwrap()),
-            g.next().unwrap().tanh(),
-            sigmoid(g.next().unwrap()),
-        );
-        let c = f * h_c.1 + i * gc;
-        (o * c.clone().tanh(), c)
+        crate::lstm_fused::gates(z, h_c.1)
     }
 
     /// One step on input `x` `[B, F]` from state (h, c); `extra` is added to the
@@ -140,8 +132,24 @@ impl PackedLstm {
         self.update(z, h_c)
     }
 
-    /// Run over a whole `[B, T, F]` sequence from a zero state; the final (h, c).
+    /// Run over a whole `[B, T, F]` sequence from a zero state; the final (h, c). The input
+    /// part of the gates is one product over all steps; the recurrence is one fused operation
+    /// (`lstm_fused::sequence`).
     pub fn forward_final(&self, x: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
+        let [b, t, f] = x.dims();
+        let w = self.gates.weight.val();
+        let w_x = w.clone().slice(s![0..f, ..]);
+        let w_h = w.slice(s![f..f + self.d_hidden, ..]);
+        let mut xw = x.reshape([b * t, f]).matmul(w_x);
+        if let Some(bias) = &self.gates.bias {
+            xw = xw + bias.val().unsqueeze_dim::<2>(0);
+        }
+        crate::lstm_fused::sequence(xw.reshape([b, t, 4 * self.d_hidden]), w_h)
+    }
+
+    /// [`PackedLstm::forward_final`] step by step through [`PackedLstm::step`] (the reference
+    /// the fused sequence is tested against).
+    pub fn forward_final_stepwise(&self, x: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
         let [b, t, f] = x.dims();
         let device = x.device();
         let mut h_c = (

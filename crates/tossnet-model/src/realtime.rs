@@ -16,6 +16,7 @@
 //! - `release` fails if a stream started later than the window start (a window shorter than
 //!   trained) or has no sample, and never returns a non-finite trajectory.
 
+use crate::fastmath::{sigmoid_in_place, tanh_in_place};
 use crate::features::{
     pose_features, sync_features, timed_features, to_trajectory_into, validate, validate_quat,
     BinMode, Binner, Normalizer, Reference, SampleError, OUT_DIM,
@@ -125,37 +126,6 @@ fn gemv_acc(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
             false,
             gemm::Parallelism::None,
         );
-    }
-}
-
-/// e^x for f32, branch-free so loops over it vectorize (libm's scalar `expf` and `tanhf`
-/// were ~90 % of the decoder's time): x = n·ln2 + r, |r| ≤ ln2/2, e^r by its degree-6 Taylor
-/// polynomial (relative error < 3e-7), 2^n assembled in the exponent bits.
-#[inline(always)]
-fn exp_f32(x: f32) -> f32 {
-    const ROUND: f32 = 12_582_912.0; // 1.5·2^23: adding it rounds to an integer
-    let x = x.clamp(-87.0, 88.0);
-    let n = (x * std::f32::consts::LOG2_E + ROUND) - ROUND;
-    // r = x − n·ln2 with ln2 split in two parts (Cody–Waite) to keep r exact.
-    let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
-}
-
-/// Logistic sigmoid in place.
-fn sigmoid_in_place(v: &mut [f32]) {
-    for x in v {
-        *x = 1.0 / (1.0 + exp_f32(-*x));
-    }
-}
-
-/// tanh in place, as 2σ(2x) − 1 (absolute error ~1e-7).
-fn tanh_in_place(v: &mut [f32]) {
-    for x in v {
-        *x = 2.0 / (1.0 + exp_f32(-2.0 * *x)) - 1.0;
     }
 }
 
@@ -511,33 +481,5 @@ impl RealtimePredictor {
         let r = Reference::extrapolate(tp, &pose, &twist);
         to_trajectory_into(&self.y, &self.traj_t_s, &r, &mut self.traj);
         Ok(&self.traj)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn vectorizable_activations_match_libm() {
-        let mut worst = (0.0f64, 0.0f64);
-        for k in -40_000..=40_000 {
-            let x = k as f32 * 1e-3;
-            let e = exp_f32(x) as f64;
-            let want = (x as f64).exp();
-            worst.0 = worst.0.max((e - want).abs() / want);
-            let (mut s, mut t) = ([x], [x]);
-            sigmoid_in_place(&mut s);
-            tanh_in_place(&mut t);
-            let sw = 1.0 / (1.0 + (-(x as f64)).exp());
-            worst.1 = worst
-                .1
-                .max((s[0] as f64 - sw).abs())
-                .max((t[0] as f64 - (x as f64).tanh()).abs());
-        }
-        assert!(worst.0 < 1e-6, "exp relative error {:e}", worst.0);
-        assert!(worst.1 < 3e-7, "sigmoid/tanh absolute error {:e}", worst.1);
-        assert_eq!(exp_f32(-1000.0), exp_f32(-87.0));
-        assert!(exp_f32(1000.0).is_finite());
     }
 }

@@ -115,3 +115,40 @@ fn packed_lstm_gradient_matches_finite_differences() {
     }
     assert!(checked >= 4);
 }
+
+#[test]
+fn fused_gate_update_equals_tensor_ops_with_gradients() {
+    use tossnet_model::lstm_fused::{gates, gates_generic};
+    let device = Device::flex().autodiff();
+    device.seed(11);
+    let (b, h) = (5, 7);
+    let z0 = Tensor::<2>::random([b, 4 * h], Distribution::Normal(0.0, 2.0), &device).into_data();
+    let c0 = Tensor::<2>::random([b, h], Distribution::Normal(0.0, 1.0), &device).into_data();
+    let wh = Tensor::<2>::random([b, h], Distribution::Normal(0.0, 1.0), &device);
+    type Gate = fn(Tensor<2>, Tensor<2>) -> (Tensor<2>, Tensor<2>);
+    let run = |f: Gate| {
+        let z = Tensor::<2>::from_data(z0.clone(), &device).require_grad();
+        let c = Tensor::<2>::from_data(c0.clone(), &device).require_grad();
+        // Two chained steps: c and h of the first feed the second.
+        let (h1, c1) = f(z.clone(), c.clone());
+        let (h2, c2) = f(z.clone() * 0.5 + h1.clone().repeat_dim(1, 4), c1.clone());
+        let loss = (h2.clone() * wh.clone()).sum() + c2.clone().sum() + (h1 * c1).sum();
+        let g = loss.backward();
+        (h2, c2, z.grad(&g).unwrap(), c.grad(&g).unwrap())
+    };
+    let (ha, ca, dza, dca) = run(gates);
+    let (hb, cb, dzb, dcb) = run(gates_generic);
+    let worst = max_abs(ha, hb)
+        .max(max_abs(ca, cb))
+        .max(max_abs(dza, dzb))
+        .max(max_abs(dca, dcb));
+    eprintln!("fused vs generic gate update, max |Δ| over h, c, dz, dc: {worst:e}");
+    assert!(worst < 1e-5, "fused gate update differs by {worst:e}");
+    // Plain (inference) device: forward only, same values.
+    let plain = Device::flex();
+    let z = Tensor::<2>::from_data(z0, &plain);
+    let c = Tensor::<2>::from_data(c0, &plain);
+    let (hf, cf) = gates(z.clone(), c.clone());
+    let (hg, cg) = gates_generic(z, c);
+    assert!(max_abs(hf, hg).max(max_abs(cf, cg)) < 1e-6);
+}
