@@ -86,10 +86,13 @@ fn mean_std(h: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64)> {
         .collect()
 }
 
+/// A learning curve: variant name, colour index, (epoch, mean, std) points.
+type Curve = (String, usize, Vec<(f64, f64, f64)>);
+
 fn curves<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     set: &str,
-    series: &[(String, usize, Vec<(f64, f64, f64)>)],
+    series: &[Curve],
 ) -> Result<()> {
     root.fill(&WHITE).map_err(e)?;
     let max_epoch = series
