@@ -214,7 +214,7 @@ pub fn bench_infer(data: &Path, run: Option<&Path>, window: f64, tosses: usize) 
         rel / 1e3,
         trained.normalization.waypoints
     );
-    println!("| burn forward pass, batch 1 (generic LSTM) | {burn:.3} ms | encoders over the window + decoder |");
+    println!("| burn forward pass, batch 1 (fused LSTM) | {burn:.3} ms | encoders over the window + decoder |");
     if let Some(t) = torch(data, window)? {
         let get = |k: &str| t.get(k).and_then(|v| v.as_f64());
         if let Some(v) = get("infer_ms_b1") {

@@ -3,7 +3,8 @@
 //!
 //! The predictor copies a trained run's weights into plain f32 matrices and allocates every
 //! buffer at construction, so `push_*` and `release` never touch the heap. Matrix–vector
-//! products go through the `gemm` crate (SIMD, runtime CPU detection).
+//! products are a four-column axpy loop compiled for AVX2+FMA when available (the `gemm`
+//! crate's matrix–vector path measured slower on these shapes, docs/performance.md).
 //!
 //! Input rules (the same code builds the batched training features, so results are equal):
 //! - time stamps are seconds relative to the (planned) release, t ≤ 0;
@@ -99,34 +100,51 @@ fn tensor_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .expect("f32 tensor data converts to Vec<f32>")
 }
 
-/// y += W x, W column-major `[rows, cols]` (gemm's fast layout for a matrix–vector product).
+/// y += W x, W column-major `[rows, cols]`: axpy over four columns at a time, so y is read and
+/// written once per four columns and the loop vectorizes (AVX2+FMA when the CPU has it).
+/// Measured against the `gemm` crate's matrix–vector path on the decoder's 512 × 128 product
+/// (`tossnet bench infer`): gemm took ~45 % of the release time; see docs/performance.md.
+#[inline(always)]
+fn gemv_acc_impl(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
+    let y = &mut y[..rows];
+    let mut j = 0;
+    while j + 4 <= cols {
+        let (a, b, c, d) = (
+            &w[j * rows..(j + 1) * rows],
+            &w[(j + 1) * rows..(j + 2) * rows],
+            &w[(j + 2) * rows..(j + 3) * rows],
+            &w[(j + 3) * rows..(j + 4) * rows],
+        );
+        let (xa, xb, xc, xd) = (x[j], x[j + 1], x[j + 2], x[j + 3]);
+        for i in 0..rows {
+            y[i] += a[i] * xa + b[i] * xb + c[i] * xc + d[i] * xd;
+        }
+        j += 4;
+    }
+    while j < cols {
+        let a = &w[j * rows..(j + 1) * rows];
+        for i in 0..rows {
+            y[i] += a[i] * x[j];
+        }
+        j += 1;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn gemv_acc_avx2(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
+    gemv_acc_impl(w, rows, cols, x, y)
+}
+
+/// y += W x, W column-major `[rows, cols]`.
 fn gemv_acc(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
     assert!(w.len() == rows * cols && x.len() == cols && y.len() == rows);
-    // SAFETY: the asserted lengths bound every index gemm touches: dst is rows × 1 with row
-    // stride 1, lhs rows × cols with row stride 1 and column stride rows, rhs cols × 1.
-    unsafe {
-        gemm::gemm(
-            rows,
-            1,
-            cols,
-            y.as_mut_ptr(),
-            rows as isize,
-            1,
-            true,
-            w.as_ptr(),
-            rows as isize,
-            1,
-            x.as_ptr(),
-            cols as isize,
-            1,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked at run time).
+        return unsafe { gemv_acc_avx2(w, rows, cols, x, y) };
     }
+    gemv_acc_impl(w, rows, cols, x, y)
 }
 
 /// LSTM weights as one column-major `[4H, F + H]` matrix (gate blocks i, f, g, o) and a bias.
@@ -152,10 +170,27 @@ impl LstmCell {
     /// Gate pre-activations z = W [x; h] + b (with `z` preset to a constant term when
     /// `z_preset`), then the state update c ← f⊙c + i⊙g, h ← o⊙tanh(c).
     fn step(&self, xh: &[f32], z: &mut [f32], h: &mut [f32], c: &mut [f32], z_preset: bool) {
+        assert!(self.w.len() == 4 * self.hidden * xh.len() && z.len() == 4 * self.hidden);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA (checked at run time).
+            return unsafe { self.step_avx2(xh, z, h, c, z_preset) };
+        }
+        self.step_impl(xh, z, h, c, z_preset)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn step_avx2(&self, xh: &[f32], z: &mut [f32], h: &mut [f32], c: &mut [f32], p: bool) {
+        self.step_impl(xh, z, h, c, p)
+    }
+
+    #[inline(always)]
+    fn step_impl(&self, xh: &[f32], z: &mut [f32], h: &mut [f32], c: &mut [f32], z_preset: bool) {
         if !z_preset {
             z.copy_from_slice(&self.b);
         }
-        gemv_acc(&self.w, 4 * self.hidden, xh.len(), xh, z);
+        gemv_acc_impl(&self.w, 4 * self.hidden, xh.len(), xh, z);
         let n = self.hidden;
         sigmoid_in_place(&mut z[..2 * n]);
         tanh_in_place(&mut z[2 * n..3 * n]);
