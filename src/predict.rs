@@ -260,6 +260,11 @@ pub fn bench_train(data: &Path, steps: usize, window: f64, model: &str) -> Resul
     let cfg = TrainConfig::new(TossNetConfig::new(variant)).with_window_s(window);
     let mut t = tossnet_model::training::time_steps(&d, &cfg, steps.max(1))?;
     let ms = median(&mut t);
+    // The same steps with the fused LSTM operations switched off (burn tensor ops only).
+    tossnet_model::lstm_fused::set_enabled(false);
+    let generic = tossnet_model::training::time_steps(&d, &cfg, steps.max(1));
+    tossnet_model::lstm_fused::set_enabled(true);
+    let generic_ms = median(&mut generic?);
     println!(
         "{} (hidden 128), batch {}, window {window} s ({} steps per stream), {} timed steps",
         variant.name(),
@@ -268,7 +273,8 @@ pub fn bench_train(data: &Path, steps: usize, window: f64, model: &str) -> Resul
         t.len()
     );
     println!("| training step (forward + backward + Adam), one thread | median |\n|---|---|");
-    println!("| tossnet (burn 0.22, flex) | {ms:.1} ms |");
+    println!("| tossnet, fused LSTM operations (burn 0.22, flex) | {ms:.1} ms |");
+    println!("| tossnet, burn tensor ops only (packed gates) | {generic_ms:.1} ms |");
     let key = format!("train_ms_b64_w{window:.1}");
     if let Some(j) = torch_run(data, window, "train", variant.name())? {
         if let Some(v) = j.get(&key).and_then(|v| v.as_f64()) {

@@ -136,6 +136,10 @@ impl PackedLstm {
     /// part of the gates is one product over all steps; the recurrence is one fused operation
     /// (`lstm_fused::sequence`).
     pub fn forward_final(&self, x: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
+        if !crate::lstm_fused::available(&x) {
+            // Other backends: per-step tensor ops, slicing the (gradient-free) input.
+            return self.forward_final_stepwise(x);
+        }
         let [b, t, f] = x.dims();
         let w = self.gates.weight.val();
         let w_x = w.clone().slice(s![0..f, ..]);

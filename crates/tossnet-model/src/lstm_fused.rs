@@ -23,6 +23,19 @@ use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
 use burn::tensor::DType;
 
+/// Whether the fused operations are used (on by default; `set_enabled(false)` falls back to
+/// burn tensor ops everywhere, for benchmarks and comparisons).
+static ENABLED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
+/// Switch the fused operations on or off (process-wide).
+pub fn set_enabled(on: bool) {
+    ENABLED.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
+fn enabled() -> bool {
+    ENABLED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 type FloatAd<C> = <Autodiff<Flex, C> as burn::backend::BackendTypes>::FloatTensorPrimitive;
 
 /// A contiguous f32 flex tensor (copies only a strided one).
@@ -234,9 +247,26 @@ fn gates_autodiff<C: CheckpointStrategy>(z: FloatAd<C>, c_prev: FloatAd<C>) -> O
     )
 }
 
+/// Whether the fused operations run for tensors on `t`'s device (flex CPU backend, with or
+/// without autodiff, and not switched off).
+pub fn available<const D: usize>(t: &Tensor<D>) -> bool {
+    enabled()
+        && (t
+            .clone()
+            .try_into_primitive::<Autodiff<Flex, NoCheckpointing>>()
+            .is_ok()
+            || t.clone()
+                .try_into_primitive::<Autodiff<Flex, BalancedCheckpointing>>()
+                .is_ok()
+            || t.clone().try_into_primitive::<Flex>().is_ok())
+}
+
 /// [h | c] through the fused op, if the tensors live on the flex backend (with or without
 /// autodiff); None on other backends.
 fn fused(z: &Tensor<2>, c_prev: &Tensor<2>) -> Option<Tensor<2>> {
+    if !enabled() {
+        return None;
+    }
     macro_rules! autodiff {
         ($c:ty) => {
             if let (Ok(zp), Ok(cp)) = (
@@ -598,7 +628,10 @@ fn seq_autodiff<C: CheckpointStrategy>(xw: FloatAd<C>, w_h: FloatAd<C>) -> Optio
 
 /// [h_T | c_T] of the recurrence over `xw` `[B, T, 4H]` (input part of the gates, bias included)
 /// with hidden weight `w_h` `[H, 4H]`, from a zero state: fused on flex, None elsewhere.
-fn sequence_fused(xw: &Tensor<3>, w_h: &Tensor<2>) -> Option<Tensor<2>> {
+pub fn sequence_fused(xw: &Tensor<3>, w_h: &Tensor<2>) -> Option<Tensor<2>> {
+    if !enabled() {
+        return None;
+    }
     macro_rules! autodiff {
         ($c:ty) => {
             if let (Ok(xp), Ok(wp)) = (
@@ -643,4 +676,460 @@ pub fn sequence(xw: Tensor<3>, w_h: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         hc = gates_generic(z, hc.1);
     }
     hc
+}
+
+// ---------------------------------------------------------------------------------------------
+// The autoregressive decoder (Eq. 2) in one operation: z_j = ctx + [ŷ_{j−1}, h_{j−1}] W_d,
+// LSTM update, ŷ_j = h_j W_head + b_head, for j = 0 … n−1 from ŷ_{−1} = 0, h_{−1} = c_{−1} = 0.
+// ---------------------------------------------------------------------------------------------
+
+/// Decoder values saved for the backward pass, step-major `[n, B, ·]`.
+#[derive(Debug, Clone)]
+struct DecSaved {
+    /// Activated gates `[n, B, 4H]`.
+    act: Vec<f32>,
+    /// c_{j−1} `[n, B, H]`.
+    c_prev: Vec<f32>,
+    /// tanh(c_j) `[n, B, H]`.
+    tanh_c: Vec<f32>,
+    /// [ŷ_{j−1}, h_{j−1}] `[n, B, O + H]`.
+    yh_prev: Vec<f32>,
+    /// h_j `[n, B, H]`.
+    h_cur: Vec<f32>,
+    w_d: Vec<f32>,
+    w_head: Vec<f32>,
+    b: usize,
+    n: usize,
+    h: usize,
+    o: usize,
+}
+
+/// Forward: ŷ `[B, n, O]` and the saved values.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn dec_forward_impl(
+    ctx: &[f32],
+    w_d: &[f32],
+    w_head: &[f32],
+    b_head: &[f32],
+    b: usize,
+    n: usize,
+    h: usize,
+    o: usize,
+) -> (Vec<f32>, DecSaved) {
+    let (g4, k) = (4 * h, o + h);
+    let mut act = vec![0f32; n * b * g4];
+    let mut c_prev = vec![0f32; n * b * h];
+    let mut tanh_c = vec![0f32; n * b * h];
+    let mut yh_prev = vec![0f32; n * b * k];
+    let mut h_cur = vec![0f32; n * b * h];
+    let mut c_state = vec![0f32; b * h];
+    let mut y_out = vec![0f32; b * n * o];
+    let mut y_step = vec![0f32; b * o];
+    for j in 0..n {
+        let z = &mut act[j * b * g4..(j + 1) * b * g4];
+        for r in 0..b {
+            z[r * g4..(r + 1) * g4].copy_from_slice(&ctx[r * g4..(r + 1) * g4]);
+        }
+        if j > 0 {
+            // SAFETY: z is b × g4, yh_prev block j is b × k, w_d is k × g4 (all row-major).
+            unsafe {
+                matmul(
+                    b,
+                    g4,
+                    k,
+                    z.as_mut_ptr(),
+                    g4 as isize,
+                    true,
+                    Mat {
+                        ptr: yh_prev.as_ptr().add(j * b * k),
+                        rs: k as isize,
+                        cs: 1,
+                    },
+                    Mat {
+                        ptr: w_d.as_ptr(),
+                        rs: g4 as isize,
+                        cs: 1,
+                    },
+                );
+            }
+        }
+        for r in 0..b {
+            let a = &mut z[r * g4..(r + 1) * g4];
+            sigmoid_in_place(&mut a[..2 * h]);
+            tanh_in_place(&mut a[2 * h..3 * h]);
+            sigmoid_in_place(&mut a[3 * h..]);
+            let q = (j * b + r) * h;
+            let c = &mut c_state[r * h..(r + 1) * h];
+            c_prev[q..q + h].copy_from_slice(c);
+            let tc = &mut tanh_c[q..q + h];
+            for m in 0..h {
+                c[m] = a[h + m] * c[m] + a[m] * a[2 * h + m];
+                tc[m] = c[m];
+            }
+            tanh_in_place(tc);
+            let hs = &mut h_cur[q..q + h];
+            for m in 0..h {
+                hs[m] = a[3 * h + m] * tc[m];
+            }
+        }
+        // ŷ_j = h_j W_head + b_head.
+        for r in 0..b {
+            y_step[r * o..(r + 1) * o].copy_from_slice(b_head);
+        }
+        // SAFETY: h_cur block j is b × h, w_head h × o, y_step b × o (row-major).
+        unsafe {
+            matmul(
+                b,
+                o,
+                h,
+                y_step.as_mut_ptr(),
+                o as isize,
+                true,
+                Mat {
+                    ptr: h_cur.as_ptr().add(j * b * h),
+                    rs: h as isize,
+                    cs: 1,
+                },
+                Mat {
+                    ptr: w_head.as_ptr(),
+                    rs: o as isize,
+                    cs: 1,
+                },
+            );
+        }
+        for r in 0..b {
+            let y = &y_step[r * o..(r + 1) * o];
+            y_out[(r * n + j) * o..(r * n + j + 1) * o].copy_from_slice(y);
+            if j + 1 < n {
+                let q = ((j + 1) * b + r) * k;
+                yh_prev[q..q + o].copy_from_slice(y);
+                yh_prev[q + o..q + k].copy_from_slice(&h_cur[(j * b + r) * h..(j * b + r + 1) * h]);
+            }
+        }
+    }
+    (
+        y_out,
+        DecSaved {
+            act,
+            c_prev,
+            tanh_c,
+            yh_prev,
+            h_cur,
+            w_d: w_d.to_vec(),
+            w_head: w_head.to_vec(),
+            b,
+            n,
+            h,
+            o,
+        },
+    )
+}
+
+/// Backward: (d ctx `[B, 4H]`, d W_d `[O + H, 4H]`, d W_head `[H, O]`, d b_head `[O]`) from
+/// d ŷ `[B, n, O]`.
+#[inline(always)]
+fn dec_backward_impl(dy_out: &[f32], sv: &DecSaved) -> [Vec<f32>; 4] {
+    let (b, n, h, o) = (sv.b, sv.n, sv.h, sv.o);
+    let (g4, k) = (4 * h, o + h);
+    let mut dz = vec![0f32; n * b * g4];
+    let mut dy = vec![0f32; n * b * o];
+    // Gradients arriving at step j from step j + 1: d[ŷ_j, h_j] = dz_{j+1} W_dᵀ, and dc_j.
+    let mut dyh_next = vec![0f32; b * k];
+    let mut dc = vec![0f32; b * h];
+    let mut dh = vec![0f32; b * h];
+    for j in (0..n).rev() {
+        for r in 0..b {
+            let q = (j * b + r) * o;
+            for m in 0..o {
+                dy[q + m] = dy_out[(r * n + j) * o + m] + dyh_next[r * k + m];
+            }
+            dh[r * h..(r + 1) * h].copy_from_slice(&dyh_next[r * k + o..(r + 1) * k]);
+        }
+        // dh_j += dŷ_j W_headᵀ.
+        // SAFETY: dy block j is b × o, w_head h × o read transposed, dh b × h.
+        unsafe {
+            matmul(
+                b,
+                h,
+                o,
+                dh.as_mut_ptr(),
+                h as isize,
+                true,
+                Mat {
+                    ptr: dy.as_ptr().add(j * b * o),
+                    rs: o as isize,
+                    cs: 1,
+                },
+                Mat {
+                    ptr: sv.w_head.as_ptr(),
+                    rs: 1,
+                    cs: o as isize,
+                },
+            );
+        }
+        for r in 0..b {
+            let a = &sv.act[(j * b + r) * g4..(j * b + r + 1) * g4];
+            let (i, f, g, og) = (&a[..h], &a[h..2 * h], &a[2 * h..3 * h], &a[3 * h..]);
+            let q = (j * b + r) * h;
+            let (cp, tc) = (&sv.c_prev[q..q + h], &sv.tanh_c[q..q + h]);
+            let d = &mut dz[(j * b + r) * g4..(j * b + r + 1) * g4];
+            let (dh, dc) = (&dh[r * h..(r + 1) * h], &mut dc[r * h..(r + 1) * h]);
+            for m in 0..h {
+                let dct = dc[m] + dh[m] * og[m] * (1.0 - tc[m] * tc[m]);
+                d[m] = dct * g[m] * i[m] * (1.0 - i[m]);
+                d[h + m] = dct * cp[m] * f[m] * (1.0 - f[m]);
+                d[2 * h + m] = dct * i[m] * (1.0 - g[m] * g[m]);
+                d[3 * h + m] = dh[m] * tc[m] * og[m] * (1.0 - og[m]);
+                dc[m] = dct * f[m];
+            }
+        }
+        if j > 0 {
+            // SAFETY: dz block j is b × g4, w_d k × g4 read transposed, dyh_next b × k.
+            unsafe {
+                matmul(
+                    b,
+                    k,
+                    g4,
+                    dyh_next.as_mut_ptr(),
+                    k as isize,
+                    false,
+                    Mat {
+                        ptr: dz.as_ptr().add(j * b * g4),
+                        rs: g4 as isize,
+                        cs: 1,
+                    },
+                    Mat {
+                        ptr: sv.w_d.as_ptr(),
+                        rs: 1,
+                        cs: g4 as isize,
+                    },
+                );
+            }
+        }
+    }
+    let mut dctx = vec![0f32; b * g4];
+    for j in 0..n {
+        for (x, d) in dctx.iter_mut().zip(&dz[j * b * g4..(j + 1) * b * g4]) {
+            *x += d;
+        }
+    }
+    let mut dw_d = vec![0f32; k * g4];
+    let mut dw_head = vec![0f32; h * o];
+    // SAFETY: yh_prev is (n·b) × k, dz (n·b) × g4, h_cur (n·b) × h, dy (n·b) × o, row-major,
+    // the left factors read transposed.
+    unsafe {
+        matmul(
+            k,
+            g4,
+            n * b,
+            dw_d.as_mut_ptr(),
+            g4 as isize,
+            false,
+            Mat {
+                ptr: sv.yh_prev.as_ptr(),
+                rs: 1,
+                cs: k as isize,
+            },
+            Mat {
+                ptr: dz.as_ptr(),
+                rs: g4 as isize,
+                cs: 1,
+            },
+        );
+        matmul(
+            h,
+            o,
+            n * b,
+            dw_head.as_mut_ptr(),
+            o as isize,
+            false,
+            Mat {
+                ptr: sv.h_cur.as_ptr(),
+                rs: 1,
+                cs: h as isize,
+            },
+            Mat {
+                ptr: dy.as_ptr(),
+                rs: o as isize,
+                cs: 1,
+            },
+        );
+    }
+    let mut db = vec![0f32; o];
+    for row in dy.chunks_exact(o) {
+        for (x, d) in db.iter_mut().zip(row) {
+            *x += d;
+        }
+    }
+    [dctx, dw_d, dw_head, db]
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn dec_forward_avx2(
+    ctx: &[f32],
+    w_d: &[f32],
+    w_head: &[f32],
+    b_head: &[f32],
+    b: usize,
+    n: usize,
+    h: usize,
+    o: usize,
+) -> (Vec<f32>, DecSaved) {
+    dec_forward_impl(ctx, w_d, w_head, b_head, b, n, h, o)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dec_backward_avx2(dy: &[f32], sv: &DecSaved) -> [Vec<f32>; 4] {
+    dec_backward_impl(dy, sv)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn dec_forward(
+    ctx: &[f32],
+    w_d: &[f32],
+    w_head: &[f32],
+    b_head: &[f32],
+    b: usize,
+    n: usize,
+    h: usize,
+    o: usize,
+) -> (Vec<f32>, DecSaved) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2 and FMA (checked at run time).
+        return unsafe { dec_forward_avx2(ctx, w_d, w_head, b_head, b, n, h, o) };
+    }
+    dec_forward_impl(ctx, w_d, w_head, b_head, b, n, h, o)
+}
+
+fn dec_backward(dy: &[f32], sv: &DecSaved) -> [Vec<f32>; 4] {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2 and FMA (checked at run time).
+        return unsafe { dec_backward_avx2(dy, sv) };
+    }
+    dec_backward_impl(dy, sv)
+}
+
+#[derive(Debug)]
+struct DecBackward;
+
+impl Backward<Flex, 4> for DecBackward {
+    type State = DecSaved;
+
+    fn backward(self, ops: Ops<Self::State, 4>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let sv = ops.state;
+        let grad = contiguous(grads.consume::<Flex>(&ops.node)).expect("f32 gradient");
+        if ops.parents.iter().all(Option::is_none) {
+            return;
+        }
+        let [dctx, dw_d, dw_head, db] = dec_backward(data(&grad), &sv);
+        let (h, o) = (sv.h, sv.o);
+        let shapes = [vec![sv.b, 4 * h], vec![o + h, 4 * h], vec![h, o], vec![o]];
+        for ((parent, g), shape) in ops
+            .parents
+            .into_iter()
+            .zip([dctx, dw_d, dw_head, db])
+            .zip(shapes)
+        {
+            if let Some(node) = parent {
+                grads.register::<Flex>(node.id, FlexTensor::from_data(TensorData::new(g, shape)));
+            }
+        }
+    }
+}
+
+fn dec_autodiff<C: CheckpointStrategy>(
+    ctx: FloatAd<C>,
+    w_d: FloatAd<C>,
+    w_head: FloatAd<C>,
+    b_head: FloatAd<C>,
+    n: usize,
+) -> Option<FloatAd<C>> {
+    let (ctx, g0) = ctx.into_parts();
+    let (w_d, g1) = w_d.into_parts();
+    let (w_head, g2) = w_head.into_parts();
+    let (b_head, g3) = b_head.into_parts();
+    let (ctx, w_d, w_head, b_head) = (
+        contiguous(ctx)?,
+        contiguous(w_d)?,
+        contiguous(w_head)?,
+        contiguous(b_head)?,
+    );
+    let (b, g4) = (ctx.layout().shape()[0], ctx.layout().shape()[1]);
+    let (h, o) = (g4 / 4, b_head.layout().shape()[0]);
+    let (y, saved) = dec_forward(
+        data(&ctx),
+        data(&w_d),
+        data(&w_head),
+        data(&b_head),
+        b,
+        n,
+        h,
+        o,
+    );
+    let out = FlexTensor::from_data(TensorData::new(y, vec![b, n, o]));
+    Some(
+        match DecBackward
+            .prepare::<C>([g0, g1, g2, g3])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => prep.finish(saved, out),
+            OpsKind::UnTracked(prep) => prep.finish(out),
+        },
+    )
+}
+
+/// The whole autoregressive decoder as one fused operation on the flex backend: ŷ `[B, n, O]`
+/// from the context term `ctx` `[B, 4H]` (e W_e + b), the step weight `w_d` `[O + H, 4H]`
+/// (rows: ŷ_{j−1} then h_{j−1}) and the head (`w_head` `[H, O]`, `b_head` `[O]`). None on other
+/// backends (the caller steps with tensor ops).
+pub fn decoder_sequence(
+    ctx: &Tensor<2>,
+    w_d: &Tensor<2>,
+    w_head: &Tensor<2>,
+    b_head: &Tensor<1>,
+    n: usize,
+) -> Option<Tensor<3>> {
+    if !enabled() {
+        return None;
+    }
+    macro_rules! autodiff {
+        ($c:ty) => {
+            if let (Ok(a), Ok(b), Ok(c), Ok(d)) = (
+                ctx.clone().try_into_primitive::<Autodiff<Flex, $c>>(),
+                w_d.clone().try_into_primitive::<Autodiff<Flex, $c>>(),
+                w_head.clone().try_into_primitive::<Autodiff<Flex, $c>>(),
+                b_head.clone().try_into_primitive::<Autodiff<Flex, $c>>(),
+            ) {
+                return dec_autodiff::<$c>(a, b, c, d, n)
+                    .map(Tensor::<3>::from_primitive::<Autodiff<Flex, $c>>);
+            }
+        };
+    }
+    autodiff!(NoCheckpointing);
+    autodiff!(BalancedCheckpointing);
+    let p = |t: Tensor<2>| contiguous(t.try_into_primitive::<Flex>().ok()?);
+    let (ctx, w_d, w_head) = (p(ctx.clone())?, p(w_d.clone())?, p(w_head.clone())?);
+    let b_head = contiguous(b_head.clone().try_into_primitive::<Flex>().ok()?)?;
+    let (b, g4) = (ctx.layout().shape()[0], ctx.layout().shape()[1]);
+    let (h, o) = (g4 / 4, b_head.layout().shape()[0]);
+    let (y, _) = dec_forward(
+        data(&ctx),
+        data(&w_d),
+        data(&w_head),
+        data(&b_head),
+        b,
+        n,
+        h,
+        o,
+    );
+    Some(Tensor::<3>::from_primitive::<Flex>(FlexTensor::from_data(
+        TensorData::new(y, vec![b, n, o]),
+    )))
 }

@@ -163,12 +163,32 @@ impl TossNet {
         self.fusion.forward(Tensor::cat(finals, 1)).tanh()
     }
 
-    /// Autoregressive decoder: n waypoints `[B, n, 6]` (normalized) from e.
+    /// Autoregressive decoder: n waypoints `[B, n, 6]` (normalized) from e. One fused
+    /// operation on the CPU backend (`lstm_fused::decoder_sequence`), steps otherwise.
     pub fn decode(&self, e: Tensor<2>) -> Tensor<3> {
-        let [b, _] = e.dims();
-        let device = e.device();
         // The e part of the decoder input is the same at every step: one product per toss.
         let context = self.decoder_context.forward(e);
+        let bias = self
+            .head
+            .bias
+            .as_ref()
+            .map(|b| b.val())
+            .unwrap_or_else(|| Tensor::zeros([OUT], &context.device()));
+        crate::lstm_fused::decoder_sequence(
+            &context,
+            &self.decoder.gates_weight(),
+            &self.head.weight.val(),
+            &bias,
+            self.waypoints,
+        )
+        .unwrap_or_else(|| self.decode_steps(context))
+    }
+
+    /// The decoder step by step with tensor ops, from its context term (GPU backends; the
+    /// reference for the fused decoder).
+    pub fn decode_steps(&self, context: Tensor<2>) -> Tensor<3> {
+        let [b, _] = context.dims();
+        let device = context.device();
         let mut h_c = (
             Tensor::<2>::zeros([b, self.decoder_hidden], &device),
             Tensor::<2>::zeros([b, self.decoder_hidden], &device),
@@ -184,6 +204,11 @@ impl TossNet {
         Tensor::stack(outs, 1)
     }
 
+    /// The decoder's context term e W_e + b (for tests of the fused decoder).
+    pub fn decoder_context(&self, e: Tensor<2>) -> Tensor<2> {
+        self.decoder_context.forward(e)
+    }
+
     /// Batched forward pass over one `[B, T_k, F_k]` tensor per modality.
     pub fn forward(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
         let finals = inputs
@@ -192,5 +217,61 @@ impl TossNet {
             .map(|(k, x)| self.encode(k, x).0)
             .collect();
         self.decode(self.fuse(finals))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    fn max_abs<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
+        (a - b).abs().max().into_scalar::<f32>()
+    }
+
+    #[test]
+    fn fused_decoder_equals_the_stepwise_decoder_with_gradients() {
+        let device = Device::flex().autodiff();
+        device.seed(5);
+        let model = TossNetConfig::new(Variant::TossNet)
+            .with_encoder_hidden(6)
+            .with_embedding(5)
+            .with_decoder_hidden(7)
+            .with_waypoints(9)
+            .init(&device);
+        let e0 = Tensor::<2>::random([3, 5], Distribution::Normal(0.0, 1.0), &device).into_data();
+        let probe = Tensor::<3>::random([3, 9, OUT], Distribution::Normal(0.0, 1.0), &device);
+        let run = |fused: bool| {
+            let e = Tensor::<2>::from_data(e0.clone(), &device).require_grad();
+            let y = if fused {
+                model.decode(e.clone())
+            } else {
+                model.decode_steps(model.decoder_context(e.clone()))
+            };
+            let g = (y.clone() * probe.clone()).sum().backward();
+            let grads = [
+                e.grad(&g).unwrap(),
+                model.decoder.gates_weight().grad(&g).unwrap(),
+                model.head.weight.val().grad(&g).unwrap(),
+                model.decoder_context.weight.val().grad(&g).unwrap(),
+            ];
+            let db = model.head.bias.as_ref().unwrap().val().grad(&g).unwrap();
+            (y, grads, db)
+        };
+        // The fused path must be the one taken on this device, or the check below is void.
+        let ctx = model.decoder_context(Tensor::<2>::from_data(e0.clone(), &device));
+        let bias = model.head.bias.as_ref().unwrap().val();
+        let w = (model.decoder.gates_weight(), model.head.weight.val());
+        assert!(crate::lstm_fused::decoder_sequence(&ctx, &w.0, &w.1, &bias, 9).is_some());
+        let (ya, ga, dba) = run(true);
+        let (yb, gb, dbb) = run(false);
+        let mut worst = max_abs(ya, yb).max(max_abs(
+            dba.unsqueeze_dim::<2>(0),
+            dbb.unsqueeze_dim::<2>(0),
+        ));
+        for (a, b) in ga.into_iter().zip(gb) {
+            worst = worst.max(max_abs(a, b));
+        }
+        assert!(worst < 1e-5, "fused decoder differs by {worst:e}");
     }
 }

@@ -24,6 +24,10 @@ fn packed_lstm_equals_generic_in_outputs_and_gradients() {
     let x = Tensor::<3>::random([B, T, F], Distribution::Normal(0.0, 1.0), &device);
     let probe = Tensor::<2>::random([B, H], Distribution::Normal(0.0, 1.0), &device);
 
+    // The fused recurrence must be the path taken on this device, or the check is void.
+    let xw = Tensor::<3>::zeros([B, T, 4 * H], &device);
+    let w_h = Tensor::<2>::zeros([H, 4 * H], &device);
+    assert!(tossnet_model::lstm_fused::sequence_fused(&xw, &w_h).is_some());
     let g_state = generic.forward(x.clone(), None).1;
     let (h, c) = packed.forward_final(x);
     let dh = max_abs(g_state.hidden.clone(), h.clone());
