@@ -117,6 +117,9 @@ enum Cmd {
         /// then reports mean (std) across folds.
         #[arg(long)]
         folds: Option<usize>,
+        /// Use burn tensor ops for the LSTMs instead of the fused CPU operations (comparison).
+        #[arg(long)]
+        no_fused: bool,
     },
     /// Regenerate the paper's Tables V–IX (Markdown) from trained runs named by convention
     /// (see experiments/ablations.sh).
@@ -469,12 +472,17 @@ fn run(cli: Cli) -> Result<()> {
             window,
             fold,
             folds,
+            no_fused,
         } => match folds {
-            None => train_cmd(&data, &model, &out, config.as_deref(), epochs, window, fold)?,
+            None => {
+                tossnet_model::lstm_fused::set_enabled(!no_fused);
+                train_cmd(&data, &model, &out, config.as_deref(), epochs, window, fold)?
+            }
             Some(k) => {
                 if k == 0 || k > tossnet_data::splits::FOLDS {
                     bail!("--folds: {k} is not in 1..={}", tossnet_data::splits::FOLDS);
                 }
+                tossnet_model::lstm_fused::set_enabled(!no_fused);
                 for f in 0..k {
                     println!("fold {f} of {k}:");
                     let dir = out.join(format!("fold-{f}"));

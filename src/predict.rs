@@ -224,7 +224,7 @@ pub fn bench_infer(data: &Path, run: Option<&Path>, window: f64, tosses: usize) 
             );
         }
         if let (Some(u), Some(r)) = (get("stream_update_us"), get("release_ms")) {
-            println!("| PyTorch streaming: update / release | {u:.2} µs / {r:.3} ms | ratios {:.1}× / {:.1}× |", u / upd, r * 1e3 / rel);
+            println!("| PyTorch streaming: update (all three encoders step) / release | {u:.2} µs / {r:.3} ms | ratios {:.1}× (vs a bin-closing sample) / {:.1}× |", u / step_med, r * 1e3 / rel);
         }
     }
     Ok(())
