@@ -182,7 +182,8 @@ enum Cmd {
         /// Trained run directory (from `tossnet train`).
         #[arg(long)]
         run: Option<PathBuf>,
-        /// Physics baseline to score when no --run is given: ballistic.
+        /// Physics baseline to score when no --run is given: ballistic (end-effector state) or
+        /// analytical (Newton–Euler flight from the nominal grasp, paper Sec. IV-B).
         #[arg(long, default_value = "ballistic")]
         baseline: String,
         /// Also write the per-toss errors and the summary as JSON here.
@@ -589,14 +590,15 @@ fn eval(
             (trained.evaluate(data, subset)?, name)
         }
         None => {
-            if baseline != "ballistic" {
-                bail!("--baseline: unknown baseline '{baseline}': expected ballistic");
-            }
+            let eval: fn(&tossnet_data::loader::TossData) -> Vec<_> = match baseline {
+                "ballistic" => tossnet_model::baseline::evaluate_ballistic,
+                "analytical" => tossnet_model::baseline::evaluate_analytical,
+                _ => bail!(
+                    "--baseline: unknown baseline '{baseline}': expected ballistic or analytical"
+                ),
+            };
             let d = tossnet_data::loader::TossData::load(data, subset)?;
-            (
-                tossnet_model::baseline::evaluate_ballistic(&d),
-                format!("{baseline} baseline"),
-            )
+            (eval(&d), format!("{baseline} baseline"))
         }
     };
     let s = summarize(&errors);

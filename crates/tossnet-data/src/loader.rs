@@ -29,6 +29,8 @@ pub const LOADED: &[&str] = &[
     "inertia_com_object_kg_m2",
     "release_com_world",
     "release_object_quat_world",
+    "release_com_velocity_world",
+    "release_angular_velocity_world",
     "object_id",
 ];
 

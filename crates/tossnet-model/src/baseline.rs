@@ -3,11 +3,19 @@
 //! `Ballistic`: the object is assumed to leave with the end-effector's state — the last robot
 //! sample extrapolated to release at constant velocity — and to fly ballistically while turning
 //! at the end-effector's angular velocity. It ignores the grasp offset, the CoM and slip.
+//!
+//! `Analytical` (paper Sec. IV-B): Newton–Euler flight (Eq. 5) of the object with its
+//! ground-truth mass, CoM and inertia, from the initial state it would have if the nominal grasp
+//! had held rigidly until release: object pose = TCP pose at release ∘ nominal grasp, CoM
+//! velocity = v_tcp + ω_tcp × (CoM − p_tcp), angular velocity = ω_tcp. Slip is what it misses.
 
 use crate::features::{release_reference, to_trajectory, OUT_DIM};
 use crate::metrics::{toss_errors, TossErrors};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use tossnet_data::loader::TossData;
+use tossnet_sim::flight::{FlightInit, FlightIntegrator};
+use tossnet_sim::object::MassProperties;
+use tossnet_sim::trajectory::mock_frame_trajectory;
 
 /// A predicted trajectory: (position, mock-frame rotation vector) per waypoint.
 pub type Trajectory = Vec<(Vector3<f64>, Vector3<f64>)>;
@@ -96,4 +104,94 @@ mod tests {
             );
         }
     }
+}
+
+fn v3(a: &[f32]) -> Vector3<f64> {
+    Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64)
+}
+
+fn q4(a: &[f32]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(
+        a[0] as f64,
+        a[1] as f64,
+        a[2] as f64,
+        a[3] as f64,
+    ))
+}
+
+/// The object's ground-truth mass properties stored with toss row `i`.
+pub fn mass_properties(data: &TossData, i: usize) -> MassProperties {
+    let inertia = data.column("inertia_com_object_kg_m2").row(i);
+    MassProperties::from_mass_com_inertia(
+        data.column("mass_kg").row(i)[0] as f64,
+        v3(data.column("com_in_object_m").row(i)),
+        Matrix3::from_row_slice(&inertia.iter().map(|&x| x as f64).collect::<Vec<_>>()),
+    )
+}
+
+/// The Analytical baseline's release state of row `i`: the nominal grasp carried rigidly by the
+/// TCP. Also returns the TCP orientation at release (it defines the mock frame).
+pub fn analytical_init(data: &TossData, i: usize) -> (FlightInit, UnitQuaternion<f64>) {
+    let tcp = data.column("release_tcp_pose").row(i);
+    let tw = data.column("release_tcp_twist").row(i);
+    let grasp = data.column("grasp_object_in_gripper").row(i);
+    let (p_tcp, r_tcp) = (v3(&tcp[..3]), q4(&tcp[3..7]));
+    let (v, w) = (v3(&tw[..3]), v3(&tw[3..6]));
+    let r_obj = r_tcp * q4(&grasp[3..7]);
+    let origin = p_tcp + r_tcp * v3(&grasp[..3]);
+    let com = origin + r_obj * v3(data.column("com_in_object_m").row(i));
+    (
+        FlightInit {
+            com_world: com,
+            com_velocity_world: v + w.cross(&(com - p_tcp)),
+            orientation_world: r_obj,
+            angular_velocity_world: w,
+        },
+        r_tcp,
+    )
+}
+
+/// The recorded (true) release state of row `i` and the TCP orientation.
+pub fn true_init(data: &TossData, i: usize) -> (FlightInit, UnitQuaternion<f64>) {
+    let tcp = data.column("release_tcp_pose").row(i);
+    (
+        FlightInit {
+            com_world: v3(data.column("release_com_world").row(i)),
+            com_velocity_world: v3(data.column("release_com_velocity_world").row(i)),
+            orientation_world: q4(data.column("release_object_quat_world").row(i)),
+            angular_velocity_world: v3(data.column("release_angular_velocity_world").row(i)),
+        },
+        q4(&tcp[3..7]),
+    )
+}
+
+/// Newton–Euler flight (the simulator's integrator and flight settings, landing ignored: the
+/// metrics only score pre-landing waypoints) from `init`, in the mock frame of `tcp_rotation`.
+pub fn flight_from(
+    data: &TossData,
+    i: usize,
+    init: &FlightInit,
+    tcp_rotation: &UnitQuaternion<f64>,
+) -> Trajectory {
+    let mass = mass_properties(data, i);
+    let cfg = &data.manifest.sim_config.flight;
+    let flight = FlightIntegrator::new(&mass, cfg).run(init, |_| f64::INFINITY, 0.0);
+    let mock = mock_frame_trajectory(&flight, &init.orientation_world, tcp_rotation);
+    mock.position.into_iter().zip(mock.rotvec).collect()
+}
+
+/// The Analytical baseline's trajectory for row `i`.
+pub fn analytical(data: &TossData, i: usize) -> Trajectory {
+    let (init, r_tcp) = analytical_init(data, i);
+    flight_from(data, i, &init, &r_tcp)
+}
+
+/// Errors of the Analytical baseline on every toss of `data`.
+pub fn evaluate_analytical(data: &TossData) -> Vec<TossErrors> {
+    (0..data.len())
+        .map(|i| {
+            let (t, valid) = truth(data, i);
+            toss_errors(&t, &analytical(data, i), &valid)
+        })
+        .collect()
 }
