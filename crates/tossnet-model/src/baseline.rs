@@ -69,43 +69,6 @@ pub fn evaluate_ballistic(data: &TossData) -> Vec<TossErrors> {
         .collect()
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ballistic_extrapolates_the_last_sample_to_release_then_falls() {
-        // Last robot sample 2 ms before release at p with velocity v and spin w about z.
-        let (p, v, w) = (
-            Vector3::new(0.4, 0.1, 0.5),
-            Vector3::new(1.0, 0.0, 2.0),
-            3.0,
-        );
-        let t = [-0.004_f32, -0.002];
-        let pose = [
-            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, p.x as f32, p.y as f32, p.z as f32, 1.0, 0.0, 0.0,
-            0.0,
-        ];
-        let tw = [0.0; 6]
-            .iter()
-            .chain(&[v.x as f32, v.y as f32, v.z as f32, 0.0, 0.0, w as f32])
-            .copied()
-            .collect::<Vec<f32>>();
-        let traj_t: Vec<f32> = (1..=60).map(|j| 0.01 * j as f32).collect();
-        let pred = ballistic(&t, &pose, &tw, &traj_t);
-        for (j, (pos, rv)) in pred.iter().enumerate() {
-            let s = traj_t[j] as f64;
-            let expect = p + v * (s + 0.002) + Vector3::new(0.0, 0.0, -9.80665 * 0.5 * s * s);
-            assert!((pos - expect).norm() < 1e-6, "waypoint {j}");
-            // Rotation about z only, continuous: angle = w (s + 0.002), even past π.
-            assert!(
-                (rv - Vector3::new(0.0, 0.0, w * (s + 0.002))).norm() < 1e-5,
-                "waypoint {j}: {rv:?}"
-            );
-        }
-    }
-}
-
 fn v3(a: &[f32]) -> Vector3<f64> {
     Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64)
 }
@@ -194,4 +157,41 @@ pub fn evaluate_analytical(data: &TossData) -> Vec<TossErrors> {
             toss_errors(&t, &analytical(data, i), &valid)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ballistic_extrapolates_the_last_sample_to_release_then_falls() {
+        // Last robot sample 2 ms before release at p with velocity v and spin w about z.
+        let (p, v, w) = (
+            Vector3::new(0.4, 0.1, 0.5),
+            Vector3::new(1.0, 0.0, 2.0),
+            3.0,
+        );
+        let t = [-0.004_f32, -0.002];
+        let pose = [
+            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, p.x as f32, p.y as f32, p.z as f32, 1.0, 0.0, 0.0,
+            0.0,
+        ];
+        let tw = [0.0; 6]
+            .iter()
+            .chain(&[v.x as f32, v.y as f32, v.z as f32, 0.0, 0.0, w as f32])
+            .copied()
+            .collect::<Vec<f32>>();
+        let traj_t: Vec<f32> = (1..=60).map(|j| 0.01 * j as f32).collect();
+        let pred = ballistic(&t, &pose, &tw, &traj_t);
+        for (j, (pos, rv)) in pred.iter().enumerate() {
+            let s = traj_t[j] as f64;
+            let expect = p + v * (s + 0.002) + Vector3::new(0.0, 0.0, -9.80665 * 0.5 * s * s);
+            assert!((pos - expect).norm() < 1e-6, "waypoint {j}");
+            // Rotation about z only, continuous: angle = w (s + 0.002), even past π.
+            assert!(
+                (rv - Vector3::new(0.0, 0.0, w * (s + 0.002))).norm() < 1e-5,
+                "waypoint {j}: {rv:?}"
+            );
+        }
+    }
 }
