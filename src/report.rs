@@ -141,16 +141,22 @@ fn cell(m: f64, s: f64) -> String {
     format!("{m:.2e} ({s:.1e})")
 }
 
-fn ballistic(data: &Path, subset: Subset) -> Result<Score> {
-    let s = summarize(&tossnet_model::baseline::evaluate_ballistic(
-        &TossData::load(data, subset)?,
-    ));
-    Ok(Score {
-        folds: 1,
-        tosses: s.n,
-        mean: s.mean,
-        std: s.std,
-    })
+/// The two physics baselines on one dataset split: (ballistic, analytical).
+fn physics(data: &Path, subset: Subset) -> Result<(Score, Score)> {
+    let d = TossData::load(data, subset)?;
+    let score = |e: Vec<TossErrors>| {
+        let s = summarize(&e);
+        Score {
+            folds: 1,
+            tosses: s.n,
+            mean: s.mean,
+            std: s.std,
+        }
+    };
+    Ok((
+        score(tossnet_model::baseline::evaluate_ballistic(&d)),
+        score(tossnet_model::baseline::evaluate_analytical(&d)),
+    ))
 }
 
 fn has_run(run: &Path) -> bool {
@@ -196,6 +202,8 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
          count after the model name). Orientation is the L2 norm of the rotation-vector\n\
          difference, as in the paper; the last tables give the geodesic angle. Unseen objects are\n\
          scored with the O_s models (our analogue of the paper's real-world unseen column). The\n\
+         Analytical row is the paper's physics baseline (Newton–Euler flight with the true mass,\n\
+         CoM and inertia from the nominal grasp carried rigidly to release). The\n\
          ballistic row is the constant-velocity guess from the end-effector release state (not in\n\
          the paper).\n",
     );
@@ -206,6 +214,7 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
         .map(|(_, n)| (n.to_string(), Vec::new()))
         .collect();
     rows.push(("ballistic".into(), Vec::new()));
+    rows.push(("Analytical (Sec. IV-B, nominal grasp)".into(), Vec::new()));
     for (title, train_set, eval_set, subset) in COLUMNS {
         let data = data_root.join(eval_set);
         if !data.join("manifest.json").exists() {
@@ -226,7 +235,9 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
                 None
             });
         }
-        rows[4].1.push(Some(ballistic(&data, subset)?));
+        let (ball, analytical) = physics(&data, subset)?;
+        rows[4].1.push(Some(ball));
+        rows[5].1.push(Some(analytical));
     }
     for (name, scores) in rows.iter_mut().take(4) {
         if let Some(s) = scores.iter().flatten().next() {
