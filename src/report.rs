@@ -323,6 +323,7 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
             ]
         },
     );
+    md += &runs_used(runs)?;
     if !missing.is_empty() {
         md += "\nMissing runs (experiments/ablations.sh trains them):\n";
         for m in &missing {
@@ -334,4 +335,46 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
         tossnet_data::dataset::write_atomic(path, md.as_bytes())?;
     }
     Ok(())
+}
+
+/// A table of every run directory under `runs`: epochs done, best epoch, whether training
+/// finished, and the summed epoch wall time.
+fn runs_used(runs: &Path) -> Result<String> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(runs)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", runs.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort();
+    let mut md = String::from(
+        "\n## Runs\n\n| run | epochs done | best epoch | finished | training time [s] |\n|---|---|---|---|---|\n",
+    );
+    for d in dirs {
+        let mut parts = fold_dirs(&d);
+        if parts.is_empty() {
+            parts.push(d.clone());
+        }
+        for p in parts {
+            let f = p.join("state.json");
+            let Ok(text) = std::fs::read_to_string(&f) else {
+                continue;
+            };
+            let st: tossnet_model::training::TrainState =
+                serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+            let secs: f64 = st.log.iter().map(|l| l.seconds).sum();
+            let name = p.strip_prefix(runs).unwrap_or(&p).display().to_string();
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {} | {} | {secs:.0} |",
+                st.epochs_done,
+                st.best_epoch,
+                if st.finished {
+                    "yes"
+                } else {
+                    "no (in progress or interrupted)"
+                }
+            );
+        }
+    }
+    Ok(md)
 }
