@@ -257,7 +257,8 @@ fn trajectory<DB: DrawingBackend>(
     let font = ("sans-serif", 13).into_font().color(&BLACK);
     for (k, line) in [
         "black: the simulated flight (truth)",
-        "colours: trained models",
+        "colours: trained models; brown:",
+        "  Analytical (nominal grasp)",
         "grey: ballistic guess from the",
         "      end-effector release state",
         "3-D plot: vertical axis is world z",
@@ -344,6 +345,8 @@ pub fn figures_cmd(runs: &Path, data: &Path, set: &str, out: &Path, toss: usize)
     }
     let mut lines: Vec<(&str, RGBColor, &Trajectory)> = vec![("truth", BLACK, &true_traj)];
     lines.extend(preds.iter().map(|(n, c, p)| (*n, *c, p)));
+    let analytical = tossnet_model::baseline::analytical(&d, toss);
+    lines.push(("Analytical", RGBColor(140, 86, 75), &analytical));
     lines.push(("ballistic", RGBColor(150, 150, 150), &ball));
     let object = d.column("object_id").row(toss)[0];
     let title = format!(
