@@ -48,10 +48,7 @@ pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
             std: s.std,
         });
     }
-    let per: Vec<Summary> = folds
-        .iter()
-        .map(|f| Ok(summarize(&TrainedRun::load(f)?.evaluate(data, subset)?)))
-        .collect::<Result<_>>()?;
+    let per = fold_summaries(&folds, data, subset)?;
     let across = summarize(&per.iter().map(|s| s.mean).collect::<Vec<_>>());
     Ok(Score {
         folds: per.len(),
@@ -59,6 +56,14 @@ pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
         mean: across.mean,
         std: across.std,
     })
+}
+
+/// Each fold's summary on `subset` of `data`.
+fn fold_summaries(folds: &[PathBuf], data: &Path, subset: Subset) -> Result<Vec<Summary>> {
+    folds
+        .iter()
+        .map(|f| Ok(summarize(&TrainedRun::load(f)?.evaluate(data, subset)?)))
+        .collect()
 }
 
 /// `tossnet eval --run RUN` on a cross-validated run: each fold, then mean (std) across folds.
@@ -70,9 +75,8 @@ pub fn eval_folds(
     folds: &[PathBuf],
     json: Option<&Path>,
 ) -> Result<()> {
-    let mut per = Vec::new();
-    for f in folds {
-        let s = summarize(&TrainedRun::load(f)?.evaluate(data, subset)?);
+    let per = fold_summaries(folds, data, subset)?;
+    for (f, s) in folds.iter().zip(&per) {
         println!(
             "{}: position ADE {:.3e} m, FDE {:.3e} m; rotation-vector ADE {:.3e} rad, FDE {:.3e} rad",
             f.display(),
@@ -81,7 +85,6 @@ pub fn eval_folds(
             s.mean.ade_rotvec_rad,
             s.mean.fde_rotvec_rad
         );
-        per.push(s);
     }
     let across = summarize(&per.iter().map(|s| s.mean).collect::<Vec<_>>());
     println!(

@@ -9,9 +9,9 @@
 //! had held rigidly until release: object pose = TCP pose at release ∘ nominal grasp, CoM
 //! velocity = v_tcp + ω_tcp × (CoM − p_tcp), angular velocity = ω_tcp. Slip is what it misses.
 
-use crate::features::{release_reference, to_trajectory, OUT_DIM};
+use crate::features::{quat_wxyz, release_reference, to_trajectory, OUT_DIM};
 use crate::metrics::{toss_errors, TossErrors};
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use tossnet_data::loader::TossData;
 use tossnet_sim::flight::{FlightInit, FlightIntegrator};
 use tossnet_sim::object::MassProperties;
@@ -73,15 +73,6 @@ fn v3(a: &[f32]) -> Vector3<f64> {
     Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64)
 }
 
-fn q4(a: &[f32]) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(Quaternion::new(
-        a[0] as f64,
-        a[1] as f64,
-        a[2] as f64,
-        a[3] as f64,
-    ))
-}
-
 /// The object's ground-truth mass properties stored with toss row `i`.
 pub fn mass_properties(data: &TossData, i: usize) -> MassProperties {
     let inertia = data.column("inertia_com_object_kg_m2").row(i);
@@ -98,9 +89,9 @@ pub fn analytical_init(data: &TossData, i: usize) -> (FlightInit, UnitQuaternion
     let tcp = data.column("release_tcp_pose").row(i);
     let tw = data.column("release_tcp_twist").row(i);
     let grasp = data.column("grasp_object_in_gripper").row(i);
-    let (p_tcp, r_tcp) = (v3(&tcp[..3]), q4(&tcp[3..7]));
+    let (p_tcp, r_tcp) = (v3(&tcp[..3]), quat_wxyz(&tcp[3..7]));
     let (v, w) = (v3(&tw[..3]), v3(&tw[3..6]));
-    let r_obj = r_tcp * q4(&grasp[3..7]);
+    let r_obj = r_tcp * quat_wxyz(&grasp[3..7]);
     let origin = p_tcp + r_tcp * v3(&grasp[..3]);
     let com = origin + r_obj * v3(data.column("com_in_object_m").row(i));
     (
@@ -121,10 +112,10 @@ pub fn true_init(data: &TossData, i: usize) -> (FlightInit, UnitQuaternion<f64>)
         FlightInit {
             com_world: v3(data.column("release_com_world").row(i)),
             com_velocity_world: v3(data.column("release_com_velocity_world").row(i)),
-            orientation_world: q4(data.column("release_object_quat_world").row(i)),
+            orientation_world: quat_wxyz(data.column("release_object_quat_world").row(i)),
             angular_velocity_world: v3(data.column("release_angular_velocity_world").row(i)),
         },
-        q4(&tcp[3..7]),
+        quat_wxyz(&tcp[3..7]),
     )
 }
 

@@ -221,6 +221,24 @@ impl Binner {
     }
 }
 
+/// Bin a whole recorded stream (`values` holds `dim` per time stamp): the steps emitted, or the
+/// index and reason of the first rejected sample.
+pub fn bin_stream(
+    mode: BinMode,
+    dim: usize,
+    window_s: f64,
+    times: &[f32],
+    values: &[f32],
+    emit: &mut impl FnMut(&[f32], f32),
+) -> Result<usize, (usize, SampleError)> {
+    let mut b = Binner::new(mode, dim, window_s);
+    for (k, (&t, v)) in times.iter().zip(values.chunks_exact(dim)).enumerate() {
+        b.push(t, v, emit).map_err(|e| (k, e))?;
+    }
+    b.finish(emit);
+    Ok(b.steps())
+}
+
 /// Pose features of a raw pose sample (x y z qw qx qy qz) at time t.
 pub fn pose_features(p: &[f32], t: f32, out: &mut [f32]) {
     out[..3].copy_from_slice(&p[..3]);
@@ -287,13 +305,19 @@ fn rot6(q: &UnitQuaternion<f64>) -> [f64; 6] {
     ]
 }
 
-fn quat(p: &[f32]) -> UnitQuaternion<f64> {
+/// A unit quaternion from four f32 values (w, x, y, z), normalized.
+pub fn quat_wxyz(q: &[f32]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(
-        p[3] as f64,
-        p[4] as f64,
-        p[5] as f64,
-        p[6] as f64,
+        q[0] as f64,
+        q[1] as f64,
+        q[2] as f64,
+        q[3] as f64,
     ))
+}
+
+/// The orientation of a pose (x y z qw qx qy qz).
+fn quat(p: &[f32]) -> UnitQuaternion<f64> {
+    quat_wxyz(&p[3..7])
 }
 
 /// End-effector state at release estimated from the last robot sample (constant twist).
@@ -390,61 +414,50 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
         };
         let short = |what: &str, got: usize| {
             format!(
-                "{}: toss {}: {what} covers {got} of the {steps} 10 ms steps of a {} s window",
+                "{}: toss {}: {what} stream covers {got} of the {steps} 10 ms steps of a {} s window",
                 data.dir.display(),
                 data.indices[i],
                 win.window_s
             )
         };
-        // Pose and twist share the robot clock; each is binned on its own, like the predictor.
-        let mut bp = Binner::new(BinMode::Last, 7, win.window_s);
-        let mut bt = Binner::new(BinMode::Last, 6, win.window_s);
-        let mut emit_p = |v: &[f32], t: f32| {
-            pose_features(v, t, &mut buf[..POSE_DIM]);
-            f.pose.extend_from_slice(&buf[..POSE_DIM]);
+        let check = |what: &str, r: Result<usize, (usize, SampleError)>| match r {
+            Err((k, e)) => Err(bad(what, k, e)),
+            Ok(n) if n != steps => Err(short(what, n)),
+            Ok(_) => Ok(()),
         };
-        for (k, &tk) in t.iter().enumerate() {
-            bp.push(tk, &pose[7 * k..7 * k + 7], &mut emit_p)
-                .map_err(|e| bad("robot", k, e))?;
-        }
-        bp.finish(&mut emit_p);
-        let mut emit_t = |v: &[f32], t: f32| f.twist.extend(v.iter().copied().chain([t]));
-        for (k, &tk) in t.iter().enumerate() {
-            bt.push(tk, &twist[6 * k..6 * k + 6], &mut emit_t)
-                .map_err(|e| bad("robot", k, e))?;
-        }
-        bt.finish(&mut emit_t);
-        if bp.steps() != steps {
-            return Err(short("robot stream", bp.steps()));
-        }
+        // Pose and twist share the robot clock; each is binned on its own, like the predictor.
+        let w = win.window_s;
+        check(
+            "robot",
+            bin_stream(BinMode::Last, 7, w, t, pose, &mut |v, t| {
+                pose_features(v, t, &mut buf[..POSE_DIM]);
+                f.pose.extend_from_slice(&buf[..POSE_DIM]);
+            }),
+        )?;
+        check(
+            "robot",
+            bin_stream(BinMode::Last, 6, w, t, twist, &mut |v, t| {
+                f.twist.extend(v.iter().copied().chain([t]))
+            }),
+        )?;
         let (ft_t, ft) = (
             data.column("ft_t_s").row(i),
             data.column("ft_wrench").row(i),
         );
-        let mut bf = Binner::new(BinMode::Mean, 6, win.window_s);
-        let mut emit_f = |v: &[f32], t: f32| f.ft.extend(v.iter().copied().chain([t]));
-        for (k, &tk) in ft_t.iter().enumerate() {
-            bf.push(tk, &ft[6 * k..6 * k + 6], &mut emit_f)
-                .map_err(|e| bad("F/T", k, e))?;
-        }
-        bf.finish(&mut emit_f);
-        if bf.steps() != steps {
-            return Err(short("F/T stream", bf.steps()));
-        }
+        check(
+            "F/T",
+            bin_stream(BinMode::Mean, 6, w, ft_t, ft, &mut |v, t| {
+                f.ft.extend(v.iter().copied().chain([t]))
+            }),
+        )?;
         let sync = data.column("sync").row(i);
-        let mut bs = Binner::new(BinMode::Last, 19, win.window_s);
-        let mut emit_s = |v: &[f32], _t: f32| {
-            sync_features(v, &mut buf);
-            f.sync.extend_from_slice(&buf);
-        };
-        for (k, &tk) in data.sync_t_s.iter().enumerate() {
-            bs.push(tk, &sync[19 * k..19 * k + 19], &mut emit_s)
-                .map_err(|e| bad("synchronized", k, e))?;
-        }
-        bs.finish(&mut emit_s);
-        if bs.steps() != steps {
-            return Err(short("synchronized stream", bs.steps()));
-        }
+        check(
+            "synchronized",
+            bin_stream(BinMode::Last, 19, w, &data.sync_t_s, sync, &mut |v, _| {
+                sync_features(v, &mut buf);
+                f.sync.extend_from_slice(&buf);
+            }),
+        )?;
         let r = release_reference(t, pose, twist);
         f.reference.push(r);
         let tp = data.column("traj_pos").row(i);

@@ -59,6 +59,47 @@ fn flex(v: Vec<f32>, shape: [usize; 2]) -> FlexTensor {
     FlexTensor::from_data(TensorData::new(v, shape.to_vec()))
 }
 
+/// One row of the gate update: `a` (4H pre-activations i, f, g, o) is activated in place,
+/// `c` goes from c_prev to c, `tc` receives tanh(c) and `h` the new hidden state.
+#[inline(always)]
+fn cell_row(a: &mut [f32], c: &mut [f32], tc: &mut [f32], h: &mut [f32]) {
+    let n = c.len();
+    sigmoid_in_place(&mut a[..2 * n]);
+    tanh_in_place(&mut a[2 * n..3 * n]);
+    sigmoid_in_place(&mut a[3 * n..]);
+    for m in 0..n {
+        c[m] = a[n + m] * c[m] + a[m] * a[2 * n + m];
+        tc[m] = c[m];
+    }
+    tanh_in_place(tc);
+    for m in 0..n {
+        h[m] = a[3 * n + m] * tc[m];
+    }
+}
+
+/// One row of the gate update's backward pass: `dz` (4H) from the activated gates `a`, c_prev
+/// `cp`, tanh(c) `tc` and the incoming dh; `dc` goes from dc to dc_prev.
+#[inline(always)]
+fn cell_row_backward(
+    a: &[f32],
+    cp: &[f32],
+    tc: &[f32],
+    dh: &[f32],
+    dc: &mut [f32],
+    dz: &mut [f32],
+) {
+    let n = dc.len();
+    let (i, f, g, o) = (&a[..n], &a[n..2 * n], &a[2 * n..3 * n], &a[3 * n..]);
+    for m in 0..n {
+        let dct = dc[m] + dh[m] * o[m] * (1.0 - tc[m] * tc[m]);
+        dz[m] = dct * g[m] * i[m] * (1.0 - i[m]);
+        dz[n + m] = dct * cp[m] * f[m] * (1.0 - f[m]);
+        dz[2 * n + m] = dct * i[m] * (1.0 - g[m] * g[m]);
+        dz[3 * n + m] = dh[m] * tc[m] * o[m] * (1.0 - o[m]);
+        dc[m] = dct * f[m];
+    }
+}
+
 /// Forward kernel: [h | c] `[B, 2H]`, activated gates `[B, 4H]`, tanh(c) `[B, H]`.
 #[inline(always)]
 fn forward_impl(z: &[f32], cp: &[f32], b: usize, h: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
@@ -66,24 +107,14 @@ fn forward_impl(z: &[f32], cp: &[f32], b: usize, h: usize) -> (Vec<f32>, Vec<f32
     let mut hc = vec![0f32; b * 2 * h];
     let mut tc = vec![0f32; b * h];
     for r in 0..b {
-        let a = &mut act[r * 4 * h..(r + 1) * 4 * h];
-        sigmoid_in_place(&mut a[..2 * h]);
-        tanh_in_place(&mut a[2 * h..3 * h]);
-        sigmoid_in_place(&mut a[3 * h..]);
-        let (i, rest) = a.split_at(h);
-        let (f, rest) = rest.split_at(h);
-        let (g, o) = rest.split_at(h);
         let (ho, co) = hc[r * 2 * h..(r + 1) * 2 * h].split_at_mut(h);
-        let cp = &cp[r * h..(r + 1) * h];
-        let t = &mut tc[r * h..(r + 1) * h];
-        for j in 0..h {
-            co[j] = f[j] * cp[j] + i[j] * g[j];
-            t[j] = co[j];
-        }
-        tanh_in_place(t);
-        for j in 0..h {
-            ho[j] = o[j] * t[j];
-        }
+        co.copy_from_slice(&cp[r * h..(r + 1) * h]);
+        cell_row(
+            &mut act[r * 4 * h..(r + 1) * 4 * h],
+            co,
+            &mut tc[r * h..(r + 1) * h],
+            ho,
+        );
     }
     (hc, act, tc)
 }
@@ -101,20 +132,17 @@ fn backward_impl(
     let mut dz = vec![0f32; b * 4 * h];
     let mut dcp = vec![0f32; b * h];
     for r in 0..b {
-        let a = &act[r * 4 * h..(r + 1) * 4 * h];
-        let (i, f, g, o) = (&a[..h], &a[h..2 * h], &a[2 * h..3 * h], &a[3 * h..]);
         let (dh, dc) = dhc[r * 2 * h..(r + 1) * 2 * h].split_at(h);
-        let (cp, t) = (&cp[r * h..(r + 1) * h], &tc[r * h..(r + 1) * h]);
-        let dz = &mut dz[r * 4 * h..(r + 1) * 4 * h];
         let dcp = &mut dcp[r * h..(r + 1) * h];
-        for j in 0..h {
-            let dct = dc[j] + dh[j] * o[j] * (1.0 - t[j] * t[j]);
-            dz[j] = dct * g[j] * i[j] * (1.0 - i[j]);
-            dz[h + j] = dct * cp[j] * f[j] * (1.0 - f[j]);
-            dz[2 * h + j] = dct * i[j] * (1.0 - g[j] * g[j]);
-            dz[3 * h + j] = dh[j] * t[j] * o[j] * (1.0 - o[j]);
-            dcp[j] = dct * f[j];
-        }
+        dcp.copy_from_slice(dc);
+        cell_row_backward(
+            &act[r * 4 * h..(r + 1) * 4 * h],
+            &cp[r * h..(r + 1) * h],
+            &tc[r * h..(r + 1) * h],
+            dh,
+            dcp,
+            &mut dz[r * 4 * h..(r + 1) * 4 * h],
+        );
     }
     (dz, dcp)
 }
@@ -422,23 +450,11 @@ fn seq_forward_impl(xw: &[f32], w_h: &[f32], b: usize, t: usize, h: usize) -> (V
         }
         for r in 0..b {
             let row = (r * t + s) * g4;
-            let a = &mut act[row..row + g4];
-            sigmoid_in_place(&mut a[..2 * h]);
-            tanh_in_place(&mut a[2 * h..3 * h]);
-            sigmoid_in_place(&mut a[3 * h..]);
             let k = (r * t + s) * h;
             let c = &mut c_state[r * h..(r + 1) * h];
             c_prev[k..k + h].copy_from_slice(c);
-            let tc = &mut tanh_c[k..k + h];
-            for j in 0..h {
-                c[j] = a[h + j] * c[j] + a[j] * a[2 * h + j];
-                tc[j] = c[j];
-            }
-            tanh_in_place(tc);
             let hs = &mut h_state[r * h..(r + 1) * h];
-            for j in 0..h {
-                hs[j] = a[3 * h + j] * tc[j];
-            }
+            cell_row(&mut act[row..row + g4], c, &mut tanh_c[k..k + h], hs);
             if s + 1 < t {
                 h_prev[k + h..k + 2 * h].copy_from_slice(hs);
             }
@@ -479,20 +495,15 @@ fn seq_backward_impl(d_hc: &[f32], sv: &SeqSaved) -> (Vec<f32>, Vec<f32>) {
     for s in (0..t).rev() {
         for r in 0..b {
             let row = (r * t + s) * g4;
-            let a = &sv.act[row..row + g4];
-            let (i, f, g, o) = (&a[..h], &a[h..2 * h], &a[2 * h..3 * h], &a[3 * h..]);
             let k = (r * t + s) * h;
-            let (cp, tc) = (&sv.c_prev[k..k + h], &sv.tanh_c[k..k + h]);
-            let dz = &mut dxw[row..row + g4];
-            let (dh, dc) = (&dh[r * h..(r + 1) * h], &mut dc[r * h..(r + 1) * h]);
-            for j in 0..h {
-                let dct = dc[j] + dh[j] * o[j] * (1.0 - tc[j] * tc[j]);
-                dz[j] = dct * g[j] * i[j] * (1.0 - i[j]);
-                dz[h + j] = dct * cp[j] * f[j] * (1.0 - f[j]);
-                dz[2 * h + j] = dct * i[j] * (1.0 - g[j] * g[j]);
-                dz[3 * h + j] = dh[j] * tc[j] * o[j] * (1.0 - o[j]);
-                dc[j] = dct * f[j];
-            }
+            cell_row_backward(
+                &sv.act[row..row + g4],
+                &sv.c_prev[k..k + h],
+                &sv.tanh_c[k..k + h],
+                &dh[r * h..(r + 1) * h],
+                &mut dc[r * h..(r + 1) * h],
+                &mut dxw[row..row + g4],
+            );
         }
         if s > 0 {
             // dh_{s−1} = dz_s W_hᵀ.
@@ -755,23 +766,15 @@ fn dec_forward_impl(
             }
         }
         for r in 0..b {
-            let a = &mut z[r * g4..(r + 1) * g4];
-            sigmoid_in_place(&mut a[..2 * h]);
-            tanh_in_place(&mut a[2 * h..3 * h]);
-            sigmoid_in_place(&mut a[3 * h..]);
             let q = (j * b + r) * h;
             let c = &mut c_state[r * h..(r + 1) * h];
             c_prev[q..q + h].copy_from_slice(c);
-            let tc = &mut tanh_c[q..q + h];
-            for m in 0..h {
-                c[m] = a[h + m] * c[m] + a[m] * a[2 * h + m];
-                tc[m] = c[m];
-            }
-            tanh_in_place(tc);
-            let hs = &mut h_cur[q..q + h];
-            for m in 0..h {
-                hs[m] = a[3 * h + m] * tc[m];
-            }
+            cell_row(
+                &mut z[r * g4..(r + 1) * g4],
+                c,
+                &mut tanh_c[q..q + h],
+                &mut h_cur[q..q + h],
+            );
         }
         // ŷ_j = h_j W_head + b_head.
         for r in 0..b {
@@ -869,20 +872,16 @@ fn dec_backward_impl(dy_out: &[f32], sv: &DecSaved) -> [Vec<f32>; 4] {
             );
         }
         for r in 0..b {
-            let a = &sv.act[(j * b + r) * g4..(j * b + r + 1) * g4];
-            let (i, f, g, og) = (&a[..h], &a[h..2 * h], &a[2 * h..3 * h], &a[3 * h..]);
             let q = (j * b + r) * h;
-            let (cp, tc) = (&sv.c_prev[q..q + h], &sv.tanh_c[q..q + h]);
-            let d = &mut dz[(j * b + r) * g4..(j * b + r + 1) * g4];
-            let (dh, dc) = (&dh[r * h..(r + 1) * h], &mut dc[r * h..(r + 1) * h]);
-            for m in 0..h {
-                let dct = dc[m] + dh[m] * og[m] * (1.0 - tc[m] * tc[m]);
-                d[m] = dct * g[m] * i[m] * (1.0 - i[m]);
-                d[h + m] = dct * cp[m] * f[m] * (1.0 - f[m]);
-                d[2 * h + m] = dct * i[m] * (1.0 - g[m] * g[m]);
-                d[3 * h + m] = dh[m] * tc[m] * og[m] * (1.0 - og[m]);
-                dc[m] = dct * f[m];
-            }
+            let row = (j * b + r) * g4;
+            cell_row_backward(
+                &sv.act[row..row + g4],
+                &sv.c_prev[q..q + h],
+                &sv.tanh_c[q..q + h],
+                &dh[r * h..(r + 1) * h],
+                &mut dc[r * h..(r + 1) * h],
+                &mut dz[row..row + g4],
+            );
         }
         if j > 0 {
             // SAFETY: dz block j is b × g4, w_d k × g4 read transposed, dyh_next b × k.
