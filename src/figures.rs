@@ -7,8 +7,8 @@ use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_model::baseline::{ballistic, truth, Trajectory};
-use tossnet_model::inference::TrainedRun;
 use tossnet_model::realtime::Waypoint;
+use tossnet_model::runs::Run;
 use tossnet_model::training::TrainState;
 
 /// The bundled font (DejaVu Sans Mono, license in assets/fonts), so PNG text needs no system
@@ -335,7 +335,7 @@ pub fn figures_cmd(runs: &Path, data: &Path, set: &str, out: &Path, toss: usize)
             run = f.clone();
         }
         if run.join("config.json").exists() {
-            let p = TrainedRun::load(&run)?.predict(&d)?;
+            let p = Run::load(&run)?.predict(&d)?;
             preds.push((
                 name,
                 c,

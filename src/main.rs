@@ -90,14 +90,20 @@ enum Cmd {
     },
     /// Print the default simulator configuration as TOML (a starting point for --config).
     Config,
-    /// Train a model (TossNet and its variants) on a dataset; resumes an interrupted run.
+    /// Train a model (TossNet, its variants or a baseline of Sec. IV-B) on a dataset; resumes
+    /// an interrupted run.
     Train {
         /// Dataset directory.
         #[arg(long)]
         data: PathBuf,
-        /// tossnet, syn-tossnet, r-tossnet or ft-tossnet.
+        /// tossnet, syn-tossnet, r-tossnet, ft-tossnet, analy-tossnet, or a baseline:
+        /// analytical, mlp, e-mlp, e-gpr, atten-s2s, conv-s2s.
         #[arg(long, default_value = "tossnet")]
         model: String,
+        /// The trained TossNet run whose embedding e feeds e-mlp and e-gpr (with --folds:
+        /// the directory holding its fold-k runs).
+        #[arg(long)]
+        embedding_run: Option<PathBuf>,
         /// Run directory (config, normalization, checkpoints, log).
         #[arg(long)]
         out: PathBuf,
@@ -467,6 +473,7 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Train {
             data,
             model,
+            embedding_run,
             out,
             config,
             epochs,
@@ -477,7 +484,18 @@ fn run(cli: Cli) -> Result<()> {
         } => match folds {
             None => {
                 tossnet_model::lstm_fused::set_enabled(!no_fused);
-                train_cmd(&data, &model, &out, config.as_deref(), epochs, window, fold)?
+                train_cmd(
+                    &data,
+                    &out,
+                    &TrainArgs {
+                        model: &model,
+                        config: config.as_deref(),
+                        embedding_run: embedding_run.as_deref(),
+                        epochs,
+                        window,
+                        fold,
+                    },
+                )?
             }
             Some(k) => {
                 if k == 0 || k > tossnet_data::splits::FOLDS {
@@ -489,12 +507,15 @@ fn run(cli: Cli) -> Result<()> {
                     let dir = out.join(format!("fold-{f}"));
                     train_cmd(
                         &data,
-                        &model,
                         &dir,
-                        config.as_deref(),
-                        epochs,
-                        window,
-                        Some(f),
+                        &TrainArgs {
+                            model: &model,
+                            config: config.as_deref(),
+                            embedding_run: embedding_run.as_deref(),
+                            epochs,
+                            window,
+                            fold: Some(f),
+                        },
                     )?;
                 }
             }
@@ -585,8 +606,8 @@ fn eval(
     }
     let (errors, predictor) = match run {
         Some(r) => {
-            let trained = tossnet_model::inference::TrainedRun::load(r)?;
-            let name = format!("{} ({})", trained.config.model.variant.name(), r.display());
+            let trained = tossnet_model::runs::Run::load(r)?;
+            let name = format!("{} ({})", trained.name(), r.display());
             (trained.evaluate(data, subset)?, name)
         }
         None => {
@@ -651,34 +672,24 @@ fn eval(
     Ok(())
 }
 
-fn train_cmd(
-    data: &std::path::Path,
-    model: &str,
-    out: &std::path::Path,
-    config: Option<&std::path::Path>,
+/// What `tossnet train` was asked for, beside the dataset and the run directory.
+struct TrainArgs<'a> {
+    model: &'a str,
+    config: Option<&'a std::path::Path>,
+    embedding_run: Option<&'a std::path::Path>,
     epochs: Option<usize>,
     window: Option<f64>,
     fold: Option<usize>,
-) -> Result<()> {
+}
+
+fn train_cmd(data: &std::path::Path, out: &std::path::Path, a: &TrainArgs) -> Result<()> {
+    use tossnet_model::baseline::run::{train_baseline, BaselineConfig, BaselineKind};
     use tossnet_model::model::{TossNetConfig, Variant};
     use tossnet_model::training::{train, TrainConfig};
-    let variant = Variant::parse(model).map_err(|e| anyhow::anyhow!("--model: {e}"))?;
-    let mut cfg = match config {
-        Some(p) => TrainConfig::read(p)?,
-        None => TrainConfig::new(TossNetConfig::new(variant)),
-    };
-    cfg.model.variant = variant;
-    if let Some(e) = epochs {
-        cfg.epochs = e;
-    }
-    if let Some(w) = window {
-        cfg.window_s = w;
-    }
-    if let Some(f) = fold {
+    if let Some(f) = a.fold {
         if f >= tossnet_data::splits::FOLDS {
             bail!("--fold: {f} is not in 0..{}", tossnet_data::splits::FOLDS);
         }
-        cfg.fold = Some(f);
     }
     let bar = ProgressBar::new(0);
     bar.set_style(
@@ -688,38 +699,92 @@ fn train_cmd(
         .progress_chars("=> "),
     );
     let epoch_no = std::cell::Cell::new(1);
-    let state = train(
-        data,
-        out,
-        &cfg,
-        &mut |step, steps, loss| {
-            bar.set_length(steps as u64);
-            bar.set_position(step as u64);
-            bar.set_prefix(epoch_no.get().to_string());
-            bar.set_message(format!("{loss:.4}"));
-        },
-        &mut |log| {
-            let line = format!(
-                "epoch {:>3}: train {:.5}  val {:.5}  ({:.1} s)",
-                log.epoch, log.train_loss, log.val_loss, log.seconds
+    let mut on_step = |step: usize, steps: usize, loss: f64| {
+        bar.set_length(steps as u64);
+        bar.set_position(step as u64);
+        bar.set_prefix(epoch_no.get().to_string());
+        bar.set_message(format!("{loss:.4}"));
+    };
+    let mut on_epoch = |log: &tossnet_model::training::EpochLog| {
+        let line = format!(
+            "epoch {:>3}: train {:.5}  val {:.5}  ({:.1} s)",
+            log.epoch, log.train_loss, log.val_loss, log.seconds
+        );
+        // A hidden bar (output not a terminal) drops println; logs still need the line.
+        if bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            bar.println(line);
+        }
+        epoch_no.set(log.epoch + 1);
+    };
+    let (name, state, weights) = if let Some(kind) = BaselineKind::parse(a.model) {
+        let mut cfg = match a.config {
+            Some(p) => BaselineConfig::read(p)?,
+            None => BaselineConfig::new(kind),
+        };
+        cfg.baseline = kind;
+        if let Some(e) = a.epochs {
+            cfg.epochs = e;
+        }
+        if let Some(w) = a.window {
+            cfg.window_s = w;
+        }
+        if a.fold.is_some() {
+            cfg.fold = a.fold;
+        }
+        if let Some(r) = a.embedding_run {
+            cfg.embedding_run = Some(r.display().to_string());
+        } else if kind.needs_embedding() && cfg.embedding_run.is_none() {
+            bail!(
+                "--embedding-run: {} needs a trained TossNet run",
+                kind.name()
             );
-            // A hidden bar (output not a terminal) drops println; logs still need the line.
-            if bar.is_hidden() {
-                eprintln!("{line}");
-            } else {
-                bar.println(line);
-            }
-            epoch_no.set(log.epoch + 1);
-        },
-    )?;
+        }
+        let state = train_baseline(data, out, &cfg, &mut on_step, &mut on_epoch)?;
+        let weights = match kind {
+            BaselineKind::Analytical => "config.json",
+            BaselineKind::EGpr => "gp.json",
+            _ => "model.safetensors",
+        };
+        (kind.name(), state, weights)
+    } else {
+        let variant = Variant::parse(a.model).map_err(|e| {
+            anyhow::anyhow!(
+                "--model: {e}; or a baseline: analytical, mlp, e-mlp, e-gpr, atten-s2s, conv-s2s"
+            )
+        })?;
+        if a.embedding_run.is_some() {
+            bail!("--embedding-run: only e-mlp and e-gpr take an embedding run");
+        }
+        let mut cfg = match a.config {
+            Some(p) => TrainConfig::read(p)?,
+            None => TrainConfig::new(TossNetConfig::new(variant)),
+        };
+        cfg.model.variant = variant;
+        if let Some(e) = a.epochs {
+            cfg.epochs = e;
+        }
+        if let Some(w) = a.window {
+            cfg.window_s = w;
+        }
+        if a.fold.is_some() {
+            cfg.fold = a.fold;
+        }
+        let state = train(data, out, &cfg, &mut on_step, &mut on_epoch)?;
+        (variant.name(), state, "model.safetensors")
+    };
     bar.finish_and_clear();
+    if state.epochs_done == 0 {
+        println!("{name}: nothing to train; run directory {}", out.display());
+        return Ok(());
+    }
     println!(
-        "{}: best val loss {:.5} at epoch {} of {} → {}",
-        variant.name(),
+        "{name}: best val loss {:.5} at epoch {} of {} → {}",
         state.best_val.unwrap_or(f64::NAN),
         state.best_epoch,
         state.epochs_done,
-        out.join("model.safetensors").display()
+        out.join(weights).display()
     );
     Ok(())
 }

@@ -1,7 +1,9 @@
-//! Cross-validated evaluation and `tossnet report`: the paper's Tables V–IX regenerated on our
+//! Cross-validated evaluation and `tossnet report`: the paper's Tables I–IX regenerated on our
 //! data from trained run directories.
 //!
-//! Naming convention under `--runs DIR` (what `experiments/ablations.sh` writes):
+//! Naming convention under `--runs DIR` (what `experiments/ablations.sh` and
+//! `experiments/baselines.sh` write): `{M_s,G_s,O_s}-{mlp,e-mlp,e-gpr,conv-s2s,atten-s2s,
+//! tossnet,analy-tossnet}` for the baselines of Tables I–IV (Analytical needs no run), and
 //! `{M_s,G_s,O_s}-{tossnet,syn-tossnet,r-tossnet,ft-tossnet}` (ADE: Tables V and VI, FDE: VII
 //! and VIII; the paper's real-world columns become the unseen objects, scored with the O_s
 //! runs) and `O_s-tossnet-w0.1`, `O_s-tossnet-w0.5` beside the 1.0 s default `O_s-tossnet`
@@ -12,8 +14,8 @@ use anyhow::{bail, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
-use tossnet_model::inference::TrainedRun;
 use tossnet_model::metrics::{summarize, Summary, TossErrors};
+use tossnet_model::runs::Run;
 
 /// `RUN/fold-k` directories holding a trained run, in fold order.
 pub fn fold_dirs(run: &Path) -> Vec<PathBuf> {
@@ -40,7 +42,7 @@ pub struct Score {
 pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
     let folds = fold_dirs(run);
     if folds.is_empty() {
-        let s = summarize(&TrainedRun::load(run)?.evaluate(data, subset)?);
+        let s = summarize(&Run::load(run)?.evaluate(data, subset)?);
         return Ok(Score {
             folds: 1,
             tosses: s.n,
@@ -62,7 +64,7 @@ pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
 fn fold_summaries(folds: &[PathBuf], data: &Path, subset: Subset) -> Result<Vec<Summary>> {
     folds
         .iter()
-        .map(|f| Ok(summarize(&TrainedRun::load(f)?.evaluate(data, subset)?)))
+        .map(|f| Ok(summarize(&Run::load(f)?.evaluate(data, subset)?)))
         .collect()
 }
 
@@ -194,13 +196,85 @@ fn table(title: &str, cols: &[&str], rows: &[(String, Vec<Option<Score>>)], pick
     md
 }
 
+/// The baselines of Tables I–IV, as (run-name suffix, row label), in the paper's row order;
+/// Analytical (first row) is computed without a run.
+const BASELINES: [(&str, &str); 7] = [
+    ("mlp", "MLP"),
+    ("e-mlp", "e-MLP"),
+    ("e-gpr", "e-GPR"),
+    ("conv-s2s", "ConvS2S"),
+    ("atten-s2s", "AttenS2S"),
+    ("tossnet", "TossNet"),
+    ("analy-tossnet", "Analy-TossNet"),
+];
+
+type Row = (String, Vec<Option<Score>>);
+
+/// Scores of the runs `{train_set}-{suffix}` over the present columns; a run scored once per
+/// column however many tables show it.
+struct Scorer<'a> {
+    runs: &'a Path,
+    cols: Vec<(&'static str, &'static str, PathBuf, Subset)>,
+    cache: std::collections::HashMap<(PathBuf, PathBuf), Score>,
+    missing: std::collections::BTreeSet<PathBuf>,
+}
+
+impl Scorer<'_> {
+    fn rows(&mut self, models: &[(&str, &str)]) -> Result<Vec<Row>> {
+        let mut rows = Vec::new();
+        for (suffix, label) in models {
+            let mut scores = Vec::new();
+            for (_, train_set, data, subset) in &self.cols {
+                let run = self.runs.join(format!("{train_set}-{suffix}"));
+                if !has_run(&run) {
+                    self.missing.insert(run);
+                    scores.push(None);
+                    continue;
+                }
+                let key = (run.clone(), data.clone());
+                if !self.cache.contains_key(&key) {
+                    let sc = score(&run, data, *subset)?;
+                    self.cache.insert(key.clone(), sc);
+                }
+                scores.push(self.cache.get(&key).cloned());
+            }
+            let mut name = label.to_string();
+            if let Some(s) = scores.iter().flatten().next() {
+                if s.folds > 1 {
+                    name += &format!(" ({} folds)", s.folds);
+                }
+            }
+            rows.push((name, scores));
+        }
+        Ok(rows)
+    }
+}
+
+fn ade(s: &Score) -> [f64; 4] {
+    [
+        s.mean.ade_pos_m,
+        s.std.ade_pos_m,
+        s.mean.ade_rotvec_rad,
+        s.std.ade_rotvec_rad,
+    ]
+}
+
+fn fde(s: &Score) -> [f64; 4] {
+    [
+        s.mean.fde_pos_m,
+        s.std.fde_pos_m,
+        s.mean.fde_rotvec_rad,
+        s.std.fde_rotvec_rad,
+    ]
+}
+
 /// `tossnet report --runs DIR --data-root DIR [--out FILE]`.
 pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<()> {
     if !runs.is_dir() {
         bail!("--runs: {} is not a directory", runs.display());
     }
     let mut md = String::from(
-        "# TossNet ablations on tossnet data (analogues of the paper's Tables V–IX)\n\n\
+        "# TossNet, its baselines and ablations on tossnet data (analogues of the paper's Tables I–IX)\n\n\
          Cells: mean (std) over the test tosses, or across folds for cross-validated runs (fold\n\
          count after the model name). Orientation is the L2 norm of the rotation-vector\n\
          difference, as in the paper; the last tables give the geodesic angle. Unseen objects are\n\
@@ -210,14 +284,16 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
          ballistic row is the constant-velocity guess from the end-effector release state (not in\n\
          the paper).\n",
     );
-    let mut missing = Vec::new();
-    let mut cols = Vec::new();
-    let mut rows: Vec<(String, Vec<Option<Score>>)> = VARIANTS
-        .iter()
-        .map(|(_, n)| (n.to_string(), Vec::new()))
-        .collect();
-    rows.push(("ballistic".into(), Vec::new()));
-    rows.push(("Analytical (Sec. IV-B, nominal grasp)".into(), Vec::new()));
+    let mut sc = Scorer {
+        runs,
+        cols: Vec::new(),
+        cache: Default::default(),
+        missing: Default::default(),
+    };
+    let mut physics_rows: Vec<Row> = vec![
+        ("ballistic".into(), Vec::new()),
+        ("Analytical (Sec. IV-B, nominal grasp)".into(), Vec::new()),
+    ];
     for (title, train_set, eval_set, subset) in COLUMNS {
         let data = data_root.join(eval_set);
         if !data.join("manifest.json").exists() {
@@ -228,44 +304,37 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
             );
             continue;
         }
-        cols.push(title);
-        for (k, (dir, _)) in VARIANTS.iter().enumerate() {
-            let run = runs.join(format!("{train_set}-{dir}"));
-            rows[k].1.push(if has_run(&run) {
-                Some(score(&run, &data, subset)?)
-            } else {
-                missing.push(run);
-                None
-            });
-        }
         let (ball, analytical) = physics(&data, subset)?;
-        rows[4].1.push(Some(ball));
-        rows[5].1.push(Some(analytical));
+        physics_rows[0].1.push(Some(ball));
+        physics_rows[1].1.push(Some(analytical));
+        sc.cols.push((title, train_set, data, subset));
     }
-    for (name, scores) in rows.iter_mut().take(4) {
-        if let Some(s) = scores.iter().flatten().next() {
-            if s.folds > 1 {
-                *name += &format!(" ({} folds)", s.folds);
-            }
-        }
-    }
+    let cols: Vec<&str> = sc.cols.iter().map(|c| c.0).collect();
+    // Tables I–IV: the baselines of Sec. IV-B.
+    let mut base_rows = vec![("Analytical".to_string(), physics_rows[1].1.clone())];
+    base_rows.extend(sc.rows(&BASELINES)?);
+    base_rows.push(physics_rows[0].clone());
+    md += "\nTables I–IV of the paper: ADE in I (simulated sets) and II (real-world sets), FDE in \
+           III and IV; here all four columns are simulated (the unseen objects stand in for the \
+           real-world column).\n";
+    md += &table(
+        "Tables I and II: baselines, rooted ADE",
+        &cols,
+        &base_rows,
+        ade,
+    );
+    md += &table(
+        "Tables III and IV: baselines, rooted FDE",
+        &cols,
+        &base_rows,
+        fde,
+    );
+    // Tables V–VIII: the ablations.
+    let mut rows = sc.rows(&VARIANTS)?;
+    rows.extend(physics_rows);
     let tables: [(&str, Pick); 4] = [
-        ("Tables V and VI: rooted ADE", |s| {
-            [
-                s.mean.ade_pos_m,
-                s.std.ade_pos_m,
-                s.mean.ade_rotvec_rad,
-                s.std.ade_rotvec_rad,
-            ]
-        }),
-        ("Tables VII and VIII: rooted FDE", |s| {
-            [
-                s.mean.fde_pos_m,
-                s.std.fde_pos_m,
-                s.mean.fde_rotvec_rad,
-                s.std.fde_rotvec_rad,
-            ]
-        }),
+        ("Tables V and VI: rooted ADE", ade),
+        ("Tables VII and VIII: rooted FDE", fde),
         ("ADE with geodesic orientation error", |s| {
             [
                 s.mean.ade_pos_m,
@@ -308,7 +377,7 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
             });
         }
         if !has_run(&run) && !suffix.is_empty() {
-            missing.push(run);
+            sc.missing.insert(run);
         }
         win_rows.push((w.to_string(), scores));
     }
@@ -317,19 +386,13 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
         "Table IX: TossNet ADE by input window",
         &titles,
         &win_rows,
-        |s| {
-            [
-                s.mean.ade_pos_m,
-                s.std.ade_pos_m,
-                s.mean.ade_rotvec_rad,
-                s.std.ade_rotvec_rad,
-            ]
-        },
+        ade,
     );
     md += &runs_used(runs)?;
-    if !missing.is_empty() {
-        md += "\nMissing runs (experiments/ablations.sh trains them):\n";
-        for m in &missing {
+    if !sc.missing.is_empty() {
+        md +=
+            "\nMissing runs (experiments/ablations.sh and experiments/baselines.sh train them):\n";
+        for m in &sc.missing {
             let _ = writeln!(md, "- {}", m.display());
         }
     }

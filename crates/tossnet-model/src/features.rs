@@ -292,7 +292,8 @@ pub struct Features {
     pub reference: Vec<Reference>,
 }
 
-fn rot6(q: &UnitQuaternion<f64>) -> [f64; 6] {
+/// The first two columns of the rotation matrix (the 6-D rotation representation).
+pub fn rot6(q: &UnitQuaternion<f64>) -> [f64; 6] {
     let m = q.to_rotation_matrix();
     let m = m.matrix();
     [
@@ -475,6 +476,44 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
             .extend(data.column("traj_valid").row(i).iter().map(|&v| v > 0.5));
     }
     Ok(f)
+}
+
+/// A trajectory: (CoM position, mock-frame rotation vector) per waypoint.
+pub type Trajectory = Vec<(Vector3<f64>, Vector3<f64>)>;
+
+/// Re-express the targets of `f` as residuals over per-toss base trajectories instead of the
+/// ballistic guess (Analy-TossNet: residuals over the Analytical flight), with the same
+/// convention: position difference and the rotation vector of R_true · R_baseᵀ.
+pub fn rebase(f: &mut Features, truth: &[Trajectory], bases: &[Trajectory]) {
+    assert_eq!(truth.len(), f.n);
+    assert_eq!(bases.len(), f.n);
+    f.target.clear();
+    for (t, b) in truth.iter().zip(bases) {
+        for ((pt, ot), (pb, ob)) in t.iter().zip(b) {
+            let dp = pt - pb;
+            let dq = (UnitQuaternion::from_scaled_axis(*ot)
+                * UnitQuaternion::from_scaled_axis(*ob).inverse())
+            .scaled_axis();
+            f.target
+                .extend(dp.iter().chain(dq.iter()).map(|&x| x as f32));
+        }
+    }
+}
+
+/// The inverse of [`rebase`]: a predicted residual row `[tw, OUT_DIM]` over `base` as the
+/// paper's (p_j, o_j), the rotation vector kept continuous along the trajectory.
+pub fn on_base(out: &[f32], base: &Trajectory) -> Trajectory {
+    let mut prev = base.first().map(|w| w.1).unwrap_or_default();
+    out.chunks_exact(OUT_DIM)
+        .zip(base)
+        .map(|(o, (pb, ob))| {
+            let pos = pb + Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+            let res = Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
+            let q = UnitQuaternion::from_scaled_axis(res) * UnitQuaternion::from_scaled_axis(*ob);
+            prev = rotvec_continuous(&q, &prev);
+            (pos, prev)
+        })
+        .collect()
 }
 
 /// Turn a predicted output row `[tw, OUT_DIM]` at times `t_s` into the paper's (p_j, o_j).

@@ -1,7 +1,7 @@
 //! Using a trained run: load it, predict trajectories, score them with the paper's metrics.
 
-use crate::baseline::{truth, Trajectory};
-use crate::features::{build, to_trajectory, InputWindow, OUT_DIM};
+use crate::baseline::{analytical, truth, Trajectory};
+use crate::features::{build, on_base, to_trajectory, InputWindow, OUT_DIM};
 use crate::metrics::{toss_errors, TossErrors};
 use crate::model::TossNet;
 use crate::training::{
@@ -105,6 +105,10 @@ impl TrainedRun {
         let mut model_cfg = self.config.model.clone();
         model_cfg.waypoints = f.tw;
         let p = prepare(f, &model_cfg, &self.normalization);
+        let bases: Option<Vec<Trajectory>> = model_cfg
+            .variant
+            .over_analytical()
+            .then(|| (0..data.len()).map(|i| analytical(data, i)).collect());
         let rows: Vec<usize> = (0..p.features.n).collect();
         let mut out = Vec::with_capacity(rows.len());
         for chunk in rows.chunks(256) {
@@ -118,14 +122,65 @@ impl TrainedRun {
             self.normalization.target.invert(&mut y);
             let l = p.features.tw * OUT_DIM;
             for (k, &r) in chunk.iter().enumerate() {
-                out.push(to_trajectory(
-                    &y[k * l..(k + 1) * l],
-                    &data.traj_t_s,
-                    &p.features.reference[r],
-                ));
+                let row = &y[k * l..(k + 1) * l];
+                out.push(match &bases {
+                    Some(b) => on_base(row, &b[r]),
+                    None => to_trajectory(row, &data.traj_t_s, &p.features.reference[r]),
+                });
             }
         }
         Ok(out)
+    }
+
+    /// The toss embedding e (Eq. 1) of every toss of `data`: `[n, E]` row-major (the input of
+    /// the e-MLP and e-GPR baselines).
+    pub fn embed(&self, data: &TossData) -> Result<(Vec<f32>, usize), ModelError> {
+        let f = build(
+            data,
+            InputWindow {
+                window_s: self.config.window_s,
+            },
+        )
+        .map_err(ModelError::Msg)?;
+        let p = prepare(f, &self.config.model, &self.normalization);
+        let rows: Vec<usize> = (0..p.features.n).collect();
+        let mut out = Vec::with_capacity(rows.len() * self.config.model.embedding);
+        for chunk in rows.chunks(256) {
+            let (x, _, _) = batch(&p, chunk, &self.device);
+            out.extend(
+                self.model
+                    .embed(x)
+                    .into_data()
+                    .try_to_vec::<f32>()
+                    .map_err(|e| ModelError::Msg(format!("{e:?}")))?,
+            );
+        }
+        Ok((out, self.config.model.embedding))
+    }
+
+    /// Whether this run was trained on the training split of `train_data` (the normalization
+    /// it saved is the one fitted there), so its embeddings of other splits are held out.
+    pub fn trained_on(&self, train_data: &TossData) -> Result<bool, ModelError> {
+        let f = build(
+            train_data,
+            InputWindow {
+                window_s: self.config.window_s,
+            },
+        )
+        .map_err(ModelError::Msg)?;
+        let norm = Normalization::fit(&f, &train_data.traj_t_s, &self.config.model);
+        let close = |a: &[f32], b: &[f32]| {
+            a.len() == b.len()
+                && a.iter()
+                    .zip(b)
+                    .all(|(x, y)| (x - y).abs() <= 1e-4 * (1.0 + x.abs()))
+        };
+        Ok(norm.inputs.len() == self.normalization.inputs.len()
+            && norm
+                .inputs
+                .iter()
+                .zip(&self.normalization.inputs)
+                .all(|(a, b)| close(&a.mean, &b.mean) && close(&a.std, &b.std)))
     }
 
     /// Per-toss errors on `subset` of the dataset in `data_dir`.

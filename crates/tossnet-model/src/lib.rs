@@ -4,8 +4,9 @@
 //! `features` turns dataset rows into network inputs and targets, `model` is the network,
 //! `training` the loss, optimizer and run directory, `inference` loads a run and predicts,
 //! `realtime` is the streaming, allocation-free predictor of Algorithm 1, `metrics` computes
-//! rooted ADE/FDE, and `baseline` holds the physics guess every learned model
-//! must beat. The backend (burn's `flex` CPU backend) is chosen in `training` and `inference`.
+//! rooted ADE/FDE, `baseline` holds the physics guesses every learned model must beat and the
+//! learned baselines of Sec. IV-B, and `runs` loads any run directory. The backend (burn's
+//! `flex` CPU backend) is chosen in `training` and `inference`.
 
 pub mod baseline;
 pub mod fastmath;
@@ -17,4 +18,5 @@ pub mod metrics;
 pub mod model;
 pub mod realtime;
 pub mod record;
+pub mod runs;
 pub mod training;

@@ -53,6 +53,10 @@ pub enum Variant {
     /// ft-TossNet: F/T only.
     #[serde(rename = "ft-tossnet")]
     FtTossNet,
+    /// Analy-TossNet (Sec. IV-B): TossNet's inputs and network, trained on residuals over the
+    /// Analytical flight (true mass properties, nominal grasp) instead of the ballistic guess.
+    #[serde(rename = "analy-tossnet")]
+    AnalyTossNet,
 }
 
 impl Variant {
@@ -63,8 +67,9 @@ impl Variant {
             "syn-tossnet" => Ok(Self::SynTossNet),
             "r-tossnet" => Ok(Self::RTossNet),
             "ft-tossnet" => Ok(Self::FtTossNet),
+            "analy-tossnet" => Ok(Self::AnalyTossNet),
             _ => Err(format!(
-                "unknown model '{s}': expected tossnet, syn-tossnet, r-tossnet or ft-tossnet"
+                "unknown model '{s}': expected tossnet, syn-tossnet, r-tossnet, ft-tossnet or analy-tossnet"
             )),
         }
     }
@@ -75,13 +80,19 @@ impl Variant {
             Self::SynTossNet => "syn-tossnet",
             Self::RTossNet => "r-tossnet",
             Self::FtTossNet => "ft-tossnet",
+            Self::AnalyTossNet => "analy-tossnet",
         }
+    }
+    /// Whether the outputs are residuals over the Analytical flight (else over the ballistic
+    /// guess from the end-effector release state).
+    pub fn over_analytical(&self) -> bool {
+        matches!(self, Self::AnalyTossNet)
     }
     /// Encoded modalities, in input order.
     pub fn modalities(&self) -> &'static [Modality] {
         use Modality::*;
         match self {
-            Self::TossNet => &[Pose, Twist, Ft],
+            Self::TossNet | Self::AnalyTossNet => &[Pose, Twist, Ft],
             Self::SynTossNet => &[Pose, Twist, Ft, Sync],
             Self::RTossNet => &[Pose, Twist],
             Self::FtTossNet => &[Ft],
@@ -209,14 +220,19 @@ impl TossNet {
         self.decoder_context.forward(e)
     }
 
-    /// Batched forward pass over one `[B, T_k, F_k]` tensor per modality.
-    pub fn forward(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
+    /// The toss embedding e `[B, E]` of Eq. (1) from one `[B, T_k, F_k]` tensor per modality.
+    pub fn embed(&self, inputs: Vec<Tensor<3>>) -> Tensor<2> {
         let finals = inputs
             .into_iter()
             .enumerate()
             .map(|(k, x)| self.encode(k, x).0)
             .collect();
-        self.decode(self.fuse(finals))
+        self.fuse(finals)
+    }
+
+    /// Batched forward pass over one `[B, T_k, F_k]` tensor per modality.
+    pub fn forward(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
+        self.decode(self.embed(inputs))
     }
 }
 

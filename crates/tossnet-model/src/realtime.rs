@@ -316,6 +316,13 @@ impl RealtimePredictor {
     pub fn new(run: &TrainedRun) -> Result<Self, String> {
         let m = &run.model;
         let norm = &run.normalization;
+        if run.config.model.variant.over_analytical() {
+            return Err(format!(
+                "{}: predicts residuals over the Analytical flight, which needs the object's \
+                 mass properties; the real-time predictor takes proprioception only",
+                run.config.model.variant.name()
+            ));
+        }
         let tw = norm.waypoints;
         if norm.traj_t_s.len() != tw {
             return Err(

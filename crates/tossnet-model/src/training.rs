@@ -1,7 +1,7 @@
 //! Training (paper Sec. III-D): the weighted L2 loss of Eq. (4), Adam, early stopping on the
 //! validation split, best checkpoint kept, resumable runs.
 
-use crate::features::{build, Features, InputWindow, Normalizer, OUT_DIM};
+use crate::features::{build, rebase, Features, InputWindow, Normalizer, OUT_DIM};
 use crate::model::{Modality, TossNet, TossNetConfig};
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
@@ -49,6 +49,50 @@ impl TrainConfig {
     /// Read a configuration written by a previous run (`RUN/config.json`) or by hand.
     pub fn read(path: &Path) -> Result<Self, ModelError> {
         Self::load(path).map_err(|e| msg(format!("{}: {e}", path.display())))
+    }
+    /// The optimization settings.
+    pub fn loop_config(&self) -> LoopConfig {
+        LoopConfig {
+            w_p: self.w_p,
+            w_o: self.w_o,
+            learning_rate: self.learning_rate,
+            batch_size: self.batch_size,
+            epochs: self.epochs,
+            patience: self.patience,
+            seed: self.seed,
+        }
+    }
+}
+
+/// Optimization settings shared by every gradient-trained model (TossNet and the baselines).
+#[derive(Clone, Copy, Debug)]
+pub struct LoopConfig {
+    /// Position loss weight w_p (Eq. 4).
+    pub w_p: f64,
+    /// Orientation loss weight w_o (Eq. 4).
+    pub w_o: f64,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Mini-batch size.
+    pub batch_size: usize,
+    /// Maximum epochs.
+    pub epochs: usize,
+    /// Epochs without validation improvement before stopping.
+    pub patience: usize,
+    /// Seed of the batch order.
+    pub seed: u64,
+}
+
+/// A network trained by [`fit`]: one `[B, T_k, F_k]` input per stream to `[B, n, 6]` normalized
+/// outputs, scored by Eq. (4).
+pub trait TrajectoryNet: Module {
+    /// Batched forward pass.
+    fn predict_batch(&self, inputs: Vec<Tensor<3>>) -> Tensor<3>;
+}
+
+impl TrajectoryNet for TossNet {
+    fn predict_batch(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
+        self.forward(inputs)
     }
 }
 
@@ -125,18 +169,46 @@ pub fn modality_data(f: &Features, m: Modality) -> (&[f32], usize) {
 impl Normalization {
     /// Fit on training features.
     pub fn fit(f: &Features, traj_t_s: &[f32], cfg: &TossNetConfig) -> Self {
+        Self::fit_inputs(&modality_inputs(f, cfg), f, traj_t_s)
+    }
+    /// Fit on raw training inputs (`(values, steps, dim)` per stream) and `f`'s targets.
+    pub fn fit_inputs(inputs: &[RawInput], f: &Features, traj_t_s: &[f32]) -> Self {
         Self {
-            inputs: cfg
-                .variant
-                .modalities()
+            inputs: inputs
                 .iter()
-                .map(|m| Normalizer::fit(modality_data(f, *m).0, m.dim()))
+                .map(|(d, _, dim)| Normalizer::fit(d, *dim))
                 .collect(),
             target: Normalizer::fit(&f.target, OUT_DIM),
             waypoints: f.tw,
             traj_t_s: traj_t_s.to_vec(),
         }
     }
+}
+
+/// One input stream of a split: values `[n, steps, dim]`, steps, dim.
+pub type RawInput = (Vec<f32>, usize, usize);
+
+/// The variant's modality streams of `f`, unnormalized.
+pub fn modality_inputs(f: &Features, cfg: &TossNetConfig) -> Vec<RawInput> {
+    cfg.variant
+        .modalities()
+        .iter()
+        .map(|m| {
+            let (d, t) = modality_data(f, *m);
+            (d.to_vec(), t, m.dim())
+        })
+        .collect()
+}
+
+/// Analy-TossNet's targets: residuals over the Analytical flight of every toss of `data`.
+pub fn rebase_on_analytical(f: &mut Features, data: &TossData) {
+    let truth: Vec<_> = (0..data.len())
+        .map(|i| crate::baseline::truth(data, i).0)
+        .collect();
+    let bases: Vec<_> = (0..data.len())
+        .map(|i| crate::baseline::analytical(data, i))
+        .collect();
+    rebase(f, &truth, &bases);
 }
 
 /// Normalized, model-ready arrays of a split.
@@ -151,16 +223,18 @@ pub struct Prepared {
 
 /// Normalize `f` for `cfg`'s modalities.
 pub fn prepare(f: Features, cfg: &TossNetConfig, norm: &Normalization) -> Prepared {
-    let inputs = cfg
-        .variant
-        .modalities()
-        .iter()
+    let raw = modality_inputs(&f, cfg);
+    prepare_inputs(f, raw, norm)
+}
+
+/// Normalize raw input streams and `f`'s targets.
+pub fn prepare_inputs(f: Features, raw: Vec<RawInput>, norm: &Normalization) -> Prepared {
+    let inputs = raw
+        .into_iter()
         .zip(&norm.inputs)
-        .map(|(m, n)| {
-            let (d, t) = modality_data(&f, *m);
-            let mut d = d.to_vec();
+        .map(|((mut d, t, dim), n)| {
             n.apply(&mut d);
-            (d, t, m.dim())
+            (d, t, dim)
         })
         .collect();
     let mut target = f.target.clone();
@@ -249,14 +323,16 @@ impl RunFiles {
     }
 }
 
-fn write_json(path: &Path, v: &impl Serialize) -> Result<(), ModelError> {
+/// Write `v` as pretty JSON, atomically.
+pub fn write_json(path: &Path, v: &impl Serialize) -> Result<(), ModelError> {
     Ok(tossnet_data::dataset::write_atomic(
         path,
         &serde_json::to_vec_pretty(v).map_err(msg)?,
     )?)
 }
 
-fn save_weights(model: &TossNet, path: &Path) -> Result<(), ModelError> {
+/// Save a module's weights as safetensors, atomically.
+pub fn save_weights<M: Module>(model: &M, path: &Path) -> Result<(), ModelError> {
     let tmp = path.with_extension("safetensors.tmp");
     let mut store = SafetensorsStore::from_file(&tmp).overwrite(true);
     model
@@ -266,7 +342,7 @@ fn save_weights(model: &TossNet, path: &Path) -> Result<(), ModelError> {
 }
 
 /// Load weights into `model`; every tensor must be present and match.
-pub fn load_weights(model: &mut TossNet, path: &Path) -> Result<(), ModelError> {
+pub fn load_weights<M: Module>(model: &mut M, path: &Path) -> Result<(), ModelError> {
     if !path.exists() {
         return Err(msg(format!("{}: no such checkpoint", path.display())));
     }
@@ -294,16 +370,46 @@ pub fn load_weights(model: &mut TossNet, path: &Path) -> Result<(), ModelError> 
 }
 
 /// Mean loss of `model` (inference mode) over `p`.
-pub fn evaluate_loss(model: &TossNet, p: &Prepared, cfg: &TrainConfig, device: &Device) -> f64 {
+pub fn evaluate_loss<M: TrajectoryNet>(
+    model: &M,
+    p: &Prepared,
+    cfg: &LoopConfig,
+    device: &Device,
+) -> f64 {
     let rows: Vec<usize> = (0..p.features.n).collect();
     let (mut total, mut count) = (0.0, 0.0);
     for chunk in rows.chunks(cfg.batch_size.max(1)) {
         let (x, y, m) = batch(p, chunk, device);
-        let l = loss(model.forward(x), y, m, cfg.w_p, cfg.w_o).into_scalar::<f32>() as f64;
+        let l = loss(model.predict_batch(x), y, m, cfg.w_p, cfg.w_o).into_scalar::<f32>() as f64;
         total += l * chunk.len() as f64;
         count += chunk.len() as f64;
     }
     total / count.max(1.0)
+}
+
+/// Open a run directory: refuse one started with another configuration (`same` compares the
+/// saved `config.json` with the requested one), and return the saved training state.
+pub fn open_run(
+    files: &RunFiles,
+    same: impl FnOnce(&Path) -> Result<bool, ModelError>,
+) -> Result<TrainState, ModelError> {
+    std::fs::create_dir_all(&files.dir)
+        .map_err(|e| msg(format!("{}: {e}", files.dir.display())))?;
+    let mut state = TrainState::default();
+    if files.config().exists() {
+        if !same(&files.config())? {
+            return Err(msg(format!(
+                "{}: run was started with another configuration; choose a new --out",
+                files.config().display()
+            )));
+        }
+        if files.state().exists() {
+            let text = std::fs::read_to_string(files.state()).map_err(msg)?;
+            state = serde_json::from_str(&text)
+                .map_err(|e| msg(format!("{}: {e}", files.state().display())))?;
+        }
+    }
+    Ok(state)
 }
 
 /// Train (or resume) a run in `run_dir` on the dataset in `data_dir`.
@@ -317,23 +423,10 @@ pub fn train(
     let files = RunFiles {
         dir: run_dir.to_path_buf(),
     };
-    std::fs::create_dir_all(run_dir).map_err(|e| msg(format!("{}: {e}", run_dir.display())))?;
-    let mut state = TrainState::default();
-    if files.config().exists() {
-        let old = TrainConfig::load(files.config())
-            .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
-        if format!("{old:?}") != format!("{cfg:?}") {
-            return Err(msg(format!(
-                "{}: run was started with another configuration; choose a new --out",
-                files.config().display()
-            )));
-        }
-        if files.state().exists() {
-            let text = std::fs::read_to_string(files.state()).map_err(msg)?;
-            state = serde_json::from_str(&text)
-                .map_err(|e| msg(format!("{}: {e}", files.state().display())))?;
-        }
-    }
+    let state = open_run(&files, |p| {
+        let old = TrainConfig::load(p).map_err(|e| msg(format!("{}: {e}", p.display())))?;
+        Ok(format!("{old:?}") == format!("{cfg:?}"))
+    })?;
     if state.finished {
         return Ok(state);
     }
@@ -344,8 +437,12 @@ pub fn train(
     let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
     let mut model_cfg = cfg.model.clone();
     model_cfg.waypoints = train_data.traj_t_s.len();
-    let ftr = build(&train_data, win).map_err(msg)?;
-    let fva = build(&val_data, win).map_err(msg)?;
+    let mut ftr = build(&train_data, win).map_err(msg)?;
+    let mut fva = build(&val_data, win).map_err(msg)?;
+    if model_cfg.variant.over_analytical() {
+        rebase_on_analytical(&mut ftr, &train_data);
+        rebase_on_analytical(&mut fva, &val_data);
+    }
     let traj_t_s = train_data.traj_t_s.clone();
     drop((train_data, val_data));
     let norm = Normalization::fit(&ftr, &traj_t_s, &model_cfg);
@@ -355,10 +452,38 @@ pub fn train(
         .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
     write_json(&files.normalization(), &norm)?;
 
+    let device = Device::flex().autodiff();
+    device.seed(cfg.seed);
+    let model = model_cfg.init(&device);
+    fit(
+        model,
+        &train_p,
+        &val_p,
+        &cfg.loop_config(),
+        &files,
+        state,
+        on_step,
+        on_epoch,
+    )
+}
+
+/// The epoch loop shared by every gradient-trained model: Adam on Eq. (4) over shuffled
+/// mini-batches, validation loss after each epoch, the best and the last checkpoint, the state
+/// saved every epoch (a run resumes from `last.safetensors`), early stopping. `model` lives on
+/// an autodiff device and is replaced by the last checkpoint when resuming.
+#[allow(clippy::too_many_arguments)]
+pub fn fit<M: TrajectoryNet>(
+    mut model: M,
+    train_p: &Prepared,
+    val_p: &Prepared,
+    cfg: &LoopConfig,
+    files: &RunFiles,
+    mut state: TrainState,
+    on_step: &mut dyn FnMut(usize, usize, f64),
+    on_epoch: &mut dyn FnMut(&EpochLog),
+) -> Result<TrainState, ModelError> {
     let plain = Device::flex();
     let device = plain.clone().autodiff();
-    device.seed(cfg.seed);
-    let mut model = model_cfg.init(&device);
     if state.epochs_done > 0 {
         load_weights(&mut model, &files.last())?;
     }
@@ -375,15 +500,15 @@ pub fn train(
         }
         let mut sum = 0.0;
         for (s, rows) in order.chunks(cfg.batch_size.max(1)).enumerate() {
-            let (x, y, m) = batch(&train_p, rows, &device);
-            let l = loss(model.forward(x), y, m, cfg.w_p, cfg.w_o);
+            let (x, y, m) = batch(train_p, rows, &device);
+            let l = loss(model.predict_batch(x), y, m, cfg.w_p, cfg.w_o);
             let lv = l.clone().into_scalar::<f32>() as f64;
             let grads = GradientsParams::from_grads(l.backward(), &model);
             model = optim.step(cfg.learning_rate, model, grads);
             sum += lv * rows.len() as f64;
             on_step(s + 1, steps, lv);
         }
-        let val = evaluate_loss(&model.valid(), &val_p, cfg, &plain);
+        let val = evaluate_loss(&model.valid(), val_p, cfg, &plain);
         let log = EpochLog {
             epoch,
             train_loss: sum / n as f64,

@@ -8,6 +8,14 @@
 //! ground-truth mass, CoM and inertia, from the initial state it would have if the nominal grasp
 //! had held rigidly until release: object pose = TCP pose at release ∘ nominal grasp, CoM
 //! velocity = v_tcp + ω_tcp × (CoM − p_tcp), angular velocity = ω_tcp. Slip is what it misses.
+//!
+//! The learned baselines of Sec. IV-B live beside them: `mlp` (MLP, e-MLP), `gpr` (e-GPR),
+//! `s2s` (AttenS2S, ConvS2S), and `run` trains and loads them as run directories.
+
+pub mod gpr;
+pub mod mlp;
+pub mod run;
+pub mod s2s;
 
 use crate::features::{quat_wxyz, release_reference, to_trajectory, OUT_DIM};
 use crate::metrics::{toss_errors, TossErrors};
@@ -17,8 +25,7 @@ use tossnet_sim::flight::{FlightInit, FlightIntegrator};
 use tossnet_sim::object::MassProperties;
 use tossnet_sim::trajectory::mock_frame_trajectory;
 
-/// A predicted trajectory: (position, mock-frame rotation vector) per waypoint.
-pub type Trajectory = Vec<(Vector3<f64>, Vector3<f64>)>;
+pub use crate::features::Trajectory;
 
 /// The constant-velocity ballistic guess from the end-effector release state: TossNet's
 /// output with a zero residual (see `features`).
