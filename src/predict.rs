@@ -19,6 +19,14 @@ pub fn predict_cmd(
     out: Option<&Path>,
     save_input: Option<&Path>,
 ) -> Result<()> {
+    if let tossnet_model::runs::Run::Baseline(b) = tossnet_model::runs::Run::load(run)? {
+        bail!(
+            "--run: {} holds the {} baseline; the streaming predictor runs TossNet variants \
+             (score baselines with tossnet eval)",
+            run.display(),
+            b.config.baseline.name()
+        );
+    }
     let trained = TrainedRun::load(run)?;
     let mut p =
         RealtimePredictor::new(&trained).map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;

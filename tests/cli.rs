@@ -213,6 +213,50 @@ fn folds_eval_predict_and_report_end_to_end() {
     assert_one_line_error(&err, "rec.json");
     assert!(!c.exists());
 
+    // Baselines: e-MLP on each fold's TossNet embedding, Analytical (a run directory only);
+    // e-GPR without an embedding run and predict on a baseline run are one-line errors.
+    let emlp = runs.join("M_s-e-mlp");
+    let (code, _, err) = tossnet(&[
+        "train",
+        "--data",
+        &s(&data),
+        "--model",
+        "e-mlp",
+        "--embedding-run",
+        &s(&run),
+        "--out",
+        &s(&emlp),
+        "--epochs",
+        "1",
+        "--folds",
+        "2",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(emlp.join("fold-1/model.safetensors").exists());
+    let (code, out, err) = tossnet(&["eval", "--data", &s(&data), "--run", &s(&emlp)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("2 folds"), "{out}");
+    let (code, _, err) = tossnet(&[
+        "train",
+        "--data",
+        &s(&data),
+        "--model",
+        "e-gpr",
+        "--out",
+        &s(&runs.join("M_s-e-gpr")),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "--embedding-run");
+    let (code, _, err) = tossnet(&[
+        "predict",
+        "--run",
+        &s(&emlp.join("fold-0")),
+        "--input",
+        &s(&shard),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "e-mlp baseline");
+
     // The report fills what ran and lists what did not.
     let md = root.join("report.md");
     let (code, out, err) = tossnet(&[
@@ -232,6 +276,14 @@ fn folds_eval_predict_and_report_end_to_end() {
     assert!(
         out.contains("M_s-syn-tossnet"),
         "missing runs listed: {out}"
+    );
+    assert!(
+        out.contains("Tables I and II") && out.contains("| e-MLP (2 folds) |"),
+        "{out}"
+    );
+    assert!(
+        out.contains("M_s-atten-s2s"),
+        "missing baselines listed: {out}"
     );
     assert_eq!(std::fs::read_to_string(&md).unwrap(), out);
 

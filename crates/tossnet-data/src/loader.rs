@@ -32,6 +32,9 @@ pub const LOADED: &[&str] = &[
     "release_com_velocity_world",
     "release_angular_velocity_world",
     "object_id",
+    "object_in_gripper_release",
+    "slip_translation_m",
+    "slip_rotation_rad",
 ];
 
 /// One loaded array: f32 rows of `row_shape` each (booleans become 0/1, ids become f32).

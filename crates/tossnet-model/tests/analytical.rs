@@ -56,3 +56,76 @@ fn analytical_flight_reproduces_the_simulator_and_errs_by_the_slip() {
     assert!(a.mean.ade_pos_m < 5e-3 && a.mean.ade_pos_m < 0.2 * b.mean.ade_pos_m);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Per toss of a fresh O_s set simulated with an in-hand step of `dt_s`: the Analytical
+/// initial state built from the grasp the object really had at release vs the recorded release
+/// state — (position error, orientation error, CoM velocity error) — and the recorded slip.
+fn release_grasp_errors(dt_s: f64, seed: u64) -> Vec<[f64; 4]> {
+    let dir = std::env::temp_dir().join(format!(
+        "tossnet-analytical-rel-{}-{seed}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut sim = tossnet_sim::SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    sim.grasp.dt_s = dt_s;
+    let o = GenerateOptions {
+        preset: Preset::Os,
+        n: 16,
+        seed,
+        out: dir.clone(),
+        shard_size: 16,
+        sim,
+        library: tossnet_sim::object::ObjectLibrary::builtin(),
+    };
+    generate(&o, &|| {}).unwrap();
+    let data = TossData::load(&dir, Subset::All).unwrap();
+    let out = (0..data.len())
+        .map(|i| {
+            let at_release = data.column("object_in_gripper_release").row(i);
+            let (init, _) = tossnet_model::baseline::rigid_grasp_init(&data, i, at_release);
+            let (rec, _) = true_init(&data, i);
+            [
+                (init.com_world - rec.com_world).norm(),
+                init.orientation_world.angle_to(&rec.orientation_world),
+                (init.com_velocity_world - rec.com_velocity_world).norm(),
+                data.column("slip_translation_m").row(i)[0] as f64,
+            ]
+        })
+        .collect();
+    let _ = std::fs::remove_dir_all(&dir);
+    out
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+#[test]
+fn with_the_grasp_at_release_the_analytical_state_is_the_simulated_one() {
+    // The Analytical baseline's one approximation is the grasp, carried rigidly from its
+    // nominal pose. Given the pose the object really had in the gripper at release, its release
+    // pose must be the recorded one (a check of the TCP ∘ grasp ∘ CoM composition), and its
+    // rigid-body velocity v_tcp + ω_tcp × r must differ from the simulated one only by what the
+    // in-hand simulation adds: slip and the kinematic gripper's half-step velocity lag (rapier
+    // moves it by finite differences, so the carried object leaves with v(t − dt/2) ≈ v − a·dt/2).
+    // The lag is discretization, so the velocity defect must shrink with the in-hand step.
+    let coarse = release_grasp_errors(1e-3, 5);
+    let fine = release_grasp_errors(2.5e-4, 5);
+    for e in coarse.iter().chain(&fine) {
+        assert!(e[0] < 1e-6 && e[1] < 1e-6, "release pose differs: {e:?}");
+    }
+    let (dv_coarse, dv_fine) = (
+        median(coarse.iter().map(|e| e[2]).collect()),
+        median(fine.iter().map(|e| e[2]).collect()),
+    );
+    eprintln!(
+        "median CoM velocity defect: {dv_coarse:.2e} m/s at dt 1 ms, {dv_fine:.2e} m/s at 0.25 ms \
+         (median slip {:.1e} m / {:.1e} m)",
+        median(coarse.iter().map(|e| e[3]).collect()),
+        median(fine.iter().map(|e| e[3]).collect())
+    );
+    assert!(dv_coarse < 1e-2, "{dv_coarse}");
+    assert!(dv_fine < 0.5 * dv_coarse, "{dv_fine} vs {dv_coarse}");
+}

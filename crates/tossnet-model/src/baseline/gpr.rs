@@ -127,8 +127,7 @@ impl Gp {
             .collect();
         let centred = DMatrix::from_fn(m, k_out, |i, d| targets[i * k_out + d] - means[d]);
         let d2 = DMatrix::from_fn(m, m, |i, j| sq_dist(row(i), row(j)));
-        // Per output: (log likelihood, lengthscale index, r, s², weights).
-        let mut best: Vec<Option<(f64, usize, f64, f64, Vec<f64>)>> = vec![None; k_out];
+        let mut best: Vec<Option<GpOutput>> = vec![None; k_out];
         for (li, &ell) in lengthscales.iter().enumerate() {
             let kmat = d2.map(|x| (-0.5 * x / (ell * ell)).exp());
             let eig = SymmetricEigen::new(kmat);
@@ -137,30 +136,26 @@ impl Gp {
             for (d, slot) in best.iter_mut().enumerate() {
                 let col: Vec<f64> = ytil.column(d).iter().copied().collect();
                 let (r, s2, ll) = best_ratio(&col, &lambda, cfg.min_noise_ratio);
-                if slot.as_ref().is_none_or(|b| ll > b.0) {
+                if slot.as_ref().is_none_or(|b| ll > b.log_likelihood) {
                     let scaled = nalgebra::DVector::from_iterator(
                         m,
                         col.iter().zip(&lambda).map(|(y, l)| y / (l + r)),
                     );
                     let w = &eig.eigenvectors * scaled;
-                    *slot = Some((ll, li, r, s2, w.iter().copied().collect()));
+                    *slot = Some(GpOutput {
+                        lengthscale: li,
+                        signal_var: s2,
+                        noise_var: r * s2,
+                        mean: means[d],
+                        log_likelihood: ll,
+                        weights: w.iter().copied().collect(),
+                    });
                 }
             }
         }
         let outputs = best
             .into_iter()
-            .zip(means)
-            .map(|(b, mean)| {
-                let (ll, li, r, s2, weights) = b.expect("at least one lengthscale");
-                GpOutput {
-                    lengthscale: li,
-                    signal_var: s2,
-                    noise_var: r * s2,
-                    mean,
-                    log_likelihood: ll,
-                    weights,
-                }
-            })
+            .map(|b| b.expect("at least one lengthscale"))
             .collect();
         Gp {
             dim,

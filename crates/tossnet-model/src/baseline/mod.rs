@@ -93,9 +93,18 @@ pub fn mass_properties(data: &TossData, i: usize) -> MassProperties {
 /// The Analytical baseline's release state of row `i`: the nominal grasp carried rigidly by the
 /// TCP. Also returns the TCP orientation at release (it defines the mock frame).
 pub fn analytical_init(data: &TossData, i: usize) -> (FlightInit, UnitQuaternion<f64>) {
+    rigid_grasp_init(data, i, data.column("grasp_object_in_gripper").row(i))
+}
+
+/// The release state of row `i` if the object sat rigidly at `grasp` (object pose in the
+/// gripper frame, x y z qw qx qy qz) in the TCP frame at release.
+pub fn rigid_grasp_init(
+    data: &TossData,
+    i: usize,
+    grasp: &[f32],
+) -> (FlightInit, UnitQuaternion<f64>) {
     let tcp = data.column("release_tcp_pose").row(i);
     let tw = data.column("release_tcp_twist").row(i);
-    let grasp = data.column("grasp_object_in_gripper").row(i);
     let (p_tcp, r_tcp) = (v3(&tcp[..3]), quat_wxyz(&tcp[3..7]));
     let (v, w) = (v3(&tw[..3]), v3(&tw[3..6]));
     let r_obj = r_tcp * quat_wxyz(&grasp[3..7]);

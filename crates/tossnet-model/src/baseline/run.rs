@@ -10,7 +10,7 @@
 //!
 //! | model | input per toss |
 //! |---|---|
-//! | `mlp` | the approximated initial object state of the Analytical baseline (nominal grasp carried rigidly to release): CoM position and velocity, 6-D orientation, angular velocity (15 values, world frame) |
+//! | `mlp` | the approximated initial object state of the Analytical baseline (nominal grasp carried rigidly to release): CoM position relative to the TCP, CoM velocity, 6-D orientation, angular velocity (15 values, world axes) |
 //! | `e-mlp`, `e-gpr` | TossNet's embedding e (Eq. 1) from a trained run (`--embedding-run`), frozen |
 //! | `atten-s2s`, `conv-s2s` | TossNet's input streams x, ẋ, f (10 ms bins, concatenated per step) |
 
@@ -190,14 +190,17 @@ impl BaselineConfig {
 /// Features of the approximated initial object state per toss (the MLP's input), `[n, 15]`.
 pub const INIT_STATE_DIM: usize = 15;
 
-/// The Analytical baseline's initial object state of every toss: CoM position and velocity,
-/// 6-D orientation and angular velocity, world frame.
+/// The Analytical baseline's initial object state of every toss: CoM position relative to the
+/// TCP (the targets are residuals over the TCP's ballistic path), CoM velocity, 6-D orientation
+/// and angular velocity, world axes.
 pub fn initial_states(data: &TossData) -> Vec<f32> {
     let mut out = Vec::with_capacity(data.len() * INIT_STATE_DIM);
     for i in 0..data.len() {
         let (s, _) = analytical_init(data, i);
+        let tcp = data.column("release_tcp_pose").row(i);
+        let p_tcp = nalgebra::Vector3::new(tcp[0] as f64, tcp[1] as f64, tcp[2] as f64);
         out.extend(
-            s.com_world
+            (s.com_world - p_tcp)
                 .iter()
                 .chain(s.com_velocity_world.iter())
                 .copied()
