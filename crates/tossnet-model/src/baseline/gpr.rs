@@ -27,7 +27,7 @@ pub struct GpConfig {
     #[config(default = 3)]
     pub lengthscale_log2_max: i32,
     /// Smallest noise ratio σ²/s² searched (a jitter that keeps K + rI well conditioned).
-    #[config(default = 1e-6)]
+    #[config(default = 1e-8)]
     pub min_noise_ratio: f64,
 }
 
