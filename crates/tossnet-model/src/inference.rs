@@ -49,7 +49,7 @@ impl TrainedRun {
                 files.normalization().display()
             )));
         }
-        let device = Device::flex();
+        let device = crate::backend::device();
         let mut model_cfg = config.model.clone();
         model_cfg.waypoints = normalization.waypoints;
         let mut model = model_cfg.init(&device);
@@ -75,7 +75,7 @@ impl TrainedRun {
         )
         .map_err(ModelError::Msg)?;
         let normalization = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
-        let device = Device::flex();
+        let device = crate::backend::device();
         device.seed(seed);
         Ok(Self {
             model: model_cfg.init(&device),

@@ -6,8 +6,9 @@
 //! `realtime` is the streaming, allocation-free predictor of Algorithm 1, `metrics` computes
 //! rooted ADE/FDE, `baseline` holds the physics guesses every learned model must beat and the
 //! learned baselines of Sec. IV-B, and `runs` loads any run directory. The backend (burn's
-//! `flex` CPU backend) is chosen in `training` and `inference`.
+//! `flex` CPU backend, or a GPU with the `cuda` / `wgpu` cargo features) is chosen in `backend`.
 
+pub mod backend;
 pub mod baseline;
 pub mod fastmath;
 pub mod features;

@@ -452,7 +452,7 @@ pub fn train(
         .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
     write_json(&files.normalization(), &norm)?;
 
-    let device = Device::flex().autodiff();
+    let device = crate::backend::device().autodiff();
     device.seed(cfg.seed);
     let model = model_cfg.init(&device);
     fit(
@@ -482,7 +482,7 @@ pub fn fit<M: TrajectoryNet>(
     on_step: &mut dyn FnMut(usize, usize, f64),
     on_epoch: &mut dyn FnMut(&EpochLog),
 ) -> Result<TrainState, ModelError> {
-    let plain = Device::flex();
+    let plain = crate::backend::device();
     let device = plain.clone().autodiff();
     if state.epochs_done > 0 {
         load_weights(&mut model, &files.last())?;
@@ -557,7 +557,7 @@ pub fn time_steps(
     .map_err(msg)?;
     let norm = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
     let p = prepare(f, &model_cfg, &norm);
-    let device = Device::flex().autodiff();
+    let device = crate::backend::device().autodiff();
     device.seed(cfg.seed);
     let mut model = model_cfg.init(&device);
     let mut optim = AdamConfig::new().init();

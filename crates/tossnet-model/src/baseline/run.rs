@@ -353,7 +353,7 @@ pub fn train_baseline(
     let val_p = prepare_inputs(fva, raw_va, &norm);
     save_config()?;
     write_json(&files.normalization(), &norm)?;
-    let device = Device::flex().autodiff();
+    let device = crate::backend::device().autodiff();
     device.seed(cfg.seed);
     let lc = cfg.loop_config();
     let input_dim = train_p.inputs[0].2;
@@ -443,7 +443,7 @@ impl BaselineRun {
         };
         let config = BaselineConfig::load(files.config())
             .map_err(|e| ModelError::Msg(format!("{}: {e}", files.config().display())))?;
-        let device = Device::flex();
+        let device = crate::backend::device();
         if config.baseline == BaselineKind::Analytical {
             return Ok(Self {
                 config,
