@@ -734,7 +734,10 @@ fn train_cmd(data: &std::path::Path, out: &std::path::Path, a: &TrainArgs) -> Re
             cfg.fold = a.fold;
         }
         if let Some(r) = a.embedding_run {
-            cfg.embedding_run = Some(r.display().to_string());
+            // Absolute, so the run loads from any working directory.
+            let abs = std::fs::canonicalize(r)
+                .map_err(|e| anyhow::anyhow!("--embedding-run: {}: {e}", r.display()))?;
+            cfg.embedding_run = Some(abs.display().to_string());
         } else if kind.needs_embedding() && cfg.embedding_run.is_none() {
             bail!(
                 "--embedding-run: {} needs a trained TossNet run",
