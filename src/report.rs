@@ -427,7 +427,8 @@ fn runs_used(runs: &Path) -> Result<String> {
             };
             let st: tossnet_model::training::TrainState =
                 serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
-            let secs: f64 = st.log.iter().map(|l| l.seconds).sum();
+            // `+ 0.0`: an empty sum is −0.0, printed "-0".
+            let secs: f64 = st.log.iter().map(|l| l.seconds).sum::<f64>() + 0.0;
             let name = p.strip_prefix(runs).unwrap_or(&p).display().to_string();
             let _ = writeln!(
                 md,
