@@ -1,8 +1,8 @@
 //! Using a trained run: load it, predict trajectories, score them with the paper's metrics.
 
-use crate::baseline::{analytical, truth, Trajectory};
+use crate::baseline::{analytical, Trajectory};
 use crate::features::{build, on_base, to_trajectory, InputWindow, OUT_DIM};
-use crate::metrics::{toss_errors, TossErrors};
+use crate::metrics::TossErrors;
 use crate::model::TossNet;
 use crate::training::{
     batch, load_weights, prepare, ModelError, Normalization, RunFiles, TrainConfig,
@@ -186,14 +186,6 @@ impl TrainedRun {
     /// Per-toss errors on `subset` of the dataset in `data_dir`.
     pub fn evaluate(&self, data_dir: &Path, subset: Subset) -> Result<Vec<TossErrors>, ModelError> {
         let data = TossData::load(data_dir, subset)?;
-        let pred = self.predict(&data)?;
-        Ok(pred
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let (t, valid) = truth(&data, i);
-                toss_errors(&t, p, &valid)
-            })
-            .collect())
+        Ok(crate::baseline::score(&data, &self.predict(&data)?))
     }
 }

@@ -60,6 +60,18 @@ pub fn truth(data: &TossData, i: usize) -> (Trajectory, Vec<bool>) {
     )
 }
 
+/// Per-toss errors of `predictions` (one per toss of `data`) against the recorded flights.
+pub fn score(data: &TossData, predictions: &[Trajectory]) -> Vec<TossErrors> {
+    predictions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let (t, valid) = truth(data, i);
+            toss_errors(&t, p, &valid)
+        })
+        .collect()
+}
+
 /// Errors of the ballistic baseline on every toss of `data`.
 pub fn evaluate_ballistic(data: &TossData) -> Vec<TossErrors> {
     (0..data.len())
@@ -158,12 +170,8 @@ pub fn analytical(data: &TossData, i: usize) -> Trajectory {
 
 /// Errors of the Analytical baseline on every toss of `data`.
 pub fn evaluate_analytical(data: &TossData) -> Vec<TossErrors> {
-    (0..data.len())
-        .map(|i| {
-            let (t, valid) = truth(data, i);
-            toss_errors(&t, &analytical(data, i), &valid)
-        })
-        .collect()
+    let pred: Vec<Trajectory> = (0..data.len()).map(|i| analytical(data, i)).collect();
+    score(data, &pred)
 }
 
 #[cfg(test)]

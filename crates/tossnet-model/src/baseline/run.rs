@@ -17,10 +17,10 @@
 use super::gpr::{Gp, GpConfig};
 use super::mlp::{Mlp, MlpConfig};
 use super::s2s::{AttenS2S, AttenS2SConfig, ConvS2S, ConvS2SConfig};
-use super::{analytical, analytical_init, truth, Trajectory};
+use super::{analytical, analytical_init, score, Trajectory};
 use crate::features::{build, rot6, to_trajectory, Features, InputWindow, OUT_DIM};
 use crate::inference::TrainedRun;
-use crate::metrics::{toss_errors, TossErrors};
+use crate::metrics::TossErrors;
 use crate::model::{TossNetConfig, Variant};
 use crate::training::{
     batch, fit, load_weights, modality_inputs, open_run, prepare_inputs, write_json, EpochLog,
@@ -357,38 +357,19 @@ pub fn train_baseline(
     device.seed(cfg.seed);
     let lc = cfg.loop_config();
     let input_dim = train_p.inputs[0].2;
+    // The shared loop for whichever network this is.
+    macro_rules! fit_net {
+        ($net:expr) => {
+            fit(
+                $net, &train_p, &val_p, &lc, &files, state, on_step, on_epoch,
+            )
+        };
+    }
     match cfg.baseline {
         BaselineKind::Analytical => unreachable!("handled above"),
-        BaselineKind::Mlp | BaselineKind::EMlp => fit(
-            cfg.mlp.init(input_dim, tw, &device),
-            &train_p,
-            &val_p,
-            &lc,
-            &files,
-            state,
-            on_step,
-            on_epoch,
-        ),
-        BaselineKind::AttenS2S => fit(
-            cfg.atten.init(step_features(), tw, &device),
-            &train_p,
-            &val_p,
-            &lc,
-            &files,
-            state,
-            on_step,
-            on_epoch,
-        ),
-        BaselineKind::ConvS2S => fit(
-            cfg.conv.init(step_features(), tw, &device),
-            &train_p,
-            &val_p,
-            &lc,
-            &files,
-            state,
-            on_step,
-            on_epoch,
-        ),
+        BaselineKind::Mlp | BaselineKind::EMlp => fit_net!(cfg.mlp.init(input_dim, tw, &device)),
+        BaselineKind::AttenS2S => fit_net!(cfg.atten.init(step_features(), tw, &device)),
+        BaselineKind::ConvS2S => fit_net!(cfg.conv.init(step_features(), tw, &device)),
         BaselineKind::EGpr => {
             let t0 = std::time::Instant::now();
             let rows = gp_rows(train_p.features.n, cfg.gp.subset, cfg.seed);
@@ -590,14 +571,6 @@ impl BaselineRun {
     /// Per-toss errors on `subset` of the dataset in `data_dir`.
     pub fn evaluate(&self, data_dir: &Path, subset: Subset) -> Result<Vec<TossErrors>, ModelError> {
         let data = TossData::load(data_dir, subset)?;
-        let pred = self.predict(&data)?;
-        Ok(pred
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let (t, valid) = truth(&data, i);
-                toss_errors(&t, p, &valid)
-            })
-            .collect())
+        Ok(score(&data, &self.predict(&data)?))
     }
 }
