@@ -718,21 +718,27 @@ fn train_cmd(data: &std::path::Path, out: &std::path::Path, a: &TrainArgs) -> Re
         }
         epoch_no.set(log.epoch + 1);
     };
+    // --epochs / --window / --fold over either configuration (the fields share their names).
+    macro_rules! overrides {
+        ($cfg:ident) => {
+            if let Some(e) = a.epochs {
+                $cfg.epochs = e;
+            }
+            if let Some(w) = a.window {
+                $cfg.window_s = w;
+            }
+            if a.fold.is_some() {
+                $cfg.fold = a.fold;
+            }
+        };
+    }
     let (name, state, weights) = if let Some(kind) = BaselineKind::parse(a.model) {
         let mut cfg = match a.config {
             Some(p) => BaselineConfig::read(p)?,
             None => BaselineConfig::new(kind),
         };
         cfg.baseline = kind;
-        if let Some(e) = a.epochs {
-            cfg.epochs = e;
-        }
-        if let Some(w) = a.window {
-            cfg.window_s = w;
-        }
-        if a.fold.is_some() {
-            cfg.fold = a.fold;
-        }
+        overrides!(cfg);
         if let Some(r) = a.embedding_run {
             // Absolute, so the run loads from any working directory.
             let abs = std::fs::canonicalize(r)
@@ -765,15 +771,7 @@ fn train_cmd(data: &std::path::Path, out: &std::path::Path, a: &TrainArgs) -> Re
             None => TrainConfig::new(TossNetConfig::new(variant)),
         };
         cfg.model.variant = variant;
-        if let Some(e) = a.epochs {
-            cfg.epochs = e;
-        }
-        if let Some(w) = a.window {
-            cfg.window_s = w;
-        }
-        if a.fold.is_some() {
-            cfg.fold = a.fold;
-        }
+        overrides!(cfg);
         let state = train(data, out, &cfg, &mut on_step, &mut on_epoch)?;
         (variant.name(), state, "model.safetensors")
     };
