@@ -16,8 +16,10 @@
 //! state (the last robot sample extrapolated to t = 0; `baseline::ballistic`), which the network
 //! can compute from its own inputs: the CoM position minus the ballistic position, and the
 //! rotation vector of R^r_b'(t_j)·R_ball(t_j)ᵀ. A zero output is the ballistic guess, so the
-//! network learns only what proprioception adds (grasp offset, CoM, slip, tumbling). Outputs are
-//! re-expressed as the paper's absolute p_j and o_j for scoring.
+//! network learns only what proprioception adds (grasp offset, CoM, slip, tumbling). The
+//! residuals can instead be expressed in the gripper frame at release ([`ResidualFrame`]), where
+//! they depend on the grasp and the object only. Outputs are re-expressed as the
+//! paper's absolute p_j and o_j for scoring.
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -516,26 +518,84 @@ pub fn on_base(out: &[f32], base: &Trajectory) -> Trajectory {
         .collect()
 }
 
+/// The frame in which the residuals over the ballistic guess are expressed.
+///
+/// `World`: robot-frame differences (position p − p_ball, rotation vector of R·R_ballᵀ).
+/// `Gripper`: the position difference in the end-effector frame at release (R₀ᵀ(p − p_ball):
+/// the CoM offset in the gripper, c, plus t·(ω × c) for a rigid release) and the rotation vector
+/// of R_ballᵀ·R, the rotation error in the mock frame itself. Both are functions of the object's
+/// mass properties and grasp in the gripper frame, the same for every toss of one grasp, which is
+/// what the F/T encoder can infer; the world-frame residual mixes them with the release pose.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ResidualFrame {
+    /// Robot frame (the default, and that of runs saved before the frame was configurable).
+    #[default]
+    World,
+    /// End-effector frame at release / mock frame.
+    Gripper,
+}
+
+/// Re-express world-frame residual rows `[tw, OUT_DIM]` (at times `t_s`) in `frame`.
+pub fn residual_to_frame(row: &mut [f32], t_s: &[f32], r: &Reference, frame: ResidualFrame) {
+    if frame == ResidualFrame::World {
+        return;
+    }
+    let r0 = r.orientation.inverse();
+    for (o, &t) in row.chunks_exact_mut(OUT_DIM).zip(t_s) {
+        let qb = r.ballistic(t as f64).1.inverse();
+        let p = r0 * Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+        let q = qb * Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
+        for (d, v) in o.iter_mut().zip(p.iter().chain(q.iter())) {
+            *d = *v as f32;
+        }
+    }
+}
+
+/// Express every target of `f` (world-frame residuals from [`build`]) in `frame`.
+pub fn targets_to_frame(f: &mut Features, t_s: &[f32], frame: ResidualFrame) {
+    let l = f.tw * OUT_DIM;
+    for (row, r) in f.target.chunks_exact_mut(l).zip(&f.reference) {
+        residual_to_frame(row, t_s, r, frame);
+    }
+}
+
 /// Turn a predicted output row `[tw, OUT_DIM]` at times `t_s` into the paper's (p_j, o_j).
 pub fn to_trajectory(out: &[f32], t_s: &[f32], r: &Reference) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    to_trajectory_in(out, t_s, r, ResidualFrame::World)
+}
+
+/// [`to_trajectory`] for residuals expressed in `frame`.
+pub fn to_trajectory_in(
+    out: &[f32],
+    t_s: &[f32],
+    r: &Reference,
+    frame: ResidualFrame,
+) -> Vec<(Vector3<f64>, Vector3<f64>)> {
     let mut traj = vec![(Vector3::zeros(), Vector3::zeros()); t_s.len()];
-    to_trajectory_into(out, t_s, r, &mut traj);
+    to_trajectory_into(out, t_s, r, frame, &mut traj);
     traj
 }
 
-/// [`to_trajectory`] into a caller-owned buffer of `t_s.len()` waypoints (no allocation).
+/// [`to_trajectory_in`] into a caller-owned buffer of `t_s.len()` waypoints (no allocation).
 pub fn to_trajectory_into(
     out: &[f32],
     t_s: &[f32],
     r: &Reference,
+    frame: ResidualFrame,
     traj: &mut [(Vector3<f64>, Vector3<f64>)],
 ) {
     let mut prev = r.orientation.scaled_axis();
     for ((o, &t), w) in out.chunks_exact(OUT_DIM).zip(t_s).zip(traj.iter_mut()) {
         let (pb, qb) = r.ballistic(t as f64);
-        let pos = pb + Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
-        let res = Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
-        prev = rotvec_continuous(&(UnitQuaternion::from_scaled_axis(res) * qb), &prev);
+        let dp = Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+        let res =
+            UnitQuaternion::from_scaled_axis(Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64));
+        let (pos, q) = match frame {
+            ResidualFrame::World => (pb + dp, res * qb),
+            ResidualFrame::Gripper => (pb + r.orientation * dp, qb * res),
+        };
+        prev = rotvec_continuous(&q, &prev);
         *w = (pos, prev);
     }
 }

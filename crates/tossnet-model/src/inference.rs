@@ -1,7 +1,7 @@
 //! Using a trained run: load it, predict trajectories, score them with the paper's metrics.
 
 use crate::baseline::{analytical, Trajectory};
-use crate::features::{build, on_base, to_trajectory, InputWindow, OUT_DIM};
+use crate::features::{build, on_base, targets_to_frame, to_trajectory_in, InputWindow, OUT_DIM};
 use crate::metrics::TossErrors;
 use crate::model::TossNet;
 use crate::training::{
@@ -67,14 +67,17 @@ impl TrainedRun {
     pub fn untrained(data: &TossData, config: TrainConfig, seed: u64) -> Result<Self, ModelError> {
         let mut model_cfg = config.model.clone();
         model_cfg.waypoints = data.traj_t_s.len();
-        let f = build(
+        let mut f = build(
             data,
             InputWindow {
                 window_s: config.window_s,
             },
         )
         .map_err(ModelError::Msg)?;
-        let normalization = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
+        let frame = config.target_frame();
+        targets_to_frame(&mut f, &data.traj_t_s, frame);
+        let mut normalization = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
+        normalization.residual_frame = frame;
         let device = crate::backend::device();
         device.seed(seed);
         Ok(Self {
@@ -125,7 +128,12 @@ impl TrainedRun {
                 let row = &y[k * l..(k + 1) * l];
                 out.push(match &bases {
                     Some(b) => on_base(row, &b[r]),
-                    None => to_trajectory(row, &data.traj_t_s, &p.features.reference[r]),
+                    None => to_trajectory_in(
+                        row,
+                        &data.traj_t_s,
+                        &p.features.reference[r],
+                        self.normalization.residual_frame,
+                    ),
                 });
             }
         }

@@ -20,7 +20,7 @@
 use crate::fastmath::{sigmoid_in_place, tanh_in_place};
 use crate::features::{
     pose_features, sync_features, timed_features, to_trajectory_into, validate, validate_quat,
-    BinMode, Binner, Normalizer, Reference, SampleError, OUT_DIM,
+    BinMode, Binner, Normalizer, Reference, ResidualFrame, SampleError, OUT_DIM,
 };
 use crate::inference::TrainedRun;
 use crate::lstm::PackedLstm;
@@ -296,6 +296,7 @@ pub struct RealtimePredictor {
     decoder: LstmCell,
     head: Dense,
     target: Normalizer,
+    frame: ResidualFrame,
     traj_t_s: Vec<f32>,
     last_pose: Option<(f32, [f32; 7])>,
     last_twist: Option<(f32, [f32; 6])>,
@@ -377,6 +378,7 @@ impl RealtimePredictor {
             decoder_e,
             head,
             target: norm.target.clone(),
+            frame: norm.residual_frame,
             traj_t_s: norm.traj_t_s.clone(),
             last_pose: None,
             last_twist: None,
@@ -521,7 +523,7 @@ impl RealtimePredictor {
             return Err(PredictError::NonFinite);
         }
         let r = Reference::extrapolate(tp, &pose, &twist);
-        to_trajectory_into(&self.y, &self.traj_t_s, &r, &mut self.traj);
+        to_trajectory_into(&self.y, &self.traj_t_s, &r, self.frame, &mut self.traj);
         Ok(&self.traj)
     }
 }

@@ -1,7 +1,9 @@
 //! Training (paper Sec. III-D): the weighted L2 loss of Eq. (4), Adam, early stopping on the
 //! validation split, best checkpoint kept, resumable runs.
 
-use crate::features::{build, rebase, Features, InputWindow, Normalizer, OUT_DIM};
+use crate::features::{
+    build, rebase, targets_to_frame, Features, InputWindow, Normalizer, ResidualFrame, OUT_DIM,
+};
 use crate::model::{Modality, TossNet, TossNetConfig};
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
@@ -43,12 +45,24 @@ pub struct TrainConfig {
     /// Cross-validation fold (None: the default 70/20/10 split).
     #[config(default = "None")]
     pub fold: Option<usize>,
+    /// Frame of the target residuals over the ballistic guess (Analy-TossNet: always world).
+    #[config(default = "ResidualFrame::World")]
+    pub residual_frame: ResidualFrame,
 }
 
 impl TrainConfig {
     /// Read a configuration written by a previous run (`RUN/config.json`) or by hand.
     pub fn read(path: &Path) -> Result<Self, ModelError> {
         Self::load(path).map_err(|e| msg(format!("{}: {e}", path.display())))
+    }
+    /// The frame the targets are expressed in (Analy-TossNet's residuals over the Analytical
+    /// flight stay in the robot frame).
+    pub fn target_frame(&self) -> ResidualFrame {
+        if self.model.variant.over_analytical() {
+            ResidualFrame::World
+        } else {
+            self.residual_frame
+        }
     }
     /// The optimization settings.
     pub fn loop_config(&self) -> LoopConfig {
@@ -109,6 +123,9 @@ pub struct Normalization {
     /// Waypoint times after release [s].
     #[serde(default)]
     pub traj_t_s: Vec<f32>,
+    /// Frame of the target residuals (absent in runs saved before it existed: world).
+    #[serde(default)]
+    pub residual_frame: ResidualFrame,
 }
 
 /// Per-epoch record.
@@ -181,6 +198,7 @@ impl Normalization {
             target: Normalizer::fit(&f.target, OUT_DIM),
             waypoints: f.tw,
             traj_t_s: traj_t_s.to_vec(),
+            residual_frame: ResidualFrame::World,
         }
     }
 }
@@ -331,6 +349,13 @@ pub fn write_json(path: &Path, v: &impl Serialize) -> Result<(), ModelError> {
     )?)
 }
 
+/// Read JSON written by [`write_json`]; errors name the file.
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ModelError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| msg(format!("{}: {e}", path.display())))?;
+    serde_json::from_str(&text).map_err(|e| msg(format!("{}: {e}", path.display())))
+}
+
 /// Save a module's weights as safetensors, atomically.
 pub fn save_weights<M: Module>(model: &M, path: &Path) -> Result<(), ModelError> {
     let tmp = path.with_extension("safetensors.tmp");
@@ -439,13 +464,29 @@ pub fn train(
     model_cfg.waypoints = train_data.traj_t_s.len();
     let mut ftr = build(&train_data, win).map_err(msg)?;
     let mut fva = build(&val_data, win).map_err(msg)?;
+    let traj_t_s = train_data.traj_t_s.clone();
     if model_cfg.variant.over_analytical() {
         rebase_on_analytical(&mut ftr, &train_data);
         rebase_on_analytical(&mut fva, &val_data);
     }
-    let traj_t_s = train_data.traj_t_s.clone();
+    let frame = cfg.target_frame();
+    targets_to_frame(&mut ftr, &traj_t_s, frame);
+    targets_to_frame(&mut fva, &traj_t_s, frame);
     drop((train_data, val_data));
-    let norm = Normalization::fit(&ftr, &traj_t_s, &model_cfg);
+    let mut norm = Normalization::fit(&ftr, &traj_t_s, &model_cfg);
+    norm.residual_frame = frame;
+    if state.epochs_done > 0 {
+        // A run saved before the frame was configurable resumes only in its own frame.
+        let saved: Normalization = read_json(&files.normalization())?;
+        if saved.residual_frame != frame {
+            return Err(msg(format!(
+                "{}: run was trained with {:?} residuals, the configuration asks for {:?}; choose a new --out",
+                files.normalization().display(),
+                saved.residual_frame,
+                frame
+            )));
+        }
+    }
     let train_p = prepare(ftr, &model_cfg, &norm);
     let val_p = prepare(fva, &model_cfg, &norm);
     cfg.save(files.config())

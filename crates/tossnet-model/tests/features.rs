@@ -1,9 +1,12 @@
 //! Features and targets built from a real (tiny) dataset invert back to the paper's trajectory.
 
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::baseline::truth;
-use tossnet_model::features::{build, to_trajectory, InputWindow, OUT_DIM};
+use tossnet_model::features::{
+    build, targets_to_frame, to_trajectory, to_trajectory_in, InputWindow, ResidualFrame, OUT_DIM,
+};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
@@ -45,6 +48,49 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
         // Last pose sample time is the last robot stamp, within 2 ms of release.
         let last_t = f.pose[(i * f.tx + f.tx - 1) * 10 + 9];
         assert!((-0.0025..=0.0).contains(&last_t));
+    }
+    // Gripper-frame residuals invert to the same trajectory, and at release they are the CoM
+    // offset in the gripper: for a rigid release dp_g(t) = c + t·(ω_g × c), so the two first
+    // waypoints extrapolate linearly to c at t = 0.
+    let mut g = f.clone();
+    targets_to_frame(&mut g, &data.traj_t_s, ResidualFrame::Gripper);
+    let (t1, t2) = (data.traj_t_s[0] as f64, data.traj_t_s[1] as f64);
+    for i in 0..f.n {
+        let row = &g.target[i * f.tw * OUT_DIM..(i + 1) * f.tw * OUT_DIM];
+        let world = &f.target[i * f.tw * OUT_DIM..(i + 1) * f.tw * OUT_DIM];
+        let a = to_trajectory(world, &data.traj_t_s, &f.reference[i]);
+        let b = to_trajectory_in(row, &data.traj_t_s, &f.reference[i], ResidualFrame::Gripper);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x.0 - y.0).norm() < 1e-6 && (x.1 - y.1).norm() < 1e-5);
+        }
+        let v = |j: usize| {
+            Vector3::new(
+                row[6 * j] as f64,
+                row[6 * j + 1] as f64,
+                row[6 * j + 2] as f64,
+            )
+        };
+        let c0 = v(0) + (v(0) - v(1)) * (t1 / (t2 - t1));
+        let og = data.column("object_in_gripper_release").row(i);
+        let com = data.column("com_in_object_m").row(i);
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(
+            og[3] as f64,
+            og[4] as f64,
+            og[5] as f64,
+            og[6] as f64,
+        ));
+        let c = Vector3::new(og[0] as f64, og[1] as f64, og[2] as f64)
+            + q * Vector3::new(com[0] as f64, com[1] as f64, com[2] as f64);
+        assert!((c0 - c).norm() < 1e-3, "CoM in gripper {c0} vs {c}");
+        // The rotation residual vanishes at release in the mock frame too.
+        let r = |j: usize| {
+            Vector3::new(
+                row[6 * j + 3] as f64,
+                row[6 * j + 4] as f64,
+                row[6 * j + 5] as f64,
+            )
+        };
+        assert!((r(0) + (r(0) - r(1)) * (t1 / (t2 - t1))).norm() < 5e-3);
     }
     let short = build(&data, InputWindow { window_s: 0.1 }).unwrap();
     assert_eq!((short.tx, short.tf, short.tc), (11, 11, 11));

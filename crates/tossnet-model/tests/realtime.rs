@@ -5,6 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_model::features::ResidualFrame;
 use tossnet_model::features::SampleError;
 use tossnet_model::inference::TrainedRun;
 use tossnet_model::model::{Modality, TossNetConfig, Variant};
@@ -62,7 +63,16 @@ fn run(data: &TossData, variant: Variant, window_s: f64, seed: u64) -> TrainedRu
         .with_encoder_hidden(20)
         .with_embedding(12)
         .with_decoder_hidden(16);
-    TrainedRun::untrained(data, TrainConfig::new(model).with_window_s(window_s), seed).unwrap()
+    // Odd seeds decode gripper-frame residuals, so both conventions are checked.
+    let frame = if seed % 2 == 1 {
+        ResidualFrame::Gripper
+    } else {
+        ResidualFrame::World
+    };
+    let cfg = TrainConfig::new(model)
+        .with_window_s(window_s)
+        .with_residual_frame(frame);
+    TrainedRun::untrained(data, cfg, seed).unwrap()
 }
 
 /// Feed toss `i` of `data` to `p` stream by stream, `skip` deciding which samples to drop.

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::baseline::evaluate_ballistic;
+use tossnet_model::features::ResidualFrame;
 use tossnet_model::inference::TrainedRun;
 use tossnet_model::metrics::summarize;
 use tossnet_model::model::{TossNetConfig, Variant};
@@ -77,6 +78,20 @@ fn train_beats_ballistic_and_reloads_identically() {
         errs.mean.ade_pos_m < ball.mean.ade_pos_m,
         "model does not beat the ballistic guess"
     );
+
+    // Residuals in the gripper frame: recorded with the run, decoded with it, also learnable.
+    let grip = tmp("run-grip");
+    let gcfg = tiny(Variant::TossNet, 40).with_residual_frame(ResidualFrame::Gripper);
+    train(&data, &grip, &gcfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
+    let g = TrainedRun::load(&grip).unwrap();
+    assert_eq!(g.normalization.residual_frame, ResidualFrame::Gripper);
+    let gerr = summarize(&g.evaluate(&data, Subset::Test).unwrap());
+    eprintln!(
+        "gripper-frame residuals: test ADE {:.4} m",
+        gerr.mean.ade_pos_m
+    );
+    assert!(gerr.mean.ade_pos_m < ball.mean.ade_pos_m);
+    let _ = std::fs::remove_dir_all(&grip);
 
     // Save → load gives identical predictions.
     let again = TrainedRun::load(&run).unwrap();

@@ -23,8 +23,9 @@ use crate::inference::TrainedRun;
 use crate::metrics::TossErrors;
 use crate::model::{TossNetConfig, Variant};
 use crate::training::{
-    batch, fit, load_weights, modality_inputs, open_run, prepare_inputs, write_json, EpochLog,
-    LoopConfig, ModelError, Normalization, Prepared, RawInput, RunFiles, TrainState, TrajectoryNet,
+    batch, fit, load_weights, modality_inputs, open_run, prepare_inputs, read_json, write_json,
+    EpochLog, LoopConfig, ModelError, Normalization, Prepared, RawInput, RunFiles, TrainState,
+    TrajectoryNet,
 };
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -408,12 +409,6 @@ pub struct BaselineRun {
     embedding: Option<TrainedRun>,
     net: Net,
     device: Device,
-}
-
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ModelError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ModelError::Msg(format!("{}: {e}", path.display())))?;
-    serde_json::from_str(&text).map_err(|e| ModelError::Msg(format!("{}: {e}", path.display())))
 }
 
 impl BaselineRun {
