@@ -48,6 +48,9 @@ pub struct TrainConfig {
     /// Frame of the target residuals over the ballistic guess (Analy-TossNet: always world).
     #[config(default = "ResidualFrame::World")]
     pub residual_frame: ResidualFrame,
+    /// L2 weight decay added to the gradients by Adam (0: none).
+    #[config(default = 0.0)]
+    pub weight_decay: f64,
 }
 
 impl TrainConfig {
@@ -74,6 +77,7 @@ impl TrainConfig {
             epochs: self.epochs,
             patience: self.patience,
             seed: self.seed,
+            weight_decay: self.weight_decay,
         }
     }
 }
@@ -95,6 +99,17 @@ pub struct LoopConfig {
     pub patience: usize,
     /// Seed of the batch order.
     pub seed: u64,
+    /// L2 weight decay (0: none).
+    pub weight_decay: f64,
+}
+
+impl LoopConfig {
+    /// Adam with this configuration's weight decay.
+    fn adam(&self) -> AdamConfig {
+        let decay = (self.weight_decay > 0.0)
+            .then(|| burn::optim::decay::WeightDecayConfig::new(self.weight_decay as f32));
+        AdamConfig::new().with_weight_decay(decay)
+    }
 }
 
 /// A network trained by [`fit`]: one `[B, T_k, F_k]` input per stream to `[B, n, 6]` normalized
@@ -529,7 +544,7 @@ pub fn fit<M: TrajectoryNet>(
         load_weights(&mut model, &files.last())?;
     }
     // Adam moments restart on resume (only weights are checkpointed).
-    let mut optim = AdamConfig::new().init();
+    let mut optim = cfg.adam().init();
     let n = train_p.features.n;
     let steps = n.div_ceil(cfg.batch_size.max(1));
     for epoch in state.epochs_done + 1..=cfg.epochs {
@@ -601,7 +616,7 @@ pub fn time_steps(
     let device = crate::backend::device().autodiff();
     device.seed(cfg.seed);
     let mut model = model_cfg.init(&device);
-    let mut optim = AdamConfig::new().init();
+    let mut optim = cfg.loop_config().adam().init();
     let n = p.features.n;
     let mut rng = Rng::derive(cfg.seed, 1);
     let mut times = Vec::with_capacity(steps);

@@ -148,6 +148,7 @@ impl BaselineConfig {
             epochs: self.epochs,
             patience: self.patience,
             seed: self.seed,
+            weight_decay: 0.0,
         }
     }
 
