@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
-use tossnet_model::baseline::evaluate_ballistic;
+use tossnet_model::baseline::{ballistic, evaluate_ballistic};
 use tossnet_model::features::ResidualFrame;
 use tossnet_model::inference::TrainedRun;
 use tossnet_model::metrics::summarize;
@@ -92,6 +92,44 @@ fn train_beats_ballistic_and_reloads_identically() {
     );
     assert!(gerr.mean.ade_pos_m < ball.mean.ade_pos_m);
     let _ = std::fs::remove_dir_all(&grip);
+
+    // Weight decay pulls the weights, and with them the predicted residual over the ballistic
+    // guess, towards a constant: its spread across tosses collapses.
+    let spread = |r: &TrainedRun| {
+        let pred = r.predict(&test).unwrap();
+        let d: Vec<_> = (0..test.len())
+            .map(|i| {
+                let b = ballistic(
+                    test.column("robot_t_s").row(i),
+                    test.column("robot_pose").row(i),
+                    test.column("robot_twist").row(i),
+                    &test.traj_t_s,
+                );
+                pred[i].last().unwrap().0 - b.last().unwrap().0
+            })
+            .collect();
+        let mean = d.iter().sum::<nalgebra::Vector3<f64>>() / d.len() as f64;
+        d.iter().map(|x| (x - mean).norm_squared()).sum::<f64>() / d.len() as f64
+    };
+    let decayed = tmp("run-wd");
+    train(
+        &data,
+        &decayed,
+        &tiny(Variant::TossNet, 40).with_weight_decay(1.0),
+        &mut |_, _, _| {},
+        &mut |_| {},
+    )
+    .unwrap();
+    let (s0, s1) = (
+        spread(&trained),
+        spread(&TrainedRun::load(&decayed).unwrap()),
+    );
+    eprintln!("residual spread: no decay {s0:.3e} m², weight decay 1.0 {s1:.3e} m²");
+    assert!(
+        s1 < 0.25 * s0,
+        "weight decay did not shrink the residual: {s1} vs {s0}"
+    );
+    let _ = std::fs::remove_dir_all(&decayed);
 
     // Save → load gives identical predictions.
     let again = TrainedRun::load(&run).unwrap();
