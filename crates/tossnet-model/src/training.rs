@@ -490,18 +490,6 @@ pub fn train(
     drop((train_data, val_data));
     let mut norm = Normalization::fit(&ftr, &traj_t_s, &model_cfg);
     norm.residual_frame = frame;
-    if state.epochs_done > 0 {
-        // A run saved before the frame was configurable resumes only in its own frame.
-        let saved: Normalization = read_json(&files.normalization())?;
-        if saved.residual_frame != frame {
-            return Err(msg(format!(
-                "{}: run was trained with {:?} residuals, the configuration asks for {:?}; choose a new --out",
-                files.normalization().display(),
-                saved.residual_frame,
-                frame
-            )));
-        }
-    }
     let train_p = prepare(ftr, &model_cfg, &norm);
     let val_p = prepare(fva, &model_cfg, &norm);
     cfg.save(files.config())

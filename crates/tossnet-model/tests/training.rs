@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
-use tossnet_model::baseline::{ballistic, evaluate_ballistic};
+use tossnet_model::baseline::{ballistic_of, evaluate_ballistic};
 use tossnet_model::features::ResidualFrame;
 use tossnet_model::inference::TrainedRun;
 use tossnet_model::metrics::summarize;
@@ -99,12 +99,7 @@ fn train_beats_ballistic_and_reloads_identically() {
         let pred = r.predict(&test).unwrap();
         let d: Vec<_> = (0..test.len())
             .map(|i| {
-                let b = ballistic(
-                    test.column("robot_t_s").row(i),
-                    test.column("robot_pose").row(i),
-                    test.column("robot_twist").row(i),
-                    &test.traj_t_s,
-                );
+                let b = ballistic_of(&test, i);
                 pred[i].last().unwrap().0 - b.last().unwrap().0
             })
             .collect();

@@ -72,16 +72,21 @@ pub fn score(data: &TossData, predictions: &[Trajectory]) -> Vec<TossErrors> {
         .collect()
 }
 
+/// The ballistic guess for toss row `i` of `data`.
+pub fn ballistic_of(data: &TossData, i: usize) -> Trajectory {
+    ballistic(
+        data.column("robot_t_s").row(i),
+        data.column("robot_pose").row(i),
+        data.column("robot_twist").row(i),
+        &data.traj_t_s,
+    )
+}
+
 /// Errors of the ballistic baseline on every toss of `data`.
 pub fn evaluate_ballistic(data: &TossData) -> Vec<TossErrors> {
     (0..data.len())
         .map(|i| {
-            let pred = ballistic(
-                data.column("robot_t_s").row(i),
-                data.column("robot_pose").row(i),
-                data.column("robot_twist").row(i),
-                &data.traj_t_s,
-            );
+            let pred = ballistic_of(data, i);
             let (t, valid) = truth(data, i);
             toss_errors(&t, &pred, &valid)
         })
