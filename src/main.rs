@@ -119,6 +119,10 @@ enum Cmd {
         /// Cross-validation fold 0..4 (default: the 70/20/10 split).
         #[arg(long, conflicts_with = "folds")]
         fold: Option<usize>,
+        /// TossNet variants' F/T input: `tool` (default: the reading minus the gripper's
+        /// predicted wrench) or `none` (the raw reading).
+        #[arg(long, value_parser = ["none", "tool"])]
+        ft_compensation: Option<String>,
         /// K-fold cross-validation: train folds 0..K−1 into RUN/fold-k (K ≤ 5); `eval --run RUN`
         /// then reports mean (std) across folds.
         #[arg(long)]
@@ -481,6 +485,7 @@ fn run(cli: Cli) -> Result<()> {
             fold,
             folds,
             no_fused,
+            ft_compensation,
         } => match folds {
             None => {
                 tossnet_model::lstm_fused::set_enabled(!no_fused);
@@ -494,6 +499,7 @@ fn run(cli: Cli) -> Result<()> {
                         epochs,
                         window,
                         fold,
+                        ft_compensation: ft_compensation.as_deref(),
                     },
                 )?
             }
@@ -515,6 +521,7 @@ fn run(cli: Cli) -> Result<()> {
                             epochs,
                             window,
                             fold: Some(f),
+                            ft_compensation: ft_compensation.as_deref(),
                         },
                     )?;
                 }
@@ -680,10 +687,12 @@ struct TrainArgs<'a> {
     epochs: Option<usize>,
     window: Option<f64>,
     fold: Option<usize>,
+    ft_compensation: Option<&'a str>,
 }
 
 fn train_cmd(data: &std::path::Path, out: &std::path::Path, a: &TrainArgs) -> Result<()> {
     use tossnet_model::baseline::run::{train_baseline, BaselineConfig, BaselineKind};
+    use tossnet_model::compensation::FtCompensation;
     use tossnet_model::model::{TossNetConfig, Variant};
     use tossnet_model::training::{train, TrainConfig};
     if let Some(f) = a.fold {
@@ -737,6 +746,9 @@ fn train_cmd(data: &std::path::Path, out: &std::path::Path, a: &TrainArgs) -> Re
             Some(p) => BaselineConfig::read(p)?,
             None => BaselineConfig::new(kind),
         };
+        if a.ft_compensation.is_some() {
+            bail!("--ft-compensation: only the TossNet variants take it (baselines see raw F/T)");
+        }
         cfg.baseline = kind;
         overrides!(cfg);
         if let Some(r) = a.embedding_run {
@@ -772,6 +784,11 @@ fn train_cmd(data: &std::path::Path, out: &std::path::Path, a: &TrainArgs) -> Re
         };
         cfg.model.variant = variant;
         overrides!(cfg);
+        match a.ft_compensation {
+            Some("none") => cfg.ft_compensation = FtCompensation::None,
+            Some(_) => cfg.ft_compensation = FtCompensation::Tool,
+            None => {}
+        }
         let state = train(data, out, &cfg, &mut on_step, &mut on_epoch)?;
         (variant.name(), state, "model.safetensors")
     };

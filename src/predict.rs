@@ -191,13 +191,8 @@ pub fn bench_infer(data: &Path, run: Option<&Path>, window: f64, tosses: usize) 
     let rel = median(&mut release_us);
     let upd = median(&mut push_us);
     // burn batch-1 forward over the whole window (the generic LSTM path).
-    let f = tossnet_model::features::build(
-        &d,
-        tossnet_model::features::InputWindow {
-            window_s: cfg.window_s,
-        },
-    )
-    .map_err(anyhow::Error::msg)?;
+    let f =
+        tossnet_model::features::build(&d, trained.input_window()).map_err(anyhow::Error::msg)?;
     let mut model_cfg = cfg.model.clone();
     model_cfg.waypoints = f.tw;
     let prepared = tossnet_model::training::prepare(f, &model_cfg, &trained.normalization);

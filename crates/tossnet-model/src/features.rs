@@ -26,6 +26,8 @@ use serde::{Deserialize, Serialize};
 use tossnet_data::loader::TossData;
 use tossnet_sim::math::rotvec_continuous;
 
+use crate::compensation::{Compensator, ToolModel};
+
 /// Features per pose sample: position 3 + rotation 6 + time 1.
 pub const POSE_DIM: usize = 10;
 /// Features per twist sample: twist 6 + time 1.
@@ -259,6 +261,13 @@ pub fn sync_features(s: &[f32], out: &mut [f32]) {
     out[9..21].copy_from_slice(&s[7..19]);
 }
 
+/// Tool-compensate the wrench of a synchronized row (pose 7, twist 6, wrench 6) at time `t_s`
+/// in place, with the stream's own previous row for the acceleration.
+pub fn compensate_sync(comp: &mut Compensator, tool: &ToolModel, t_s: f32, row: &mut [f32; 19]) {
+    let (robot, wrench) = row.split_at_mut(13);
+    comp.compensate(tool, t_s, &robot[..7], &robot[7..13], wrench);
+}
+
 /// Value-and-time features (twist, F/T): the values followed by t.
 pub fn timed_features(v: &[f32], t: f32, out: &mut [f32]) {
     out[..v.len()].copy_from_slice(v);
@@ -371,11 +380,24 @@ impl Reference {
     }
 }
 
-/// Which part of the recorded window the model sees.
+/// Which part of the recorded window the model sees, and how.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct InputWindow {
     /// Seconds before release (≤ the recorded window).
     pub window_s: f64,
+    /// When set, the F/T steps (and the synchronized stream's wrench) are tool-compensated
+    /// with this gripper model ([`crate::compensation`]).
+    pub ft_tool: Option<ToolModel>,
+}
+
+impl InputWindow {
+    /// The last `window_s` seconds, raw F/T.
+    pub fn new(window_s: f64) -> Self {
+        Self {
+            window_s,
+            ft_tool: None,
+        }
+    }
 }
 
 /// Build features (and targets, if the dataset has them) for every toss of `data`.
@@ -402,6 +424,7 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
         ..Default::default()
     };
     let mut buf = [0.0f32; SYNC_DIM];
+    let mut robot_pose_bins: Vec<f32> = Vec::with_capacity(7 * steps);
     for i in 0..n {
         let (t, pose, twist) = (
             rt.row(i),
@@ -430,11 +453,13 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
         };
         // Pose and twist share the robot clock; each is binned on its own, like the predictor.
         let w = win.window_s;
+        robot_pose_bins.clear();
         check(
             "robot",
             bin_stream(BinMode::Last, 7, w, t, pose, &mut |v, t| {
                 pose_features(v, t, &mut buf[..POSE_DIM]);
                 f.pose.extend_from_slice(&buf[..POSE_DIM]);
+                robot_pose_bins.extend_from_slice(v);
             }),
         )?;
         check(
@@ -443,21 +468,39 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
                 f.twist.extend(v.iter().copied().chain([t]))
             }),
         )?;
+        // This toss's robot steps (twist 6 + time), for the F/T compensation.
+        let robot_twist_bins = &f.twist[f.twist.len() - steps * TWIST_DIM..];
         let (ft_t, ft) = (
             data.column("ft_t_s").row(i),
             data.column("ft_wrench").row(i),
         );
+        let mut comp = Compensator::default();
+        let mut k = 0;
+        let mut wrench = [0.0f32; 6];
         check(
             "F/T",
             bin_stream(BinMode::Mean, 6, w, ft_t, ft, &mut |v, t| {
-                f.ft.extend(v.iter().copied().chain([t]))
+                wrench.copy_from_slice(v);
+                if let Some(tool) = &win.ft_tool {
+                    let tw = &robot_twist_bins[k * TWIST_DIM..(k + 1) * TWIST_DIM];
+                    let p = &robot_pose_bins[7 * k..7 * k + 7];
+                    comp.compensate(tool, tw[6], p, &tw[..6], &mut wrench);
+                }
+                k += 1;
+                f.ft.extend(wrench.iter().copied().chain([t]))
             }),
         )?;
         let sync = data.column("sync").row(i);
+        let mut comp = Compensator::default();
+        let mut row = [0.0f32; 19];
         check(
             "synchronized",
-            bin_stream(BinMode::Last, 19, w, &data.sync_t_s, sync, &mut |v, _| {
-                sync_features(v, &mut buf);
+            bin_stream(BinMode::Last, 19, w, &data.sync_t_s, sync, &mut |v, t| {
+                row.copy_from_slice(v);
+                if let Some(tool) = &win.ft_tool {
+                    compensate_sync(&mut comp, tool, t, &mut row);
+                }
+                sync_features(&row, &mut buf);
                 f.sync.extend_from_slice(&buf);
             }),
         )?;

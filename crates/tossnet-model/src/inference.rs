@@ -29,8 +29,7 @@ impl TrainedRun {
         let files = RunFiles {
             dir: run_dir.to_path_buf(),
         };
-        let config = TrainConfig::load(files.config())
-            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.config().display())))?;
+        let config = TrainConfig::read(&files.config())?;
         let text = std::fs::read_to_string(files.normalization())
             .map_err(|e| ModelError::Msg(format!("{}: {e}", files.normalization().display())))?;
         let normalization: Normalization = serde_json::from_str(&text)
@@ -67,17 +66,16 @@ impl TrainedRun {
     pub fn untrained(data: &TossData, config: TrainConfig, seed: u64) -> Result<Self, ModelError> {
         let mut model_cfg = config.model.clone();
         model_cfg.waypoints = data.traj_t_s.len();
-        let mut f = build(
-            data,
-            InputWindow {
-                window_s: config.window_s,
-            },
-        )
-        .map_err(ModelError::Msg)?;
+        let win = InputWindow {
+            window_s: config.window_s,
+            ft_tool: config.ft_tool(&data.manifest.sim_config.robot),
+        };
+        let mut f = build(data, win).map_err(ModelError::Msg)?;
         let frame = config.target_frame();
         targets_to_frame(&mut f, &data.traj_t_s, frame);
         let mut normalization = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
         normalization.residual_frame = frame;
+        normalization.ft_tool = win.ft_tool;
         let device = crate::backend::device();
         device.seed(seed);
         Ok(Self {
@@ -88,15 +86,17 @@ impl TrainedRun {
         })
     }
 
+    /// The inputs this run was trained on: its window, F/T compensated as in training.
+    pub fn input_window(&self) -> InputWindow {
+        InputWindow {
+            window_s: self.config.window_s,
+            ft_tool: self.normalization.ft_tool,
+        }
+    }
+
     /// Predicted (p_j, o_j) trajectories for every toss of `data`.
     pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
-        let f = build(
-            data,
-            InputWindow {
-                window_s: self.config.window_s,
-            },
-        )
-        .map_err(ModelError::Msg)?;
+        let f = build(data, self.input_window()).map_err(ModelError::Msg)?;
         if f.tw != self.normalization.waypoints {
             return Err(ModelError::Msg(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",
@@ -143,13 +143,7 @@ impl TrainedRun {
     /// The toss embedding e (Eq. 1) of every toss of `data`: `[n, E]` row-major (the input of
     /// the e-MLP and e-GPR baselines).
     pub fn embed(&self, data: &TossData) -> Result<(Vec<f32>, usize), ModelError> {
-        let f = build(
-            data,
-            InputWindow {
-                window_s: self.config.window_s,
-            },
-        )
-        .map_err(ModelError::Msg)?;
+        let f = build(data, self.input_window()).map_err(ModelError::Msg)?;
         let p = prepare(f, &self.config.model, &self.normalization);
         let rows: Vec<usize> = (0..p.features.n).collect();
         let mut out = Vec::with_capacity(rows.len() * self.config.model.embedding);
@@ -169,13 +163,7 @@ impl TrainedRun {
     /// Whether this run was trained on the training split of `train_data` (the normalization
     /// it saved is the one fitted there), so its embeddings of other splits are held out.
     pub fn trained_on(&self, train_data: &TossData) -> Result<bool, ModelError> {
-        let f = build(
-            train_data,
-            InputWindow {
-                window_s: self.config.window_s,
-            },
-        )
-        .map_err(ModelError::Msg)?;
+        let f = build(train_data, self.input_window()).map_err(ModelError::Msg)?;
         let norm = Normalization::fit(&f, &train_data.traj_t_s, &self.config.model);
         let close = |a: &[f32], b: &[f32]| {
             a.len() == b.len()

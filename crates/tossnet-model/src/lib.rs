@@ -1,7 +1,8 @@
 //! tossnet-model: TossNet and its variants (Sec. III-C), training (Sec. III-D), inference,
 //! and the paper's metrics (Sec. IV-A).
 //!
-//! `features` turns dataset rows into network inputs and targets, `model` is the network,
+//! `features` turns dataset rows into network inputs and targets (`compensation`: the F/T
+//! reading minus the gripper's own wrench), `model` is the network,
 //! `training` the loss, optimizer and run directory, `inference` loads a run and predicts,
 //! `realtime` is the streaming, allocation-free predictor of Algorithm 1, `metrics` computes
 //! rooted ADE/FDE, `baseline` holds the physics guesses every learned model must beat and the
@@ -10,6 +11,7 @@
 
 pub mod backend;
 pub mod baseline;
+pub mod compensation;
 pub mod fastmath;
 pub mod features;
 pub mod inference;

@@ -15,12 +15,16 @@
 //! - each stream is reduced to 10 ms bins (last robot sample, mean F/T); an empty bin (a gap)
 //!   repeats the previous step;
 //! - `release` fails if a stream started later than the window start (a window shorter than
-//!   trained) or has no sample, and never returns a non-finite trajectory.
+//!   trained) or has no sample, and never returns a non-finite trajectory;
+//! - with tool-compensated F/T (`compensation`), an F/T step waits until the robot step of the
+//!   same bin has closed (the two streams are asynchronous); its LSTM step then runs on the
+//!   reading minus the gripper's predicted wrench, as in the batched features.
 
+use crate::compensation::{Compensator, ToolModel};
 use crate::fastmath::{sigmoid_in_place, tanh_in_place};
 use crate::features::{
-    pose_features, sync_features, timed_features, to_trajectory_into, validate, validate_quat,
-    BinMode, Binner, Normalizer, Reference, ResidualFrame, SampleError, OUT_DIM,
+    compensate_sync, pose_features, sync_features, timed_features, to_trajectory_into, validate,
+    validate_quat, BinMode, Binner, Normalizer, Reference, ResidualFrame, SampleError, OUT_DIM,
 };
 use crate::inference::TrainedRun;
 use crate::lstm::PackedLstm;
@@ -220,19 +224,75 @@ struct Encoder {
     c: Vec<f32>,
     xh: Vec<f32>,
     z: Vec<f32>,
+    /// Tool model when the wrench is compensated (F/T and synchronized encoders).
+    tool: Option<ToolModel>,
+    comp: Compensator,
+    /// Compensated F/T: closed bins (wrench 6 + time) waiting for their robot step.
+    pending: Vec<[f32; 7]>,
+    /// Compensated F/T: pending bins already stepped.
+    stepped: usize,
 }
 
 impl Encoder {
-    /// Add a raw sample; every completed 10 ms step advances the LSTM.
+    /// Compensated F/T steps wait for the robot stream; every other encoder steps at once.
+    fn deferred(&self) -> bool {
+        self.modality == Modality::Ft && self.tool.is_some()
+    }
+
+    /// Add a raw sample; every completed 10 ms step advances the LSTM (or, when deferred,
+    /// waits in `pending`).
     fn push(&mut self, t_s: f32, raw: &[f32]) -> Result<(), SampleError> {
+        if self.deferred() {
+            let pending = &mut self.pending;
+            return self.binner.push(t_s, raw, &mut |v: &[f32], t: f32| {
+                pending.push([v[0], v[1], v[2], v[3], v[4], v[5], t])
+            });
+        }
         let (binner, mut rest) = self.split();
         binner.push(t_s, raw, &mut |v: &[f32], t: f32| rest.step(v, t))
     }
 
-    /// At release: the last bin (and held empty bins) advance the LSTM.
+    /// At release: the last bin (and held empty bins) advance the LSTM (or wait, deferred).
     fn finish(&mut self) {
+        if self.deferred() {
+            let pending = &mut self.pending;
+            return self.binner.finish(&mut |v: &[f32], t: f32| {
+                pending.push([v[0], v[1], v[2], v[3], v[4], v[5], t])
+            });
+        }
         let (binner, mut rest) = self.split();
         binner.finish(&mut |v: &[f32], t: f32| rest.step(v, t));
+    }
+
+    /// Step the pending F/T bins whose robot step has closed, compensated.
+    fn drain(&mut self, robot: &RobotSteps) {
+        let Some(tool) = self.tool.filter(|_| self.deferred()) else {
+            return;
+        };
+        let ready = robot
+            .pose
+            .len()
+            .min(robot.twist.len())
+            .min(self.pending.len());
+        while self.stepped < ready {
+            let k = self.stepped;
+            let mut w = self.pending[k];
+            let tw = robot.twist[k];
+            self.comp
+                .compensate(&tool, tw[6], &robot.pose[k], &tw[..6], &mut w[..6]);
+            let (_, mut rest) = self.split();
+            rest.step(&w[..6], w[6]);
+            self.stepped += 1;
+        }
+    }
+
+    /// LSTM steps taken in this toss.
+    fn steps(&self) -> usize {
+        if self.deferred() {
+            self.stepped
+        } else {
+            self.binner.steps()
+        }
     }
 
     fn split(&mut self) -> (&mut Binner, EncoderStep<'_>) {
@@ -246,6 +306,8 @@ impl Encoder {
                 c: &mut self.c,
                 xh: &mut self.xh,
                 z: &mut self.z,
+                tool: self.tool.as_ref(),
+                comp: &mut self.comp,
             },
         )
     }
@@ -254,6 +316,9 @@ impl Encoder {
         self.binner.reset();
         self.h.fill(0.0);
         self.c.fill(0.0);
+        self.comp.reset();
+        self.pending.clear();
+        self.stepped = 0;
     }
 }
 
@@ -266,6 +331,9 @@ struct EncoderStep<'a> {
     c: &'a mut [f32],
     xh: &'a mut [f32],
     z: &'a mut [f32],
+    /// Compensate a synchronized row's wrench with this tool.
+    tool: Option<&'a ToolModel>,
+    comp: &'a mut Compensator,
 }
 
 impl EncoderStep<'_> {
@@ -276,11 +344,66 @@ impl EncoderStep<'_> {
         match self.modality {
             Modality::Pose => pose_features(v, t, x),
             Modality::Twist | Modality::Ft => timed_features(v, t, x),
-            Modality::Sync => sync_features(v, x),
+            Modality::Sync => match self.tool {
+                Some(tool) => {
+                    let mut row = [0.0f32; 19];
+                    row.copy_from_slice(v);
+                    compensate_sync(self.comp, tool, t, &mut row);
+                    sync_features(&row, x)
+                }
+                None => sync_features(v, x),
+            },
         }
         self.norm.apply(x);
         self.xh[n_in..].copy_from_slice(self.h);
         self.cell.step(self.xh, self.z, self.h, self.c, false);
+    }
+}
+
+/// The robot stream's closed 10 ms steps (raw pose; twist + time), kept for the F/T
+/// compensation (allocated once, `steps` long).
+#[derive(Clone, Debug)]
+struct RobotSteps {
+    pose_binner: Binner,
+    twist_binner: Binner,
+    pose: Vec<[f32; 7]>,
+    twist: Vec<[f32; 7]>,
+}
+
+impl RobotSteps {
+    fn new(window_s: f64, steps: usize) -> Self {
+        Self {
+            pose_binner: Binner::new(BinMode::Last, 7, window_s),
+            twist_binner: Binner::new(BinMode::Last, 6, window_s),
+            pose: Vec::with_capacity(steps),
+            twist: Vec::with_capacity(steps),
+        }
+    }
+    fn push_pose(&mut self, t_s: f32, p: &[f32]) -> Result<(), SampleError> {
+        let out = &mut self.pose;
+        self.pose_binner.push(t_s, p, &mut |v: &[f32], _| {
+            out.push([v[0], v[1], v[2], v[3], v[4], v[5], v[6]])
+        })
+    }
+    fn push_twist(&mut self, t_s: f32, tw: &[f32]) -> Result<(), SampleError> {
+        let out = &mut self.twist;
+        self.twist_binner.push(t_s, tw, &mut |v: &[f32], t| {
+            out.push([v[0], v[1], v[2], v[3], v[4], v[5], t])
+        })
+    }
+    fn finish(&mut self) {
+        let out = &mut self.pose;
+        self.pose_binner
+            .finish(&mut |v: &[f32], _| out.push([v[0], v[1], v[2], v[3], v[4], v[5], v[6]]));
+        let out = &mut self.twist;
+        self.twist_binner
+            .finish(&mut |v: &[f32], t| out.push([v[0], v[1], v[2], v[3], v[4], v[5], t]));
+    }
+    fn reset(&mut self) {
+        self.pose_binner.reset();
+        self.twist_binner.reset();
+        self.pose.clear();
+        self.twist.clear();
     }
 }
 
@@ -297,6 +420,8 @@ pub struct RealtimePredictor {
     head: Dense,
     target: Normalizer,
     frame: ResidualFrame,
+    /// Robot steps for the compensated F/T encoder (None: raw F/T or no F/T encoder).
+    robot: Option<RobotSteps>,
     traj_t_s: Vec<f32>,
     last_pose: Option<(f32, [f32; 7])>,
     last_twist: Option<(f32, [f32; 6])>,
@@ -350,6 +475,10 @@ impl RealtimePredictor {
                     Modality::Ft => (BinMode::Mean, 6),
                     Modality::Sync => (BinMode::Last, 19),
                 };
+                let tool = match modality {
+                    Modality::Ft | Modality::Sync => norm.ft_tool,
+                    Modality::Pose | Modality::Twist => None,
+                };
                 Encoder {
                     modality,
                     binner: Binner::new(mode, raw, window_s),
@@ -359,9 +488,17 @@ impl RealtimePredictor {
                     xh: vec![0.0; cell.n_in + cell.hidden],
                     z: vec![0.0; 4 * cell.hidden],
                     cell,
+                    tool,
+                    comp: Compensator::default(),
+                    pending: Vec::with_capacity(steps),
+                    stepped: 0,
                 }
             })
             .collect();
+        let robot = encoders
+            .iter()
+            .any(Encoder::deferred)
+            .then(|| RobotSteps::new(window_s, steps));
         let fusion = Dense::from_linear(&m.fusion);
         // The decoder's context term (e → gates, with the bias) is constant over a toss.
         let decoder_e = Dense::from_linear(&m.decoder_context);
@@ -379,6 +516,7 @@ impl RealtimePredictor {
             head,
             target: norm.target.clone(),
             frame: norm.residual_frame,
+            robot,
             traj_t_s: norm.traj_t_s.clone(),
             last_pose: None,
             last_twist: None,
@@ -399,7 +537,7 @@ impl RealtimePredictor {
 
     /// LSTM steps the encoders have taken in this toss (for benchmarks).
     pub fn encoder_steps(&self) -> usize {
-        self.encoders.iter().map(|e| e.binner.steps()).sum()
+        self.encoders.iter().map(Encoder::steps).sum()
     }
 
     /// Waypoint times after release [s].
@@ -410,6 +548,9 @@ impl RealtimePredictor {
     /// Start a new toss.
     pub fn reset(&mut self) {
         self.encoders.iter_mut().for_each(Encoder::reset);
+        if let Some(r) = &mut self.robot {
+            r.reset();
+        }
         self.last_pose = None;
         self.last_twist = None;
         self.released = false;
@@ -427,7 +568,25 @@ impl RealtimePredictor {
         if let Some(enc) = self.encoders.iter_mut().find(|e| e.modality == modality) {
             enc.push(t_s, raw).map_err(err)?;
         }
+        // The robot copy validates like the encoders: it accepts exactly what they accepted.
+        if let Some(r) = &mut self.robot {
+            match modality {
+                Modality::Pose => r.push_pose(t_s, raw).map_err(err)?,
+                Modality::Twist => r.push_twist(t_s, raw).map_err(err)?,
+                Modality::Ft | Modality::Sync => {}
+            }
+        }
+        self.drain();
         Ok(())
+    }
+
+    /// Advance the compensated F/T encoder over the bins whose robot step has closed.
+    fn drain(&mut self) {
+        if let Some(r) = &self.robot {
+            for enc in &mut self.encoders {
+                enc.drain(r);
+            }
+        }
     }
 
     /// End-effector pose sample (x y z [m], quaternion w x y z, world frame) at `t_s`.
@@ -487,13 +646,27 @@ impl RealtimePredictor {
             return Err(PredictError::NoRobotSample(m));
         };
         self.released = true;
-        let mut off = 0;
         for enc in &mut self.encoders {
             enc.finish();
-            if enc.binner.steps() != self.steps {
+        }
+        if let Some(r) = &mut self.robot {
+            r.finish();
+            let robot_steps = r.pose.len().min(r.twist.len());
+            if robot_steps != self.steps {
+                return Err(PredictError::ShortWindow {
+                    modality: Modality::Pose,
+                    steps: robot_steps,
+                    expected: self.steps,
+                });
+            }
+        }
+        self.drain();
+        let mut off = 0;
+        for enc in &self.encoders {
+            if enc.steps() != self.steps {
                 return Err(PredictError::ShortWindow {
                     modality: enc.modality,
-                    steps: enc.binner.steps(),
+                    steps: enc.steps(),
                     expected: self.steps,
                 });
             }

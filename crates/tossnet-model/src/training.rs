@@ -1,6 +1,7 @@
 //! Training (paper Sec. III-D): the weighted L2 loss of Eq. (4), Adam, early stopping on the
 //! validation split, best checkpoint kept, resumable runs.
 
+use crate::compensation::{FtCompensation, ToolModel};
 use crate::features::{
     build, rebase, targets_to_frame, Features, InputWindow, Normalizer, ResidualFrame, OUT_DIM,
 };
@@ -51,12 +52,38 @@ pub struct TrainConfig {
     /// L2 weight decay added to the gradients by Adam (0: none).
     #[config(default = 0.0)]
     pub weight_decay: f64,
+    /// F/T input: the raw reading or tool-compensated (the gripper's own wrench subtracted).
+    #[config(default = "FtCompensation::Tool")]
+    pub ft_compensation: FtCompensation,
 }
+
+/// Fields added to `config.json` after runs were first saved, with the value that reproduces
+/// those older runs (they are filled in when missing).
+const LATER_FIELDS: [(&str, &str); 3] = [
+    ("residual_frame", "\"world\""),
+    ("weight_decay", "0.0"),
+    ("ft_compensation", "\"none\""),
+];
 
 impl TrainConfig {
     /// Read a configuration written by a previous run (`RUN/config.json`) or by hand.
     pub fn read(path: &Path) -> Result<Self, ModelError> {
-        Self::load(path).map_err(|e| msg(format!("{}: {e}", path.display())))
+        let at = |e: &dyn std::fmt::Display| msg(format!("{}: {e}", path.display()));
+        let text = std::fs::read_to_string(path).map_err(|e| at(&e))?;
+        let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| at(&e))?;
+        if let Some(obj) = v.as_object_mut() {
+            for (k, default) in LATER_FIELDS {
+                if !obj.contains_key(k) {
+                    let d = serde_json::from_str(default).expect("valid JSON literal");
+                    obj.insert(k.to_string(), d);
+                }
+            }
+        }
+        serde_json::from_value(v).map_err(|e| at(&e))
+    }
+    /// The tool model the F/T inputs are compensated with, for data recorded by `robot`.
+    pub fn ft_tool(&self, robot: &tossnet_sim::config::RobotConfig) -> Option<ToolModel> {
+        (self.ft_compensation == FtCompensation::Tool).then(|| ToolModel::from_robot(robot))
     }
     /// The frame the targets are expressed in (Analy-TossNet's residuals over the Analytical
     /// flight stay in the robot frame).
@@ -141,6 +168,9 @@ pub struct Normalization {
     /// Frame of the target residuals (absent in runs saved before it existed: world).
     #[serde(default)]
     pub residual_frame: ResidualFrame,
+    /// The gripper model the F/T inputs were compensated with (absent: raw F/T).
+    #[serde(default)]
+    pub ft_tool: Option<ToolModel>,
 }
 
 /// Per-epoch record.
@@ -214,6 +244,7 @@ impl Normalization {
             waypoints: f.tw,
             traj_t_s: traj_t_s.to_vec(),
             residual_frame: ResidualFrame::World,
+            ft_tool: None,
         }
     }
 }
@@ -464,17 +495,18 @@ pub fn train(
         dir: run_dir.to_path_buf(),
     };
     let state = open_run(&files, |p| {
-        let old = TrainConfig::load(p).map_err(|e| msg(format!("{}: {e}", p.display())))?;
+        let old = TrainConfig::read(p)?;
         Ok(format!("{old:?}") == format!("{cfg:?}"))
     })?;
     if state.finished {
         return Ok(state);
     }
-    let win = InputWindow {
-        window_s: cfg.window_s,
-    };
     let train_data = TossData::load(data_dir, Subset::Train(cfg.fold))?;
     let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
+    let win = InputWindow {
+        window_s: cfg.window_s,
+        ft_tool: cfg.ft_tool(&train_data.manifest.sim_config.robot),
+    };
     let mut model_cfg = cfg.model.clone();
     model_cfg.waypoints = train_data.traj_t_s.len();
     let mut ftr = build(&train_data, win).map_err(msg)?;
@@ -490,6 +522,7 @@ pub fn train(
     drop((train_data, val_data));
     let mut norm = Normalization::fit(&ftr, &traj_t_s, &model_cfg);
     norm.residual_frame = frame;
+    norm.ft_tool = win.ft_tool;
     let train_p = prepare(ftr, &model_cfg, &norm);
     let val_p = prepare(fva, &model_cfg, &norm);
     cfg.save(files.config())
@@ -596,6 +629,7 @@ pub fn time_steps(
         data,
         InputWindow {
             window_s: cfg.window_s,
+            ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
         },
     )
     .map_err(msg)?;

@@ -29,7 +29,7 @@ const WINDOW_S: f64 = 0.2;
 
 /// Position ADE on the test split of the per-waypoint training-mean target.
 fn mean_trajectory_ade(data: &Path) -> f64 {
-    let win = InputWindow { window_s: WINDOW_S };
+    let win = InputWindow::new(WINDOW_S);
     let tr = build(&TossData::load(data, Subset::Train(None)).unwrap(), win).unwrap();
     let l = tr.tw * OUT_DIM;
     let mut mean = vec![0.0f64; l];

@@ -27,7 +27,7 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
     };
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
-    let f = build(&data, InputWindow { window_s: 1.0 }).unwrap();
+    let f = build(&data, InputWindow::new(1.0)).unwrap();
     assert_eq!((f.n, f.tx, f.tf, f.tc, f.tw), (4, 101, 101, 101, 60));
     assert_eq!(f.pose.len(), 4 * 101 * 10);
     assert_eq!(f.ft.len(), 4 * 101 * 7);
@@ -92,11 +92,11 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
         };
         assert!((r(0) + (r(0) - r(1)) * (t1 / (t2 - t1))).norm() < 5e-3);
     }
-    let short = build(&data, InputWindow { window_s: 0.1 }).unwrap();
+    let short = build(&data, InputWindow::new(0.1)).unwrap();
     assert_eq!((short.tx, short.tf, short.tc), (11, 11, 11));
     // The short window is the tail of the long one.
     assert_eq!(&short.pose[..11 * 10], &f.pose[90 * 10..101 * 10]);
-    let e = build(&data, InputWindow { window_s: 2.0 }).unwrap_err();
+    let e = build(&data, InputWindow::new(2.0)).unwrap_err();
     assert!(e.contains("--window"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

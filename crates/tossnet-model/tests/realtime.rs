@@ -5,6 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_model::compensation::FtCompensation;
 use tossnet_model::features::ResidualFrame;
 use tossnet_model::features::SampleError;
 use tossnet_model::inference::TrainedRun;
@@ -59,6 +60,16 @@ fn dataset(name: &str) -> TossData {
 
 /// A run with random weights and normalization fitted on `data` (equality needs no training).
 fn run(data: &TossData, variant: Variant, window_s: f64, seed: u64) -> TrainedRun {
+    run_ft(data, variant, window_s, seed, FtCompensation::Tool)
+}
+
+fn run_ft(
+    data: &TossData,
+    variant: Variant,
+    window_s: f64,
+    seed: u64,
+    ft: FtCompensation,
+) -> TrainedRun {
     let model = TossNetConfig::new(variant)
         .with_encoder_hidden(20)
         .with_embedding(12)
@@ -71,7 +82,8 @@ fn run(data: &TossData, variant: Variant, window_s: f64, seed: u64) -> TrainedRu
     };
     let cfg = TrainConfig::new(model)
         .with_window_s(window_s)
-        .with_residual_frame(frame);
+        .with_residual_frame(frame)
+        .with_ft_compensation(ft);
     TrainedRun::untrained(data, cfg, seed).unwrap()
 }
 
@@ -82,8 +94,32 @@ fn feed(
     i: usize,
     skip: &dyn Fn(Modality, f32) -> bool,
 ) {
+    feed_ordered(p, data, i, skip, false)
+}
+
+/// As [`feed`]; with `ft_first` the whole F/T stream arrives before the robot stream (the
+/// compensated F/T encoder must then wait for the robot steps).
+fn feed_ordered(
+    p: &mut RealtimePredictor,
+    data: &TossData,
+    i: usize,
+    skip: &dyn Fn(Modality, f32) -> bool,
+    ft_first: bool,
+) {
     let col = |n: &str| data.column(n).row(i);
     let (rt, pose, twist) = (col("robot_t_s"), col("robot_pose"), col("robot_twist"));
+    let (ft_t, ft) = (col("ft_t_s"), col("ft_wrench"));
+    let push_ft = |p: &mut RealtimePredictor| {
+        for (k, &t) in ft_t.iter().enumerate() {
+            if !skip(Modality::Ft, t) {
+                p.push_ft(t, ft[6 * k..6 * k + 6].try_into().unwrap())
+                    .unwrap();
+            }
+        }
+    };
+    if ft_first {
+        push_ft(p);
+    }
     for (k, &t) in rt.iter().enumerate() {
         if !skip(Modality::Pose, t) {
             p.push_pose(t, pose[7 * k..7 * k + 7].try_into().unwrap())
@@ -92,12 +128,8 @@ fn feed(
                 .unwrap();
         }
     }
-    let (ft_t, ft) = (col("ft_t_s"), col("ft_wrench"));
-    for (k, &t) in ft_t.iter().enumerate() {
-        if !skip(Modality::Ft, t) {
-            p.push_ft(t, ft[6 * k..6 * k + 6].try_into().unwrap())
-                .unwrap();
-        }
+    if !ft_first {
+        push_ft(p);
     }
     let sync = col("sync");
     for (k, &t) in data.sync_t_s.iter().enumerate() {
@@ -118,17 +150,26 @@ fn max_diff(a: &[Waypoint], b: &[Waypoint]) -> f64 {
 #[test]
 fn streaming_equals_batched_and_does_not_allocate() {
     let data = dataset("eq");
+    // Tool-compensated F/T (the default) for every variant, then raw F/T for two.
     for (k, variant) in [
         Variant::TossNet,
         Variant::SynTossNet,
         Variant::RTossNet,
         Variant::FtTossNet,
+        Variant::TossNet,
+        Variant::SynTossNet,
     ]
     .into_iter()
     .enumerate()
     {
-        let window_s = [0.2, 0.5, 1.0, 0.1][k];
-        let run = run(&data, variant, window_s, k as u64);
+        let window_s = [0.2, 0.5, 1.0, 0.1, 1.0, 0.3][k];
+        let ft = if k < 4 {
+            FtCompensation::Tool
+        } else {
+            FtCompensation::None
+        };
+        let run = run_ft(&data, variant, window_s, k as u64, ft);
+        assert_eq!(run.normalization.ft_tool.is_some(), k < 4);
         let batched = run.predict(&data).unwrap();
         // The check means something only if predictions depend on the input.
         assert!(max_diff(&batched[0], &batched[1]) > 1e-3);
@@ -136,7 +177,7 @@ fn streaming_equals_batched_and_does_not_allocate() {
         for (i, want) in batched.iter().enumerate() {
             p.reset();
             let before = allocs();
-            feed(&mut p, &data, i, &|_, _| false);
+            feed_ordered(&mut p, &data, i, &|_, _| false, i % 2 == 1);
             let got = p.release().unwrap();
             assert_eq!(allocs(), before, "{variant:?}: the predictor allocated");
             let d = max_diff(got, want);

@@ -328,9 +328,7 @@ pub fn train_baseline(
         return Ok(state);
     }
     let embedding = cfg.load_embedding()?;
-    let win = InputWindow {
-        window_s: cfg.window_s,
-    };
+    let win = InputWindow::new(cfg.window_s);
     let train_data = TossData::load(data_dir, Subset::Train(cfg.fold))?;
     let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
     if let Some(run) = &embedding {
@@ -509,13 +507,7 @@ impl BaselineRun {
         let Some(norm) = &self.normalization else {
             return Ok((0..data.len()).map(|i| analytical(data, i)).collect());
         };
-        let f = build(
-            data,
-            InputWindow {
-                window_s: self.config.window_s,
-            },
-        )
-        .map_err(ModelError::Msg)?;
+        let f = build(data, InputWindow::new(self.config.window_s)).map_err(ModelError::Msg)?;
         if f.tw != norm.waypoints {
             return Err(ModelError::Msg(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",
