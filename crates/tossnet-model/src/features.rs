@@ -572,7 +572,8 @@ pub fn on_base(out: &[f32], base: &Trajectory) -> Trajectory {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ResidualFrame {
-    /// Robot frame (the default, and that of runs saved before the frame was configurable).
+    /// Robot frame (that of runs saved before the frame was configurable, hence the serde
+    /// default; new runs default to `Gripper`, `TrainConfig::residual_frame`).
     #[default]
     World,
     /// End-effector frame at release / mock frame.

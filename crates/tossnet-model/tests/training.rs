@@ -79,22 +79,25 @@ fn train_beats_ballistic_and_reloads_identically() {
         "model does not beat the ballistic guess"
     );
 
-    // Residuals in the gripper frame: recorded with the run, decoded with it, also learnable.
-    let grip = tmp("run-grip");
-    let gcfg = tiny(Variant::TossNet, 40).with_residual_frame(ResidualFrame::Gripper);
+    // Residuals in the world frame (the default is the gripper frame): recorded with the run,
+    // decoded with it, also learnable.
+    assert_eq!(trained.normalization.residual_frame, ResidualFrame::Gripper);
+    let grip = tmp("run-world");
+    let gcfg = tiny(Variant::TossNet, 40).with_residual_frame(ResidualFrame::World);
     train(&data, &grip, &gcfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
     let g = TrainedRun::load(&grip).unwrap();
-    assert_eq!(g.normalization.residual_frame, ResidualFrame::Gripper);
+    assert_eq!(g.normalization.residual_frame, ResidualFrame::World);
     let gerr = summarize(&g.evaluate(&data, Subset::Test).unwrap());
     eprintln!(
-        "gripper-frame residuals: test ADE {:.4} m",
+        "world-frame residuals: test ADE {:.4} m",
         gerr.mean.ade_pos_m
     );
     assert!(gerr.mean.ade_pos_m < ball.mean.ade_pos_m);
     let _ = std::fs::remove_dir_all(&grip);
 
     // Weight decay pulls the weights, and with them the predicted residual over the ballistic
-    // guess, towards a constant: its spread across tosses collapses.
+    // guess, towards a constant: its spread across tosses collapses (world-frame runs, where a
+    // constant residual is the same world displacement for every toss).
     let spread = |r: &TrainedRun| {
         let pred = r.predict(&test).unwrap();
         let d: Vec<_> = (0..test.len())
@@ -110,15 +113,14 @@ fn train_beats_ballistic_and_reloads_identically() {
     train(
         &data,
         &decayed,
-        &tiny(Variant::TossNet, 40).with_weight_decay(1.0),
+        &tiny(Variant::TossNet, 40)
+            .with_residual_frame(ResidualFrame::World)
+            .with_weight_decay(1.0),
         &mut |_, _, _| {},
         &mut |_| {},
     )
     .unwrap();
-    let (s0, s1) = (
-        spread(&trained),
-        spread(&TrainedRun::load(&decayed).unwrap()),
-    );
+    let (s0, s1) = (spread(&g), spread(&TrainedRun::load(&decayed).unwrap()));
     eprintln!("residual spread: no decay {s0:.3e} m², weight decay 1.0 {s1:.3e} m²");
     assert!(
         s1 < 0.25 * s0,
