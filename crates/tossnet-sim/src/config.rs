@@ -271,9 +271,12 @@ pub struct SensorConfig {
     pub ft_resolution_force_n: f64,
     /// Torque resolution (Mini45 SI-145-5: 1/752 N·m).
     pub ft_resolution_torque_nm: f64,
-    /// Residual bias per toss (std) per force axis.
+    /// Residual bias per toss (std) per force axis. Default 0.01 N: the sensor is tared with
+    /// the empty gripper at rest just before each grasp, leaving the tare's averaging error.
+    /// Datasets made before 2026-12-14 used 0.2 N, drift since a tare at the start of a
+    /// session (`experiments/sensor-session-drift.toml`).
     pub ft_bias_force_n: f64,
-    /// Residual bias per toss (std) per torque axis.
+    /// Residual bias per toss (std) per torque axis (default 0.2 mN·m, see the force's).
     pub ft_bias_torque_nm: f64,
     /// First-order low-pass cutoff of the sensor's filter (Net F/T setting); 0 disables it.
     pub ft_lowpass_hz: f64,
@@ -303,8 +306,8 @@ impl Default for SensorConfig {
             ft_noise_torque_nm: 0.0015,
             ft_resolution_force_n: 1.0 / 16.0,
             ft_resolution_torque_nm: 1.0 / 752.0,
-            ft_bias_force_n: 0.2,
-            ft_bias_torque_nm: 0.005,
+            ft_bias_force_n: 0.01,
+            ft_bias_torque_nm: 0.0002,
             ft_lowpass_hz: 200.0,
             ft_range_fxy_n: 145.0,
             ft_range_fz_n: 290.0,
