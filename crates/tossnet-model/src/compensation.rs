@@ -13,9 +13,11 @@
 //! steps; zero before the second step). The same [`Compensator`] runs in the batched features
 //! and in the streaming predictor, so both give identical inputs.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, Vector3};
 use serde::{Deserialize, Serialize};
 use tossnet_sim::config::RobotConfig;
+use tossnet_sim::robot::ToolStack;
+use tossnet_sim::sensor::ft::true_reading;
 
 /// How the wrist F/T stream is presented to the network.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -39,46 +41,46 @@ pub struct ToolModel {
     pub inertia_diag_kg_m2: [f64; 3],
     /// F/T sensor origin in the TCP frame [m] (the sensor axes are the TCP axes).
     pub sensor_in_tcp_m: [f64; 3],
-    /// Gravity in the robot base frame [m/s²].
-    pub gravity_world_m_s2: [f64; 3],
 }
 
 impl ToolModel {
-    /// The tool of a dataset's robot (gripper modelled as a solid cylinder along z, as in the
-    /// simulator's description of the 2F-85).
+    /// The tool of a dataset's robot, as the simulator describes it ([`ToolStack`]).
     pub fn from_robot(cfg: &RobotConfig) -> Self {
-        let m = cfg.gripper_mass_kg;
-        let (r, l) = (cfg.gripper_radius_m, cfg.gripper_length_m);
-        let ixx = m * (3.0 * r * r + l * l) / 12.0;
-        let g = tossnet_sim::math::gravity_world();
+        let t = ToolStack::from_config(cfg);
+        let v = |x: &Vector3<f64>| [x.x, x.y, x.z];
         Self {
-            mass_kg: m,
-            com_in_tcp_m: [0.0, 0.0, cfg.gripper_com_in_sensor_m - cfg.tcp_in_sensor_m],
-            inertia_diag_kg_m2: [ixx, ixx, 0.5 * m * r * r],
-            sensor_in_tcp_m: [0.0, 0.0, -cfg.tcp_in_sensor_m],
-            gravity_world_m_s2: [g.x, g.y, g.z],
+            mass_kg: t.gripper_mass_kg,
+            com_in_tcp_m: v(&t.gripper_com_in_tcp_m),
+            inertia_diag_kg_m2: v(&t.gripper_inertia_tcp_kg_m2.diagonal()),
+            sensor_in_tcp_m: v(&t.sensor_in_tcp().translation.vector),
+        }
+    }
+
+    /// This tool as a simulator tool stack (the flange side is not needed and left at zero).
+    fn stack(&self) -> ToolStack {
+        let v3 = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+        ToolStack {
+            sensor_in_flange: Isometry3::identity(),
+            tcp_in_sensor: Translation3::from(-v3(self.sensor_in_tcp_m)).into(),
+            gripper_mass_kg: self.mass_kg,
+            gripper_com_in_tcp_m: v3(self.com_in_tcp_m),
+            gripper_inertia_tcp_kg_m2: Matrix3::from_diagonal(&v3(self.inertia_diag_kg_m2)),
         }
     }
 
     /// The reading [Fx Fy Fz Tx Ty Tz] (sensor frame, torque about the sensor origin) the
     /// gripper alone produces at TCP pose `pose` (x y z qw qx qy qz), twist `twist` (v, ω, world)
-    /// and acceleration `accel` (TCP linear, angular; world): the reaction to its Newton–Euler
-    /// wrench m(a_c − g), I α + ω × I ω.
+    /// and acceleration `accel` (TCP linear, angular; world): the simulator's Newton–Euler
+    /// reading ([`true_reading`]) of the gripper's motion.
     pub fn reading(&self, pose: &[f32], twist: &[f32], accel: &[f64; 6]) -> [f64; 6] {
-        let q = crate::features::quat_wxyz(&pose[3..7]);
-        let rot = q.to_rotation_matrix().into_inner();
-        let v3 = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
-        let r = rot * v3(self.com_in_tcp_m);
-        let s = rot * v3(self.sensor_in_tcp_m);
+        let tool = self.stack();
+        let p = Vector3::new(pose[0] as f64, pose[1] as f64, pose[2] as f64);
+        let tcp = Isometry3::from_parts(p.into(), crate::features::quat_wxyz(&pose[3..7]));
         let w = Vector3::new(twist[3] as f64, twist[4] as f64, twist[5] as f64);
-        let a_tcp = Vector3::new(accel[0], accel[1], accel[2]);
+        let a = Vector3::new(accel[0], accel[1], accel[2]);
         let alpha = Vector3::new(accel[3], accel[4], accel[5]);
-        let a_com = a_tcp + alpha.cross(&r) + w.cross(&w.cross(&r));
-        let f = self.mass_kg * (a_com - v3(self.gravity_world_m_s2));
-        let inertia = rot * Matrix3::from_diagonal(&v3(self.inertia_diag_kg_m2)) * rot.transpose();
-        let tau = inertia * alpha + w.cross(&(inertia * w)) + (r - s).cross(&f);
-        let (fs, ts) = (rot.transpose() * -f, rot.transpose() * -tau);
-        [fs.x, fs.y, fs.z, ts.x, ts.y, ts.z]
+        let body = tool.gripper_motion(&tcp, &w, &a, &alpha);
+        true_reading(&(tcp * tool.sensor_in_tcp()), &body, None).into()
     }
 }
 

@@ -245,7 +245,7 @@ impl Encoder {
         if self.deferred() {
             let pending = &mut self.pending;
             return self.binner.push(t_s, raw, &mut |v: &[f32], t: f32| {
-                pending.push([v[0], v[1], v[2], v[3], v[4], v[5], t])
+                pending.push(stamped(v, t))
             });
         }
         let (binner, mut rest) = self.split();
@@ -256,9 +256,9 @@ impl Encoder {
     fn finish(&mut self) {
         if self.deferred() {
             let pending = &mut self.pending;
-            return self.binner.finish(&mut |v: &[f32], t: f32| {
-                pending.push([v[0], v[1], v[2], v[3], v[4], v[5], t])
-            });
+            return self
+                .binner
+                .finish(&mut |v: &[f32], t: f32| pending.push(stamped(v, t)));
         }
         let (binner, mut rest) = self.split();
         binner.finish(&mut |v: &[f32], t: f32| rest.step(v, t));
@@ -360,6 +360,16 @@ impl EncoderStep<'_> {
     }
 }
 
+/// Six binned values followed by their time stamp (a twist or F/T step).
+fn stamped(v: &[f32], t: f32) -> [f32; 7] {
+    [v[0], v[1], v[2], v[3], v[4], v[5], t]
+}
+
+/// A binned pose (x y z qw qx qy qz).
+fn pose7(v: &[f32]) -> [f32; 7] {
+    [v[0], v[1], v[2], v[3], v[4], v[5], v[6]]
+}
+
 /// The robot stream's closed 10 ms steps (raw pose; twist + time), kept for the F/T
 /// compensation (allocated once, `steps` long).
 #[derive(Clone, Debug)]
@@ -381,23 +391,21 @@ impl RobotSteps {
     }
     fn push_pose(&mut self, t_s: f32, p: &[f32]) -> Result<(), SampleError> {
         let out = &mut self.pose;
-        self.pose_binner.push(t_s, p, &mut |v: &[f32], _| {
-            out.push([v[0], v[1], v[2], v[3], v[4], v[5], v[6]])
-        })
+        self.pose_binner
+            .push(t_s, p, &mut |v: &[f32], _| out.push(pose7(v)))
     }
     fn push_twist(&mut self, t_s: f32, tw: &[f32]) -> Result<(), SampleError> {
         let out = &mut self.twist;
-        self.twist_binner.push(t_s, tw, &mut |v: &[f32], t| {
-            out.push([v[0], v[1], v[2], v[3], v[4], v[5], t])
-        })
+        self.twist_binner
+            .push(t_s, tw, &mut |v: &[f32], t| out.push(stamped(v, t)))
     }
     fn finish(&mut self) {
         let out = &mut self.pose;
         self.pose_binner
-            .finish(&mut |v: &[f32], _| out.push([v[0], v[1], v[2], v[3], v[4], v[5], v[6]]));
+            .finish(&mut |v: &[f32], _| out.push(pose7(v)));
         let out = &mut self.twist;
         self.twist_binner
-            .finish(&mut |v: &[f32], t| out.push([v[0], v[1], v[2], v[3], v[4], v[5], t]));
+            .finish(&mut |v: &[f32], t| out.push(stamped(v, t)));
     }
     fn reset(&mut self) {
         self.pose_binner.reset();

@@ -213,18 +213,12 @@ pub fn true_ft_series(tool: &ToolStack, object: &ObjectSpec, run: &InHandRun) ->
     for k in 0..n {
         let tcp = &m.tcp_pose[k];
         let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
-        let r = tcp.rotation * tool.gripper_com_in_tcp_m;
-        let a = m.tcp_acceleration[k];
-        let alpha = m.tcp_angular_acceleration[k];
-        let rot = tcp.rotation.to_rotation_matrix().into_inner();
-        let gripper = BodyMotion {
-            com: tcp.translation.vector + r,
-            acceleration: a + alpha.cross(&r) + w.cross(&w.cross(&r)),
-            angular_velocity: w,
-            angular_acceleration: alpha,
-            inertia_world: rot * tool.gripper_inertia_tcp_kg_m2 * rot.transpose(),
-            mass_kg: tool.gripper_mass_kg,
-        };
+        let gripper = tool.gripper_motion(
+            tcp,
+            &w,
+            &m.tcp_acceleration[k],
+            &m.tcp_angular_acceleration[k],
+        );
         // The object's mean acceleration over the step ending at tick k (rapier's update).
         let kk = k.max(1);
         let (s0, s1) = (&run.object[kk - 1], &run.object[kk]);

@@ -6,6 +6,7 @@ pub mod tracking;
 pub mod ur5;
 
 use crate::config::RobotConfig;
+use crate::sensor::ft::BodyMotion;
 use nalgebra::{Isometry3, Matrix3, Translation3, Vector3};
 
 /// Frames and inertia of the tool mounted on the flange: Mini45 sensor, then the 2F-85 gripper.
@@ -42,6 +43,27 @@ impl ToolStack {
                 cfg.gripper_com_in_sensor_m - cfg.tcp_in_sensor_m,
             ),
             gripper_inertia_tcp_kg_m2: Matrix3::from_diagonal(&Vector3::new(ixx, ixx, izz)),
+        }
+    }
+
+    /// The gripper's motion (world frame) when the TCP has pose `tcp`, angular velocity `w`,
+    /// linear acceleration `a` and angular acceleration `alpha`.
+    pub fn gripper_motion(
+        &self,
+        tcp: &Isometry3<f64>,
+        w: &Vector3<f64>,
+        a: &Vector3<f64>,
+        alpha: &Vector3<f64>,
+    ) -> BodyMotion {
+        let r = tcp.rotation * self.gripper_com_in_tcp_m;
+        let rot = tcp.rotation.to_rotation_matrix().into_inner();
+        BodyMotion {
+            com: tcp.translation.vector + r,
+            acceleration: a + alpha.cross(&r) + w.cross(&w.cross(&r)),
+            angular_velocity: *w,
+            angular_acceleration: *alpha,
+            inertia_world: rot * self.gripper_inertia_tcp_kg_m2 * rot.transpose(),
+            mass_kg: self.gripper_mass_kg,
         }
     }
 
