@@ -578,6 +578,18 @@ pub enum ResidualFrame {
     World,
     /// End-effector frame at release / mock frame.
     Gripper,
+    /// The gripper-frame position residual with the rigid carry undone:
+    /// (I + t·[ω_g]×)⁻¹ R₀ᵀ(p − p_ball), ω_g = R₀ᵀω the release angular velocity in the
+    /// gripper. A CoM that leaves the hand rigidly flies p = p_ball + R₀c + t·ω × R₀c, so this
+    /// residual is the constant c at every waypoint: the network no longer has to form the
+    /// product of the F/T-borne offset and the twist-borne ω. Rotation as `Gripper`.
+    Carried,
+}
+
+/// I + t·[w]×: the rigid carry of an offset over t seconds at angular velocity w, to first order
+/// (exact for the CoM's ballistic flight from a rigid release).
+fn carry(w: &Vector3<f64>, t: f64) -> nalgebra::Matrix3<f64> {
+    nalgebra::Matrix3::identity() + (w * t).cross_matrix()
 }
 
 /// Re-express world-frame residual rows `[tw, OUT_DIM]` (at times `t_s`) in `frame`.
@@ -586,9 +598,14 @@ pub fn residual_to_frame(row: &mut [f32], t_s: &[f32], r: &Reference, frame: Res
         return;
     }
     let r0 = r.orientation.inverse();
+    let w_g = r0 * r.angular_velocity;
     for (o, &t) in row.chunks_exact_mut(OUT_DIM).zip(t_s) {
         let qb = r.ballistic(t as f64).1.inverse();
-        let p = r0 * Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+        let mut p = r0 * Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+        if frame == ResidualFrame::Carried {
+            // det(I + [a]×) = 1 + |a|² > 0: always invertible.
+            p = carry(&w_g, t as f64).lu().solve(&p).unwrap_or(p);
+        }
         let q = qb * Vector3::new(o[3] as f64, o[4] as f64, o[5] as f64);
         for (d, v) in o.iter_mut().zip(p.iter().chain(q.iter())) {
             *d = *v as f32;
@@ -638,6 +655,10 @@ pub fn to_trajectory_into(
         let (pos, q) = match frame {
             ResidualFrame::World => (pb + dp, res * qb),
             ResidualFrame::Gripper => (pb + r.orientation * dp, qb * res),
+            ResidualFrame::Carried => {
+                let w_g = r.orientation.inverse() * r.angular_velocity;
+                (pb + r.orientation * (carry(&w_g, t as f64) * dp), qb * res)
+            }
         };
         prev = rotvec_continuous(&q, &prev);
         *w = (pos, prev);

@@ -5,7 +5,8 @@ use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::baseline::truth;
 use tossnet_model::features::{
-    build, targets_to_frame, to_trajectory, to_trajectory_in, InputWindow, ResidualFrame, OUT_DIM,
+    build, residual_to_frame, targets_to_frame, to_trajectory, to_trajectory_in, InputWindow,
+    ResidualFrame, OUT_DIM,
 };
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
@@ -91,6 +92,36 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
             )
         };
         assert!((r(0) + (r(0) - r(1)) * (t1 / (t2 - t1))).norm() < 5e-3);
+        // Carried residuals undo the rigid carry t·ω × c: the CoM flies ballistically from a
+        // rigid release, so the position residual is c itself at every waypoint (up to the
+        // release's departure from a rigid grasp and the twist estimated from the last sample).
+        let mut h = world.to_vec();
+        residual_to_frame(
+            &mut h,
+            &data.traj_t_s,
+            &f.reference[i],
+            ResidualFrame::Carried,
+        );
+        let b = to_trajectory_in(&h, &data.traj_t_s, &f.reference[i], ResidualFrame::Carried);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x.0 - y.0).norm() < 1e-6 && (x.1 - y.1).norm() < 1e-5);
+        }
+        let valid = data.column("traj_valid").row(i);
+        let (mut carried_err, mut gripper_err) = (0.0f64, 0.0f64);
+        for j in (0..f.tw).filter(|&j| valid[j] > 0.5) {
+            let hj = Vector3::new(h[6 * j] as f64, h[6 * j + 1] as f64, h[6 * j + 2] as f64);
+            carried_err = carried_err.max((hj - c).norm());
+            gripper_err = gripper_err.max((v(j) - c).norm());
+        }
+        // (Measured on these 4 tosses: carried 0.4–4.4 mm, gripper 29–64 mm.)
+        assert!(
+            carried_err < 8e-3,
+            "carried residual departs from c by {carried_err}"
+        );
+        assert!(
+            gripper_err > 3.0 * carried_err,
+            "gripper {gripper_err} vs carried {carried_err}"
+        );
     }
     let short = build(&data, InputWindow::new(0.1)).unwrap();
     assert_eq!((short.tx, short.tf, short.tc), (11, 11, 11));
