@@ -10,6 +10,12 @@ and prints the position ADE for three choices of c:
           it on a dataset whose F/T is tool-compensated, i.e. the object's wrench alone, e.g.
           one rewritten by experiments/compensate_dataset.py);
   ctrue - the true c (from object_in_gripper_release and com_in_object_m).
+and two that show what each part of c is worth:
+  nocarry - the true c, but without the carry term w x R0 c in the velocity (what a model that
+            gets c right but not its product with the release w would reach; the "carried"
+            residual frame removes the need for that product);
+  across  - only the part of the true c across the gravity direction at the window's start (the
+            part a static F/T reading shows), the along part at its mean over the tosses.
 The gap between ctrue and the trained models is what proprioception leaves to learn.
 
 Usage: python3 experiments/com_estimate.py DATA_DIR
@@ -29,8 +35,9 @@ def main():
         sys.exit(__doc__)
     ds = sys.argv[1]
     robot = json.load(open(f"{ds}/manifest.json"))["sim_config"]["robot"]
-    res = {"ball": [], "cest": [], "ctrue": []}
+    res = {"ball": [], "cest": [], "ctrue": [], "nocarry": [], "across": []}
     cerr = []
+    rows = []
     for sh in (0, 1):
         z = np.load(f"{ds}/shard_{sh:05d}.npz")
         t_wp = z["traj_t_s"]
@@ -48,14 +55,20 @@ def main():
             p0 = pose[:3] - v * float(z["robot_t_s"][n][-1])
             r0 = quat_to_r(pose[3:7])
             valid, truth = z["traj_valid"][n], z["traj_pos"][n]
-            for key, c in (("ball", np.zeros(3)), ("cest", c_est), ("ctrue", c_true)):
-                rc = r0 @ c
-                pred = p0 + rc + np.outer(t_wp, v + np.cross(w, rc)) + 0.5 * np.outer(t_wp**2, G)
-                res[key].append(np.linalg.norm(pred - truth, axis=1)[valid].mean())
+            up = quat_to_r(z["robot_pose"][n][0, 3:7].astype(float)).T @ np.array([0, 0, 1.0])
+            rows.append((c_true, c_est, up, p0, r0, v, w, t_wp, valid, truth))
+    along_mean = np.mean([r[0] @ r[2] for r in rows])
+    for c_true, c_est, up, p0, r0, v, w, t_wp, valid, truth in rows:
+        c_across = c_true - (c_true @ up - along_mean) * up
+        for key, c, carry in (("ball", np.zeros(3), 1), ("cest", c_est, 1), ("ctrue", c_true, 1),
+                              ("nocarry", c_true, 0), ("across", c_across, 1)):
+            rc = r0 @ c
+            pred = p0 + rc + np.outer(t_wp, v + carry * np.cross(w, rc)) + 0.5 * np.outer(t_wp**2, G)
+            res[key].append(np.linalg.norm(pred - truth, axis=1)[valid].mean())
     print(f"{ds}: CoM-in-gripper least-squares error median/p90 "
           f"{np.median(cerr) * 1e3:.1f}/{np.percentile(cerr, 90) * 1e3:.1f} mm")
     for k, v in res.items():
-        print(f"  c = {k:5s}: position ADE {np.mean(v):.4e} m ({len(v)} tosses)")
+        print(f"  c = {k:7s}: position ADE {np.mean(v):.4e} m ({len(v)} tosses)")
 
 
 if __name__ == "__main__":

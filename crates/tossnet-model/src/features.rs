@@ -573,7 +573,7 @@ pub fn on_base(out: &[f32], base: &Trajectory) -> Trajectory {
 #[serde(rename_all = "lowercase")]
 pub enum ResidualFrame {
     /// Robot frame (that of runs saved before the frame was configurable, hence the serde
-    /// default; new runs default to `Gripper`, `TrainConfig::residual_frame`).
+    /// default; new runs default to `Carried`, `TrainConfig::residual_frame`).
     #[default]
     World,
     /// End-effector frame at release / mock frame.

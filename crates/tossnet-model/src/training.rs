@@ -47,7 +47,7 @@ pub struct TrainConfig {
     #[config(default = "None")]
     pub fold: Option<usize>,
     /// Frame of the target residuals over the ballistic guess (Analy-TossNet: always world).
-    #[config(default = "ResidualFrame::Gripper")]
+    #[config(default = "ResidualFrame::Carried")]
     pub residual_frame: ResidualFrame,
     /// L2 weight decay added to the gradients by Adam (0: none).
     #[config(default = 0.0)]

@@ -74,12 +74,12 @@ fn run_ft(
         .with_encoder_hidden(20)
         .with_embedding(12)
         .with_decoder_hidden(16);
-    // Odd seeds decode gripper-frame residuals, so both conventions are checked.
-    let frame = if seed % 2 == 1 {
-        ResidualFrame::Gripper
-    } else {
-        ResidualFrame::World
-    };
+    // The seed picks the residual frame, so every convention is checked.
+    let frame = [
+        ResidualFrame::World,
+        ResidualFrame::Gripper,
+        ResidualFrame::Carried,
+    ][(seed % 3) as usize];
     let cfg = TrainConfig::new(model)
         .with_window_s(window_s)
         .with_residual_frame(frame)

@@ -79,9 +79,9 @@ fn train_beats_ballistic_and_reloads_identically() {
         "model does not beat the ballistic guess"
     );
 
-    // Residuals in the world frame (the default is the gripper frame): recorded with the run,
+    // Residuals in the world frame (the default is the carried gripper frame): recorded with the run,
     // decoded with it, also learnable.
-    assert_eq!(trained.normalization.residual_frame, ResidualFrame::Gripper);
+    assert_eq!(trained.normalization.residual_frame, ResidualFrame::Carried);
     let grip = tmp("run-world");
     let gcfg = tiny(Variant::TossNet, 40).with_residual_frame(ResidualFrame::World);
     train(&data, &grip, &gcfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
