@@ -2,7 +2,6 @@
 //! beats predicting the mean trajectory (the training mean of the targets at every waypoint),
 //! reloads to the same predictions, and bad runs give one-line errors.
 
-use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
@@ -80,7 +79,7 @@ fn base(kind: BaselineKind, epochs: usize) -> BaselineConfig {
         .with_gp(GpConfig::new().with_subset(200))
 }
 
-fn test_ade(run: &Path, data: &Path) -> (f64, Vec<(Vector3<f64>, Vector3<f64>)>) {
+fn test_ade(run: &Path, data: &Path) -> (f64, tossnet_model::features::Trajectory) {
     let r = Run::load(run).unwrap();
     let s = summarize(&r.evaluate(data, Subset::Test).unwrap());
     let first = r
