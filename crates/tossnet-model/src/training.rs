@@ -28,9 +28,13 @@ pub struct TrainConfig {
     /// Orientation loss weight w_o (Eq. 4).
     #[config(default = 1.0)]
     pub w_o: f64,
-    /// Adam learning rate.
+    /// Adam learning rate (of the first epoch).
     #[config(default = 1e-3)]
     pub learning_rate: f64,
+    /// Learning rate of the last epoch as a fraction of `learning_rate`, reached by a cosine
+    /// decay over `epochs` (1: constant).
+    #[config(default = 1.0)]
+    pub lr_final_fraction: f64,
     /// Mini-batch size.
     #[config(default = 64)]
     pub batch_size: usize,
@@ -59,10 +63,11 @@ pub struct TrainConfig {
 
 /// Fields added to `config.json` after runs were first saved, with the value that reproduces
 /// those older runs (they are filled in when missing).
-const LATER_FIELDS: [(&str, &str); 3] = [
+const LATER_FIELDS: [(&str, &str); 4] = [
     ("residual_frame", "\"world\""),
     ("weight_decay", "0.0"),
     ("ft_compensation", "\"none\""),
+    ("lr_final_fraction", "1.0"),
 ];
 
 impl TrainConfig {
@@ -100,6 +105,7 @@ impl TrainConfig {
             w_p: self.w_p,
             w_o: self.w_o,
             learning_rate: self.learning_rate,
+            lr_final_fraction: self.lr_final_fraction,
             batch_size: self.batch_size,
             epochs: self.epochs,
             patience: self.patience,
@@ -116,8 +122,10 @@ pub struct LoopConfig {
     pub w_p: f64,
     /// Orientation loss weight w_o (Eq. 4).
     pub w_o: f64,
-    /// Adam learning rate.
+    /// Adam learning rate (of the first epoch).
     pub learning_rate: f64,
+    /// Last epoch's learning rate over the first's (cosine decay; 1: constant).
+    pub lr_final_fraction: f64,
     /// Mini-batch size.
     pub batch_size: usize,
     /// Maximum epochs.
@@ -131,6 +139,16 @@ pub struct LoopConfig {
 }
 
 impl LoopConfig {
+    /// The learning rate of `epoch` (1-based): cosine from `learning_rate` at the first epoch
+    /// to `learning_rate · lr_final_fraction` at epoch `epochs`. A function of the epoch alone,
+    /// so a resumed run continues the same schedule.
+    pub fn learning_rate_at(&self, epoch: usize) -> f64 {
+        let span = self.epochs.saturating_sub(1).max(1) as f64;
+        let x = ((epoch.max(1) - 1) as f64 / span).min(1.0);
+        let f = self.lr_final_fraction
+            + (1.0 - self.lr_final_fraction) * 0.5 * (1.0 + (std::f64::consts::PI * x).cos());
+        self.learning_rate * f
+    }
     /// Adam with this configuration's weight decay.
     fn adam(&self) -> AdamConfig {
         let decay = (self.weight_decay > 0.0)
@@ -576,12 +594,13 @@ pub fn fit<M: TrajectoryNet>(
             order.swap(i, rng.below(i + 1));
         }
         let mut sum = 0.0;
+        let lr = cfg.learning_rate_at(epoch);
         for (s, rows) in order.chunks(cfg.batch_size.max(1)).enumerate() {
             let (x, y, m) = batch(train_p, rows, &device);
             let l = loss(model.predict_batch(x), y, m, cfg.w_p, cfg.w_o);
             let lv = l.clone().into_scalar::<f32>() as f64;
             let grads = GradientsParams::from_grads(l.backward(), &model);
-            model = optim.step(cfg.learning_rate, model, grads);
+            model = optim.step(lr, model, grads);
             sum += lv * rows.len() as f64;
             on_step(s + 1, steps, lv);
         }
@@ -654,4 +673,26 @@ pub fn time_steps(
         }
     }
     Ok(times)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cosine_schedule_runs_from_the_rate_to_its_final_fraction() {
+        let mut c = TrainConfig::new(crate::model::TossNetConfig::new(
+            crate::model::Variant::TossNet,
+        ))
+        .with_epochs(11)
+        .with_lr_final_fraction(0.1)
+        .loop_config();
+        let lr: Vec<f64> = (1..=11).map(|e| c.learning_rate_at(e)).collect();
+        assert!((lr[0] - 1e-3).abs() < 1e-15 && (lr[10] - 1e-4).abs() < 1e-15);
+        // Half way, the cosine is at the mean of the two rates.
+        assert!((lr[5] - 0.5 * (1e-3 + 1e-4)).abs() < 1e-15);
+        assert!(lr.windows(2).all(|w| w[1] < w[0]));
+        c.lr_final_fraction = 1.0;
+        assert!((1..=11).all(|e| c.learning_rate_at(e) == 1e-3));
+    }
 }

@@ -144,6 +144,7 @@ impl BaselineConfig {
             w_p: self.w_p,
             w_o: self.w_o,
             learning_rate: self.learning_rate,
+            lr_final_fraction: 1.0,
             batch_size: self.batch_size,
             epochs: self.epochs,
             patience: self.patience,
