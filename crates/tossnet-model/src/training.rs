@@ -32,8 +32,8 @@ pub struct TrainConfig {
     #[config(default = 1e-3)]
     pub learning_rate: f64,
     /// Learning rate of the last epoch as a fraction of `learning_rate`, reached by a cosine
-    /// decay over `epochs` (1: constant).
-    #[config(default = 1.0)]
+    /// decay over `epochs` (1: constant, as in runs saved before this option).
+    #[config(default = 0.05)]
     pub lr_final_fraction: f64,
     /// Mini-batch size.
     #[config(default = 64)]
