@@ -163,7 +163,8 @@ fn configs_saved_before_the_option_read_as_raw_ft() {
     let dir = std::env::temp_dir().join(format!("tossnet-comp-cfg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("config.json");
-    // A config.json as runs wrote it before residual_frame, weight_decay, ft_compensation.
+    // A config.json as runs wrote it before residual_frame, weight_decay, ft_compensation,
+    // lr_final_fraction.
     let old = r#"{"model": {"variant": "tossnet", "encoder_hidden": 128, "embedding": 128,
         "decoder_hidden": 128, "waypoints": 60}, "window_s": 1.0, "w_p": 1.0, "w_o": 1.0,
         "learning_rate": 0.001, "batch_size": 64, "epochs": 30, "patience": 5, "seed": 0,
@@ -173,9 +174,13 @@ fn configs_saved_before_the_option_read_as_raw_ft() {
     assert_eq!(c.ft_compensation, FtCompensation::None);
     assert_eq!(c.residual_frame, ResidualFrame::World);
     assert_eq!(c.weight_decay, 0.0);
-    // New runs compensate by default, and a written config reads back unchanged.
+    assert_eq!(c.lr_final_fraction, 1.0);
+    // New runs compensate, use carried residuals and decay the rate by default, and a written
+    // config reads back unchanged.
     let new = TrainConfig::new(TossNetConfig::new(Variant::TossNet));
     assert_eq!(new.ft_compensation, FtCompensation::Tool);
+    assert_eq!(new.residual_frame, ResidualFrame::Carried);
+    assert_eq!(new.lr_final_fraction, 0.05);
     std::fs::write(&path, serde_json::to_string(&new).unwrap()).unwrap();
     let back = TrainConfig::read(&path).unwrap();
     assert_eq!(format!("{back:?}"), format!("{new:?}"));
