@@ -647,6 +647,8 @@ pub fn to_trajectory_into(
     traj: &mut [(Vector3<f64>, Vector3<f64>)],
 ) {
     let mut prev = r.orientation.scaled_axis();
+    // Release angular velocity in the gripper (used by `Carried`), once per trajectory.
+    let w_g = r.orientation.inverse() * r.angular_velocity;
     for ((o, &t), w) in out.chunks_exact(OUT_DIM).zip(t_s).zip(traj.iter_mut()) {
         let (pb, qb) = r.ballistic(t as f64);
         let dp = Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
@@ -655,10 +657,7 @@ pub fn to_trajectory_into(
         let (pos, q) = match frame {
             ResidualFrame::World => (pb + dp, res * qb),
             ResidualFrame::Gripper => (pb + r.orientation * dp, qb * res),
-            ResidualFrame::Carried => {
-                let w_g = r.orientation.inverse() * r.angular_velocity;
-                (pb + r.orientation * (carry(&w_g, t as f64) * dp), qb * res)
-            }
+            ResidualFrame::Carried => (pb + r.orientation * (carry(&w_g, t as f64) * dp), qb * res),
         };
         prev = rotvec_continuous(&q, &prev);
         *w = (pos, prev);
