@@ -117,6 +117,10 @@ pub struct TossNetConfig {
     /// Waypoints to generate (n).
     #[config(default = 60)]
     pub waypoints: usize,
+    /// Dropout probability on the encoders' final states before the fusion, in training only
+    /// (regularizes the robot-motion encoders, which overfit; 0: off).
+    #[config(default = 0.0)]
+    pub dropout: f64,
 }
 
 /// The network.
@@ -131,6 +135,7 @@ pub struct TossNet {
     pub(crate) head: Linear,
     pub(crate) decoder_hidden: usize,
     pub(crate) waypoints: usize,
+    pub(crate) dropout: f64,
 }
 
 /// Output values per waypoint.
@@ -159,6 +164,7 @@ impl TossNetConfig {
             head: LinearConfig::new(self.decoder_hidden, OUT).init(device),
             decoder_hidden: self.decoder_hidden,
             waypoints: self.waypoints,
+            dropout: self.dropout,
         }
     }
 }
@@ -171,7 +177,8 @@ impl TossNet {
 
     /// Multimodal fusion of the encoders' final hidden states into e `[B, E]`.
     pub fn fuse(&self, finals: Vec<Tensor<2>>) -> Tensor<2> {
-        self.fusion.forward(Tensor::cat(finals, 1)).tanh()
+        let h = training_dropout(Tensor::cat(finals, 1), self.dropout);
+        self.fusion.forward(h).tanh()
     }
 
     /// Autoregressive decoder: n waypoints `[B, n, 6]` (normalized) from e. One fused
@@ -236,6 +243,17 @@ impl TossNet {
     }
 }
 
+/// Inverted dropout with probability `p`, only on an autodiff device (training): evaluation,
+/// `valid()` models and the streaming predictor see `x` unchanged.
+fn training_dropout<const D: usize>(x: Tensor<D>, p: f64) -> Tensor<D> {
+    if p <= 0.0 || !x.device().is_autodiff() {
+        return x;
+    }
+    let keep = 1.0 - p;
+    let mask = x.random_like(burn::tensor::Distribution::Bernoulli(keep));
+    x * mask * (1.0 / keep)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -243,6 +261,25 @@ mod tests {
 
     fn max_abs<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
         (a - b).abs().max().into_scalar::<f32>()
+    }
+
+    #[test]
+    fn dropout_acts_only_in_training_and_keeps_the_mean() {
+        let plain = Device::flex();
+        let x = Tensor::<2>::ones([200, 100], &plain);
+        // Evaluation (plain device): unchanged.
+        assert_eq!(max_abs(training_dropout(x.clone(), 0.3), x.clone()), 0.0);
+        let device = plain.autodiff();
+        device.seed(11);
+        let y = training_dropout(Tensor::<2>::ones([200, 100], &device), 0.3);
+        let v: Vec<f32> = y.into_data().try_to_vec::<f32>().unwrap();
+        let zeros = v.iter().filter(|&&a| a == 0.0).count() as f64 / v.len() as f64;
+        // Kept entries are scaled by 1/(1 − p), so the expectation is unchanged.
+        let kept_ok = v.iter().all(|&a| a == 0.0 || (a - 1.0 / 0.7).abs() < 1e-6);
+        let mean = v.iter().map(|&a| a as f64).sum::<f64>() / v.len() as f64;
+        // 20 000 Bernoulli draws: the zero fraction has a standard deviation of 0.0032.
+        assert!((zeros - 0.3).abs() < 0.015, "zero fraction {zeros}");
+        assert!(kept_ok && (mean - 1.0).abs() < 0.03, "mean {mean}");
     }
 
     #[test]

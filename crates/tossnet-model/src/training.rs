@@ -70,6 +70,19 @@ const LATER_FIELDS: [(&str, &str); 4] = [
     ("lr_final_fraction", "1.0"),
 ];
 
+/// Fields added to the `model` object of `config.json` later, as [`LATER_FIELDS`].
+const LATER_MODEL_FIELDS: [(&str, &str); 1] = [("dropout", "0.0")];
+
+/// Fill the fields in `later` that `obj` lacks with their old-run values.
+fn fill_later(obj: &mut serde_json::Map<String, serde_json::Value>, later: &[(&str, &str)]) {
+    for (k, default) in later {
+        if !obj.contains_key(*k) {
+            let d = serde_json::from_str(default).expect("valid JSON literal");
+            obj.insert(k.to_string(), d);
+        }
+    }
+}
+
 impl TrainConfig {
     /// Read a configuration written by a previous run (`RUN/config.json`) or by hand.
     pub fn read(path: &Path) -> Result<Self, ModelError> {
@@ -77,11 +90,9 @@ impl TrainConfig {
         let text = std::fs::read_to_string(path).map_err(|e| at(&e))?;
         let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| at(&e))?;
         if let Some(obj) = v.as_object_mut() {
-            for (k, default) in LATER_FIELDS {
-                if !obj.contains_key(k) {
-                    let d = serde_json::from_str(default).expect("valid JSON literal");
-                    obj.insert(k.to_string(), d);
-                }
+            fill_later(obj, &LATER_FIELDS);
+            if let Some(model) = obj.get_mut("model").and_then(|m| m.as_object_mut()) {
+                fill_later(model, &LATER_MODEL_FIELDS);
             }
         }
         serde_json::from_value(v).map_err(|e| at(&e))
@@ -111,6 +122,7 @@ impl TrainConfig {
             patience: self.patience,
             seed: self.seed,
             weight_decay: self.weight_decay,
+            stochastic: self.model.dropout > 0.0,
         }
     }
 }
@@ -136,6 +148,8 @@ pub struct LoopConfig {
     pub seed: u64,
     /// L2 weight decay (0: none).
     pub weight_decay: f64,
+    /// Training draws random numbers (dropout): reseed the device every epoch.
+    pub stochastic: bool,
 }
 
 impl LoopConfig {
@@ -427,7 +441,42 @@ pub fn save_weights<M: Module>(model: &M, path: &Path) -> Result<(), ModelError>
     model
         .save_into(&mut store)
         .map_err(|e| msg(format!("{}: cannot save weights: {e}", tmp.display())))?;
+    canonicalize_header(&tmp)?;
     std::fs::rename(&tmp, path).map_err(|e| msg(format!("{}: {e}", path.display())))
+}
+
+/// Rewrite a safetensors header with its JSON keys sorted: burn writes the `__metadata__`
+/// entries from a hash map, in an order that changes from run to run, and the same weights
+/// must give the same bytes.
+fn canonicalize_header(path: &Path) -> Result<(), ModelError> {
+    fn sorted(v: serde_json::Value) -> serde_json::Value {
+        match v {
+            serde_json::Value::Object(m) => {
+                let mut entries: Vec<_> = m.into_iter().collect();
+                entries.sort_by(|a, b| a.0.cmp(&b.0));
+                serde_json::Value::Object(
+                    entries.into_iter().map(|(k, v)| (k, sorted(v))).collect(),
+                )
+            }
+            other => other,
+        }
+    }
+    let at = |e: &dyn std::fmt::Display| msg(format!("{}: header: {e}", path.display()));
+    let mut bytes = std::fs::read(path).map_err(|e| at(&e))?;
+    let n = bytes
+        .get(..8)
+        .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")) as usize)
+        .filter(|&n| bytes.len() >= 8 + n)
+        .ok_or_else(|| at(&"truncated"))?;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).map_err(|e| at(&e))?;
+    let text = serde_json::to_string(&sorted(header)).map_err(|e| at(&e))?;
+    // Same entries, so at most the same length; pad with spaces as the format allows.
+    if text.len() > n {
+        return Err(at(&"sorted header is longer than the original"));
+    }
+    bytes[8..8 + n].fill(b' ');
+    bytes[8..8 + text.len()].copy_from_slice(text.as_bytes());
+    std::fs::write(path, bytes).map_err(|e| at(&e))
 }
 
 /// Load weights into `model`; every tensor must be present and match.
@@ -588,6 +637,13 @@ pub fn fit<M: TrajectoryNet>(
     let steps = n.div_ceil(cfg.batch_size.max(1));
     for epoch in state.epochs_done + 1..=cfg.epochs {
         let t0 = std::time::Instant::now();
+        // Training randomness (dropout) from the epoch alone, so a resumed run draws the same.
+        if cfg.stochastic {
+            // Dropout masks from the epoch alone, so a resumed run draws what an uninterrupted
+            // one would. Only then: burn initializes weights lazily, and reseeding here would
+            // change the initial weights of deterministic runs too.
+            device.seed(Rng::derive(cfg.seed, epoch as u64 | 1 << 32).next_u64());
+        }
         let mut order: Vec<usize> = (0..n).collect();
         let mut rng = Rng::derive(cfg.seed, epoch as u64);
         for i in (1..n).rev() {

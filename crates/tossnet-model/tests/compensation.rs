@@ -164,7 +164,7 @@ fn configs_saved_before_the_option_read_as_raw_ft() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("config.json");
     // A config.json as runs wrote it before residual_frame, weight_decay, ft_compensation,
-    // lr_final_fraction.
+    // lr_final_fraction and model.dropout.
     let old = r#"{"model": {"variant": "tossnet", "encoder_hidden": 128, "embedding": 128,
         "decoder_hidden": 128, "waypoints": 60}, "window_s": 1.0, "w_p": 1.0, "w_o": 1.0,
         "learning_rate": 0.001, "batch_size": 64, "epochs": 30, "patience": 5, "seed": 0,
@@ -175,6 +175,7 @@ fn configs_saved_before_the_option_read_as_raw_ft() {
     assert_eq!(c.residual_frame, ResidualFrame::World);
     assert_eq!(c.weight_decay, 0.0);
     assert_eq!(c.lr_final_fraction, 1.0);
+    assert_eq!(c.model.dropout, 0.0);
     // New runs compensate, use carried residuals and decay the rate by default, and a written
     // config reads back unchanged.
     let new = TrainConfig::new(TossNetConfig::new(Variant::TossNet));

@@ -128,6 +128,35 @@ fn train_beats_ballistic_and_reloads_identically() {
     );
     let _ = std::fs::remove_dir_all(&decayed);
 
+    // Dropout on the encoder finals: the same seed gives the same bytes, the masks change the
+    // weights, and evaluation (no masks) still beats the ballistic guess.
+    let dropped = |name: &str| {
+        let d = tmp(name);
+        let mut c = tiny(Variant::TossNet, 40);
+        c.model.dropout = 0.3;
+        train(&data, &d, &c, &mut |_, _, _| {}, &mut |_| {}).unwrap();
+        d
+    };
+    let (d1, d2) = (dropped("run-drop1"), dropped("run-drop2"));
+    let weights = |d: &PathBuf| std::fs::read(d.join("model.safetensors")).unwrap();
+    // Byte-identical files (the safetensors header is written with sorted keys).
+    assert!(
+        weights(&d1) == weights(&d2),
+        "dropout run is not deterministic"
+    );
+    assert!(weights(&d1) != weights(&run), "dropout changed nothing");
+    let derr = summarize(
+        &TrainedRun::load(&d1)
+            .unwrap()
+            .evaluate(&data, Subset::Test)
+            .unwrap(),
+    );
+    eprintln!("dropout 0.3: test ADE {:.4} m", derr.mean.ade_pos_m);
+    assert!(derr.mean.ade_pos_m < ball.mean.ade_pos_m);
+    for d in [d1, d2] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
     // Save → load gives identical predictions.
     let again = TrainedRun::load(&run).unwrap();
     assert_eq!(

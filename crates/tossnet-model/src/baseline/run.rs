@@ -150,6 +150,7 @@ impl BaselineConfig {
             patience: self.patience,
             seed: self.seed,
             weight_decay: 0.0,
+            stochastic: false,
         }
     }
 
