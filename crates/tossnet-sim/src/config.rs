@@ -182,6 +182,12 @@ pub struct GraspConfig {
     pub verify_max_slip_rad: f64,
     /// Static verification hold time per gravity direction.
     pub verify_hold_s: f64,
+    /// Radius of each pad's contact patch, for the torsional (spin) friction about the closing
+    /// axis, at most 2·(2/3)·μ·F_grip·a for two uniformly pressed disc patches. rapier's point
+    /// contacts have none, so a ball spins freely between the pads. 0: off (datasets made
+    /// before this option read as 0).
+    #[serde(default)]
+    pub pad_patch_radius_m: f64,
 }
 
 impl Default for GraspConfig {
@@ -203,6 +209,7 @@ impl Default for GraspConfig {
             verify_max_slip_m: 0.002,
             verify_max_slip_rad: 0.035,
             verify_hold_s: 0.15,
+            pad_patch_radius_m: 0.003,
         }
     }
 }
@@ -485,5 +492,24 @@ impl SimConfig {
         } else {
             Err(e.join("; "))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn configs_written_before_pad_patches_read_without_torsional_friction() {
+        // A dataset manifest's sim_config from before the option: the field is absent.
+        let mut v = serde_json::to_value(SimConfig::default()).unwrap();
+        v["grasp"].as_object_mut().unwrap().remove("pad_patch_radius_m");
+        let old: SimConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(old.grasp.pad_patch_radius_m, 0.0);
+        // New configs have 3 mm patches, and a written config reads back unchanged.
+        let new = SimConfig::default();
+        assert_eq!(new.grasp.pad_patch_radius_m, 0.003);
+        let text = toml::to_string(&new).unwrap();
+        assert_eq!(toml::from_str::<SimConfig>(&text).unwrap(), new);
     }
 }

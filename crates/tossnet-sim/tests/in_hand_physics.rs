@@ -254,3 +254,100 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
         "torque RMS error {rms_t} N·m vs signal {st} N·m"
     );
 }
+
+/// A solid sphere of radius 35 mm and 1100 kg/m³ (0.198 kg) with Coulomb μ = 0.8 on the pads.
+fn ball() -> ObjectSpec {
+    let toml = r#"
+[[objects]]
+name = "ball"
+set = "seen"
+description = "test ball"
+[[objects.parts]]
+shape = "sphere"
+radius_m = 0.035
+density_kg_m3 = 1100.0
+friction = 0.8
+"#;
+    ObjectLibrary::from_toml_str(toml, "test.toml")
+        .expect("test object")
+        .objects
+        .remove(0)
+}
+
+#[test]
+fn torsional_pad_friction_sticks_below_its_bound_and_slides_at_it() {
+    // The gripper spins up about its own closing axis at α = 100 rad/s² around a ball centred
+    // between the pads. Two point contacts on that axis exert no torque about it, so without
+    // patch friction the ball does not turn. With patches of radius a the pads resist spin with
+    // up to τ_max = 2·(2/3)·μ·F·a: the ball follows the gripper while I·α < τ_max, and slides
+    // otherwise, accelerating at exactly τ_max / I (Coulomb sliding).
+    let obj = ball();
+    let inertia = obj.mass.inertia_com_object_kg_m2[(1, 1)];
+    let (mu, grip, alpha) = (0.8, 20.0, 100.0);
+    let base = approach_down();
+    let axis = base.rotation * Vector3::y();
+    let spin_rate = |a_m: f64| {
+        let mut cfg = SimConfig::default();
+        cfg.grasp.pad_patch_radius_m = a_m;
+        let dt = cfg.grasp.dt_s;
+        let mut motion = hold(base, 201, dt);
+        for k in 0..motion.tcp_pose.len() {
+            let t = k as f64 * dt;
+            let turn = UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(axis),
+                0.5 * alpha * t * t,
+            );
+            motion.tcp_pose[k] = Isometry3::from_parts(base.translation, turn * base.rotation);
+            let w = axis * alpha * t;
+            motion.tcp_twist[k] = Vector6::new(0.0, 0.0, 0.0, w.x, w.y, w.z);
+            motion.tcp_angular_acceleration[k] = axis * alpha;
+        }
+        let grasp = Grasp {
+            object_in_gripper: Isometry3::identity(),
+            width_m: 0.07,
+        };
+        let run = run_in_hand(&cfg, &obj, &grasp, grip, motion);
+        // Least-squares slope of the ball's spin over the last 150 ms.
+        let pts: Vec<(f64, f64)> = (50..run.object.len())
+            .map(|k| {
+                (
+                    k as f64 * dt,
+                    run.object[k].angular_velocity_world.dot(&axis),
+                )
+            })
+            .collect();
+        let n = pts.len() as f64;
+        let (mt, mw) = pts
+            .iter()
+            .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+        let num: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - mw)).sum();
+        let den: f64 = pts.iter().map(|p| (p.0 - mt).powi(2)).sum();
+        let held = (run.object.last().unwrap().com_world - run.object[0].com_world).norm();
+        (num / den, held)
+    };
+    let bound = |a_m: f64| 2.0 * (2.0 / 3.0) * mu * grip * a_m / inertia;
+    let (off, _) = spin_rate(0.0);
+    let (stick, held) = spin_rate(0.003);
+    let sliding_a = 0.0003;
+    let (slide, _) = spin_rate(sliding_a);
+    eprintln!(
+        "spin-up of the ball [rad/s²]: no patch {off:.2}, a = 3 mm {stick:.2} (gripper {alpha}), \
+         a = 0.3 mm {slide:.2} (τ_max/I = {:.2}); CoM moved {held:.1e} m",
+        bound(sliding_a)
+    );
+    assert!(bound(0.003) > alpha && bound(sliding_a) < 0.8 * alpha);
+    assert!(
+        off.abs() < 0.02 * alpha,
+        "point contacts turned the ball at {off}"
+    );
+    assert!(
+        (stick - alpha).abs() < 0.01 * alpha,
+        "sticking ball spun up at {stick}"
+    );
+    assert!(
+        (slide - bound(sliding_a)).abs() < 0.03 * bound(sliding_a),
+        "sliding ball spun up at {slide}, Coulomb bound {}",
+        bound(sliding_a)
+    );
+    assert!(held < 5e-4, "the ball's CoM moved {held} m");
+}

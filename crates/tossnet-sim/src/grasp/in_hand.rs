@@ -50,6 +50,11 @@ pub struct InHandSim {
     /// The gripper's last two positions (for its acceleration by finite differences).
     history: [Vector; 2],
     dt_s: f32,
+    /// Largest torsional friction torque the pads exert about the closing axis [N·m].
+    spin_torque_max_nm: f64,
+    /// Object inertia about its CoM in object axes.
+    inertia_com_object_kg_m2: Matrix3<f64>,
+    released: bool,
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -183,6 +188,18 @@ impl InHandSim {
                 Some(obj),
             );
         }
+        // Two disc patches of radius a, pressed by the grip force F with uniform pressure, each
+        // resist spin with at most (2/3)·μ·F·a; μ = pad (1.0) × the least slippery-part bound.
+        let mu = object
+            .part_shapes()
+            .iter()
+            .map(|p| p.2)
+            .fold(f64::INFINITY, f64::min);
+        let spin_torque_max_nm = if mu.is_finite() {
+            2.0 * (2.0 / 3.0) * mu * grip_force_n * cfg.pad_patch_radius_m
+        } else {
+            0.0
+        };
         Self {
             world,
             gripper,
@@ -193,6 +210,9 @@ impl InHandSim {
             finger_mass_kg: fm,
             history: [to_rapier_pose(gripper_pose_world).translation; 2],
             dt_s: cfg.dt_s as f32,
+            spin_torque_max_nm,
+            inertia_com_object_kg_m2: object.mass.inertia_com_object_kg_m2,
+            released: false,
         }
     }
 
@@ -208,7 +228,33 @@ impl InHandSim {
         let f = &mut self.world.bodies[self.finger];
         f.reset_forces(false);
         f.add_force(-closing * self.grip_force_n + feed_forward, true);
+        if !self.released && self.spin_torque_max_nm > 0.0 {
+            self.torsional_friction(next_gripper_pose_world);
+        }
         self.world.step();
+    }
+
+    /// Torsional friction of the pads' contact patches: a torque impulse about the closing axis
+    /// that makes the object spin with the gripper over the coming step, limited by Coulomb's
+    /// bound (sliding beyond it). rapier's point contacts resist no spin about their normal.
+    fn torsional_friction(&mut self, next_gripper_pose_world: &Isometry3<f64>) {
+        let dt = self.dt_s as f64;
+        let now = from_pose(self.world.bodies[self.gripper].position());
+        let omega_gripper =
+            (next_gripper_pose_world.rotation * now.rotation.inverse()).scaled_axis() / dt;
+        let axis = next_gripper_pose_world.rotation * Vector3::y();
+        let b = &mut self.world.bodies[self.object];
+        let r = from_pose(b.position()).rotation.to_rotation_matrix();
+        let inertia = r.matrix() * self.inertia_com_object_kg_m2 * r.matrix().transpose();
+        let Some(inv) = inertia.try_inverse() else {
+            return;
+        };
+        let spin = (v3(b.angvel()) - omega_gripper).dot(&axis);
+        // Impulse j about the axis changes the spin by (aᵀ I⁻¹ a)·j.
+        let j_stick = -spin / axis.dot(&(inv * axis));
+        let j_max = self.spin_torque_max_nm * dt;
+        let j = (axis * j_stick.clamp(-j_max, j_max)).cast::<f32>();
+        b.apply_torque_impulse(Vector::new(j.x, j.y, j.z), true);
     }
 
     /// Current object state.
@@ -242,6 +288,7 @@ impl InHandSim {
 
     /// Release: remove the finger contacts.
     pub fn release(&mut self) {
+        self.released = true;
         for h in self.pads {
             self.world.colliders[h].set_enabled(false);
         }
