@@ -503,7 +503,10 @@ mod tests {
     fn configs_written_before_pad_patches_read_without_torsional_friction() {
         // A dataset manifest's sim_config from before the option: the field is absent.
         let mut v = serde_json::to_value(SimConfig::default()).unwrap();
-        v["grasp"].as_object_mut().unwrap().remove("pad_patch_radius_m");
+        v["grasp"]
+            .as_object_mut()
+            .unwrap()
+            .remove("pad_patch_radius_m");
         let old: SimConfig = serde_json::from_value(v).unwrap();
         assert_eq!(old.grasp.pad_patch_radius_m, 0.0);
         // New configs have 3 mm patches, and a written config reads back unchanged.

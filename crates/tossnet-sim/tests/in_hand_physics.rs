@@ -13,25 +13,27 @@ use tossnet_sim::sensor::ft::{true_reading, BodyMotion};
 use tossnet_sim::toss::{run_in_hand, true_ft_series};
 use tossnet_sim::SimConfig;
 
-/// A 40 × 60 × 100 mm block of 1000 kg/m³ (0.24 kg) with Coulomb μ = `mu` against the pads.
-fn block(mu: f64) -> ObjectSpec {
+/// A one-part test object: `part` is the part's TOML (shape, sizes, density, friction).
+fn one_part(name: &str, part: &str) -> ObjectSpec {
     let toml = format!(
-        r#"
-[[objects]]
-name = "block"
-set = "seen"
-description = "test block"
-[[objects.parts]]
-shape = "box"
-half_extents_m = [0.02, 0.03, 0.05]
-density_kg_m3 = 1000.0
-friction = {mu}
-"#
+        "[[objects]]\nname = \"{name}\"\nset = \"seen\"\ndescription = \"test {name}\"\n\
+         [[objects.parts]]\n{part}"
     );
     ObjectLibrary::from_toml_str(&toml, "test.toml")
         .expect("test object")
         .objects
         .remove(0)
+}
+
+/// A 40 × 60 × 100 mm block of 1000 kg/m³ (0.24 kg) with Coulomb μ = `mu` against the pads.
+fn block(mu: f64) -> ObjectSpec {
+    one_part(
+        "block",
+        &format!(
+            "shape = \"box\"\nhalf_extents_m = [0.02, 0.03, 0.05]\ndensity_kg_m3 = 1000.0\n\
+             friction = {mu}\n"
+        ),
+    )
 }
 
 /// Grasp across the block's x faces (width 40 mm), centred on its CoM, approach along object z.
@@ -257,21 +259,10 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
 
 /// A solid sphere of radius 35 mm and 1100 kg/m³ (0.198 kg) with Coulomb μ = 0.8 on the pads.
 fn ball() -> ObjectSpec {
-    let toml = r#"
-[[objects]]
-name = "ball"
-set = "seen"
-description = "test ball"
-[[objects.parts]]
-shape = "sphere"
-radius_m = 0.035
-density_kg_m3 = 1100.0
-friction = 0.8
-"#;
-    ObjectLibrary::from_toml_str(toml, "test.toml")
-        .expect("test object")
-        .objects
-        .remove(0)
+    one_part(
+        "ball",
+        "shape = \"sphere\"\nradius_m = 0.035\ndensity_kg_m3 = 1100.0\nfriction = 0.8\n",
+    )
 }
 
 #[test]
