@@ -637,7 +637,6 @@ pub fn fit<M: TrajectoryNet>(
     let steps = n.div_ceil(cfg.batch_size.max(1));
     for epoch in state.epochs_done + 1..=cfg.epochs {
         let t0 = std::time::Instant::now();
-        // Training randomness (dropout) from the epoch alone, so a resumed run draws the same.
         if cfg.stochastic {
             // Dropout masks from the epoch alone, so a resumed run draws what an uninterrupted
             // one would. Only then: burn initializes weights lazily, and reseeding here would

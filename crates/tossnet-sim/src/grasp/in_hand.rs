@@ -54,7 +54,6 @@ pub struct InHandSim {
     spin_torque_max_nm: f64,
     /// Object inertia about its CoM in object axes.
     inertia_com_object_kg_m2: Matrix3<f64>,
-    released: bool,
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -191,9 +190,9 @@ impl InHandSim {
         // Two disc patches of radius a, pressed by the grip force F with uniform pressure, each
         // resist spin with at most (2/3)·μ·F·a; μ = pad (1.0) × the least slippery-part bound.
         let mu = object
-            .part_shapes()
+            .parts
             .iter()
-            .map(|p| p.2)
+            .map(|p| p.friction)
             .fold(f64::INFINITY, f64::min);
         let spin_torque_max_nm = if mu.is_finite() {
             2.0 * (2.0 / 3.0) * mu * grip_force_n * cfg.pad_patch_radius_m
@@ -212,7 +211,6 @@ impl InHandSim {
             dt_s: cfg.dt_s as f32,
             spin_torque_max_nm,
             inertia_com_object_kg_m2: object.mass.inertia_com_object_kg_m2,
-            released: false,
         }
     }
 
@@ -228,7 +226,9 @@ impl InHandSim {
         let f = &mut self.world.bodies[self.finger];
         f.reset_forces(false);
         f.add_force(-closing * self.grip_force_n + feed_forward, true);
-        if !self.released && self.spin_torque_max_nm > 0.0 {
+        // The pads' colliders are disabled at release: no patch friction after it.
+        let held = self.world.colliders[self.pads[0]].is_enabled();
+        if held && self.spin_torque_max_nm > 0.0 {
             self.torsional_friction(next_gripper_pose_world);
         }
         self.world.step();
@@ -288,7 +288,6 @@ impl InHandSim {
 
     /// Release: remove the finger contacts.
     pub fn release(&mut self) {
-        self.released = true;
         for h in self.pads {
             self.world.colliders[h].set_enabled(false);
         }
