@@ -10,9 +10,10 @@
 # K-fold cross-validation (the paper: 5); the default 1 uses the 70/20/10 split.
 # JOBS=N (default 1) trains N runs at a time, each on RAYON_NUM_THREADS=1 unless that is set;
 # on a CPU, one job per core. Within each dataset the longer runs start first (O_s, then M_s,
-# then G_s), so an interrupted script leaves whole tables. Wall time on a 2-core machine with
-# JOBS=2, FOLDS=1, EPOCHS=30: about 2 hours (docs/results/ablations-30-epochs.md); FOLDS=5 five
-# times that. Set TOSSNET=path/to/tossnet to use a prebuilt binary.
+# then G_s), so an interrupted script leaves whole tables. One O_s TossNet epoch takes 51–145 s
+# on one core of the 2-core machines measured (docs/model.md), so with JOBS=2, FOLDS=1 and
+# EPOCHS=30 the whole set takes about 2–5 hours there, FOLDS=5 five times that.
+# Set TOSSNET=path/to/tossnet to use a prebuilt binary.
 set -euo pipefail
 DATA=${1:?DATA_ROOT}
 RUNS=${2:?RUNS}
