@@ -403,8 +403,24 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
     Ok(())
 }
 
+/// Median wall time of the logged epochs [s] (the mean of the middle two for an even count);
+/// `None` before the first epoch.
+fn median_epoch_s(log: &[tossnet_model::training::EpochLog]) -> Option<f64> {
+    let mut s: Vec<f64> = log.iter().map(|l| l.seconds).collect();
+    if s.is_empty() {
+        return None;
+    }
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    Some(if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    })
+}
+
 /// A table of every run directory under `runs`: epochs done, best epoch, whether training
-/// finished, and the summed epoch wall time.
+/// finished, the summed epoch wall time and the median epoch's.
 fn runs_used(runs: &Path) -> Result<String> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(runs)
         .map_err(|e| anyhow::anyhow!("{}: {e}", runs.display()))?
@@ -413,7 +429,7 @@ fn runs_used(runs: &Path) -> Result<String> {
         .collect();
     dirs.sort();
     let mut md = String::from(
-        "\n## Runs\n\n| run | epochs done | best epoch | finished | training time [s] |\n|---|---|---|---|---|\n",
+        "\n## Runs\n\n| run | epochs done | best epoch | finished | training time [s] | median epoch [s] |\n|---|---|---|---|---|---|\n",
     );
     for d in dirs {
         let mut parts = fold_dirs(&d);
@@ -429,10 +445,13 @@ fn runs_used(runs: &Path) -> Result<String> {
                 serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
             // `+ 0.0`: an empty sum is −0.0, printed "-0".
             let secs: f64 = st.log.iter().map(|l| l.seconds).sum::<f64>() + 0.0;
+            let median = median_epoch_s(&st.log)
+                .map(|m| format!("{m:.1}"))
+                .unwrap_or_else(|| "–".into());
             let name = p.strip_prefix(runs).unwrap_or(&p).display().to_string();
             let _ = writeln!(
                 md,
-                "| {name} | {} | {} | {} | {secs:.0} |",
+                "| {name} | {} | {} | {} | {secs:.0} | {median} |",
                 st.epochs_done,
                 st.best_epoch,
                 if st.finished {
@@ -444,4 +463,30 @@ fn runs_used(runs: &Path) -> Result<String> {
         }
     }
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median_epoch_s;
+    use tossnet_model::training::EpochLog;
+
+    fn log(seconds: &[f64]) -> Vec<EpochLog> {
+        seconds
+            .iter()
+            .map(|&s| EpochLog {
+                epoch: 0,
+                train_loss: 0.0,
+                val_loss: 0.0,
+                seconds: s,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn median_epoch_is_the_middle_of_the_sorted_times() {
+        assert_eq!(median_epoch_s(&log(&[])), None);
+        assert_eq!(median_epoch_s(&log(&[30.0, 10.0, 20.0])), Some(20.0));
+        // Even count: the mean of the middle two; a slow first epoch does not move it.
+        assert_eq!(median_epoch_s(&log(&[90.0, 10.0, 14.0, 12.0])), Some(13.0));
+    }
 }

@@ -286,6 +286,13 @@ fn folds_eval_predict_and_report_end_to_end() {
         "missing baselines listed: {out}"
     );
     assert_eq!(std::fs::read_to_string(&md).unwrap(), out);
+    // The runs table gives each fold's training time and median epoch from its state.json.
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("fold-1/state.json")).unwrap())
+            .unwrap();
+    let epoch_s = state["log"][0]["seconds"].as_f64().unwrap();
+    let row = format!("| M_s-tossnet/fold-1 | 1 | 1 | yes | {epoch_s:.0} | {epoch_s:.1} |");
+    assert!(out.contains(&row), "{row} not in {out}");
 
     // Figures: PNG and SVG of Fig. 14 (fold mean ± std) and Fig. 13.
     let figs = root.join("figs");
