@@ -27,7 +27,7 @@ export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}
 fold_args=""
 if [ "$FOLDS" -gt 1 ]; then fold_args="--folds $FOLDS"; fi
 # One line per run: dataset, model, run name, extra arguments.
-jobs() {
+run_list() {  # not `jobs`: that would shadow the shell builtin
   for set in O_s M_s G_s; do
     for model in syn-tossnet tossnet r-tossnet ft-tossnet; do
       echo "$set $model $set-$model"
@@ -50,6 +50,6 @@ export -f train_one
 export TOSSNET DATA RUNS EPOCHS fold_args
 # A failed run is reported and the others go on; the report then lists it as missing.
 status=0
-jobs | xargs -P "$JOBS" -L 1 bash -c 'train_one "$@"' _ || status=$?
+run_list | xargs -P "$JOBS" -L 1 bash -c 'train_one "$@"' _ || status=$?
 "$TOSSNET" report --runs "$RUNS" --data-root "$DATA" --out "$RUNS/report.md"
 exit "$status"
