@@ -36,6 +36,17 @@ pub struct Score {
     pub mean: TossErrors,
     /// Standard deviation.
     pub std: TossErrors,
+    /// Whether training ended (every fold's): otherwise the scores are of the best epoch so far.
+    pub finished: bool,
+}
+
+/// Whether the training in `dir` ended; a run without `state.json` (the Analytical baseline,
+/// which trains nothing) counts as ended.
+fn training_finished(dir: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(dir.join("state.json")) else {
+        return true;
+    };
+    serde_json::from_str::<tossnet_model::training::TrainState>(&text).is_ok_and(|s| s.finished)
 }
 
 /// Score `run` (single or folds) on `subset` of `data`.
@@ -48,6 +59,7 @@ pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
             tosses: s.n,
             mean: s.mean,
             std: s.std,
+            finished: training_finished(run),
         });
     }
     let per = fold_summaries(&folds, data, subset)?;
@@ -57,6 +69,7 @@ pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
         tosses: per[0].n,
         mean: across.mean,
         std: across.std,
+        finished: folds.iter().all(|f| training_finished(f)),
     })
 }
 
@@ -156,6 +169,7 @@ fn physics(data: &Path, subset: Subset) -> Result<(Score, Score)> {
             tosses: s.n,
             mean: s.mean,
             std: s.std,
+            finished: true,
         }
     };
     Ok((
@@ -180,18 +194,30 @@ fn table(title: &str, cols: &[&str], rows: &[(String, Vec<Option<Score>>)], pick
     md += "\n|---|";
     md += &"---|---|".repeat(cols.len());
     md += "\n";
+    let mut unfinished = false;
     for (name, scores) in rows {
         let _ = write!(md, "| {name} |");
         for sc in scores {
             match sc {
                 Some(s) => {
                     let v = pick(s);
-                    let _ = write!(md, " {} | {} |", cell(v[0], v[1]), cell(v[2], v[3]));
+                    // A run still training (or cut off) must not pass for a result.
+                    let mark = if s.finished { "" } else { " *" };
+                    unfinished |= !s.finished;
+                    let _ = write!(
+                        md,
+                        " {}{mark} | {}{mark} |",
+                        cell(v[0], v[1]),
+                        cell(v[2], v[3])
+                    );
                 }
                 None => md += " not run | |",
             }
         }
         md += "\n";
+    }
+    if unfinished {
+        md += "\n\\* training not finished (in progress or interrupted): the best epoch so far.\n";
     }
     md
 }
@@ -467,8 +493,43 @@ fn runs_used(runs: &Path) -> Result<String> {
 
 #[cfg(test)]
 mod tests {
-    use super::median_epoch_s;
+    use super::{ade, median_epoch_s, table, Score};
+    use tossnet_model::metrics::TossErrors;
     use tossnet_model::training::EpochLog;
+
+    fn score(ade_pos_m: f64, finished: bool) -> Option<Score> {
+        Some(Score {
+            folds: 1,
+            tosses: 10,
+            mean: TossErrors {
+                ade_pos_m,
+                ..Default::default()
+            },
+            std: TossErrors::default(),
+            finished,
+        })
+    }
+
+    #[test]
+    fn a_run_still_training_is_marked_in_the_tables() {
+        let rows = vec![
+            ("done".to_string(), vec![score(1e-3, true)]),
+            ("training".to_string(), vec![score(2e-3, false)]),
+        ];
+        let md = table("T", &["M_s"], &rows, ade);
+        assert!(
+            md.contains("| done | 1.00e-3 (0.0e0) | 0.00e0 (0.0e0) |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| training | 2.00e-3 (0.0e0) * | 0.00e0 (0.0e0) * |"),
+            "{md}"
+        );
+        assert!(md.contains("\\* training not finished"), "{md}");
+        // Only finished runs: no marks, no footnote.
+        let md = table("T", &["M_s"], &rows[..1], ade);
+        assert!(!md.contains('*'), "{md}");
+    }
 
     fn log(seconds: &[f64]) -> Vec<EpochLog> {
         seconds
