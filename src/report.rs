@@ -43,10 +43,10 @@ pub struct Score {
 /// Whether the training in `dir` ended; a run without `state.json` (the Analytical baseline,
 /// which trains nothing) counts as ended.
 fn training_finished(dir: &Path) -> bool {
-    let Ok(text) = std::fs::read_to_string(dir.join("state.json")) else {
-        return true;
-    };
-    serde_json::from_str::<tossnet_model::training::TrainState>(&text).is_ok_and(|s| s.finished)
+    let state = dir.join("state.json");
+    !state.exists()
+        || tossnet_model::training::read_json::<tossnet_model::training::TrainState>(&state)
+            .is_ok_and(|s| s.finished)
 }
 
 /// Score `run` (single or folds) on `subset` of `data`.
