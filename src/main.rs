@@ -71,6 +71,20 @@ enum Cmd {
         /// Tosses per shard file.
         #[arg(long, default_value_t = 500)]
         shard_size: usize,
+        /// Only shards A..B (A included, B not), for one task of a job array; the files are
+        /// the same bytes as in a full run. Join the parts with `tossnet merge`.
+        #[arg(long, value_parser = parse_shard_range)]
+        shards: Option<std::ops::Range<usize>>,
+    },
+    /// Join the parts of a dataset made with `simulate --shards` into one dataset: checks that
+    /// they share one manifest and that every shard is there, complete and identical.
+    Merge {
+        /// Output directory (may be one of the parts).
+        #[arg(long)]
+        out: PathBuf,
+        /// The parts' directories.
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
     },
     /// Print counts, slip and flight statistics of a dataset.
     Summary {
@@ -294,11 +308,24 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     Ok(b.build()?)
 }
 
+/// "A..B" → A..B.
+fn parse_shard_range(s: &str) -> Result<std::ops::Range<usize>, String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("'{s}': expected A..B, e.g. 0..4"))?;
+    let num = |x: &str| {
+        x.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("'{s}': '{x}' is not a shard index"))
+    };
+    Ok(num(a)?..num(b)?)
+}
+
 fn run_generate(opts: &GenerateOptions, threads: Option<usize>, quiet: bool) -> Result<f64> {
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new(opts.n as u64)
+        ProgressBar::new(opts.tosses_to_make() as u64)
     };
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} tosses {per_sec} eta {eta}")?
@@ -364,6 +391,7 @@ fn run(cli: Cli) -> Result<()> {
                 shard_size: 100,
                 sim: SimConfig::default(),
                 library: library(&cli.objects)?,
+                shards: None,
             };
             println!(
                 "tossnet demo: simulating {n} {} tosses into {}",
@@ -387,6 +415,7 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             config,
             shard_size,
+            shards,
         } => {
             let preset = Preset::parse(&preset).map_err(anyhow::Error::msg)?;
             let opts = GenerateOptions {
@@ -397,13 +426,25 @@ fn run(cli: Cli) -> Result<()> {
                 shard_size,
                 sim: sim_config(&config)?,
                 library: library(&cli.objects)?,
+                shards,
             };
             let secs = run_generate(&opts, threads, false)?;
             println!(
                 "{}: {} tosses in {secs:.1} s ({:.1} tosses/s) → {}",
                 preset.name(),
-                opts.n,
-                opts.n as f64 / secs,
+                opts.tosses_to_make(),
+                opts.tosses_to_make() as f64 / secs,
+                out.display()
+            );
+        }
+        Cmd::Merge { out, parts } => {
+            let m = tossnet_data::merge(&parts, &out)?;
+            println!(
+                "{}: {} tosses in {} shards from {} parts → {}",
+                m.preset.name(),
+                m.n_tosses,
+                m.shards.len(),
+                parts.len(),
                 out.display()
             );
         }
@@ -558,6 +599,7 @@ fn bench_sim(
             shard_size: 500,
             sim: sim.clone(),
             library: lib.clone(),
+            shards: None,
         };
         let t0 = Instant::now();
         pool.install(|| generate(&opts, &|| {}))?;

@@ -100,6 +100,21 @@ pub struct GenerateOptions {
     pub sim: SimConfig,
     /// Object library.
     pub library: ObjectLibrary,
+    /// Only these shards (indices into the manifest's shard list), for one task of a job
+    /// array; None: all. The files are the same bytes as in a full run; [`merge`] joins parts.
+    pub shards: Option<std::ops::Range<usize>>,
+}
+
+impl GenerateOptions {
+    /// Tosses this run makes: all, or those of [`Self::shards`].
+    pub fn tosses_to_make(&self) -> usize {
+        let size = self.shard_size.max(1);
+        let all = 0..self.n.div_ceil(size);
+        let r = self.shards.clone().unwrap_or(all.clone());
+        (r.start.min(all.end)..r.end.min(all.end))
+            .map(|s| size.min(self.n - s * size))
+            .sum()
+    }
 }
 
 /// Errors of dataset generation and loading; each names the file or field.
@@ -246,6 +261,14 @@ pub fn generate(
         0.5 * (r.lo + r.hi)
     });
     let n_shards = opts.n.div_ceil(opts.shard_size);
+    if let Some(r) = &opts.shards {
+        if r.start >= r.end || r.end > n_shards {
+            return Err(DataError::Invalid(format!(
+                "--shards: {}..{} is not a non-empty range within the dataset's {n_shards} shards (0..{n_shards})",
+                r.start, r.end
+            )));
+        }
+    }
     let shards: Vec<ShardInfo> = (0..n_shards)
         .map(|s| ShardInfo {
             file: format!("shard_{s:05}.npz"),
@@ -257,9 +280,13 @@ pub fn generate(
         .iter()
         .map(|(n, s, d, doc)| (n.to_string(), serde_json::json!([s, d, doc])))
         .collect();
-    let mut manifest = Manifest {
+    let manifest = Manifest {
         schema_version: SCHEMA_VERSION,
-        generator: format!("tossnet-data {}", env!("CARGO_PKG_VERSION")),
+        generator: format!(
+            "tossnet-data {}, physics revision {}",
+            env!("CARGO_PKG_VERSION"),
+            tossnet_sim::PHYSICS_REVISION
+        ),
         preset: opts.preset,
         seed: opts.seed,
         n_tosses: opts.n,
@@ -276,12 +303,7 @@ pub fn generate(
     if manifest_path.exists() {
         // Resume only a run with identical parameters; anything else would mix datasets.
         let old = Manifest::load(&opts.out)?;
-        let same = |m: &Manifest| {
-            let mut m = m.clone();
-            m.status = String::new();
-            serde_json::to_string(&m).unwrap_or_default()
-        };
-        if same(&old) != same(&manifest) {
+        if !same_dataset(&old, &manifest) {
             return Err(DataError::Invalid(format!(
                 "{}: holds a dataset made with other parameters; choose a new --out",
                 manifest_path.display()
@@ -292,7 +314,8 @@ pub fn generate(
         serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
     write_atomic(&manifest_path, &json)?;
 
-    for shard in &shards {
+    let wanted = opts.shards.clone().unwrap_or(0..n_shards);
+    for shard in &shards[wanted.clone()] {
         let path = opts.out.join(&shard.file);
         if shard_complete(&path, shard.count) {
             for _ in 0..shard.count {
@@ -345,12 +368,98 @@ pub fn generate(
         let w = shard_arrays(&records?)?;
         w.write_atomic(&path)?;
     }
-    write_splits(&opts.out, opts.n, opts.seed)?;
+    if wanted != (0..n_shards) {
+        // A part of a job array: the manifest stays "incomplete" until `merge`.
+        return Ok(manifest);
+    }
+    finish(&opts.out, manifest)
+}
+
+/// Splits and the manifest marked complete: the last step of a generation or a merge.
+fn finish(out: &Path, mut manifest: Manifest) -> Result<Manifest, DataError> {
+    write_splits(out, manifest.n_tosses, manifest.seed)?;
     manifest.status = "complete".into();
     let json =
         serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
-    write_atomic(&manifest_path, &json)?;
+    write_atomic(&out.join("manifest.json"), &json)?;
     Ok(manifest)
+}
+
+/// Whether two manifests describe the same dataset (every field but the status).
+fn same_dataset(a: &Manifest, b: &Manifest) -> bool {
+    let key = |m: &Manifest| {
+        let mut m = m.clone();
+        m.status = String::new();
+        serde_json::to_string(&m).unwrap_or_default()
+    };
+    key(a) == key(b)
+}
+
+/// Join the parts of a dataset generated with [`GenerateOptions::shards`] (one directory per
+/// job-array task, or one shared directory) into `out`: every part must hold the same
+/// manifest, every shard must be complete in at least one part, and a shard found in several
+/// parts must be the same bytes in each. Shards are copied into `out` (which may be one of
+/// the parts); the splits and the complete manifest are written last.
+pub fn merge(parts: &[PathBuf], out: &Path) -> Result<Manifest, DataError> {
+    let Some(first) = parts.first() else {
+        return Err(DataError::Invalid(
+            "merge: no part directories given".into(),
+        ));
+    };
+    let manifest = Manifest::load(first)?;
+    for p in &parts[1..] {
+        if !same_dataset(&Manifest::load(p)?, &manifest) {
+            return Err(DataError::Invalid(format!(
+                "{}: a part of another dataset than {} (the manifests differ)",
+                p.join("manifest.json").display(),
+                first.join("manifest.json").display()
+            )));
+        }
+    }
+    if out.join("manifest.json").exists() && !same_dataset(&Manifest::load(out)?, &manifest) {
+        return Err(DataError::Invalid(format!(
+            "{}: holds another dataset; choose a new output directory",
+            out.join("manifest.json").display()
+        )));
+    }
+    // Check everything before writing anything.
+    let mut sources = Vec::with_capacity(manifest.shards.len());
+    for shard in &manifest.shards {
+        let holders: Vec<PathBuf> = parts
+            .iter()
+            .map(|p| p.join(&shard.file))
+            .filter(|f| shard_complete(f, shard.count))
+            .collect();
+        let Some(src) = holders.first() else {
+            return Err(DataError::Invalid(format!(
+                "{}: complete in none of the parts",
+                shard.file
+            )));
+        };
+        let bytes = std::fs::read(src).map_err(io(src))?;
+        for other in &holders[1..] {
+            if std::fs::read(other).map_err(io(other))? != bytes {
+                return Err(DataError::Invalid(format!(
+                    "{}: differs from {} (parts of one dataset are the same bytes)",
+                    other.display(),
+                    src.display()
+                )));
+            }
+        }
+        sources.push(src.clone());
+    }
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let json =
+        serde_json::to_vec_pretty(&manifest).map_err(|e| DataError::Invalid(e.to_string()))?;
+    write_atomic(&out.join("manifest.json"), &json)?;
+    for (shard, src) in manifest.shards.iter().zip(&sources) {
+        let dst = out.join(&shard.file);
+        let bytes = std::fs::read(src).map_err(io(src))?;
+        if !dst.exists() || std::fs::read(&dst).map_err(io(&dst))? != bytes {
+            write_atomic(&dst, &bytes)?;
+        }
+    }
+    finish(out, manifest)
 }
 
 /// A shard file that reads back with the expected number of tosses.

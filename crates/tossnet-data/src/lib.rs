@@ -8,4 +8,4 @@ pub mod shard;
 pub mod splits;
 pub mod summary;
 
-pub use dataset::{generate, DataError, GenerateOptions, Manifest, Preset};
+pub use dataset::{generate, merge, DataError, GenerateOptions, Manifest, Preset};

@@ -2,6 +2,7 @@
 
 use crate::dataset::{DataError, Manifest};
 use crate::npz::{read_npz, NpyArray};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::path::Path;
@@ -27,6 +28,25 @@ pub struct Summary {
     pub attempts: Vec<f64>,
     /// Tosses that landed within the horizon.
     pub landed: usize,
+    /// Per toss: its object's name.
+    pub toss_object: Vec<String>,
+    /// Per toss: largest F/T force jump [N] and torque jump [N·m] between consecutive samples
+    /// of the recorded window (all before release).
+    pub ft_jumps: Vec<(f64, f64)>,
+    /// Release CoM velocity minus the rigid carry (TCP twist carried to the CoM) [m/s].
+    pub release_dv_m_s: Vec<f64>,
+    /// Release angular velocity minus the TCP's [rad/s].
+    pub release_dw_rad_s: Vec<f64>,
+}
+
+use tossnet_sim::grasp::quality::{largest_ft_jumps, release_defect, CHATTER_FORCE_JUMP_N};
+
+/// Seven floats (x, y, z, qw, qx, qy, qz) as a pose.
+fn pose7(p: &[f64]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::new_normalize(Quaternion::new(p[3], p[4], p[5], p[6])),
+    )
 }
 
 fn get<'a>(
@@ -80,7 +100,12 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
                 shard.count
             )));
         }
-        for &id in ids {
+        let wrench = get(&a, &path, "ft_wrench")?;
+        let wrench = wrench.as_f32().ok_or_else(|| {
+            DataError::Invalid(format!("{}: ft_wrench must be float32", path.display()))
+        })?;
+        let per_toss = wrench.len() / ids.len().max(1);
+        for (k, &id) in ids.iter().enumerate() {
             let name = names.get(id as usize).ok_or_else(|| {
                 DataError::Invalid(format!(
                     "{}: object_id {id} not in the manifest",
@@ -88,6 +113,33 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
                 ))
             })?;
             *s.per_object.entry(name.clone()).or_default() += 1;
+            let window = wrench[k * per_toss..(k + 1) * per_toss].chunks_exact(6);
+            let (df, dt) = largest_ft_jumps(window.map(|w| std::array::from_fn(|i| w[i] as f64)));
+            s.ft_jumps.push((df, dt));
+            s.toss_object.push(name.clone());
+        }
+        let col =
+            |name: &str| -> Result<&[f64], DataError> { f64s(get(&a, &path, name)?, &path, name) };
+        let (pose, twist, com) = (
+            col("release_tcp_pose")?,
+            col("release_tcp_twist")?,
+            col("release_com_world")?,
+        );
+        let (vel, omega) = (
+            col("release_com_velocity_world")?,
+            col("release_angular_velocity_world")?,
+        );
+        for k in 0..ids.len() {
+            let v3 = |a: &[f64]| Vector3::new(a[3 * k], a[3 * k + 1], a[3 * k + 2]);
+            let (dv, dw) = release_defect(
+                &pose7(&pose[7 * k..7 * k + 7]),
+                &Vector6::from_column_slice(&twist[6 * k..6 * k + 6]),
+                &v3(com),
+                &v3(vel),
+                &v3(omega),
+            );
+            s.release_dv_m_s.push(dv);
+            s.release_dw_rad_s.push(dw);
         }
         s.slip_translation_m.extend_from_slice(f64s(
             get(&a, &path, "slip_translation_m")?,
@@ -120,7 +172,7 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
     Ok(s)
 }
 
-/// Mean, median, minimum and maximum of a sample.
+/// Mean, median, 90th percentile and maximum of a sample (NaN when empty).
 pub fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
     if v.is_empty() {
         return (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
@@ -128,7 +180,8 @@ pub fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     let mean = s.iter().sum::<f64>() / s.len() as f64;
-    (mean, s[s.len() / 2], s[0], s[s.len() - 1])
+    let p90 = s[((s.len() - 1) as f64 * 0.9).round() as usize];
+    (mean, s[s.len() / 2], p90, s[s.len() - 1])
 }
 
 impl Summary {
@@ -142,17 +195,42 @@ impl Summary {
             self.tosses,
             self.per_object.len()
         );
+        let _ = writeln!(
+            o,
+            "  {:<32} {:>6} {:>9} {:>13} {:>11} {:>10}",
+            "object", "tosses", "chatter %", "|Δv| mm/s", "|Δω| rad/s", "slip mm"
+        );
         for (name, c) in &self.per_object {
-            let _ = writeln!(o, "  {name:<32} {c:>6}");
-        }
-        let row = |o: &mut String, label: &str, v: &[f64], scale: f64, unit: &str| {
-            let (mean, med, min, max) = stats(v);
+            let of = |v: &[f64]| -> Vec<f64> {
+                v.iter()
+                    .zip(&self.toss_object)
+                    .filter(|(_, n)| *n == name)
+                    .map(|(x, _)| *x)
+                    .collect()
+            };
+            let jumps: Vec<f64> = self.ft_jumps.iter().map(|j| j.0).collect();
+            let chatter = of(&jumps)
+                .iter()
+                .filter(|j| **j > CHATTER_FORCE_JUMP_N)
+                .count();
             let _ = writeln!(
                 o,
-                "  {label:<26} mean {:>8.3}  median {:>8.3}  min {:>8.3}  max {:>8.3}  {unit}",
+                "  {name:<32} {c:>6} {:>9.1} {:>13.3} {:>11.4} {:>10.3}",
+                100.0 * chatter as f64 / (*c).max(1) as f64,
+                1e3 * stats(&of(&self.release_dv_m_s)).1,
+                stats(&of(&self.release_dw_rad_s)).1,
+                1e3 * stats(&of(&self.slip_translation_m)).1,
+            );
+        }
+        let _ = writeln!(o, "  (medians; chatter: a force jump > {CHATTER_FORCE_JUMP_N} N between consecutive F/T samples)");
+        let row = |o: &mut String, label: &str, v: &[f64], scale: f64, unit: &str| {
+            let (mean, med, p90, max) = stats(v);
+            let _ = writeln!(
+                o,
+                "  {label:<26} mean {:>8.3}  median {:>8.3}  p90 {:>8.3}  max {:>8.3}  {unit}",
                 mean * scale,
                 med * scale,
-                min * scale,
+                p90 * scale,
                 max * scale
             );
         };
@@ -175,6 +253,24 @@ impl Summary {
             "  tosses slipping > 1 mm: {slipped} ({:.1} %)",
             100.0 * slipped as f64 / self.tosses.max(1) as f64
         );
+        let chatter = self
+            .ft_jumps
+            .iter()
+            .filter(|j| j.0 > CHATTER_FORCE_JUMP_N)
+            .count();
+        let _ = writeln!(
+            o,
+            "F/T chatter (force jump > {CHATTER_FORCE_JUMP_N} N between consecutive samples): {} ({:.1} %)",
+            chatter,
+            100.0 * chatter as f64 / self.tosses.max(1) as f64
+        );
+        let jumps_n: Vec<f64> = self.ft_jumps.iter().map(|j| j.0).collect();
+        let jumps_nm: Vec<f64> = self.ft_jumps.iter().map(|j| j.1).collect();
+        row(&mut o, "largest force jump", &jumps_n, 1.0, "N");
+        row(&mut o, "largest torque jump", &jumps_nm, 1.0, "N·m");
+        let _ = writeln!(o, "release state minus the rigid carry of the TCP twist:");
+        row(&mut o, "|Δv| of the CoM", &self.release_dv_m_s, 1e3, "mm/s");
+        row(&mut o, "|Δω|", &self.release_dw_rad_s, 1.0, "rad/s");
         let _ = writeln!(o, "flight:");
         row(&mut o, "recorded length", &self.flight_s, 1.0, "s");
         row(

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use tossnet_data::npz::read_npz;
 use tossnet_data::shard::SCHEMA;
-use tossnet_data::{generate, GenerateOptions, Manifest, Preset};
+use tossnet_data::{generate, merge, GenerateOptions, Manifest, Preset};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
@@ -25,6 +25,7 @@ fn opts(out: &Path, preset: Preset, n: usize) -> GenerateOptions {
         shard_size: 4,
         sim,
         library: ObjectLibrary::builtin(),
+        shards: None,
     }
 }
 
@@ -50,6 +51,69 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
         .collect();
     v.sort();
     v
+}
+
+#[test]
+fn shard_ranges_of_a_job_array_merge_into_the_full_runs_bytes() {
+    // Three shards (4 + 4 + 1 tosses) made whole, and as two job-array tasks in two directories.
+    let (full, p0, p1, merged) = (
+        tmp("jobs-full"),
+        tmp("jobs-p0"),
+        tmp("jobs-p1"),
+        tmp("jobs-m"),
+    );
+    let o = opts(&full, Preset::Os, 9);
+    run(&o, 2);
+    let part = |out: &Path, r: std::ops::Range<usize>| GenerateOptions {
+        out: out.to_path_buf(),
+        shards: Some(r),
+        ..o.clone()
+    };
+    let m = run(&part(&p0, 0..1), 1);
+    assert_eq!(m.status, "incomplete", "a part is not a dataset");
+    assert_eq!(part(&p0, 0..1).tosses_to_make(), 4);
+    assert!(!p0.join("splits.npz").exists() && !p0.join("shard_00001.npz").exists());
+    // A part alone cannot be merged: shards 1 and 2 are missing.
+    let err = merge(std::slice::from_ref(&p0), &merged)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("shard_00001.npz") && err.contains("none of the parts"),
+        "{err}"
+    );
+    assert!(
+        !merged.exists(),
+        "a failed merge wrote {}",
+        merged.display()
+    );
+    run(&part(&p1, 1..3), 2);
+    let m = merge(&[p0.clone(), p1.clone()], &merged).unwrap();
+    assert_eq!(m.status, "complete");
+    assert_eq!(
+        files(&full),
+        files(&merged),
+        "merged parts differ from the full run"
+    );
+    // Out of range, and a part of another dataset, are refused.
+    let err = generate(&part(&tmp("jobs-bad"), 2..4), &|| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("--shards") && err.contains("0..3"), "{err}");
+    let other = tmp("jobs-other");
+    run(
+        &GenerateOptions {
+            seed: 7,
+            ..part(&other, 1..3)
+        },
+        1,
+    );
+    let err = merge(&[p0.clone(), other.clone()], &tmp("jobs-m2"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("another dataset"), "{err}");
+    for d in [full, p0, p1, merged, other] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]

@@ -22,6 +22,7 @@ fn analytical_flight_reproduces_the_simulator_and_errs_by_the_slip() {
         shard_size: 8,
         sim,
         library: tossnet_sim::object::ObjectLibrary::builtin(),
+        shards: None,
     };
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
@@ -77,6 +78,7 @@ fn release_grasp_errors(dt_s: f64, seed: u64) -> Vec<[f64; 4]> {
         shard_size: 16,
         sim,
         library: tossnet_sim::object::ObjectLibrary::builtin(),
+        shards: None,
     };
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
@@ -108,9 +110,9 @@ fn with_the_grasp_at_release_the_analytical_state_is_the_simulated_one() {
     // nominal pose. Given the pose the object really had in the gripper at release, its release
     // pose must be the recorded one (a check of the TCP ∘ grasp ∘ CoM composition), and its
     // rigid-body velocity v_tcp + ω_tcp × r must differ from the simulated one only by what the
-    // in-hand simulation adds: slip and the kinematic gripper's half-step velocity lag (rapier
-    // moves it by finite differences, so the carried object leaves with v(t − dt/2) ≈ v − a·dt/2).
-    // The lag is discretization, so the velocity defect must shrink with the in-hand step.
+    // in-hand simulation adds: slip. The kinematic gripper's half-step lag (rapier moves it by
+    // finite differences, v(t − dt/2) ≈ v − a·dt/2, a median 4.2 mm/s at 1 ms) is corrected by
+    // the exact carry, so the defect is well below it and no longer shrinks with the step.
     let coarse = release_grasp_errors(1e-3, 5);
     let fine = release_grasp_errors(2.5e-4, 5);
     for e in coarse.iter().chain(&fine) {
@@ -126,6 +128,8 @@ fn with_the_grasp_at_release_the_analytical_state_is_the_simulated_one() {
         median(coarse.iter().map(|e| e[3]).collect()),
         median(fine.iter().map(|e| e[3]).collect())
     );
-    assert!(dv_coarse < 1e-2, "{dv_coarse}");
-    assert!(dv_fine < 0.5 * dv_coarse, "{dv_fine} vs {dv_coarse}");
+    assert!(
+        dv_coarse < 1e-3 && dv_fine < 1e-3,
+        "{dv_coarse} / {dv_fine}"
+    );
 }

@@ -103,6 +103,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
             shard_size: 80,
             sim,
             library: ObjectLibrary::builtin(),
+            shards: None,
         },
         &|| {},
     )

@@ -85,6 +85,7 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
         shard_size: 6,
         sim,
         library: tossnet_sim::object::ObjectLibrary::builtin(),
+        shards: None,
     };
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();

@@ -25,6 +25,7 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
         shard_size: 4,
         sim,
         library: ObjectLibrary::builtin(),
+        shards: None,
     };
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();

@@ -51,6 +51,7 @@ fn dataset(name: &str) -> TossData {
         shard_size: 6,
         sim,
         library: tossnet_sim::object::ObjectLibrary::builtin(),
+        shards: None,
     };
     generate(&o, &|| {}).unwrap();
     let d = TossData::load(&dir, Subset::All).unwrap();

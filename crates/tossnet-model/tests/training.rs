@@ -47,6 +47,7 @@ fn train_beats_ballistic_and_reloads_identically() {
         shard_size: 80,
         sim,
         library: ObjectLibrary::builtin(),
+        shards: None,
     };
     generate(&o, &|| {}).unwrap();
     let run = tmp("run");

@@ -151,10 +151,15 @@ impl Default for TossConfig {
 pub struct GraspConfig {
     /// Physics step of the contact phase.
     pub dt_s: f64,
-    /// Solver iterations per step.
+    /// Solver sub-steps per step (rapier's `num_solver_iterations`). The in-hand velocity error
+    /// of a rigidly held object is first order in the sub-step: 24 per 1 ms step is the cheapest
+    /// setting with a median release error of cubes and balls near 0.2 mm/s and 5 mrad/s
+    /// (docs/simulator.md §3). Datasets before 2026-12-16: 4.
     pub solver_iterations: usize,
-    /// Natural frequency of rapier's soft contacts (stiffness ∝ effective mass · ω²); high
-    /// values make contacts near-rigid (the 30 Hz default lets a light finger sink in).
+    /// Natural frequency of rapier's soft contacts (stiffness ∝ effective mass · ω²). The 30 Hz
+    /// default lets a light finger sink in; 10 kHz (datasets before 2026-12-16) made the held
+    /// object rattle at the 1 ms step; 2 kHz holds every object without that chatter, 1 kHz lets
+    /// some slip out.
     pub contact_frequency_hz: f64,
     /// Grip force pushing the moving finger.
     pub grip_force_n: Range,
@@ -170,7 +175,10 @@ pub struct GraspConfig {
     pub palm_offset_m: f64,
     /// Gripper stroke (2F-85: 85 mm).
     pub stroke_m: f64,
-    /// Mass of the motor-driven finger (small so its inertia barely changes the grip force).
+    /// Mass of the motor-driven finger (a 2F-85 finger linkage with its pad, ≈ 0.1 kg). The
+    /// feed-forward cancels its inertia, so the grip force does not depend on it; a light finger
+    /// (20 g, datasets before 2026-12-16) made a soft, poorly conditioned contact that let the
+    /// held object rattle at high grip forces.
     pub finger_mass_kg: f64,
     /// Number of verified grasps sampled per object.
     pub grasps_per_object: usize,
@@ -188,14 +196,20 @@ pub struct GraspConfig {
     /// before this option read as 0).
     #[serde(default)]
     pub pad_patch_radius_m: f64,
+    /// Radius of the pads' rounded edges (the faces stay in place). With sharp cuboid pads the
+    /// contact manifold against curved and compound parts came back empty for single steps (an
+    /// impulse of 30–100 N when the object fell into the far pad and was struck back). 0: sharp
+    /// (datasets made before this option read as 0).
+    #[serde(default)]
+    pub pad_edge_radius_m: f64,
 }
 
 impl Default for GraspConfig {
     fn default() -> Self {
         Self {
             dt_s: 0.001,
-            solver_iterations: 4,
-            contact_frequency_hz: 10000.0,
+            solver_iterations: 24,
+            contact_frequency_hz: 2000.0,
             grip_force_n: Range::new(25.0, 80.0),
             settle_s: 0.05,
             pad_width_m: 0.022,
@@ -203,13 +217,14 @@ impl Default for GraspConfig {
             pad_thickness_m: 0.008,
             palm_offset_m: 0.05,
             stroke_m: 0.085,
-            finger_mass_kg: 0.02,
+            finger_mass_kg: 0.1,
             grasps_per_object: 16,
             min_grasps_per_object: 4,
             verify_max_slip_m: 0.002,
             verify_max_slip_rad: 0.035,
             verify_hold_s: 0.15,
             pad_patch_radius_m: 0.003,
+            pad_edge_radius_m: 0.001,
         }
     }
 }
@@ -434,6 +449,14 @@ impl SimConfig {
             pos(v, n, &mut e);
         }
         nonneg(g.settle_s, "grasp.settle_s", &mut e);
+        nonneg(g.pad_edge_radius_m, "grasp.pad_edge_radius_m", &mut e);
+        let half_min = 0.5 * g.pad_width_m.min(g.pad_length_m).min(g.pad_thickness_m);
+        if g.pad_edge_radius_m > half_min {
+            e.push(format!(
+                "grasp.pad_edge_radius_m: {} m is more than half the pad's smallest size ({half_min} m)",
+                g.pad_edge_radius_m
+            ));
+        }
         if g.grasps_per_object == 0 || g.min_grasps_per_object == 0 {
             e.push("grasp.grasps_per_object, grasp.min_grasps_per_object: must be >= 1".into());
         }
@@ -514,5 +537,17 @@ mod tests {
         assert_eq!(new.grasp.pad_patch_radius_m, 0.003);
         let text = toml::to_string(&new).unwrap();
         assert_eq!(toml::from_str::<SimConfig>(&text).unwrap(), new);
+    }
+
+    #[test]
+    fn configs_written_before_rounded_pads_read_with_sharp_pads() {
+        let mut v = serde_json::to_value(SimConfig::default()).unwrap();
+        v["grasp"]
+            .as_object_mut()
+            .unwrap()
+            .remove("pad_edge_radius_m");
+        let old: SimConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(old.grasp.pad_edge_radius_m, 0.0);
+        assert_eq!(SimConfig::default().grasp.pad_edge_radius_m, 0.001);
     }
 }

@@ -18,3 +18,12 @@ pub mod toss;
 pub mod trajectory;
 
 pub use config::SimConfig;
+
+/// Revision of the simulator's physics, written into every dataset manifest (`generator`):
+/// a change that makes the same configuration give other tosses bumps it, so datasets and the
+/// results measured on them can be told apart.
+/// - 1: until 2026-12-15.
+/// - 2 (2026-12-16): the held object is carried by the hand's exact twist (no half-step lag);
+///   the contact defaults from the convergence study (2 kHz contacts, 24 sub-steps, 0.1 kg
+///   finger, rounded pad edges, warm-started joints).
+pub const PHYSICS_REVISION: u32 = 2;

@@ -185,7 +185,7 @@ fn simulate_in_hand(
     states.push(sim.object_state());
     let nominal = grasp.object_in_gripper.translation.vector;
     for (k, pose) in motion.tcp_pose.iter().enumerate().skip(1) {
-        sim.step(pose);
+        sim.step_with_twist(pose, &motion.tcp_twist[k]);
         let s = sim.object_state();
         if k % 50 == 0 || k + 1 == motion.len() {
             let rel = pose.inverse() * s.pose_world;

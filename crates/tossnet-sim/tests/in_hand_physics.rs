@@ -2,7 +2,7 @@
 #![allow(clippy::needless_range_loop)] // parallel arrays indexed by physics tick
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
-use tossnet_sim::grasp::in_hand::{inertia_world, Grasp};
+use tossnet_sim::grasp::in_hand::{inertia_world, Grasp, InHandSim};
 use tossnet_sim::math::{gravity_world, rotation_between};
 use tossnet_sim::object::{ObjectLibrary, ObjectSpec};
 use tossnet_sim::rng::Rng;
@@ -341,4 +341,149 @@ fn torsional_pad_friction_sticks_below_its_bound_and_slides_at_it() {
         bound(sliding_a)
     );
     assert!(held < 5e-4, "the ball's CoM moved {held} m");
+}
+
+#[test]
+fn each_pad_presses_with_the_grip_force_at_rest() {
+    // Statics with the closing axis horizontal: friction carries the weight, and each pad's
+    // normal force, read back from the contact impulses, is the grip force.
+    let cfg = SimConfig::default();
+    for grip in [25.0, 80.0] {
+        let mut sim = InHandSim::new(
+            &block(0.8),
+            &centred_grasp(),
+            grip,
+            &cfg.grasp,
+            &approach_down(),
+        );
+        for _ in 0..200 {
+            sim.step(&approach_down());
+        }
+        let [a, b] = sim.pad_normal_forces_n();
+        eprintln!("grip {grip} N: pad normal forces {a:.3} / {b:.3} N");
+        for f in [a, b] {
+            assert!(
+                (f - grip).abs() < 0.01 * grip,
+                "pad force {f} N, grip {grip} N"
+            );
+        }
+    }
+}
+
+/// A gripper starting from `base` at rest, then accelerating at `a` [m/s²] while turning
+/// about world z at α [rad/s²], both from `start_tick` on; exact twist and accelerations.
+fn constant_acceleration(
+    base: Isometry3<f64>,
+    a: Vector3<f64>,
+    alpha_z: f64,
+    start_tick: usize,
+    n: usize,
+    dt: f64,
+) -> RealizedMotion {
+    let mut m = hold(base, n, dt);
+    for k in start_tick..n {
+        let t = (k - start_tick) as f64 * dt;
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5 * alpha_z * t * t);
+        m.tcp_pose[k] = Isometry3::from_parts(
+            Translation3::from(base.translation.vector + 0.5 * a * t * t),
+            turn * base.rotation,
+        );
+        let v = a * t;
+        m.tcp_twist[k] = Vector6::new(v.x, v.y, v.z, 0.0, 0.0, alpha_z * t);
+        m.tcp_acceleration[k] = a;
+        m.tcp_angular_acceleration[k] = Vector3::new(0.0, 0.0, alpha_z);
+    }
+    m
+}
+
+/// A wooden cylinder (r 30 mm, half-height 50 mm, 0.20 kg, μ 0.6): held across its curved side
+/// it chattered with rigid pads (95 % of the `cylinder_wood` tosses had F/T jumps above 5 N).
+fn wood_cylinder() -> ObjectSpec {
+    one_part(
+        "cylinder",
+        "shape = \"cylinder\"\nradius_m = 0.03\nhalf_height_m = 0.05\ndensity_kg_m3 = 700.0\n\
+         friction = 0.6\n",
+    )
+}
+
+fn cylinder_grasp() -> Grasp {
+    Grasp {
+        width_m: 0.06,
+        ..centred_grasp()
+    }
+}
+
+#[test]
+fn a_rigidly_held_object_leaves_with_the_hands_analytic_twist() {
+    // rapier moves the kinematic hand at each step's mean twist, v(t − dt/2); the object must
+    // still leave with the hand's exact twist carried to its CoM: v + ω × (c − p), ω.
+    let cfg = SimConfig::default();
+    let dt = cfg.grasp.dt_s;
+    let a = Vector3::new(12.0, -5.0, 20.0);
+    let alpha = 25.0;
+    for obj in [block(3.0), wood_cylinder()] {
+        let grasp = if obj.name == "block" {
+            centred_grasp()
+        } else {
+            cylinder_grasp()
+        };
+        // 150 ms of acceleration: the hand reaches 3.9 m/s and 3.8 rad/s, a fast toss.
+        let motion = constant_acceleration(approach_down(), a, alpha, 50, 201, dt);
+        let run = run_in_hand(&cfg, &obj, &grasp, 200.0, motion);
+        let m = &run.motion;
+        let k = m.len() - 1;
+        let s = &run.object[k];
+        let v = m.tcp_twist[k].fixed_rows::<3>(0).into_owned();
+        let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
+        let carry = v + w.cross(&(s.com_world - m.tcp_pose[k].translation.vector));
+        let dv = (s.com_velocity_world - carry).norm();
+        let dw = (s.angular_velocity_world - w).norm();
+        // Without the correction the lag is |a + α × r|·dt/2 ≈ 12 mm/s and α·dt/2 = 12 mrad/s.
+        eprintln!(
+            "{}: release |Δv| {:.3} mm/s, |Δω| {:.4} rad/s",
+            obj.name,
+            dv * 1e3,
+            dw
+        );
+        assert!(
+            dv < 5e-4,
+            "{}: CoM velocity {dv} m/s off the analytic carry",
+            obj.name
+        );
+        assert!(
+            dw < 5e-3,
+            "{}: angular velocity {dw} rad/s off the hand's",
+            obj.name
+        );
+    }
+}
+
+#[test]
+fn a_held_cylinder_gives_a_smooth_ft_reading_under_a_constant_acceleration_carry() {
+    // A constant-acceleration carry: once the start's transient has died out the true wrench
+    // is constant, so consecutive 1 kHz readings may differ by no more than a sensor's noise
+    // (σ 0.06 N); near-rigid 10 kHz contacts made jumps of ~110 N on this cylinder.
+    let cfg = SimConfig::default();
+    let tool = ToolStack::from_config(&cfg.robot);
+    let obj = wood_cylinder();
+    let a = Vector3::new(12.0, -5.0, 20.0);
+    let motion = constant_acceleration(approach_down(), a, 0.0, 50, 351, cfg.grasp.dt_s);
+    let run = run_in_hand(&cfg, &obj, &cylinder_grasp(), 60.0, motion);
+    let ft = true_ft_series(&tool, &obj, &run);
+    let after = 150; // 100 ms after the acceleration started
+    let jump = ft[after..]
+        .windows(2)
+        .map(|w| (w[1] - w[0]).fixed_rows::<3>(0).norm())
+        .fold(0.0, f64::max);
+    // And the mean is the Newton–Euler force of the tool and object, m (a − g), in the sensor.
+    let mean: Vector6<f64> = ft[after..].iter().sum::<Vector6<f64>>() / (ft.len() - after) as f64;
+    let sensor = run.motion.tcp_pose[after] * tool.sensor_in_tcp();
+    let f = sensor.rotation.inverse()
+        * ((tool.gripper_mass_kg + obj.mass.mass_kg) * (gravity_world() - a));
+    let err = (mean.fixed_rows::<3>(0) - f).norm();
+    eprintln!(
+        "constant-acceleration carry: largest force jump {jump:.4} N, mean force off by {err:.4} N"
+    );
+    assert!(jump < 0.1, "force jumped by {jump} N between samples");
+    assert!(err < 0.01 * f.norm(), "mean force {err} N off m(a − g)");
 }

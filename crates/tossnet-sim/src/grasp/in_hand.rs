@@ -3,14 +3,35 @@
 //! One pad is fixed to the kinematic gripper body; the other rides a free prismatic joint and is
 //! pushed toward the object by exactly the grip force (an applied force, plus the feed-forward
 //! m_finger·a_gripper that cancels the finger's own inertia in the accelerating hand), so the
-//! normal force is the configured grip force. Contacts are made near-rigid: rapier's default
-//! soft contacts (30 Hz, stiffness ∝ effective mass) let a light finger sink through the object. Friction is Coulomb with per-part coefficients; contact recycling is off
-//! (it froze contact normals and inflated the grip force). Release disables the pad colliders
-//! rather than opening the fingers, which could strike the object again.
+//! normal force is the configured grip force. Friction is Coulomb with per-part coefficients;
+//! contact recycling is off (it froze contact normals and inflated the grip force). Release
+//! disables the pad colliders rather than opening the fingers, which could strike the object
+//! again.
+//!
+//! **Contact settings, from a convergence study** (docs/simulator.md §3,
+//! `experiments/contact_study.sh`):
+//! - Contacts are stiff springs (`grasp.contact_frequency_hz`, 2 kHz): rapier's default soft
+//!   contacts (30 Hz, stiffness ∝ effective mass) let a light finger sink through the object,
+//!   while near-rigid ones (10 kHz) make the held object rattle between the pads at the 1 kHz
+//!   step, the F/T "chatter" of earlier datasets.
+//! - 24 solver sub-steps per 1 ms step: the in-hand velocity error of a rigidly held object is
+//!   first order in the sub-step (4 → 8 → 16 → 32 sub-steps halve it each time).
+//! - Rounded pad edges (`grasp.pad_edge_radius_m`, 1 mm): with sharp cuboid pads parry's
+//!   contact manifold against curved or compound parts came back empty for one step now and
+//!   then, the object fell 0.1 mm into the far pad and was struck back (a 30–100 N impulse);
+//!   a rounded pad keeps the shapes' cores apart, where the closest-point query is robust.
+//! - Joint impulses are warm-started from step to step (the finger's joint holds its load).
+//!
+//! **Exact carry.** rapier moves a kinematic body by finite differences, at the mean velocity
+//! of the step, so an object held rigidly leaves with v(t − dt/2) instead of v(t). The state
+//! read back after [`InHandSim::step_with_twist`] adds the difference between the hand's exact
+//! twist at the tick and the step's mean twist, as a rigid velocity field of the hand: the
+//! object keeps its motion relative to the hand as rapier computed it, carried by the hand's
+//! exact twist.
 
 use crate::config::GraspConfig;
 use crate::object::{to_rapier_pose, ObjectSpec};
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 use rapier3d::prelude::*;
 
 /// A parallel-jaw grasp: where the object sits in the gripper (TCP) frame.
@@ -38,6 +59,15 @@ pub struct BodyState {
     pub angular_velocity_world: Vector3<f64>,
 }
 
+/// The hand's exact twist minus the mean twist rapier moved it with over the last step, as a
+/// velocity field: δv(x) = dv + dω × (x − origin).
+#[derive(Clone, Copy, Debug)]
+struct CarryCorrection {
+    origin: Vector3<f64>,
+    dv: Vector3<f64>,
+    dw: Vector3<f64>,
+}
+
 /// The rapier world of one grasp.
 pub struct InHandSim {
     world: PhysicsWorld,
@@ -47,13 +77,18 @@ pub struct InHandSim {
     finger: RigidBodyHandle,
     grip_force_n: f32,
     finger_mass_kg: f32,
-    /// The gripper's last two positions (for its acceleration by finite differences).
+    /// Where the finger's joint holds it, in the gripper frame.
+    finger_anchor_in_gripper: Vector,
+    /// That point's last two world positions (its acceleration by finite differences: the
+    /// feed-forward cancels the finger's inertia at the finger, rotation of the hand included).
     history: [Vector; 2],
     dt_s: f32,
     /// Largest torsional friction torque the pads exert about the closing axis [N·m].
     spin_torque_max_nm: f64,
     /// Object inertia about its CoM in object axes.
     inertia_com_object_kg_m2: Matrix3<f64>,
+    /// Set by [`Self::step_with_twist`], cleared by [`Self::step`].
+    carry: Option<CarryCorrection>,
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -92,11 +127,12 @@ impl InHandSim {
         ip.num_solver_iterations = cfg.solver_iterations;
         ip.friction_model = FrictionModel::Coulomb;
         ip.contact_recycling = false;
+        ip.warmstart_joints = true;
         // Objects are centimetres in size: scale tolerances (allowed penetration etc.) to them.
         ip.length_unit = 0.05;
         // Rapier's contacts are springs whose stiffness scales with the effective mass (k = m ω²):
         // at the default 30 Hz a 20 g finger pressing with 40 N sinks ~5 cm into the object.
-        // A stiff, near-critically damped contact keeps penetration to ~0.1 mm.
+        // A stiff (2 kHz), critically damped contact keeps penetration to ~0.1 mm.
         ip.contact_softness = SpringCoefficients::new(cfg.contact_frequency_hz as f32, 1.0);
         ip.static_contact_softness = ip.contact_softness;
 
@@ -112,17 +148,27 @@ impl InHandSim {
                 .can_sleep(false),
         );
         let groups = |g: Group, f: Group| InteractionGroups::new(g, f, InteractionTestMode::And);
-        let pad_a = world.insert_collider(
-            ColliderBuilder::cuboid(px, pt, pz)
-                .translation(Vector::new(0.0, -half_w - pt, 0.0))
+        // The pad's faces stay where a sharp cuboid's would be; only the edges are rounded.
+        let edge = (cfg.pad_edge_radius_m as f32).min(px.min(pt).min(pz));
+        let pad = || {
+            let shape = if edge > 0.0 {
+                ColliderBuilder::round_cuboid(px - edge, pt - edge, pz - edge, edge)
+            } else {
+                ColliderBuilder::cuboid(px, pt, pz)
+            };
+            shape
                 .friction(1.0)
                 .friction_combine_rule(CoefficientCombineRule::Multiply)
                 .density(0.0)
-                .collision_groups(groups(PADS, OBJECT)),
+                .collision_groups(groups(PADS, OBJECT))
+        };
+        let pad_a = world.insert_collider(
+            pad().translation(Vector::new(0.0, -half_w - pt, 0.0)),
             Some(gripper),
         );
         // Motor-driven finger: starts touching the object; its motor pushes along −y with exactly
         // the grip force (a velocity motor saturated at its force limit).
+        let finger_anchor = Vector::new(0.0, half_w + pt, 0.0);
         let finger_pose = gripper_pose_world * Translation3::new(0.0, (half_w + pt) as f64, 0.0);
         let fm = cfg.finger_mass_kg as f32;
         let finger_inertia = fm / 12.0 * (4.0 * (px * px + pz * pz));
@@ -137,14 +183,7 @@ impl InHandSim {
                     Vector::splat(finger_inertia),
                 )),
         );
-        let pad_b = world.insert_collider(
-            ColliderBuilder::cuboid(px, pt, pz)
-                .friction(1.0)
-                .friction_combine_rule(CoefficientCombineRule::Multiply)
-                .density(0.0)
-                .collision_groups(groups(PADS, OBJECT)),
-            Some(finger),
-        );
+        let pad_b = world.insert_collider(pad(), Some(finger));
         let joint = PrismaticJointBuilder::new(Vector::Y)
             .local_anchor1(Vector::new(0.0, half_w + pt, 0.0))
             .local_anchor2(Vector::ZERO)
@@ -207,21 +246,52 @@ impl InHandSim {
             finger,
             grip_force_n: grip_force_n as f32,
             finger_mass_kg: fm,
-            history: [to_rapier_pose(gripper_pose_world).translation; 2],
+            finger_anchor_in_gripper: finger_anchor,
+            history: [to_rapier_pose(&finger_pose).translation; 2],
             dt_s: cfg.dt_s as f32,
             spin_torque_max_nm,
             inertia_com_object_kg_m2: object.mass.inertia_com_object_kg_m2,
+            carry: None,
         }
     }
 
-    /// Advance one physics step with the gripper moving to `next_gripper_pose_world`.
+    /// Advance one physics step with the gripper moving to `next_gripper_pose_world`; the
+    /// object's state reads as rapier left it (carried by the hand's mean twist over the step).
     pub fn step(&mut self, next_gripper_pose_world: &Isometry3<f64>) {
+        self.carry = None;
+        self.advance(next_gripper_pose_world);
+    }
+
+    /// Advance one physics step with the gripper moving to `next_gripper_pose_world`, where its
+    /// exact twist [v; ω] (world frame, v of the gripper origin) is `gripper_twist_world`; the
+    /// object's state then reads as carried by that twist (module docs, "Exact carry").
+    pub fn step_with_twist(
+        &mut self,
+        next_gripper_pose_world: &Isometry3<f64>,
+        gripper_twist_world: &Vector6<f64>,
+    ) {
+        // The poses rapier moves between, in its own f32.
+        let now = from_pose(self.world.bodies[self.gripper].position());
+        let next = from_pose(&to_rapier_pose(next_gripper_pose_world));
+        let dt = self.dt_s as f64;
+        let mean_v = (next.translation.vector - now.translation.vector) / dt;
+        let mean_w = (next.rotation * now.rotation.inverse()).scaled_axis() / dt;
+        self.carry = Some(CarryCorrection {
+            origin: next.translation.vector,
+            dv: gripper_twist_world.fixed_rows::<3>(0) - mean_v,
+            dw: gripper_twist_world.fixed_rows::<3>(3) - mean_w,
+        });
+        self.advance(next_gripper_pose_world);
+    }
+
+    fn advance(&mut self, next_gripper_pose_world: &Isometry3<f64>) {
         let next = to_rapier_pose(next_gripper_pose_world);
         self.world.bodies[self.gripper].set_next_kinematic_position(next);
         let closing = next.rotation * Vector::Y;
         let [p0, p1] = self.history;
-        let accel = (next.translation - 2.0 * p1 + p0) / (self.dt_s * self.dt_s);
-        self.history = [p1, next.translation];
+        let p2 = next * self.finger_anchor_in_gripper;
+        let accel = (p2 - 2.0 * p1 + p0) / (self.dt_s * self.dt_s);
+        self.history = [p1, p2];
         let feed_forward = closing * closing.dot(accel) * self.finger_mass_kg;
         let f = &mut self.world.bodies[self.finger];
         f.reset_forces(false);
@@ -257,14 +327,20 @@ impl InHandSim {
         b.apply_torque_impulse(Vector::new(j.x, j.y, j.z), true);
     }
 
-    /// Current object state.
+    /// Current object state (carried by the hand's exact twist after [`Self::step_with_twist`]).
     pub fn object_state(&self) -> BodyState {
         let b = &self.world.bodies[self.object];
+        let com_world = v3(b.center_of_mass());
+        let (mut v, mut w) = (v3(b.linvel()), v3(b.angvel()));
+        if let Some(c) = &self.carry {
+            v += c.dv + c.dw.cross(&(com_world - c.origin));
+            w += c.dw;
+        }
         BodyState {
             pose_world: from_pose(b.position()),
-            com_world: v3(b.center_of_mass()),
-            com_velocity_world: v3(b.linvel()),
-            angular_velocity_world: v3(b.angvel()),
+            com_world,
+            com_velocity_world: v,
+            angular_velocity_world: w,
         }
     }
 
@@ -274,14 +350,41 @@ impl InHandSim {
         g.inverse() * from_pose(self.world.bodies[self.finger].position())
     }
 
-    /// Total normal force [N] on each pad from the last step's contact impulses (diagnostics).
+    /// Force [N] each pad presses with along the closing axis, from the last step's normal
+    /// contact impulses (diagnostics). Only the points the solver used count: rapier keeps the
+    /// impulse of a manifold point that dropped out of the solve, and `total_impulse` adds it.
     pub fn pad_normal_forces_n(&self) -> [f64; 2] {
         let dt = self.world.integration_parameters.dt as f64;
+        let closing = v3(self.world.bodies[self.gripper].position().rotation * Vector::Y);
+        self.pads.map(|h| {
+            let mut impulse = Vector3::zeros();
+            for pair in self.world.narrow_phase.contact_pairs_with(h) {
+                for m in pair.solver_manifolds() {
+                    let used: f32 = m
+                        .data
+                        .solver_contacts
+                        .iter()
+                        .map(|c| {
+                            m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize]
+                                .data
+                                .impulse
+                        })
+                        .sum();
+                    impulse += v3(m.data.normal * used);
+                }
+            }
+            impulse.dot(&closing).abs() / dt
+        })
+    }
+
+    /// Contact points the solver used on each pad in the last step (diagnostics).
+    pub fn pad_contact_points(&self) -> [usize; 2] {
         self.pads.map(|h| {
             self.world
                 .narrow_phase
                 .contact_pairs_with(h)
-                .map(|p| p.total_impulse_magnitude() as f64 / dt)
+                .flat_map(|p| p.solver_manifolds().iter())
+                .map(|m| m.data.solver_contacts.len())
                 .sum()
         })
     }
