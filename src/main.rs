@@ -11,6 +11,7 @@ use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
+mod bench_sim;
 mod figures;
 mod predict;
 mod report;
@@ -73,8 +74,8 @@ enum Cmd {
         shard_size: usize,
         /// Only shards A..B (A included, B not), for one task of a job array; the files are
         /// the same bytes as in a full run. Join the parts with `tossnet merge`.
-        #[arg(long, value_parser = parse_shard_range)]
-        shards: Option<std::ops::Range<usize>>,
+        #[arg(long)]
+        shards: Option<String>,
     },
     /// Join the parts of a dataset made with `simulate --shards` into one dataset: checks that
     /// they share one manifest and that every shard is there, complete and identical.
@@ -308,15 +309,15 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     Ok(b.build()?)
 }
 
-/// "A..B" → A..B.
-fn parse_shard_range(s: &str) -> Result<std::ops::Range<usize>, String> {
+/// "A..B" → A..B (the `--shards` flag).
+fn parse_shard_range(s: &str) -> Result<std::ops::Range<usize>> {
     let (a, b) = s
         .split_once("..")
-        .ok_or_else(|| format!("'{s}': expected A..B, e.g. 0..4"))?;
+        .ok_or_else(|| anyhow::anyhow!("--shards '{s}': expected A..B, e.g. 0..4"))?;
     let num = |x: &str| {
         x.trim()
             .parse::<usize>()
-            .map_err(|_| format!("'{s}': '{x}' is not a shard index"))
+            .map_err(|_| anyhow::anyhow!("--shards '{s}': '{x}' is not a shard index"))
     };
     Ok(num(a)?..num(b)?)
 }
@@ -426,7 +427,7 @@ fn run(cli: Cli) -> Result<()> {
                 shard_size,
                 sim: sim_config(&config)?,
                 library: library(&cli.objects)?,
-                shards,
+                shards: shards.as_deref().map(parse_shard_range).transpose()?,
             };
             let secs = run_generate(&opts, threads, false)?;
             println!(
@@ -461,7 +462,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Cmd::Bench {
             cmd: BenchCmd::Sim { n, reps, threads },
-        } => bench_sim(&cli.objects, n, reps, threads)?,
+        } => bench_sim::bench_sim(&cli.objects, n, reps, threads)?,
         Cmd::Bench {
             cmd:
                 BenchCmd::Infer {
@@ -569,60 +570,6 @@ fn run(cli: Cli) -> Result<()> {
             }
         },
     }
-    Ok(())
-}
-
-fn bench_sim(
-    objects: &Option<PathBuf>,
-    n: usize,
-    reps: usize,
-    threads: Option<usize>,
-) -> Result<()> {
-    let lib = library(objects)?;
-    let sim = SimConfig::default();
-    let pool = pool(threads)?;
-    let threads = pool.current_num_threads();
-    let dir = std::env::temp_dir().join(format!("tossnet-bench-{}", std::process::id()));
-    let objs = Preset::Os.objects(&lib).map_err(anyhow::Error::msg)?;
-    let (mut totals, mut grasps) = (Vec::new(), Vec::new());
-    for r in 0..reps.max(1) {
-        // Grasp sampling is a once-per-dataset cost; time it alone, then the whole generation.
-        let t0 = Instant::now();
-        pool.install(|| tossnet_data::dataset::grasp_sets(&objs, &sim, r as u64))?;
-        let g = t0.elapsed().as_secs_f64();
-        let out = dir.join(format!("rep{r}"));
-        let opts = GenerateOptions {
-            preset: Preset::Os,
-            n,
-            seed: r as u64,
-            out: out.clone(),
-            shard_size: 500,
-            sim: sim.clone(),
-            library: lib.clone(),
-            shards: None,
-        };
-        let t0 = Instant::now();
-        pool.install(|| generate(&opts, &|| {}))?;
-        let total = t0.elapsed().as_secs_f64();
-        println!(
-            "rep {r}: {n} O_s tosses in {total:.2} s incl. {g:.2} s grasp sampling → {:.1} tosses/s",
-            n as f64 / (total - g)
-        );
-        totals.push(total);
-        grasps.push(g);
-        let _ = std::fs::remove_dir_all(&out);
-    }
-    let _ = std::fs::remove_dir_all(&dir);
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(|a, b| a.total_cmp(b));
-        v[v.len() / 2]
-    };
-    let (t, g) = (median(&mut totals), median(&mut grasps));
-    let rate = n as f64 / (t - g);
-    println!(
-        "median on {threads} threads: {rate:.1} tosses/s (simulation + files), grasp sampling {g:.2} s; 20,000 O_s tosses ≈ {:.1} min",
-        (20_000.0 / rate + g) / 60.0
-    );
     Ok(())
 }
 

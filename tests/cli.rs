@@ -319,3 +319,37 @@ fn folds_eval_predict_and_report_end_to_end() {
     }
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn bad_shard_ranges_and_merges_are_one_line_errors_without_output() {
+    let out = tmp("shards");
+    let o = out.to_str().unwrap();
+    for (range, needle) in [("3", "expected A..B"), ("0..x", "'x' is not a shard index")] {
+        let (code, _, err) = tossnet(&[
+            "simulate", "--preset", "unseen", "--shards", range, "--out", o,
+        ]);
+        assert_ne!(code, 0);
+        assert_one_line_error(&err, needle);
+    }
+    // 400 unseen tosses are one shard of 500: 1..2 lies outside it.
+    let (code, _, err) = tossnet(&[
+        "simulate", "--preset", "unseen", "--shards", "1..2", "--out", o,
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "0..1");
+    assert!(!out.exists(), "a refused simulate left {}", out.display());
+    // Merging a directory that holds no dataset names its manifest.
+    let empty = tmp("merge-empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let merged = tmp("merged");
+    let (code, _, err) = tossnet(&[
+        "merge",
+        "--out",
+        merged.to_str().unwrap(),
+        empty.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "manifest.json");
+    assert!(!merged.exists());
+    let _ = std::fs::remove_dir_all(&empty);
+}

@@ -203,10 +203,12 @@ impl Manifest {
     }
 }
 
-/// Write `bytes` to `path` atomically (temp file in the same directory, then rename).
+/// Write `bytes` to `path` atomically (temp file in the same directory, then rename). The
+/// temp name carries the process id: job-array tasks sharing a directory each write the
+/// (identical) manifest, and must not write into one another's temp file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
     let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".tmp");
+    name.push(format!(".{}.tmp", std::process::id()));
     let tmp = path.with_file_name(name);
     std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io(path))
@@ -250,6 +252,15 @@ pub fn generate(
             "--shard-size: must be at least 1".into(),
         ));
     }
+    let n_shards = opts.n.div_ceil(opts.shard_size);
+    if let Some(r) = &opts.shards {
+        if r.start >= r.end || r.end > n_shards {
+            return Err(DataError::Invalid(format!(
+                "--shards: {}..{} is not a non-empty range within the dataset's {n_shards} shards (0..{n_shards})",
+                r.start, r.end
+            )));
+        }
+    }
     let objects = opts
         .preset
         .objects(&opts.library)
@@ -260,15 +271,6 @@ pub fn generate(
         let r = opts.sim.grasp.grip_force_n;
         0.5 * (r.lo + r.hi)
     });
-    let n_shards = opts.n.div_ceil(opts.shard_size);
-    if let Some(r) = &opts.shards {
-        if r.start >= r.end || r.end > n_shards {
-            return Err(DataError::Invalid(format!(
-                "--shards: {}..{} is not a non-empty range within the dataset's {n_shards} shards (0..{n_shards})",
-                r.start, r.end
-            )));
-        }
-    }
     let shards: Vec<ShardInfo> = (0..n_shards)
         .map(|s| ShardInfo {
             file: format!("shard_{s:05}.npz"),

@@ -152,9 +152,9 @@ pub struct GraspConfig {
     /// Physics step of the contact phase.
     pub dt_s: f64,
     /// Solver sub-steps per step (rapier's `num_solver_iterations`). The in-hand velocity error
-    /// of a rigidly held object is first order in the sub-step: 24 per 1 ms step is the cheapest
-    /// setting with a median release error of cubes and balls near 0.2 mm/s and 5 mrad/s
-    /// (docs/simulator.md §3). Datasets before 2026-12-16: 4.
+    /// of a rigidly held object is first order in the sub-step down to a floor: 12 per 1 ms
+    /// step is the cheapest setting at it, a median release error of cubes and balls of
+    /// 0.18 mm/s and 4 mrad/s (docs/simulator.md §3). Datasets before 2026-12-16: 4.
     pub solver_iterations: usize,
     /// Natural frequency of rapier's soft contacts (stiffness ∝ effective mass · ω²). The 30 Hz
     /// default lets a light finger sink in; 10 kHz (datasets before 2026-12-16) made the held
@@ -208,7 +208,7 @@ impl Default for GraspConfig {
     fn default() -> Self {
         Self {
             dt_s: 0.001,
-            solver_iterations: 24,
+            solver_iterations: 12,
             contact_frequency_hz: 2000.0,
             grip_force_n: Range::new(25.0, 80.0),
             settle_s: 0.05,

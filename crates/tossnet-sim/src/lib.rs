@@ -24,6 +24,6 @@ pub use config::SimConfig;
 /// results measured on them can be told apart.
 /// - 1: until 2026-12-15.
 /// - 2 (2026-12-16): the held object is carried by the hand's exact twist (no half-step lag);
-///   the contact defaults from the convergence study (2 kHz contacts, 24 sub-steps, 0.1 kg
+///   the contact defaults from the convergence study (2 kHz contacts, 12 sub-steps, 0.1 kg
 ///   finger, rounded pad edges, warm-started joints).
 pub const PHYSICS_REVISION: u32 = 2;

@@ -14,8 +14,9 @@
 //!   contacts (30 Hz, stiffness ∝ effective mass) let a light finger sink through the object,
 //!   while near-rigid ones (10 kHz) make the held object rattle between the pads at the 1 kHz
 //!   step, the F/T "chatter" of earlier datasets.
-//! - 24 solver sub-steps per 1 ms step: the in-hand velocity error of a rigidly held object is
-//!   first order in the sub-step (4 → 8 → 16 → 32 sub-steps halve it each time).
+//! - 12 solver sub-steps per 1 ms step: the in-hand velocity error of a rigidly held object is
+//!   first order in the sub-step (4 → 8 → 16 halve it each time), down to a floor that 12
+//!   reaches and 16, 24 or 32 sub-steps do not lower.
 //! - Rounded pad edges (`grasp.pad_edge_radius_m`, 1 mm): with sharp cuboid pads parry's
 //!   contact manifold against curved or compound parts came back empty for one step now and
 //!   then, the object fell 0.1 mm into the far pad and was struck back (a 30–100 N impulse);
