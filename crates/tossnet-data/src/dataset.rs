@@ -13,7 +13,13 @@ use tossnet_sim::toss::{simulate_toss, TossError};
 use tossnet_sim::SimConfig;
 
 /// Version of the file layout; bump on any change of arrays or manifest fields.
-pub const SCHEMA_VERSION: u32 = 1;
+/// - 1: until 2026-12-15.
+/// - 2: the `separation_*` arrays and `recontact` (the opening gripper); version 1 files
+///   still load (they have none of these; their release was instant).
+pub const SCHEMA_VERSION: u32 = 2;
+
+/// The oldest layout this build reads.
+pub const OLDEST_SCHEMA_VERSION: u32 = 1;
 
 /// The paper's simulated datasets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -192,9 +198,9 @@ impl Manifest {
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
         let m: Manifest = serde_json::from_str(&text)
             .map_err(|e| DataError::Invalid(format!("{}: {e}", path.display())))?;
-        if m.schema_version != SCHEMA_VERSION {
+        if !(OLDEST_SCHEMA_VERSION..=SCHEMA_VERSION).contains(&m.schema_version) {
             return Err(DataError::Invalid(format!(
-                "{}: schema_version {} not supported (this build reads {SCHEMA_VERSION})",
+                "{}: schema_version {} not supported (this build reads {OLDEST_SCHEMA_VERSION} to {SCHEMA_VERSION})",
                 path.display(),
                 m.schema_version
             )));

@@ -110,6 +110,42 @@ pub const SCHEMA: &[(&str, &str, &str, &str)] = &[
         "object angular velocity at release [rad/s]",
     ),
     (
+        "separation_t_s",
+        "[N]",
+        "float64",
+        "time the last pad contact ended after the open command at t = 0 (0: instant release) [s]",
+    ),
+    (
+        "separation_com_world",
+        "[N,3]",
+        "float64",
+        "CoM when the object left the hand (start of the flight) [m]",
+    ),
+    (
+        "separation_object_quat_world",
+        "[N,4]",
+        "float64",
+        "object frame orientation when it left the hand (qw,qx,qy,qz)",
+    ),
+    (
+        "separation_com_velocity_world",
+        "[N,3]",
+        "float64",
+        "CoM velocity when the object left the hand [m/s]",
+    ),
+    (
+        "separation_angular_velocity_world",
+        "[N,3]",
+        "float64",
+        "angular velocity when the object left the hand [rad/s]",
+    ),
+    (
+        "recontact",
+        "[N]",
+        "bool",
+        "an opening pad touched the object again after it had first let go",
+    ),
+    (
         "plan_release_pose",
         "[N,7]",
         "float64",
@@ -377,6 +413,39 @@ pub fn shard_arrays(
         "release_angular_velocity_world",
         &[n, 3],
         &flat(it().map(|r| r.1.release.angular_velocity_world.into())),
+    )?;
+    w.add_f64(
+        "separation_t_s",
+        &[n],
+        &it().map(|r| r.1.separation_t_s).collect::<Vec<_>>(),
+    )?;
+    w.add_f64(
+        "separation_com_world",
+        &[n, 3],
+        &flat(it().map(|r| r.1.separation.com_world.into())),
+    )?;
+    w.add_f64(
+        "separation_object_quat_world",
+        &[n, 4],
+        &flat(it().map(|r| {
+            let q = r.1.separation.orientation_world;
+            [q.w, q.i, q.j, q.k]
+        })),
+    )?;
+    w.add_f64(
+        "separation_com_velocity_world",
+        &[n, 3],
+        &flat(it().map(|r| r.1.separation.com_velocity_world.into())),
+    )?;
+    w.add_f64(
+        "separation_angular_velocity_world",
+        &[n, 3],
+        &flat(it().map(|r| r.1.separation.angular_velocity_world.into())),
+    )?;
+    w.add_bool(
+        "recontact",
+        &[n],
+        &it().map(|r| r.1.recontact).collect::<Vec<_>>(),
     )?;
     w.add_f64(
         "plan_release_pose",

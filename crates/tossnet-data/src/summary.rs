@@ -37,9 +37,14 @@ pub struct Summary {
     pub release_dv_m_s: Vec<f64>,
     /// Release angular velocity minus the TCP's [rad/s].
     pub release_dw_rad_s: Vec<f64>,
+    /// Per toss, when the object left the opening hand (schema 2): time after the command
+    /// [s], |Δv| [m/s] and |Δω| [rad/s] of its state then against the rigid carry by the hand
+    /// following through, and whether a pad touched it again. Empty for schema-1 datasets.
+    pub separation: Vec<(f64, f64, f64, bool)>,
 }
 
 use tossnet_sim::grasp::quality::{largest_ft_jumps, release_defect, CHATTER_FORCE_JUMP_N};
+use tossnet_sim::toss::follow_through;
 
 /// Seven floats (x, y, z, qw, qx, qy, qz) as a pose.
 fn pose7(p: &[f64]) -> Isometry3<f64> {
@@ -129,15 +134,28 @@ pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
             col("release_com_velocity_world")?,
             col("release_angular_velocity_world")?,
         );
+        let separation = match (a.get("separation_t_s"), a.get("recontact")) {
+            (Some(t), Some(r)) => Some((
+                f64s(t, &path, "separation_t_s")?,
+                col("separation_com_world")?,
+                col("separation_com_velocity_world")?,
+                col("separation_angular_velocity_world")?,
+                r.as_bool().ok_or_else(|| {
+                    DataError::Invalid(format!("{}: recontact must be bool", path.display()))
+                })?,
+            )),
+            _ => None,
+        };
         for k in 0..ids.len() {
             let v3 = |a: &[f64]| Vector3::new(a[3 * k], a[3 * k + 1], a[3 * k + 2]);
-            let (dv, dw) = release_defect(
-                &pose7(&pose[7 * k..7 * k + 7]),
-                &Vector6::from_column_slice(&twist[6 * k..6 * k + 6]),
-                &v3(com),
-                &v3(vel),
-                &v3(omega),
-            );
+            let tcp = pose7(&pose[7 * k..7 * k + 7]);
+            let tcp_twist = Vector6::from_column_slice(&twist[6 * k..6 * k + 6]);
+            if let Some((t, c, v, w, r)) = &separation {
+                let hand = follow_through(&tcp, &tcp_twist, t[k]);
+                let (dv, dw) = release_defect(&hand, &tcp_twist, &v3(c), &v3(v), &v3(w));
+                s.separation.push((t[k], dv, dw, r[k]));
+            }
+            let (dv, dw) = release_defect(&tcp, &tcp_twist, &v3(com), &v3(vel), &v3(omega));
             s.release_dv_m_s.push(dv);
             s.release_dw_rad_s.push(dw);
         }
@@ -271,6 +289,42 @@ impl Summary {
         let _ = writeln!(o, "release state minus the rigid carry of the TCP twist:");
         row(&mut o, "|Δv| of the CoM", &self.release_dv_m_s, 1e3, "mm/s");
         row(&mut o, "|Δω|", &self.release_dw_rad_s, 1.0, "rad/s");
+        if !self.separation.is_empty() {
+            let _ = writeln!(
+                o,
+                "opening release: leaving the hand after the command, and its state then against the hand's rigid carry:"
+            );
+            let _ = writeln!(
+                o,
+                "  {:<32} {:>9} {:>13} {:>11} {:>10}",
+                "object", "t ms", "|Δv| mm/s", "|Δω| rad/s", "recontact"
+            );
+            let mut names: Vec<&String> = self.per_object.keys().collect();
+            names.push(&self.preset); // the last row: every toss
+            for name in names {
+                let all = name == &self.preset;
+                let rows: Vec<&(f64, f64, f64, bool)> = self
+                    .separation
+                    .iter()
+                    .zip(&self.toss_object)
+                    .filter(|(_, n)| all || *n == name)
+                    .map(|(r, _)| r)
+                    .collect();
+                let med = |f: fn(&(f64, f64, f64, bool)) -> f64| {
+                    stats(&rows.iter().map(|r| f(r)).collect::<Vec<_>>()).1
+                };
+                let _ = writeln!(
+                    o,
+                    "  {:<32} {:>9.1} {:>13.2} {:>11.4} {:>10}",
+                    if all { "all" } else { name.as_str() },
+                    1e3 * med(|r| r.0),
+                    1e3 * med(|r| r.1),
+                    med(|r| r.2),
+                    rows.iter().filter(|r| r.3).count()
+                );
+            }
+            let _ = writeln!(o, "  (medians)");
+        }
         let _ = writeln!(o, "flight:");
         row(&mut o, "recorded length", &self.flight_s, 1.0, "s");
         row(

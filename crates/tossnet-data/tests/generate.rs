@@ -201,16 +201,25 @@ fn shards_hold_exactly_the_documented_arrays() {
     assert!(a["grasp_id"].as_i32().unwrap().iter().all(|g| *g == 0));
     let f = a["grip_force_n"].as_f64().unwrap();
     assert!(f.iter().all(|x| *x == f[0]));
-    // The trajectory starts where the release state says, and its first waypoint is one
-    // ballistic step away (a cross-check of shard assembly, not of the integrator).
-    let p0 = a["release_com_world"].as_f64().unwrap();
-    let v0 = a["release_com_velocity_world"].as_f64().unwrap();
+    // The flight starts where the separation state says (after the opening gripper's
+    // latency), and the first waypoint after it is ballistic from there (a cross-check of
+    // shard assembly, not of the integrator).
+    let p0 = a["separation_com_world"].as_f64().unwrap();
+    let v0 = a["separation_com_velocity_world"].as_f64().unwrap();
+    let t0 = a["separation_t_s"].as_f64().unwrap();
     let tp = a["traj_pos"].as_f64().unwrap();
     for i in 0..3 {
+        assert!(
+            t0[i] > m.sim_config.grasp.open_latency_s && t0[i] < 0.05,
+            "{}",
+            t0[i]
+        );
+        let j = (t0[i] / 0.01).floor() as usize; // waypoint (j + 1)·10 ms is the first after it
+        let tau = (j + 1) as f64 * 0.01 - t0[i];
         for k in 0..3 {
             let g = if k == 2 { -9.80665 } else { 0.0 };
-            let expect = p0[3 * i + k] + v0[3 * i + k] * 0.01 + 0.5 * g * 1e-4;
-            assert!((tp[i * 180 + k] - expect).abs() < 1e-12);
+            let expect = p0[3 * i + k] + v0[3 * i + k] * tau + 0.5 * g * tau * tau;
+            assert!((tp[i * 180 + 3 * j + k] - expect).abs() < 1e-12);
         }
     }
     // The loader returns the same rows, by global toss index, for any subset.

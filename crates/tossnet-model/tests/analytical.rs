@@ -14,6 +14,10 @@ fn analytical_flight_reproduces_the_simulator_and_errs_by_the_slip() {
     let _ = std::fs::remove_dir_all(&dir);
     let mut sim = tossnet_sim::SimConfig::default();
     sim.grasp.grasps_per_object = 3;
+    // The instant release: the flight starts from the recorded release state at t = 0. (With
+    // the opening gripper it starts at the separation, after the latency, which the Analytical
+    // baseline does not know: that is one of the dynamic uncertainties it misses.)
+    sim.grasp.release = tossnet_sim::config::Release::Instant;
     let o = GenerateOptions {
         preset: Preset::Ms,
         n: 8,

@@ -17,6 +17,9 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
     let _ = std::fs::remove_dir_all(&dir);
     let mut sim = SimConfig::default();
     sim.grasp.grasps_per_object = 3;
+    // The instant release, so that the CoM flies ballistically from the rigid carry at t = 0
+    // (the opening gripper carries it on through its latency first).
+    sim.grasp.release = tossnet_sim::config::Release::Instant;
     let o = GenerateOptions {
         preset: Preset::Gs,
         n: 4,

@@ -202,6 +202,30 @@ pub struct GraspConfig {
     /// (datasets made before this option read as 0).
     #[serde(default)]
     pub pad_edge_radius_m: f64,
+    /// How the object leaves the hand at t = 0 (datasets made before this option: instant).
+    #[serde(default)]
+    pub release: Release,
+    /// Opening release: time from the open command (t = 0) to the fingers starting to move
+    /// [s]. The arm follows through at its release twist meanwhile.
+    #[serde(default)]
+    pub open_latency_s: f64,
+    /// Opening release: speed of each finger moving away from the object [m/s] (2F-85: 20–150
+    /// mm/s; default its maximum).
+    #[serde(default)]
+    pub open_speed_m_s: f64,
+}
+
+/// How the object leaves the hand.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Release {
+    /// The pads vanish at t = 0: the object leaves with its in-hand state at the command.
+    #[default]
+    Instant,
+    /// The open command at t = 0; after `open_latency_s` both fingers move away at
+    /// `open_speed_m_s`, the arm keeping its release twist, and the flight starts when the last
+    /// pad contact ends.
+    Open,
 }
 
 impl Default for GraspConfig {
@@ -225,6 +249,9 @@ impl Default for GraspConfig {
             verify_hold_s: 0.15,
             pad_patch_radius_m: 0.003,
             pad_edge_radius_m: 0.001,
+            release: Release::Open,
+            open_latency_s: 0.01,
+            open_speed_m_s: 0.15,
         }
     }
 }
@@ -450,6 +477,15 @@ impl SimConfig {
         }
         nonneg(g.settle_s, "grasp.settle_s", &mut e);
         nonneg(g.pad_edge_radius_m, "grasp.pad_edge_radius_m", &mut e);
+        if g.release == Release::Open {
+            nonneg(g.open_latency_s, "grasp.open_latency_s", &mut e);
+            if !(g.open_speed_m_s > 0.0 && g.open_speed_m_s <= 0.15) {
+                e.push(format!(
+                    "grasp.open_speed_m_s: the 2F-85 opens at up to 0.15 m/s, got {}",
+                    g.open_speed_m_s
+                ));
+            }
+        }
         let half_min = 0.5 * g.pad_width_m.min(g.pad_length_m).min(g.pad_thickness_m);
         if g.pad_edge_radius_m > half_min {
             e.push(format!(
@@ -549,5 +585,21 @@ mod tests {
         let old: SimConfig = serde_json::from_value(v).unwrap();
         assert_eq!(old.grasp.pad_edge_radius_m, 0.0);
         assert_eq!(SimConfig::default().grasp.pad_edge_radius_m, 0.001);
+    }
+
+    #[test]
+    fn configs_written_before_the_opening_gripper_read_with_the_instant_release() {
+        let mut v = serde_json::to_value(SimConfig::default()).unwrap();
+        let g = v["grasp"].as_object_mut().unwrap();
+        for f in ["release", "open_latency_s", "open_speed_m_s"] {
+            g.remove(f);
+        }
+        let old: SimConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(old.grasp.release, Release::Instant);
+        assert!(old.validate().is_ok());
+        assert_eq!(SimConfig::default().grasp.release, Release::Open);
+        let mut bad = SimConfig::default();
+        bad.grasp.open_speed_m_s = 0.3;
+        assert!(bad.validate().unwrap_err().contains("grasp.open_speed_m_s"));
     }
 }

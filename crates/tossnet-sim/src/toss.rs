@@ -1,7 +1,7 @@
 //! One complete toss: plan → arm tracking → in-hand contact (rapier) → sensors → release →
 //! exact flight → mock-frame trajectory.
 
-use crate::config::SimConfig;
+use crate::config::{Release, SimConfig};
 use crate::flight::{Flight, FlightInit, FlightIntegrator};
 use crate::grasp::in_hand::{inertia_world, BodyState, Grasp, InHandSim};
 use crate::math::gravity_world;
@@ -13,7 +13,7 @@ use crate::robot::ToolStack;
 use crate::sensor::ft::{true_reading, BodyMotion, FtSensor};
 use crate::sensor::streams::{robot_stream, sample_times, sync_times, synchronize, RobotStream};
 use crate::trajectory::{mock_frame_trajectory, MockTrajectory};
-use nalgebra::{Isometry3, Vector3, Vector6};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
 
 /// Everything recorded about one toss.
 #[derive(Clone, Debug)]
@@ -38,8 +38,15 @@ pub struct TossRecord {
     pub tcp_pose_release: Isometry3<f64>,
     /// Realised TCP twist at release [v; ω].
     pub tcp_twist_release: Vector6<f64>,
-    /// Object state at release (start of the flight).
+    /// Object state at release, the open command at t = 0 (the start of the flight with the
+    /// instant release).
     pub release: FlightInit,
+    /// When the object left the hand after the command [s] (0 with the instant release).
+    pub separation_t_s: f64,
+    /// Object state then: the start of the flight.
+    pub separation: FlightInit,
+    /// Whether an opening pad touched the object again after it had first let go.
+    pub recontact: bool,
     /// Robot state stream.
     pub robot: RobotStream,
     /// F/T stream time stamps [s].
@@ -89,7 +96,38 @@ pub struct InHandRun {
     pub motion: RealizedMotion,
     /// Object state at every physics tick.
     pub object: Vec<BodyState>,
+    /// How the object left the hand.
+    pub separation: Separation,
 }
+
+/// The object leaving the hand: at the command (instant release) or when the opening
+/// fingers' last contact ended.
+#[derive(Clone, Debug)]
+pub struct Separation {
+    /// Time the last pad contact ended, after the open command at t = 0 [s] (0: instant).
+    pub t_s: f64,
+    /// Object state then: the start of the flight.
+    pub state: BodyState,
+    /// Object states at the ticks k·dt (k ≥ 1) from the command to separation, held or dragged.
+    pub held: Vec<BodyState>,
+    /// Whether a pad touched the object again after a first loss of contact while opening.
+    pub recontact: bool,
+}
+
+/// The hand after the open command: it follows through at its release twist [v; ω] (a screw
+/// motion at constant world twist) while the fingers open.
+pub fn follow_through(release: &Isometry3<f64>, twist: &Vector6<f64>, t_s: f64) -> Isometry3<f64> {
+    let v = twist.fixed_rows::<3>(0).into_owned();
+    let w = twist.fixed_rows::<3>(3).into_owned();
+    let turn = UnitQuaternion::from_scaled_axis(w * t_s);
+    Isometry3::from_parts(
+        (release.translation.vector + v * t_s).into(),
+        turn * release.rotation,
+    )
+}
+
+/// Longest the opening may take before the object counts as still held [s].
+pub const MAX_OPENING_S: f64 = 0.2;
 
 /// Simulate one toss of `object` held by `grasp` with `grip_force_n`.
 pub fn simulate_toss(
@@ -195,12 +233,67 @@ fn simulate_in_hand(
         }
         states.push(s);
     }
-    sim.release();
+    let separation = match cfg.grasp.release {
+        Release::Instant => {
+            sim.release();
+            Separation {
+                t_s: 0.0,
+                state: *states.last().expect("at least one tick"),
+                held: Vec::new(),
+                recontact: false,
+            }
+        }
+        Release::Open => open_hand(cfg, &mut sim, &motion)?,
+    };
     Some(InHandRun {
         motion,
         object: states,
+        separation,
     })
 }
+
+/// The open release: the hand follows through at its release twist; after the latency both
+/// fingers move away; the flight starts at the first tick after the last pad contact, once the
+/// pads have cleared the object by [`OPEN_CLEARANCE_M`]. None if it is still touched after
+/// [`MAX_OPENING_S`].
+fn open_hand(cfg: &SimConfig, sim: &mut InHandSim, motion: &RealizedMotion) -> Option<Separation> {
+    let g = &cfg.grasp;
+    let dt = motion.dt_s;
+    let n = motion.len();
+    let (release, twist) = (motion.tcp_pose[n - 1], motion.tcp_twist[n - 1]);
+    let latency_ticks = (g.open_latency_s / dt).round() as usize;
+    let mut held = Vec::new();
+    let (mut last_contact, mut lost, mut recontact) = (0usize, false, false);
+    for k in 1..=((MAX_OPENING_S / dt).round() as usize) {
+        if k == latency_ticks + 1 {
+            sim.open(g.open_speed_m_s);
+        }
+        sim.step_with_twist(&follow_through(&release, &twist, k as f64 * dt), &twist);
+        let state = sim.object_state();
+        held.push(state);
+        if sim.in_contact() {
+            recontact |= lost;
+            last_contact = k;
+        } else if k > latency_ticks {
+            lost = true;
+            if sim.opened_m() > OPEN_CLEARANCE_M {
+                let t = last_contact + 1;
+                held.truncate(t);
+                return Some(Separation {
+                    t_s: t as f64 * dt,
+                    state: held.pop().expect("the tick after the last contact"),
+                    held,
+                    recontact,
+                });
+            }
+        }
+    }
+    None
+}
+
+/// How far the fingers open before the object is taken to have left the hand [m]: a pad that
+/// has not touched it by then would need the object to move toward it faster than it opens.
+pub const OPEN_CLEARANCE_M: f64 = 0.003;
 
 /// True F/T reading at every physics tick: gripper inertial wrench + the object's Newton–Euler
 /// wrench from its simulated motion (so slip shows up), in the sensor frame.
@@ -289,16 +382,29 @@ fn record(
     let release_rel = tcp_release.inverse() * obj_release.pose_world;
     let slip_t = (release_rel.translation.vector - start_rel.translation.vector).norm();
     let slip_r = release_rel.rotation.angle_to(&start_rel.rotation);
-    let release = FlightInit {
-        com_world: obj_release.com_world,
-        com_velocity_world: obj_release.com_velocity_world,
-        orientation_world: obj_release.pose_world.rotation,
-        angular_velocity_world: obj_release.angular_velocity_world,
+    let init = |b: &BodyState| FlightInit {
+        com_world: b.com_world,
+        com_velocity_world: b.com_velocity_world,
+        orientation_world: b.pose_world.rotation,
+        angular_velocity_world: b.angular_velocity_world,
     };
+    let release = init(&obj_release);
 
-    // Flight and its parameterization.
-    let flight = FlightIntegrator::new(&object.mass, &cfg.flight).run(
-        &release,
+    // Flight from the separation (the command itself with the instant release); the waypoints
+    // before it are the object in the opening hand.
+    let sep = &run.separation;
+    let sep_tick = (sep.t_s / m.dt_s).round() as usize;
+    let flight = FlightIntegrator::new(&object.mass, &cfg.flight).run_from(
+        &init(&sep.state),
+        sep.t_s,
+        |t| {
+            let k = (t / m.dt_s).round() as usize;
+            init(if k >= sep_tick {
+                &sep.state
+            } else {
+                &sep.held[k - 1]
+            })
+        },
         |p| object.min_z_world(p),
         object.bounding_radius_m(),
     );
@@ -315,6 +421,9 @@ fn record(
         tcp_pose_release: tcp_release,
         tcp_twist_release: m.tcp_twist[n - 1],
         release,
+        separation_t_s: sep.t_s,
+        separation: init(&sep.state),
+        recontact: sep.recontact,
         robot,
         ft_t_s: ft_t,
         ft,

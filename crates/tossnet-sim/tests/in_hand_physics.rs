@@ -487,3 +487,66 @@ fn a_held_cylinder_gives_a_smooth_ft_reading_under_a_constant_acceleration_carry
     assert!(jump < 0.1, "force jumped by {jump} N between samples");
     assert!(err < 0.01 * f.norm(), "mean force {err} N off m(a − g)");
 }
+
+#[test]
+fn opening_fingers_move_at_the_set_speed() {
+    // After `open`, the moving finger retracts along the closing axis at the opening speed and
+    // the fixed pad steps back by the same distance: 30 steps at 0.1 m/s are 3.0 mm each.
+    let cfg = SimConfig::default();
+    let pose = approach_down();
+    let mut sim = InHandSim::new(&block(0.8), &centred_grasp(), 40.0, &cfg.grasp, &pose);
+    for _ in 0..100 {
+        sim.step(&pose);
+    }
+    let y0 = sim.finger_in_gripper().translation.y;
+    sim.open(0.1);
+    for _ in 0..30 {
+        sim.step(&pose);
+    }
+    let moved = sim.finger_in_gripper().translation.y - y0;
+    eprintln!(
+        "finger moved {moved:.5} m, fixed pad {:.5} m in 30 ms at 0.1 m/s",
+        sim.opened_m()
+    );
+    assert!((sim.opened_m() - 0.003).abs() < 1e-6);
+    assert!(
+        (moved - 0.003).abs() < 0.02 * 0.003,
+        "finger moved {moved} m"
+    );
+    assert!(!sim.in_contact(), "the open pads still touch the block");
+}
+
+#[test]
+fn an_opening_hand_lets_go_after_its_latency_with_the_object_carried_until_then() {
+    // The hand moves at a constant 1.5 m/s; the open command at t = 0 is followed by the
+    // latency (10 ms), then the fingers part at 0.15 m/s. The block, pressed by 40 N until the
+    // fingers move, stays carried through the latency and leaves within a tick or two of the
+    // fingers starting, with the hand's velocity (gravity has at most those ticks to act).
+    let cfg = SimConfig::default();
+    let g = &cfg.grasp;
+    let v = Vector3::new(1.2, 0.3, 0.85);
+    let mut motion = hold(approach_down(), 101, g.dt_s);
+    for k in 0..motion.len() {
+        let t = k as f64 * g.dt_s;
+        motion.tcp_pose[k] = Isometry3::from_parts(
+            Translation3::from(approach_down().translation.vector + v * t),
+            approach_down().rotation,
+        );
+        motion.tcp_twist[k] = Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0);
+    }
+    let run = run_in_hand(&cfg, &block(0.8), &centred_grasp(), 40.0, motion);
+    let sep = &run.separation;
+    eprintln!(
+        "separation at {:.4} s, |v − v_hand| {:.2} mm/s, recontact {}",
+        sep.t_s,
+        (sep.state.com_velocity_world - v).norm() * 1e3,
+        sep.recontact
+    );
+    assert!(sep.t_s > g.open_latency_s && sep.t_s <= g.open_latency_s + 2.5 * g.dt_s);
+    // Held through the latency: every held state moves with the hand.
+    for h in &sep.held[..(g.open_latency_s / g.dt_s) as usize - 1] {
+        assert!((h.com_velocity_world - v).norm() < 1e-3);
+    }
+    assert!((sep.state.com_velocity_world - v).norm() < 9.80665 * 2.5 * g.dt_s);
+    assert!(!sep.recontact);
+}

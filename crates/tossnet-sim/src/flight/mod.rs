@@ -213,6 +213,25 @@ impl<'a> FlightIntegrator<'a> {
         min_z: impl Fn(&Isometry3<f64>) -> f64,
         bounding_radius_m: f64,
     ) -> Flight {
+        self.run_from(
+            init,
+            0.0,
+            |_| unreachable!("no waypoint before 0"),
+            min_z,
+            bounding_radius_m,
+        )
+    }
+
+    /// Integrate from `init` at time `t_start_s` after release (the object left the hand
+    /// then); the waypoints j·T at or before it take the held object's state from `held(t)`.
+    pub fn run_from(
+        &self,
+        init: &FlightInit,
+        t_start_s: f64,
+        held: impl Fn(f64) -> FlightInit,
+        min_z: impl Fn(&Isometry3<f64>) -> f64,
+        bounding_radius_m: f64,
+    ) -> Flight {
         let cfg = self.cfg;
         let n = (cfg.horizon_s * cfg.waypoint_rate_hz).round() as usize;
         let period = 1.0 / cfg.waypoint_rate_hz;
@@ -236,7 +255,27 @@ impl<'a> FlightIntegrator<'a> {
             landing: None,
         };
         let mut s = self.init_state(init);
+        s.t = t_start_s;
         for j in 1..=n {
+            let t = j as f64 * period;
+            if t <= t_start_s {
+                let h = held(t);
+                out.t_s.push(t);
+                out.com_world.push(h.com_world);
+                out.orientation_world.push(h.orientation_world);
+                out.com_velocity_world.push(h.com_velocity_world);
+                out.angular_velocity_world.push(h.angular_velocity_world);
+                out.valid.push(true);
+                continue;
+            }
+            // A whole waypoint interval, or the part of one after the object left the hand.
+            let (sub, h) = if t_start_s == 0.0 || s.t != t_start_s {
+                (sub, h)
+            } else {
+                let span = t - s.t;
+                let k = (span / cfg.integration_dt_s).ceil().max(1.0) as usize;
+                (k, span / k as f64)
+            };
             if out.landing.is_none() {
                 for _ in 0..sub {
                     let next = self.step(&s, h);
@@ -262,7 +301,6 @@ impl<'a> FlightIntegrator<'a> {
                     s = next;
                 }
             }
-            let t = j as f64 * period;
             out.t_s.push(t);
             out.com_world.push(s.tr.p);
             out.orientation_world.push(self.orientation(&s));

@@ -177,3 +177,56 @@ fn landing_time_of_a_dropped_sphere() {
     assert!((f.t_s[first_invalid] - t_expect).abs() <= 0.01 + 1e-12);
     assert!(f.t_s[first_invalid] >= t_expect);
 }
+
+#[test]
+fn a_flight_starting_after_release_is_ballistic_from_its_start_and_held_before() {
+    // The object leaves the opening hand at t0 = 13 ms: waypoints at 10 ms and before come
+    // from the hand, the later ones follow p0 + v (t − t0) + g (t − t0)² / 2, and its spin is
+    // the same motion as a flight started at t0 (checked against run() shifted by t0).
+    let mut cfg = FlightConfig::default();
+    no_landing(&mut cfg);
+    let m = body(
+        Vector3::new(1e-4, 2e-4, 3e-4),
+        UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0),
+        Vector3::new(0.01, -0.02, 0.03),
+    );
+    let init = FlightInit {
+        com_world: Vector3::new(0.5, -0.1, 0.4),
+        com_velocity_world: Vector3::new(1.2, 0.4, 2.1),
+        orientation_world: UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+        angular_velocity_world: Vector3::new(3.0, -5.0, 2.0),
+    };
+    let t0 = 0.013;
+    let held = |t: f64| FlightInit {
+        com_world: Vector3::new(t, 0.0, 0.0),
+        ..init
+    };
+    let f = FlightIntegrator::new(&m, &cfg).run_from(&init, t0, held, |_| 0.0, 0.2);
+    assert_eq!(f.t_s.len(), 60);
+    assert_eq!(
+        f.com_world[0],
+        Vector3::new(0.01, 0.0, 0.0),
+        "the held waypoint"
+    );
+    for (&t, p) in f.t_s.iter().zip(&f.com_world).skip(1) {
+        let tau = t - t0;
+        let expect: Vector3<f64> = init.com_world
+            + init.com_velocity_world * tau
+            + Vector3::new(0.0, 0.0, -9.80665) * (0.5 * tau * tau);
+        assert!(
+            (p - expect).norm() <= 1e-9,
+            "t={t}: {}",
+            (p - expect).norm()
+        );
+    }
+    // Orientation: a flight from t0 sampled at the waypoints equals one from 0 sampled 13 ms
+    // earlier, to the integrator's accuracy (RK4 at ≤ 0.1 ms).
+    let mut fine = cfg.clone();
+    fine.waypoint_rate_hz = 1000.0;
+    let from0 = FlightIntegrator::new(&m, &fine).run(&init, |_| 0.0, 0.2);
+    for (j, q) in f.orientation_world.iter().enumerate().skip(1) {
+        let k = ((f.t_s[j] - t0) * 1000.0).round() as usize; // from0 sample at t − t0
+        let err = q.angle_to(&from0.orientation_world[k - 1]);
+        assert!(err < 1e-9, "waypoint {j}: {err} rad");
+    }
+}

@@ -4,9 +4,13 @@
 //! pushed toward the object by exactly the grip force (an applied force, plus the feed-forward
 //! m_finger·a_gripper that cancels the finger's own inertia in the accelerating hand), so the
 //! normal force is the configured grip force. Friction is Coulomb with per-part coefficients;
-//! contact recycling is off (it froze contact normals and inflated the grip force). Release
-//! disables the pad colliders rather than opening the fingers, which could strike the object
-//! again.
+//! contact recycling is off (it froze contact normals and inflated the grip force).
+//!
+//! **Release.** [`InHandSim::release`] disables the pad colliders (the instant release);
+//! [`InHandSim::open`] opens the gripper as a 2F-85 does: the grip force is withdrawn and both
+//! fingers move away from the object at the opening speed (the moving finger on its joint's
+//! velocity motor, the fixed pad's collider stepped outward on the hand), so the contact ends
+//! when the geometry says so, and a pad can still drag or touch the object while they part.
 //!
 //! **Contact settings, from a convergence study** (docs/simulator.md §3,
 //! `experiments/contact_study.sh`):
@@ -90,6 +94,12 @@ pub struct InHandSim {
     inertia_com_object_kg_m2: Matrix3<f64>,
     /// Set by [`Self::step_with_twist`], cleared by [`Self::step`].
     carry: Option<CarryCorrection>,
+    /// The finger's prismatic joint (its velocity motor opens it).
+    finger_joint: ImpulseJointHandle,
+    /// The fixed pad's centre along the gripper's y when closed [m].
+    pad_a_closed_y_m: f32,
+    /// Once opening: (finger speed [m/s], distance each finger has moved away so far [m]).
+    opening: Option<(f32, f32)>,
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -189,7 +199,7 @@ impl InHandSim {
             .local_anchor1(Vector::new(0.0, half_w + pt, 0.0))
             .local_anchor2(Vector::ZERO)
             .limits([-2.0 * half_w - 0.005, cfg.stroke_m as f32]);
-        world.insert_impulse_joint(gripper, finger, joint);
+        let finger_joint = world.insert_impulse_joint(gripper, finger, joint);
 
         // The object: one collider per part with its own friction, mass properties from ours
         // (exact, f64) rather than rapier's, so simulation and ground truth agree.
@@ -253,6 +263,9 @@ impl InHandSim {
             spin_torque_max_nm,
             inertia_com_object_kg_m2: object.mass.inertia_com_object_kg_m2,
             carry: None,
+            finger_joint,
+            pad_a_closed_y_m: -half_w - pt,
+            opening: None,
         }
     }
 
@@ -296,9 +309,18 @@ impl InHandSim {
         let feed_forward = closing * closing.dot(accel) * self.finger_mass_kg;
         let f = &mut self.world.bodies[self.finger];
         f.reset_forces(false);
-        f.add_force(-closing * self.grip_force_n + feed_forward, true);
-        // The pads' colliders are disabled at release: no patch friction after it.
-        let held = self.world.colliders[self.pads[0]].is_enabled();
+        if let Some((speed, opened)) = &mut self.opening {
+            // The finger follows its motor; the fixed pad steps outward on the hand.
+            *opened += *speed * self.dt_s;
+            let y = self.pad_a_closed_y_m - *opened;
+            self.world.colliders[self.pads[0]]
+                .set_position_wrt_parent(Pose::from_translation(Vector::new(0.0, y, 0.0)));
+        } else {
+            f.add_force(-closing * self.grip_force_n + feed_forward, true);
+        }
+        // The pads' colliders are disabled at an instant release, and an opening hand presses
+        // no more: no patch friction then.
+        let held = self.world.colliders[self.pads[0]].is_enabled() && self.opening.is_none();
         if held && self.spin_torque_max_nm > 0.0 {
             self.torsional_friction(next_gripper_pose_world);
         }
@@ -387,6 +409,41 @@ impl InHandSim {
                 .flat_map(|p| p.solver_manifolds().iter())
                 .map(|m| m.data.solver_contacts.len())
                 .sum()
+        })
+    }
+
+    /// Start opening: the grip force is withdrawn and each finger moves away from the object at
+    /// `speed_m_s` (relative to the hand) from the next step on.
+    pub fn open(&mut self, speed_m_s: f64) {
+        let speed = speed_m_s as f32;
+        self.opening = Some((speed, 0.0));
+        if let Some(j) = self.world.impulse_joints.get_mut(self.finger_joint, true) {
+            // Velocity control, stiff enough that the finger moves at the set speed.
+            j.data
+                .set_motor_velocity(JointAxis::LinX, speed, 1.0e4)
+                .set_motor_max_force(JointAxis::LinX, f32::MAX);
+        }
+    }
+
+    /// Distance each finger has moved away since [`Self::open`] [m]; 0 before.
+    pub fn opened_m(&self) -> f64 {
+        self.opening.map_or(0.0, |(_, d)| d as f64)
+    }
+
+    /// Whether either pad pushed on the object in the last step: a solver contact with a
+    /// normal impulse (rapier also keeps speculative contacts across gaps up to ~1 mm).
+    pub fn in_contact(&self) -> bool {
+        self.pads.iter().any(|&h| {
+            self.world.narrow_phase.contact_pairs_with(h).any(|pair| {
+                pair.solver_manifolds().iter().any(|m| {
+                    m.data.solver_contacts.iter().any(|c| {
+                        m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize]
+                            .data
+                            .impulse
+                            > 0.0
+                    })
+                })
+            })
         })
     }
 
