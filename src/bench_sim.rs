@@ -68,7 +68,10 @@ pub fn bench_sim(
         "median on {threads} threads: {rate:.1} tosses/s (simulation + files), grasp sampling {g:.2} s; 20,000 O_s tosses ≈ {:.1} min",
         (20_000.0 / rate + g) / 60.0
     );
-    let result = in_hand_beside_pybullet(&lib.get("cuboid")?.clone(), &sim, reps.max(3), &dir);
+    // Like for like: the peer has no opening fingers, so neither does this toss.
+    let mut instant = sim.clone();
+    instant.grasp.release = tossnet_sim::config::Release::Instant;
+    let result = in_hand_beside_pybullet(&lib.get("cuboid")?.clone(), &instant, reps.max(3), &dir);
     let _ = std::fs::remove_dir_all(&dir);
     result
 }
