@@ -3,7 +3,7 @@
 
 use crate::{library, pool};
 use anyhow::{Context, Result};
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tossnet_data::{generate, GenerateOptions, Preset};
@@ -76,23 +76,6 @@ pub fn bench_sim(
     result
 }
 
-/// The M_s cuboid held across its 40 mm faces, centred on its CoM, approach along its length.
-fn cuboid_grasp() -> Grasp {
-    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
-        -Vector3::y(),
-        Vector3::x(),
-        Vector3::z(),
-    ]));
-    let gripper_in_object = Isometry3::from_parts(
-        Translation3::identity(),
-        UnitQuaternion::from_rotation_matrix(&r),
-    );
-    Grasp {
-        object_in_gripper: gripper_in_object.inverse(),
-        width_m: 0.04,
-    }
-}
-
 fn pose7(p: &Isometry3<f64>) -> [f64; 7] {
     let (t, q) = (p.translation.vector, p.rotation.quaternion());
     [t.x, t.y, t.z, q.w, q.i, q.j, q.k]
@@ -116,10 +99,9 @@ fn in_hand_beside_pybullet(
             break m;
         }
     };
-    let (grasp, grip) = (
-        cuboid_grasp(),
-        0.5 * (sim.grasp.grip_force_n.lo + sim.grasp.grip_force_n.hi),
-    );
+    // The M_s cuboid held across its 40 mm faces, centred on its CoM, at M_s's grip force.
+    let grasp = Grasp::across_object_x(0.04);
+    let grip = 0.5 * (sim.grasp.grip_force_n.lo + sim.grasp.grip_force_n.hi);
     let mut ours = Vec::with_capacity(reps);
     for _ in 0..reps {
         let t0 = Instant::now();
@@ -159,12 +141,7 @@ fn in_hand_beside_pybullet(
         );
         return Ok(());
     }
-    let venv = PathBuf::from("bench/.venv/bin/python");
-    let python = if venv.exists() {
-        venv
-    } else {
-        PathBuf::from("python3")
-    };
+    let python = crate::predict::peer_python();
     let out = std::process::Command::new(&python)
         .arg(&script)
         .arg(&file)

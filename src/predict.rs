@@ -293,6 +293,16 @@ fn torch(data: &Path, window: f64) -> Result<Option<serde_json::Value>> {
     torch_run(data, window, "infer,stream", "tossnet")
 }
 
+/// The Python that runs the peers in bench/: its venv when there is one, else python3.
+pub fn peer_python() -> PathBuf {
+    let venv = PathBuf::from("bench/.venv/bin/python");
+    if venv.exists() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    }
+}
+
 fn torch_run(
     data: &Path,
     window: f64,
@@ -306,12 +316,7 @@ fn torch_run(
         );
         return Ok(None);
     }
-    let venv = PathBuf::from("bench/.venv/bin/python");
-    let python = if venv.exists() {
-        venv
-    } else {
-        PathBuf::from("python3")
-    };
+    let python = peer_python();
     let out = std::process::Command::new(&python)
         .arg(&script)
         .args(["--data"])

@@ -1,7 +1,7 @@
 //! Physics of the in-hand phase and the wrist F/T sensor, against closed forms.
 #![allow(clippy::needless_range_loop)] // parallel arrays indexed by physics tick
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 use tossnet_sim::grasp::in_hand::{inertia_world, Grasp, InHandSim};
 use tossnet_sim::math::{gravity_world, rotation_between};
 use tossnet_sim::object::{ObjectLibrary, ObjectSpec};
@@ -38,20 +38,7 @@ fn block(mu: f64) -> ObjectSpec {
 
 /// Grasp across the block's x faces (width 40 mm), centred on its CoM, approach along object z.
 fn centred_grasp() -> Grasp {
-    // Gripper axes in the object frame: x_g = −y_o, y_g = x_o (closing), z_g = z_o (approach).
-    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
-        -Vector3::y(),
-        Vector3::x(),
-        Vector3::z(),
-    ]));
-    let gripper_in_object = Isometry3::from_parts(
-        Translation3::identity(),
-        UnitQuaternion::from_rotation_matrix(&r),
-    );
-    Grasp {
-        object_in_gripper: gripper_in_object.inverse(),
-        width_m: 0.04,
-    }
+    Grasp::across_object_x(0.04)
 }
 
 /// A motion that holds the gripper still at `pose` for `n` ticks.

@@ -13,14 +13,8 @@ fn body(moments: Vector3<f64>, axes: UnitQuaternion<f64>, com: Vector3<f64>) -> 
     }
 }
 
-fn no_landing(cfg: &mut FlightConfig) {
-    cfg.landing_plane_z_m = -1e6;
-}
-
-#[test]
-fn translation_matches_closed_form_ballistics() {
-    let mut cfg = FlightConfig::default();
-    no_landing(&mut cfg);
+/// An asymmetric body with an off-centre CoM, thrown up and tumbling.
+fn tumbling_toss() -> (MassProperties, FlightInit) {
     let m = body(
         Vector3::new(1e-4, 2e-4, 3e-4),
         UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0),
@@ -32,6 +26,18 @@ fn translation_matches_closed_form_ballistics() {
         orientation_world: UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
         angular_velocity_world: Vector3::new(3.0, -5.0, 2.0),
     };
+    (m, init)
+}
+
+fn no_landing(cfg: &mut FlightConfig) {
+    cfg.landing_plane_z_m = -1e6;
+}
+
+#[test]
+fn translation_matches_closed_form_ballistics() {
+    let mut cfg = FlightConfig::default();
+    no_landing(&mut cfg);
+    let (m, init) = tumbling_toss();
     let f = FlightIntegrator::new(&m, &cfg).run(&init, |_| 0.0, 0.2);
     assert_eq!(f.t_s.len(), 60);
     assert!((f.t_s[59] - 0.6).abs() < 1e-12);
@@ -185,17 +191,7 @@ fn a_flight_starting_after_release_is_ballistic_from_its_start_and_held_before()
     // the same motion as a flight started at t0 (checked against run() shifted by t0).
     let mut cfg = FlightConfig::default();
     no_landing(&mut cfg);
-    let m = body(
-        Vector3::new(1e-4, 2e-4, 3e-4),
-        UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0),
-        Vector3::new(0.01, -0.02, 0.03),
-    );
-    let init = FlightInit {
-        com_world: Vector3::new(0.5, -0.1, 0.4),
-        com_velocity_world: Vector3::new(1.2, 0.4, 2.1),
-        orientation_world: UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
-        angular_velocity_world: Vector3::new(3.0, -5.0, 2.0),
-    };
+    let (m, init) = tumbling_toss();
     let t0 = 0.013;
     let held = |t: f64| FlightInit {
         com_world: Vector3::new(t, 0.0, 0.0),

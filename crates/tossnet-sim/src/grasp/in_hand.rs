@@ -51,6 +51,26 @@ pub struct Grasp {
     pub width_m: f64,
 }
 
+impl Grasp {
+    /// A grasp across the object's x faces, `width_m` apart, centred on the object frame's
+    /// origin, approaching along the object's z: gripper x = −object y, y (closing) = object x.
+    pub fn across_object_x(width_m: f64) -> Self {
+        let r = nalgebra::Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+            -Vector3::y(),
+            Vector3::x(),
+            Vector3::z(),
+        ]));
+        let gripper_in_object = Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_rotation_matrix(&r),
+        );
+        Self {
+            object_in_gripper: gripper_in_object.inverse(),
+            width_m,
+        }
+    }
+}
+
 /// Object state read back from rapier (f32 there, f64 here).
 #[derive(Clone, Copy, Debug)]
 pub struct BodyState {
