@@ -198,7 +198,8 @@ pub struct GraspConfig {
     pub pad_patch_radius_m: f64,
     /// Radius of the pads' rounded edges (the faces stay in place). With sharp cuboid pads the
     /// contact manifold against curved and compound parts came back empty for single steps (an
-    /// impulse of 30–100 N when the object fell into the far pad and was struck back). 0: sharp
+    /// impulse of 30–100 N when the object fell into the far pad and was struck back); at 1–2 mm
+    /// polyhedra chatter instead; 0.2 mm has the least (docs/simulator.md §3). 0: sharp
     /// (datasets made before this option read as 0).
     #[serde(default)]
     pub pad_edge_radius_m: f64,
@@ -248,7 +249,7 @@ impl Default for GraspConfig {
             verify_max_slip_rad: 0.035,
             verify_hold_s: 0.15,
             pad_patch_radius_m: 0.003,
-            pad_edge_radius_m: 0.001,
+            pad_edge_radius_m: 0.0002,
             release: Release::Open,
             open_latency_s: 0.01,
             open_speed_m_s: 0.15,
@@ -584,7 +585,7 @@ mod tests {
             .remove("pad_edge_radius_m");
         let old: SimConfig = serde_json::from_value(v).unwrap();
         assert_eq!(old.grasp.pad_edge_radius_m, 0.0);
-        assert_eq!(SimConfig::default().grasp.pad_edge_radius_m, 0.001);
+        assert_eq!(SimConfig::default().grasp.pad_edge_radius_m, 0.0002);
     }
 
     #[test]

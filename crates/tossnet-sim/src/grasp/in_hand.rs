@@ -21,10 +21,12 @@
 //! - 12 solver sub-steps per 1 ms step: the in-hand velocity error of a rigidly held object is
 //!   first order in the sub-step (4 → 8 → 16 halve it each time), down to a floor that 12
 //!   reaches and 16, 24 or 32 sub-steps do not lower.
-//! - Rounded pad edges (`grasp.pad_edge_radius_m`, 1 mm): with sharp cuboid pads parry's
+//! - Rounded pad edges (`grasp.pad_edge_radius_m`, 0.2 mm): with sharp cuboid pads parry's
 //!   contact manifold against curved or compound parts came back empty for one step now and
 //!   then, the object fell 0.1 mm into the far pad and was struck back (a 30–100 N impulse);
-//!   a rounded pad keeps the shapes' cores apart, where the closest-point query is robust.
+//!   a rounded pad keeps the shapes' cores apart, where the closest-point query is robust. A
+//!   large radius (1–2 mm) makes a polyhedron's face alternate between one and four contact
+//!   points instead: O_s chatter is least at 0.1–0.3 mm.
 //! - Joint impulses are warm-started from step to step (the finger's joint holds its load).
 //!
 //! **Exact carry.** rapier moves a kinematic body by finite differences, at the mean velocity
