@@ -187,7 +187,9 @@ pub fn simulate_toss(
     ))
 }
 
-/// Run rapier along the realised arm motion; the object state is read at every tick.
+/// Run rapier along the realised arm motion; the object state is read at every tick. Panics
+/// only if an opening hand still touches the object [`MAX_OPENING_S`] after the command (use
+/// [`run_in_hand_until_drop`] where that must be an outcome, as `simulate_toss` does).
 pub fn run_in_hand(
     cfg: &SimConfig,
     object: &ObjectSpec,
@@ -195,8 +197,9 @@ pub fn run_in_hand(
     grip_force_n: f64,
     motion: RealizedMotion,
 ) -> InHandRun {
-    simulate_in_hand(cfg, object, grasp, grip_force_n, motion, f64::INFINITY)
-        .expect("no drop limit")
+    simulate_in_hand(cfg, object, grasp, grip_force_n, motion, f64::INFINITY).expect(
+        "with no drop limit only an opening hand still touching the object after MAX_OPENING_S fails",
+    )
 }
 
 /// Like [`run_in_hand`], but None as soon as the object has moved [`DROP_DISTANCE_M`] in the hand.
