@@ -5,6 +5,7 @@
 //! `docs/dataset.md`; [`SCHEMA`] is the machine-readable copy written into the manifest.
 
 use crate::npz::{NpzError, NpzWriter};
+use tossnet_sim::flight::FlightInit;
 use tossnet_sim::math::pose7;
 use tossnet_sim::toss::TossRecord;
 
@@ -298,6 +299,40 @@ fn f32s(v: Vec<f64>) -> Vec<f32> {
     v.into_iter().map(|x| x as f32).collect()
 }
 
+/// A body state's four arrays, `{prefix}_com_world`, `_object_quat_world` (qw,qx,qy,qz),
+/// `_com_velocity_world` and `_angular_velocity_world`, for tosses 0..n.
+fn add_state<'a>(
+    w: &mut NpzWriter,
+    prefix: &str,
+    n: usize,
+    state: impl Fn(usize) -> &'a FlightInit,
+) -> Result<(), NpzError> {
+    let rows = |f: &dyn Fn(&FlightInit) -> [f64; 3]| flat((0..n).map(|i| f(state(i))));
+    w.add_f64(
+        &format!("{prefix}_com_world"),
+        &[n, 3],
+        &rows(&|s| s.com_world.into()),
+    )?;
+    w.add_f64(
+        &format!("{prefix}_object_quat_world"),
+        &[n, 4],
+        &flat((0..n).map(|i| {
+            let q = state(i).orientation_world;
+            [q.w, q.i, q.j, q.k]
+        })),
+    )?;
+    w.add_f64(
+        &format!("{prefix}_com_velocity_world"),
+        &[n, 3],
+        &rows(&|s| s.com_velocity_world.into()),
+    )?;
+    w.add_f64(
+        &format!("{prefix}_angular_velocity_world"),
+        &[n, 3],
+        &rows(&|s| s.angular_velocity_world.into()),
+    )
+}
+
 /// Build the npz arrays of one shard. All records must come from one configuration.
 pub fn shard_arrays(
     records: &[(TossMeta, TossRecord, tossnet_sim::object::MassProperties)],
@@ -391,57 +426,13 @@ pub fn shard_arrays(
         &[n, 6],
         &flat(it().map(|r| r.1.tcp_twist_release.into())),
     )?;
-    w.add_f64(
-        "release_com_world",
-        &[n, 3],
-        &flat(it().map(|r| r.1.release.com_world.into())),
-    )?;
-    w.add_f64(
-        "release_object_quat_world",
-        &[n, 4],
-        &flat(it().map(|r| {
-            let q = r.1.release.orientation_world;
-            [q.w, q.i, q.j, q.k]
-        })),
-    )?;
-    w.add_f64(
-        "release_com_velocity_world",
-        &[n, 3],
-        &flat(it().map(|r| r.1.release.com_velocity_world.into())),
-    )?;
-    w.add_f64(
-        "release_angular_velocity_world",
-        &[n, 3],
-        &flat(it().map(|r| r.1.release.angular_velocity_world.into())),
-    )?;
+    add_state(&mut w, "release", n, |i| &records[i].1.release)?;
     w.add_f64(
         "separation_t_s",
         &[n],
         &it().map(|r| r.1.separation_t_s).collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "separation_com_world",
-        &[n, 3],
-        &flat(it().map(|r| r.1.separation.com_world.into())),
-    )?;
-    w.add_f64(
-        "separation_object_quat_world",
-        &[n, 4],
-        &flat(it().map(|r| {
-            let q = r.1.separation.orientation_world;
-            [q.w, q.i, q.j, q.k]
-        })),
-    )?;
-    w.add_f64(
-        "separation_com_velocity_world",
-        &[n, 3],
-        &flat(it().map(|r| r.1.separation.com_velocity_world.into())),
-    )?;
-    w.add_f64(
-        "separation_angular_velocity_world",
-        &[n, 3],
-        &flat(it().map(|r| r.1.separation.angular_velocity_world.into())),
-    )?;
+    add_state(&mut w, "separation", n, |i| &records[i].1.separation)?;
     w.add_bool(
         "recontact",
         &[n],
