@@ -196,6 +196,23 @@ enum Cmd {
         #[arg(long)]
         save_input: Option<PathBuf>,
     },
+    /// Identify each held object's mass, CoM and inertia from the raw F/T and robot streams
+    /// and score them against the dataset's truth, per object.
+    Identify {
+        /// Dataset directory.
+        #[arg(long)]
+        data: PathBuf,
+        /// Split: test, val, train or all (default 70/20/10 split).
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// Identification settings (TOML, the fields of `IdentifyConfig`; missing fields take
+        /// defaults).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Also write the scores as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Score a trained run or a physics baseline on a dataset split: rooted ADE and FDE.
     Eval {
         /// Dataset directory.
@@ -501,6 +518,12 @@ fn run(cli: Cli) -> Result<()> {
             save_input,
         } => predict::predict_cmd(&run, &input, entry, out.as_deref(), save_input.as_deref())?,
         Cmd::Config => print!("{}", toml::to_string_pretty(&SimConfig::default())?),
+        Cmd::Identify {
+            data,
+            split,
+            config,
+            json,
+        } => identify(&data, &split, config.as_deref(), json.as_deref())?,
         Cmd::Eval {
             data,
             split,
@@ -569,6 +592,30 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         },
+    }
+    Ok(())
+}
+
+fn identify(
+    data: &std::path::Path,
+    split: &str,
+    config: Option<&std::path::Path>,
+    json: Option<&std::path::Path>,
+) -> Result<()> {
+    use tossnet_model::identify::{dataset::evaluate, IdentifyConfig};
+    let cfg: IdentifyConfig = match config {
+        Some(p) => {
+            toml::from_str(&std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?)
+                .with_context(|| format!("{}", p.display()))?
+        }
+        None => IdentifyConfig::default(),
+    };
+    let d = tossnet_data::loader::TossData::load(data, parse_split(split)?)?;
+    let report = evaluate(&d, &cfg);
+    print!("{}", report.markdown());
+    if let Some(path) = json {
+        let v = serde_json::json!({ "data": data, "split": split, "config": cfg, "rows": report.rows, "tosses": report.tosses });
+        tossnet_data::dataset::write_atomic(path, &serde_json::to_vec_pretty(&v)?)?;
     }
     Ok(())
 }

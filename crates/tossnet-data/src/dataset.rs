@@ -192,6 +192,18 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// The object names, by `object_id` ("?" where the manifest has none).
+    pub fn object_names(&self) -> Vec<String> {
+        self.objects
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|o| o["name"].as_str().unwrap_or("?").to_string())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
     /// Read and check `DIR/manifest.json`.
     pub fn load(dir: &Path) -> Result<Self, DataError> {
         let path = dir.join("manifest.json");

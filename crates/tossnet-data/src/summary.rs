@@ -77,15 +77,7 @@ fn f64s<'a>(a: &'a NpyArray, file: &Path, name: &str) -> Result<&'a [f64], DataE
 /// Read every shard of `dir` and summarise it.
 pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
     let m = Manifest::load(dir)?;
-    let names: Vec<String> = m
-        .objects
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|o| o["name"].as_str().unwrap_or("?").to_string())
-                .collect()
-        })
-        .unwrap_or_default();
+    let names = m.object_names();
     let horizon = m.sim_config.flight.horizon_s;
     let mut s = Summary {
         preset: m.preset.name().to_string(),

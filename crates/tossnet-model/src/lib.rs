@@ -14,6 +14,7 @@ pub mod baseline;
 pub mod compensation;
 pub mod fastmath;
 pub mod features;
+pub mod identify;
 pub mod inference;
 pub mod lstm;
 pub mod lstm_fused;

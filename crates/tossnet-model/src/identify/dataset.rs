@@ -1,0 +1,269 @@
+//! The identification over a dataset's tosses, scored against the truth the simulator stored.
+//!
+//! The truth is the object at release: mass, the CoM in the TCP frame (the grasp at release,
+//! `object_in_gripper_release`, so in-hand slip during the window is part of the error) and
+//! the principal moments about the CoM.
+
+use super::{IdentifyConfig, IdentifyError, PayloadEstimate, PayloadIdentifier};
+use crate::compensation::ToolModel;
+use crate::features::quat_wxyz;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use serde::Serialize;
+use tossnet_data::loader::TossData;
+
+/// The identifier of a dataset's tool and sensor.
+pub fn identifier(data: &TossData, cfg: &IdentifyConfig) -> PayloadIdentifier {
+    let sim = &data.manifest.sim_config;
+    // The simulator's sensor filter runs at the physics step, and its F/T truth at a tick is
+    // the mean wrench over the step ending there (half a step late).
+    let dt = sim.grasp.dt_s;
+    let delay = super::lowpass_delay_s(sim.sensor.ft_lowpass_hz, Some(dt)) + 0.5 * dt;
+    PayloadIdentifier::new(*cfg, &ToolModel::from_robot(&sim.robot), &sim.sensor, delay)
+}
+
+/// Run `id` (reset first) over the raw streams of toss row `i`, in time order.
+pub fn identify_row(
+    id: &mut PayloadIdentifier,
+    data: &TossData,
+    i: usize,
+) -> Result<PayloadEstimate, IdentifyError> {
+    id.reset();
+    let (rt, rp, rw) = (
+        data.column("robot_t_s").row(i),
+        data.column("robot_pose").row(i),
+        data.column("robot_twist").row(i),
+    );
+    let (ft, fw) = (
+        data.column("ft_t_s").row(i),
+        data.column("ft_wrench").row(i),
+    );
+    let (mut r, mut f) = (0, 0);
+    while r < rt.len() || f < ft.len() {
+        if f == ft.len() || (r < rt.len() && rt[r] <= ft[f]) {
+            let pose = std::array::from_fn(|k| rp[7 * r + k] as f64);
+            let twist = std::array::from_fn(|k| rw[6 * r + k] as f64);
+            id.push_robot(rt[r] as f64, &pose, &twist)?;
+            r += 1;
+        } else {
+            let w = std::array::from_fn(|k| fw[6 * f + k] as f64);
+            id.push_ft(ft[f] as f64, &w)?;
+            f += 1;
+        }
+    }
+    id.finish()
+}
+
+/// What the simulator knows about toss row `i`'s object.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PayloadTruth {
+    /// Mass [kg].
+    pub mass_kg: f64,
+    /// CoM in the TCP frame at release [m].
+    pub com_in_tcp_m: Vector3<f64>,
+    /// Principal moments about the CoM, ascending [kg·m²].
+    pub principal_moments_kg_m2: Vector3<f64>,
+}
+
+/// The truth of toss row `i`.
+pub fn truth_row(data: &TossData, i: usize) -> PayloadTruth {
+    let g = data.column("object_in_gripper_release").row(i);
+    let c = data.column("com_in_object_m").row(i);
+    let v3 = |a: &[f32]| Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+    let com = v3(&g[..3]) + quat_wxyz(&g[3..7]) * v3(c);
+    let inertia = Matrix3::from_row_slice(
+        &data
+            .column("inertia_com_object_kg_m2")
+            .row(i)
+            .iter()
+            .map(|&x| x as f64)
+            .collect::<Vec<_>>(),
+    );
+    let mut j: Vec<f64> = SymmetricEigen::new(inertia)
+        .eigenvalues
+        .iter()
+        .copied()
+        .collect();
+    j.sort_by(f64::total_cmp);
+    PayloadTruth {
+        mass_kg: data.column("mass_kg").row(i)[0] as f64,
+        com_in_tcp_m: com,
+        principal_moments_kg_m2: Vector3::new(j[0], j[1], j[2]),
+    }
+}
+
+/// Errors of one toss's estimate.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TossIdError {
+    /// |m̂ − m| / m.
+    pub mass_rel: f64,
+    /// |ĉ − c| [m].
+    pub com_m: f64,
+    /// Largest |Ĵ_k − J_k| / J_k over the sorted principal moments.
+    pub moments_rel: f64,
+    /// Whether the estimate called its inertia observed.
+    pub inertia_observed: bool,
+}
+
+/// The errors of `est` against `truth`.
+pub fn errors(est: &PayloadEstimate, truth: &PayloadTruth) -> TossIdError {
+    let c = Vector3::from(est.com_in_tcp_m);
+    let j = Vector3::from(est.principal_moments_kg_m2);
+    let t = truth.principal_moments_kg_m2;
+    TossIdError {
+        mass_rel: (est.mass_kg - truth.mass_kg).abs() / truth.mass_kg,
+        com_m: (c - truth.com_in_tcp_m).norm(),
+        moments_rel: (0..3)
+            .map(|k| (j[k] - t[k]).abs() / t[k])
+            .fold(0.0, f64::max),
+        inertia_observed: est.inertia_observed,
+    }
+}
+
+/// Median and 90th percentile.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Quantiles {
+    /// Median.
+    pub median: f64,
+    /// 90th percentile.
+    pub p90: f64,
+}
+
+fn quantiles(mut x: Vec<f64>) -> Quantiles {
+    if x.is_empty() {
+        return Quantiles {
+            median: f64::NAN,
+            p90: f64::NAN,
+        };
+    }
+    x.sort_by(f64::total_cmp);
+    let q = |p: f64| x[((x.len() - 1) as f64 * p).round() as usize];
+    Quantiles {
+        median: q(0.5),
+        p90: q(0.9),
+    }
+}
+
+/// Scores of one object (or of every toss).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ObjectScore {
+    /// Object name (the dataset's preset for the row of every toss).
+    pub object: String,
+    /// Tosses.
+    pub tosses: usize,
+    /// Tosses without an estimate (unobserved).
+    pub failed: usize,
+    /// Relative mass error.
+    pub mass_rel: Quantiles,
+    /// CoM error [m].
+    pub com_m: Quantiles,
+    /// Fraction of tosses whose inertia was observed.
+    pub inertia_observed: f64,
+    /// Largest relative principal-moment error, over tosses with an observed inertia.
+    pub moments_rel_observed: Quantiles,
+}
+
+fn score(object: String, errs: &[Option<TossIdError>]) -> ObjectScore {
+    let ok: Vec<&TossIdError> = errs.iter().flatten().collect();
+    ObjectScore {
+        object,
+        tosses: errs.len(),
+        failed: errs.len() - ok.len(),
+        mass_rel: quantiles(ok.iter().map(|e| e.mass_rel).collect()),
+        com_m: quantiles(ok.iter().map(|e| e.com_m).collect()),
+        inertia_observed: ok.iter().filter(|e| e.inertia_observed).count() as f64
+            / ok.len().max(1) as f64,
+        moments_rel_observed: quantiles(
+            ok.iter()
+                .filter(|e| e.inertia_observed)
+                .map(|e| e.moments_rel)
+                .collect(),
+        ),
+    }
+}
+
+/// Identification scores per object and over every toss (last row).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IdentifyReport {
+    /// The settings used.
+    #[serde(skip)]
+    pub config: IdentifyConfig,
+    /// One row per object, by name, then every toss.
+    pub rows: Vec<ObjectScore>,
+    /// Per toss (row order of the data): the global toss index and its errors (None: no
+    /// estimate).
+    pub tosses: Vec<(usize, Option<TossIdError>)>,
+}
+
+/// Identify every toss of `data` (in parallel; the result does not depend on the threads)
+/// and score the estimates per object. A toss with no estimate counts as failed.
+pub fn evaluate(data: &TossData, cfg: &IdentifyConfig) -> IdentifyReport {
+    use rayon::prelude::*;
+    let errs: Vec<Option<TossIdError>> = (0..data.len())
+        .into_par_iter()
+        .map_init(
+            || identifier(data, cfg),
+            |id, i| {
+                identify_row(id, data, i)
+                    .ok()
+                    .map(|e| errors(&e, &truth_row(data, i)))
+            },
+        )
+        .collect();
+    let names = data.manifest.object_names();
+    let ids = data.column("object_id");
+    let mut by: std::collections::BTreeMap<String, Vec<Option<TossIdError>>> = Default::default();
+    for (i, e) in errs.iter().enumerate() {
+        let id = ids.row(i)[0] as usize;
+        let name = names
+            .get(id)
+            .cloned()
+            .unwrap_or_else(|| format!("object {id}"));
+        by.entry(name).or_default().push(*e);
+    }
+    let mut rows: Vec<ObjectScore> = by.into_iter().map(|(n, e)| score(n, &e)).collect();
+    rows.push(score(
+        format!("all ({})", data.manifest.preset.name()),
+        &errs,
+    ));
+    let tosses = data.indices.iter().copied().zip(errs).collect();
+    IdentifyReport {
+        config: *cfg,
+        rows,
+        tosses,
+    }
+}
+
+impl IdentifyReport {
+    /// A Markdown table: per object, mass error [%], CoM error [mm], inertia.
+    pub fn markdown(&self) -> String {
+        let mut s = String::from(
+            "| object | tosses | failed | mass err median / p90 [%] | CoM err median / p90 [mm] | inertia observed | moment err median / p90 (observed) [%] |\n|---|---|---|---|---|---|---|\n",
+        );
+        let q = |x: &Quantiles, scale: f64, digits: usize| {
+            if x.median.is_nan() {
+                "–".to_string()
+            } else {
+                format!(
+                    "{:.*} / {:.*}",
+                    digits,
+                    scale * x.median,
+                    digits,
+                    scale * x.p90
+                )
+            }
+        };
+        for r in &self.rows {
+            s += &format!(
+                "| {} | {} | {} | {} | {} | {:.0} % | {} |\n",
+                r.object,
+                r.tosses,
+                r.failed,
+                q(&r.mass_rel, 100.0, 2),
+                q(&r.com_m, 1e3, 2),
+                100.0 * r.inertia_observed,
+                q(&r.moments_rel_observed, 100.0, 0),
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,286 @@
+//! Streaming weighted least squares for the held object's inertial parameters.
+//!
+//! Each F/T sample k gives six equations y_k = H_k·θ + e_k with
+//!
+//! ```text
+//! y_k = −S[reading]_k − S[A]_k·φ_tool,      H_k = [S[A]_k  −I₆],      θ = [φ_object; b]
+//! ```
+//!
+//! (S[A] the [`regressor`](super::regressor) of the smoothed inputs and S[reading] the reading
+//! smoothed by the same filter, see [`kinematics`](super::kinematics); φ_tool the gripper's
+//! known parameters, b the residual F/T bias, estimated only if asked). The rows are weighted by the sensor's noise (force in N and torque in N·m would
+//! otherwise mix at the scale of their units) and, optionally, by Huber weights against the
+//! running estimate so a contact-solver force jump does not drag the fit. The normal equations
+//! Σ λ^(K−k) H_kᵀ W_k H_k accumulate in fixed-size matrices (λ ≤ 1 a forgetting factor per
+//! sample): one sample costs a 6×16 product, nothing is allocated.
+//!
+//! The information matrix N tells what the toss excited: the covariance of θ is σ̂²·N⁻¹ with
+//! σ̂² the weighted residual variance. A toss without rotation leaves the inertia columns zero;
+//! a tiny relative ridge keeps N invertible and the inertia is then reported unobserved.
+
+use super::kinematics::SensorMotion;
+use super::regressor::{origin_inertia, regressor_from_outer, Params, N_PARAMS};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
+
+/// Unknowns: the object's ten parameters and the six bias components.
+pub const N_UNKNOWNS: usize = N_PARAMS + 6;
+
+type Info = SMatrix<f64, N_UNKNOWNS, N_UNKNOWNS>;
+type Theta = SVector<f64, N_UNKNOWNS>;
+
+/// Settings of the estimator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EstimatorConfig {
+    /// Force-row noise [N] (row weight 1/σ²).
+    pub force_sigma_n: f64,
+    /// Torque-row noise [N·m].
+    pub torque_sigma_nm: f64,
+    /// Rows per statistically independent sample (the smoothing window overlaps
+    /// neighbouring rows); the covariance is scaled by it.
+    pub rows_per_sample: f64,
+    /// Estimate the F/T bias together with φ.
+    pub estimate_bias: bool,
+    /// Prior standard deviation of the bias (force [N], torque [N·m]), e.g. the tare's
+    /// accuracy; 0 pins that part at zero.
+    pub bias_prior: [f64; 2],
+    /// Forgetting factor per sample (1: the whole window counts equally).
+    pub forgetting: f64,
+    /// Huber threshold in residual standard deviations (0: plain least squares).
+    pub huber_k: f64,
+}
+
+/// Streaming estimator state (fixed size).
+#[derive(Clone, Debug)]
+pub struct Estimator {
+    cfg: EstimatorConfig,
+    tool: Params,
+    info: Info,
+    rhs: Theta,
+    yy: f64,
+    rows: f64,
+    samples: usize,
+    /// Running estimate for the Huber weights, refreshed every `REFRESH` samples.
+    theta: Option<Theta>,
+    since_refresh: usize,
+    /// Running robust scale of the normalized residuals (force, torque).
+    scale: [f64; 2],
+}
+
+const REFRESH: usize = 25;
+const HUBER_START: usize = 100;
+
+impl Estimator {
+    /// A new estimator; `tool` is the gripper's φ about the sensor origin (sensor axes).
+    pub fn new(cfg: EstimatorConfig, tool: Params) -> Self {
+        Self {
+            cfg,
+            tool,
+            info: Info::zeros(),
+            rhs: Theta::zeros(),
+            yy: 0.0,
+            rows: 0.0,
+            samples: 0,
+            theta: None,
+            since_refresh: 0,
+            scale: [1.0, 1.0],
+        }
+    }
+
+    /// Forget everything (a new toss).
+    pub fn reset(&mut self) {
+        *self = Self::new(self.cfg, self.tool);
+    }
+
+    /// Samples used so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Add one (smoothed) F/T `reading` (sensor frame) taken while the sensor moved as
+    /// `motion`.
+    pub fn push(&mut self, motion: &SensorMotion, reading: &Vector6<f64>) {
+        let af = regressor_from_outer(&motion.a_minus_g, &motion.alpha, &motion.w_outer);
+        let y: Vector6<f64> = -reading - af * self.tool;
+        let mut h = SMatrix::<f64, 6, N_UNKNOWNS>::zeros();
+        h.fixed_view_mut::<6, N_PARAMS>(0, 0).copy_from(&af);
+        if self.cfg.estimate_bias {
+            for r in 0..6 {
+                h[(r, N_PARAMS + r)] = -1.0;
+            }
+        }
+        let sig = [self.cfg.force_sigma_n, self.cfg.torque_sigma_nm];
+        let mut w = [0.0; 6];
+        for r in 0..6 {
+            w[r] = 1.0 / (sig[r / 3] * sig[r / 3]);
+        }
+        if let (Some(theta), true) = (self.theta, self.cfg.huber_k > 0.0) {
+            let res = y - h * theta;
+            let mut abs_sum = [0.0; 2];
+            for r in 0..6 {
+                let z = res[r].abs() / sig[r / 3];
+                abs_sum[r / 3] += z;
+                let zs = z / self.scale[r / 3];
+                if zs > self.cfg.huber_k {
+                    w[r] *= self.cfg.huber_k / zs;
+                }
+            }
+            // Mean |z| of a Gaussian is 0.80 σ: a slowly adapting scale per row type.
+            for (s, a) in self.scale.iter_mut().zip(abs_sum) {
+                *s = 0.98 * *s + 0.02 * (a / 3.0 / 0.80).max(1e-6);
+            }
+        }
+        let lam = self.cfg.forgetting;
+        let mut hw = h.transpose();
+        for (r, wr) in w.iter().enumerate() {
+            let mut col = hw.column_mut(r);
+            col *= *wr;
+        }
+        self.info = self.info * lam + hw * h;
+        self.rhs = self.rhs * lam + hw * y;
+        self.yy = self.yy * lam + (0..6).map(|r| w[r] * y[r] * y[r]).sum::<f64>();
+        self.rows = self.rows * lam + 6.0;
+        self.samples += 1;
+        if self.cfg.huber_k > 0.0 && self.samples >= HUBER_START {
+            self.since_refresh += 1;
+            if self.theta.is_none() || self.since_refresh >= REFRESH {
+                self.since_refresh = 0;
+                if let Some((theta, _)) = self.solve() {
+                    if self.theta.is_none() {
+                        // Start the scale from the residuals of the first fit.
+                        let s = self.residual_variance(&theta).sqrt();
+                        self.scale = [s.max(1e-6); 2];
+                    }
+                    self.theta = Some(theta);
+                }
+            }
+        }
+    }
+
+    fn n_unknowns(&self) -> usize {
+        if self.cfg.estimate_bias {
+            N_UNKNOWNS
+        } else {
+            N_PARAMS
+        }
+    }
+
+    /// Weighted residual variance per row of `theta` (σ̂²).
+    fn residual_variance(&self, theta: &Theta) -> f64 {
+        // yᵀWy − 2θᵀb + θᵀNθ, the weighted residual sum.
+        let rss = self.yy - 2.0 * theta.dot(&self.rhs) + (theta.transpose() * self.info * theta)[0];
+        let dof = (self.rows - self.n_unknowns() as f64).max(1.0);
+        (rss.max(0.0) / dof).max(1e-300)
+    }
+
+    /// Solve the normal equations: θ and N⁻¹ (None if the system is singular even with the
+    /// ridge, i.e. no samples).
+    fn solve(&self) -> Option<(Theta, Info)> {
+        let n = self.n_unknowns();
+        let mut info = self.info;
+        let max_diag = (0..n).map(|j| info[(j, j)]).fold(0.0, f64::max);
+        if max_diag.is_nan() || max_diag <= 0.0 || !max_diag.is_finite() {
+            return None;
+        }
+        // A bias prior counts as much as the rows do: scaled by their overlap.
+        let kappa = self.cfg.rows_per_sample.max(1.0);
+        for j in 0..N_UNKNOWNS {
+            if j < n {
+                info[(j, j)] += 1e-12 * max_diag;
+                if j >= N_PARAMS {
+                    let sb = self.cfg.bias_prior[(j >= N_PARAMS + 3) as usize];
+                    // A zero spread pins the component at zero.
+                    info[(j, j)] += if sb > 0.0 {
+                        kappa / (sb * sb)
+                    } else {
+                        1e6 * max_diag
+                    };
+                }
+            } else {
+                // Unused unknowns (bias off) pinned at zero.
+                info[(j, j)] = 1.0;
+            }
+        }
+        let chol = info.cholesky()?;
+        let inv = chol.inverse();
+        let theta = inv * self.rhs;
+        Some((theta, inv))
+    }
+
+    /// The current estimate (raw, before the physical projection) and its covariance.
+    pub fn estimate(&self) -> Option<RawEstimate> {
+        let (theta, inv) = self.solve()?;
+        let var = self.residual_variance(&theta);
+        Some(RawEstimate {
+            phi: theta.fixed_rows::<N_PARAMS>(0).into_owned(),
+            bias: theta.fixed_rows::<6>(N_PARAMS).into_owned(),
+            covariance: inv * (var * self.cfg.rows_per_sample.max(1.0)),
+            residual_sigma: var.sqrt(),
+            samples: self.samples,
+        })
+    }
+
+    /// The accumulated information matrix Σ HᵀWH (unknowns φ then bias).
+    pub fn information(&self) -> &Info {
+        &self.info
+    }
+}
+
+/// A least-squares estimate straight from the normal equations.
+#[derive(Clone, Debug)]
+pub struct RawEstimate {
+    /// φ of the object about the sensor origin, sensor axes.
+    pub phi: Params,
+    /// Residual bias of the reading (zeros if not estimated).
+    pub bias: Vector6<f64>,
+    /// Covariance of [φ; bias].
+    pub covariance: Info,
+    /// Residual standard deviation in units of the row noise (1 = the sensor's noise alone).
+    pub residual_sigma: f64,
+    /// F/T samples used.
+    pub samples: usize,
+}
+
+impl RawEstimate {
+    /// Mass [kg].
+    pub fn mass_kg(&self) -> f64 {
+        self.phi[0]
+    }
+    /// CoM in the sensor frame [m].
+    pub fn com_m(&self) -> Vector3<f64> {
+        Vector3::new(self.phi[1], self.phi[2], self.phi[3]) / self.phi[0]
+    }
+    /// Standard deviation of the mass [kg].
+    pub fn mass_std_kg(&self) -> f64 {
+        self.covariance[(0, 0)].sqrt()
+    }
+    /// Standard deviation of the CoM per axis [m] (linearized c = m·c / m).
+    pub fn com_std_m(&self) -> Vector3<f64> {
+        let m = self.phi[0];
+        let c = self.com_m();
+        let mut out = Vector3::zeros();
+        for i in 0..3 {
+            // ∂c_i/∂m = −c_i/m, ∂c_i/∂(mc_i) = 1/m.
+            let j = [-c[i] / m, 1.0 / m];
+            let idx = [0, 1 + i];
+            let mut v = 0.0;
+            for a in 0..2 {
+                for b in 0..2 {
+                    v += j[a] * j[b] * self.covariance[(idx[a], idx[b])];
+                }
+            }
+            out[i] = v.max(0.0).sqrt();
+        }
+        out
+    }
+    /// Inertia about the CoM, sensor axes (raw: may be unphysical).
+    pub fn inertia_com(&self) -> Matrix3<f64> {
+        let (m, c) = (self.phi[0], self.com_m());
+        origin_inertia(&self.phi) - m * (Matrix3::identity() * c.norm_squared() - c * c.transpose())
+    }
+    /// Largest standard deviation of the six inertia parameters [kg·m²].
+    pub fn inertia_std_kg_m2(&self) -> f64 {
+        (4..N_PARAMS)
+            .map(|j| self.covariance[(j, j)].max(0.0).sqrt())
+            .fold(0.0, f64::max)
+    }
+}
