@@ -11,14 +11,25 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use serde::Serialize;
 use tossnet_data::loader::TossData;
 
+/// How much the simulator's F/T reading lags its robot stream [s], calibrated: a grid over
+/// 0.3–0.9 ms on ideal-sensor O_s tosses (docs/results/2026-12-16-identification.md) puts the
+/// CoM error's minimum at 0.6 ms. From the simulator's code one would expect 0.9 ms — its
+/// discrete 200 Hz filter at the 1 ms physics step delays by 0.4 ms, and its accelerations are
+/// backward differences half a step late — which gives the best mass (0.05 %) but a 60 %
+/// larger CoM error; the gap is not understood. A real set-up calibrates its own latency
+/// (`IdentifyConfig::delay_s`).
+pub const SIM_FT_DELAY_S: f64 = 0.0006;
+
 /// The identifier of a dataset's tool and sensor.
 pub fn identifier(data: &TossData, cfg: &IdentifyConfig) -> PayloadIdentifier {
     let sim = &data.manifest.sim_config;
-    // The simulator's sensor filter runs at the physics step, and its F/T truth at a tick is
-    // the mean wrench over the step ending there (half a step late).
-    let dt = sim.grasp.dt_s;
-    let delay = super::lowpass_delay_s(sim.sensor.ft_lowpass_hz, Some(dt)) + 0.5 * dt;
-    PayloadIdentifier::new(*cfg, &ToolModel::from_robot(&sim.robot), &sim.sensor, delay)
+    PayloadIdentifier::new(
+        *cfg,
+        &ToolModel::from_robot(&sim.robot),
+        &sim.sensor,
+        SIM_FT_DELAY_S,
+        0.0,
+    )
 }
 
 /// Run `id` (reset first) over the raw streams of toss row `i`, in time order.

@@ -109,26 +109,31 @@ pub struct Smoother {
     ft: VecDeque<(f64, Vector6<f64>)>,
     half_window_s: f64,
     delay_s: f64,
+    acceleration_lag_s: f64,
     sensor_in_tcp_m: Vector3<f64>,
 }
 
 impl Smoother {
     /// A smoother for streams of about `robot_rate_hz` and `ft_rate_hz`, with the sensor
     /// origin at `sensor_in_tcp_m` in the TCP frame; the reading lags the robot stream by
-    /// `delay_s`.
+    /// `delay_s`, and the accelerations it holds lag its velocities by `acceleration_lag_s`
+    /// more (0 for a real sensor; half a step for a simulator that takes accelerations as
+    /// backward differences over its step).
     pub fn new(
         half_window_s: f64,
         delay_s: f64,
+        acceleration_lag_s: f64,
         robot_rate_hz: f64,
         ft_rate_hz: f64,
         sensor_in_tcp_m: Vector3<f64>,
     ) -> Self {
-        let span = 2.0 * half_window_s + delay_s;
+        let span = 2.0 * half_window_s + delay_s + acceleration_lag_s;
         Self {
             robot: VecDeque::with_capacity((2.0 * span * robot_rate_hz).ceil() as usize + 16),
             ft: VecDeque::with_capacity((2.0 * span * ft_rate_hz).ceil() as usize + 16),
             half_window_s,
             delay_s,
+            acceleration_lag_s,
             sensor_in_tcp_m,
         }
     }
@@ -190,7 +195,7 @@ impl Smoother {
     /// Drop samples no query at `t_s` or later needs.
     pub fn forget_before(&mut self, t_s: f64) {
         // Keep the sample before the earliest window (its first segment starts there).
-        let lo = t_s - self.half_window_s - self.delay_s - 0.01;
+        let lo = t_s - self.half_window_s - self.delay_s - self.acceleration_lag_s - 0.01;
         while self.robot.front().is_some_and(|s| s.0 < lo) {
             self.robot.pop_front();
         }
@@ -212,7 +217,8 @@ impl Smoother {
     /// window (the last half window before the streams end is never a centre).
     pub fn at(&self, t_s: f64) -> Option<(SensorMotion, Vector6<f64>)> {
         let h = self.half_window_s;
-        let (x, dx) = hann(&self.robot, t_s - self.delay_s, h)?;
+        let (x, _) = hann(&self.robot, t_s - self.delay_s, h)?;
+        let (_, dx) = hann(&self.robot, t_s - self.delay_s - self.acceleration_lag_s, h)?;
         let (y, _) = hann(&self.ft, t_s, h)?;
         let v3 = |k: usize, s: &RobotSignals| Vector3::new(s[k], s[k + 1], s[k + 2]);
         let o = &x.fixed_rows::<6>(12);
@@ -240,7 +246,7 @@ mod tests {
         let axis = Vector3::new(1.0, 2.0, -0.5).normalize();
         let (w0, al) = (1.5, 8.0);
         let s_tcp = Vector3::new(0.0, 0.0, -0.15);
-        let mut sm = Smoother::new(0.01, 0.0, 500.0, 1000.0, s_tcp);
+        let mut sm = Smoother::new(0.01, 0.0, 0.0, 500.0, 1000.0, s_tcp);
         let angle = |t: f64| w0 * t + 0.5 * al * t * t;
         let rot = |t: f64| UnitQuaternion::from_scaled_axis(axis * angle(t));
         let reading = Vector6::new(1.0, -2.0, 3.0, 0.1, 0.2, -0.3);
@@ -276,7 +282,7 @@ mod tests {
 
     #[test]
     fn too_few_samples_is_none() {
-        let mut sm = Smoother::new(0.02, 0.0, 500.0, 1000.0, Vector3::zeros());
+        let mut sm = Smoother::new(0.02, 0.0, 0.0, 500.0, 1000.0, Vector3::zeros());
         sm.push_robot(
             0.0,
             &UnitQuaternion::identity(),

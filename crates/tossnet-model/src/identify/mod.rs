@@ -65,6 +65,9 @@ pub struct IdentifyConfig {
     /// low-pass 1/(2π f_c), [`lowpass_delay_s`]; for simulated data see
     /// [`dataset::identifier`]).
     pub delay_s: Option<f64>,
+    /// How much older than the velocities the accelerations in the reading are [s] (None:
+    /// what the caller derives; 0 for a real sensor).
+    pub acceleration_lag_s: Option<f64>,
     /// Fit the residual F/T bias too (6 more unknowns), with the sensor's residual-bias
     /// spread (`sensor.ft_bias_*`) as its prior.
     pub estimate_bias: bool,
@@ -84,6 +87,7 @@ impl Default for IdentifyConfig {
         Self {
             half_window_s: 0.02,
             delay_s: None,
+            acceleration_lag_s: None,
             estimate_bias: true,
             forgetting: 1.0,
             huber_k: 1.5,
@@ -181,12 +185,14 @@ pub struct PayloadIdentifier {
 
 impl PayloadIdentifier {
     /// An identifier for the gripper `tool` on a sensor described by `sensor`, whose reading
-    /// lags the robot stream by `default_delay_s` unless the config sets the delay.
+    /// lags the robot stream by `default_delay_s` unless the config sets the delay, and holds
+    /// accelerations `acceleration_lag_s` older still (see [`Smoother::new`]).
     pub fn new(
         cfg: IdentifyConfig,
         tool: &ToolModel,
         sensor: &SensorConfig,
         default_delay_s: f64,
+        acceleration_lag_s: f64,
     ) -> Self {
         let v3 = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
         let s = v3(tool.sensor_in_tcp_m);
@@ -197,13 +203,15 @@ impl PayloadIdentifier {
             &Matrix3::from_diagonal(&v3(tool.inertia_diag_kg_m2)),
         );
         let delay_s = cfg.delay_s.unwrap_or(default_delay_s);
+        let acceleration_lag_s = cfg.acceleration_lag_s.unwrap_or(acceleration_lag_s);
         let pending_cap =
-            (2.0 * (2.0 * cfg.half_window_s + delay_s) * sensor.robot_rate_hz).ceil() as usize + 16;
+            (2.0 * (2.0 * cfg.half_window_s + delay_s + acceleration_lag_s) * sensor.robot_rate_hz).ceil() as usize + 16;
         Self {
             cfg,
             smoother: Smoother::new(
                 cfg.half_window_s,
                 delay_s,
+                acceleration_lag_s,
                 sensor.robot_rate_hz,
                 sensor.ft_rate_hz,
                 s,
@@ -467,7 +475,7 @@ mod tests {
     #[test]
     fn recovers_mass_and_com_and_reports_an_unexcited_inertia_as_unobserved() {
         let mut id =
-            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0);
+            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0, 0.0);
         let c = Vector3::new(0.012, -0.004, 0.031);
         translating_toss(&mut id, 0.21, c, 1.0);
         let e = id.finish().unwrap();
@@ -484,7 +492,7 @@ mod tests {
     #[test]
     fn too_short_a_stream_is_unobserved_not_nan() {
         let mut id =
-            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0);
+            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0, 0.0);
         translating_toss(&mut id, 0.21, Vector3::zeros(), 0.05);
         match id.finish() {
             Err(IdentifyError::Unobserved(msg)) => assert!(msg.contains("usable samples"), "{msg}"),
@@ -498,7 +506,7 @@ mod tests {
     #[test]
     fn non_finite_and_backward_samples_are_errors() {
         let mut id =
-            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0);
+            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0, 0.0);
         let e = id
             .push_ft(-0.5, &[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0])
             .unwrap_err();
