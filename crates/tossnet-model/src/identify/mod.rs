@@ -205,7 +205,9 @@ impl PayloadIdentifier {
         let delay_s = cfg.delay_s.unwrap_or(default_delay_s);
         let acceleration_lag_s = cfg.acceleration_lag_s.unwrap_or(acceleration_lag_s);
         let pending_cap =
-            (2.0 * (2.0 * cfg.half_window_s + delay_s + acceleration_lag_s) * sensor.robot_rate_hz).ceil() as usize + 16;
+            (2.0 * (2.0 * cfg.half_window_s + delay_s + acceleration_lag_s) * sensor.robot_rate_hz)
+                .ceil() as usize
+                + 16;
         Self {
             cfg,
             smoother: Smoother::new(
@@ -474,8 +476,13 @@ mod tests {
     /// quadrature error, and with no rotation the inertia is reported unobserved.
     #[test]
     fn recovers_mass_and_com_and_reports_an_unexcited_inertia_as_unobserved() {
-        let mut id =
-            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0, 0.0);
+        let mut id = PayloadIdentifier::new(
+            IdentifyConfig::default(),
+            &tool(),
+            &exact_sensor(),
+            0.0,
+            0.0,
+        );
         let c = Vector3::new(0.012, -0.004, 0.031);
         translating_toss(&mut id, 0.21, c, 1.0);
         let e = id.finish().unwrap();
@@ -491,8 +498,13 @@ mod tests {
 
     #[test]
     fn too_short_a_stream_is_unobserved_not_nan() {
-        let mut id =
-            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0, 0.0);
+        let mut id = PayloadIdentifier::new(
+            IdentifyConfig::default(),
+            &tool(),
+            &exact_sensor(),
+            0.0,
+            0.0,
+        );
         translating_toss(&mut id, 0.21, Vector3::zeros(), 0.05);
         match id.finish() {
             Err(IdentifyError::Unobserved(msg)) => assert!(msg.contains("usable samples"), "{msg}"),
@@ -505,8 +517,13 @@ mod tests {
 
     #[test]
     fn non_finite_and_backward_samples_are_errors() {
-        let mut id =
-            PayloadIdentifier::new(IdentifyConfig::default(), &tool(), &exact_sensor(), 0.0, 0.0);
+        let mut id = PayloadIdentifier::new(
+            IdentifyConfig::default(),
+            &tool(),
+            &exact_sensor(),
+            0.0,
+            0.0,
+        );
         let e = id
             .push_ft(-0.5, &[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0])
             .unwrap_err();
