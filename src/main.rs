@@ -224,8 +224,10 @@ enum Cmd {
         /// Trained run directory (from `tossnet train`).
         #[arg(long)]
         run: Option<PathBuf>,
-        /// Physics baseline to score when no --run is given: ballistic (end-effector state) or
-        /// analytical (Newton–Euler flight from the nominal grasp, paper Sec. IV-B).
+        /// Physics baseline to score when no --run is given: ballistic (end-effector state),
+        /// analytical (Newton–Euler flight from the nominal grasp, paper Sec. IV-B) or
+        /// identified (the flight of the object identified from the F/T window, from the
+        /// sensed release state).
         #[arg(long, default_value = "ballistic")]
         baseline: String,
         /// Also write the per-toss errors and the summary as JSON here.
@@ -657,8 +659,15 @@ fn eval(
             let eval: fn(&tossnet_data::loader::TossData) -> Vec<_> = match baseline {
                 "ballistic" => tossnet_model::baseline::evaluate_ballistic,
                 "analytical" => tossnet_model::baseline::evaluate_analytical,
+                "identified" => |d| {
+                    let (e, fell_back) = tossnet_model::baseline::evaluate_identified(d);
+                    if fell_back > 0 {
+                        eprintln!("identified: {fell_back} tosses not identified, scored as the ballistic guess");
+                    }
+                    e
+                },
                 _ => bail!(
-                    "--baseline: unknown baseline '{baseline}': expected ballistic or analytical"
+                    "--baseline: unknown baseline '{baseline}': expected ballistic, analytical or identified"
                 ),
             };
             let d = tossnet_data::loader::TossData::load(data, subset)?;

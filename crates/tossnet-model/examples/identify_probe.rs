@@ -41,6 +41,7 @@ fn main() {
     let mut sm = Smoother::new(
         hw,
         delay,
+        0.0,
         sim.sensor.robot_rate_hz,
         sim.sensor.ft_rate_hz,
         s,

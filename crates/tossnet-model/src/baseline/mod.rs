@@ -9,6 +9,13 @@
 //! had held rigidly until release: object pose = TCP pose at release ∘ nominal grasp, CoM
 //! velocity = v_tcp + ω_tcp × (CoM − p_tcp), angular velocity = ω_tcp. Slip is what it misses.
 //!
+//! `Identified-Analytical`: the same Newton–Euler flight, but of the object the robot sensed —
+//! mass, CoM (and inertia where the toss excited it; else constant spin) identified from the
+//! window's raw F/T and robot streams (`identify`) — from the release state the robot senses:
+//! the TCP twist fitted by a straight line over the last 16 ms of the stream and evaluated at
+//! t = 0 (holding the last sample misses the TCP's acceleration), the object rigidly carried.
+//! It knows nothing about the object beyond what the robot sensed.
+//!
 //! The learned baselines of Sec. IV-B live beside them: `mlp` (MLP, e-MLP), `gpr` (e-GPR),
 //! `s2s` (AttenS2S, ConvS2S), and `run` trains and loads them as run directories.
 
@@ -171,6 +178,118 @@ pub fn flight_from(
 pub fn analytical(data: &TossData, i: usize) -> Trajectory {
     let (init, r_tcp) = analytical_init(data, i);
     flight_from(data, i, &init, &r_tcp)
+}
+
+/// How far back the sensed release state's straight-line twist fit reaches [s].
+pub const RELEASE_FIT_S: f64 = 0.016;
+
+/// The end-effector state at t = 0 sensed from the robot stream: the twist fitted by a
+/// straight line over the samples of the last `fit_s` and evaluated at 0 (at least the last
+/// two samples), the pose carried from the last sample by the mean fitted twist.
+pub fn sensed_release(
+    robot_t_s: &[f32],
+    robot_pose: &[f32],
+    robot_twist: &[f32],
+    fit_s: f64,
+) -> crate::features::Reference {
+    let n = robot_t_s.len();
+    let t_last = robot_t_s[n - 1] as f64;
+    let first = robot_t_s
+        .partition_point(|&t| (t as f64) < t_last - fit_s)
+        .min(n.saturating_sub(2));
+    // Least-squares line x(t) = x0 + x1·t per channel.
+    let (mut st, mut stt, mut k) = (0.0, 0.0, 0.0);
+    let (mut sx, mut stx) = ([0.0f64; 6], [0.0f64; 6]);
+    for j in first..n {
+        let t = robot_t_s[j] as f64;
+        (st, stt, k) = (st + t, stt + t * t, k + 1.0);
+        for c in 0..6 {
+            let x = robot_twist[6 * j + c] as f64;
+            sx[c] += x;
+            stx[c] += t * x;
+        }
+    }
+    let det = k * stt - st * st;
+    let at = |c: usize, t: f64| -> f64 {
+        if det.abs() < 1e-18 {
+            return robot_twist[6 * (n - 1) + c] as f64;
+        }
+        let x1 = (k * stx[c] - st * sx[c]) / det;
+        let x0 = (sx[c] - x1 * st) / k;
+        x0 + x1 * t
+    };
+    let v0 = Vector3::new(at(0, 0.0), at(1, 0.0), at(2, 0.0));
+    let w0 = Vector3::new(at(3, 0.0), at(4, 0.0), at(5, 0.0));
+    let mid = 0.5 * t_last;
+    let (v_mean, w_mean) = (
+        Vector3::new(at(0, mid), at(1, mid), at(2, mid)),
+        Vector3::new(at(3, mid), at(4, mid), at(5, mid)),
+    );
+    let p = &robot_pose[7 * (n - 1)..7 * n];
+    let dt = -t_last;
+    crate::features::Reference {
+        position: v3(&p[..3]) + v_mean * dt,
+        orientation: UnitQuaternion::from_scaled_axis(w_mean * dt) * quat_wxyz(&p[3..7]),
+        velocity: v0,
+        angular_velocity: w0,
+    }
+}
+
+/// The Identified-Analytical trajectory of row `i` (`id` is reset and run on the row's
+/// streams), or why the object could not be identified.
+pub fn identified(
+    data: &TossData,
+    i: usize,
+    id: &mut crate::identify::PayloadIdentifier,
+) -> Result<Trajectory, crate::identify::IdentifyError> {
+    let est = crate::identify::dataset::identify_row(id, data, i)?;
+    let r = sensed_release(
+        data.column("robot_t_s").row(i),
+        data.column("robot_pose").row(i),
+        data.column("robot_twist").row(i),
+        RELEASE_FIT_S,
+    );
+    // The object frame is taken as the TCP frame at release; without an observed inertia the
+    // object spins at constant ω (an isotropic inertia).
+    let c_tcp = Vector3::from(est.com_in_tcp_m);
+    let inertia = if est.inertia_observed {
+        Matrix3::from_fn(|a, b| est.inertia_com_tcp_kg_m2[a][b])
+    } else {
+        Matrix3::identity() * 1e-4
+    };
+    let mass = MassProperties::from_mass_com_inertia(est.mass_kg, c_tcp, inertia);
+    let arm = r.orientation * c_tcp;
+    let init = FlightInit {
+        com_world: r.position + arm,
+        com_velocity_world: r.velocity + r.angular_velocity.cross(&arm),
+        orientation_world: r.orientation,
+        angular_velocity_world: r.angular_velocity,
+    };
+    let cfg = &data.manifest.sim_config.flight;
+    let flight = FlightIntegrator::new(&mass, cfg).run(&init, |_| f64::INFINITY, 0.0);
+    let mock = mock_frame_trajectory(&flight, &init.orientation_world, &r.orientation);
+    Ok(mock.position.into_iter().zip(mock.rotvec).collect())
+}
+
+/// Errors of the Identified-Analytical baseline on every toss of `data` (default
+/// identification settings); a toss whose object could not be identified falls back to the
+/// ballistic guess from the sensed release state. Also returns how many fell back.
+pub fn evaluate_identified(data: &TossData) -> (Vec<TossErrors>, usize) {
+    use rayon::prelude::*;
+    let cfg = crate::identify::IdentifyConfig::default();
+    let pred: Vec<(Trajectory, bool)> = (0..data.len())
+        .into_par_iter()
+        .map_init(
+            || crate::identify::dataset::identifier(data, &cfg),
+            |id, i| match identified(data, i, id) {
+                Ok(t) => (t, false),
+                Err(_) => (ballistic_of(data, i), true),
+            },
+        )
+        .collect();
+    let fell_back = pred.iter().filter(|p| p.1).count();
+    let traj: Vec<Trajectory> = pred.into_iter().map(|p| p.0).collect();
+    (score(data, &traj), fell_back)
 }
 
 /// Errors of the Analytical baseline on every toss of `data`.
