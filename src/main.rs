@@ -225,9 +225,10 @@ enum Cmd {
         #[arg(long)]
         run: Option<PathBuf>,
         /// Physics baseline to score when no --run is given: ballistic (end-effector state),
-        /// analytical (Newton–Euler flight from the nominal grasp, paper Sec. IV-B) or
+        /// analytical (Newton–Euler flight from the nominal grasp, paper Sec. IV-B),
         /// identified (the flight of the object identified from the F/T window, from the
-        /// sensed release state).
+        /// sensed release state); the -latency variants carry the object with the hand's
+        /// follow-through until the gripper has opened (its latency) before the flight.
         #[arg(long, default_value = "ballistic")]
         baseline: String,
         /// Also write the per-toss errors and the summary as JSON here.
@@ -598,6 +599,17 @@ fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
+fn identified_baseline(
+    d: &tossnet_data::loader::TossData,
+    carry: bool,
+) -> Vec<tossnet_model::metrics::TossErrors> {
+    let (e, fell_back) = tossnet_model::baseline::evaluate_identified(d, carry);
+    if fell_back > 0 {
+        eprintln!("identified: {fell_back} tosses not identified, scored as the ballistic guess");
+    }
+    e
+}
+
 fn identify(
     data: &std::path::Path,
     split: &str,
@@ -659,15 +671,11 @@ fn eval(
             let eval: fn(&tossnet_data::loader::TossData) -> Vec<_> = match baseline {
                 "ballistic" => tossnet_model::baseline::evaluate_ballistic,
                 "analytical" => tossnet_model::baseline::evaluate_analytical,
-                "identified" => |d| {
-                    let (e, fell_back) = tossnet_model::baseline::evaluate_identified(d);
-                    if fell_back > 0 {
-                        eprintln!("identified: {fell_back} tosses not identified, scored as the ballistic guess");
-                    }
-                    e
-                },
+                "analytical-latency" => tossnet_model::baseline::evaluate_analytical_carried,
+                "identified" => |d| identified_baseline(d, false),
+                "identified-latency" => |d| identified_baseline(d, true),
                 _ => bail!(
-                    "--baseline: unknown baseline '{baseline}': expected ballistic, analytical or identified"
+                    "--baseline: unknown baseline '{baseline}': expected ballistic, analytical, analytical-latency, identified or identified-latency"
                 ),
             };
             let d = tossnet_data::loader::TossData::load(data, subset)?;

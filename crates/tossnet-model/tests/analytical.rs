@@ -137,3 +137,41 @@ fn with_the_grasp_at_release_the_analytical_state_is_the_simulated_one() {
         "{dv_coarse} / {dv_fine}"
     );
 }
+
+/// With the opening gripper the object rides the hand's follow-through for the latency before
+/// it flies: the Analytical flight from t = 0 misses that by centimetres (gravity acts 11 ms
+/// early: ≈ g·11 ms·0.3 s); the latency-carried one is left with what the opening itself does
+/// to the object (the pads leaving change its velocity by ~10 mm/s: a few mm of ADE).
+#[test]
+fn carrying_through_the_gripper_latency_recovers_the_opening_release() {
+    let dir = std::env::temp_dir().join(format!("tossnet-analytical-open-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut sim = tossnet_sim::SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    sim.grasp.release = tossnet_sim::config::Release::Open;
+    let o = GenerateOptions {
+        preset: Preset::Ms,
+        n: 8,
+        seed: 4,
+        out: dir.clone(),
+        shard_size: 8,
+        sim,
+        library: tossnet_sim::object::ObjectLibrary::builtin(),
+        shards: None,
+    };
+    generate(&o, &|| {}).unwrap();
+    let data = TossData::load(&dir, Subset::All).unwrap();
+    assert!((tossnet_model::baseline::nominal_separation_s(&data) - 0.011).abs() < 1e-12);
+    let plain = summarize(&evaluate_analytical(&data));
+    let carried = summarize(&tossnet_model::baseline::evaluate_analytical_carried(&data));
+    let (ident, fell_back) = tossnet_model::baseline::evaluate_identified(&data, true);
+    let ident = summarize(&ident);
+    eprintln!(
+        "ADE from the command {:.2e} m, carried {:.2e} m, identified and carried {:.2e} m ({fell_back} fell back)",
+        plain.mean.ade_pos_m, carried.mean.ade_pos_m, ident.mean.ade_pos_m
+    );
+    assert!(plain.mean.ade_pos_m > 0.01, "{plain:?}");
+    assert!(carried.mean.ade_pos_m < 0.2 * plain.mean.ade_pos_m, "{carried:?}");
+    assert!(ident.mean.ade_pos_m < 0.2 * plain.mean.ade_pos_m && fell_back == 0, "{ident:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -180,6 +180,89 @@ pub fn analytical(data: &TossData, i: usize) -> Trajectory {
     flight_from(data, i, &init, &r_tcp)
 }
 
+/// When the object leaves an opening hand after the command at t = 0, as the robot knows it:
+/// its gripper's latency (`grasp.open_latency_s`) plus one physics step (the simulator's last
+/// pad contact ends at the first tick the fingers move: every O_s toss of a rigid grasp
+/// separates at 11 ms); 0 for an instant release.
+pub fn nominal_separation_s(data: &TossData) -> f64 {
+    let g = &data.manifest.sim_config.grasp;
+    match g.release {
+        tossnet_sim::config::Release::Instant => 0.0,
+        tossnet_sim::config::Release::Open => g.open_latency_s + g.dt_s,
+    }
+}
+
+/// The rigid-grasp state `init` at t = 0 carried to `t_s` by a hand that keeps the release
+/// twist (`v` of the TCP at `p_tcp`, `w`): the simulator's and the plan's follow-through.
+pub fn carried(
+    init: &FlightInit,
+    p_tcp: &Vector3<f64>,
+    v: &Vector3<f64>,
+    w: &Vector3<f64>,
+    t_s: f64,
+) -> FlightInit {
+    let turn = UnitQuaternion::from_scaled_axis(w * t_s);
+    let arm = turn * (init.com_world - p_tcp);
+    FlightInit {
+        com_world: p_tcp + v * t_s + arm,
+        com_velocity_world: v + w.cross(&arm),
+        orientation_world: turn * init.orientation_world,
+        angular_velocity_world: *w,
+    }
+}
+
+/// Newton–Euler flight of `mass` from the rigid-grasp state `init` at t = 0, the object carried
+/// by the hand's follow-through until `t_sep_s` (waypoints before it ride with the hand).
+#[allow(clippy::too_many_arguments)]
+pub fn carried_flight(
+    data: &TossData,
+    mass: &MassProperties,
+    init: &FlightInit,
+    p_tcp: &Vector3<f64>,
+    v: &Vector3<f64>,
+    w: &Vector3<f64>,
+    tcp_rotation: &UnitQuaternion<f64>,
+    t_sep_s: f64,
+) -> Trajectory {
+    let cfg = &data.manifest.sim_config.flight;
+    let held = |t: f64| carried(init, p_tcp, v, w, t);
+    let flight = FlightIntegrator::new(mass, cfg).run_from(
+        &held(t_sep_s),
+        t_sep_s,
+        held,
+        |_| f64::INFINITY,
+        0.0,
+    );
+    let mock = mock_frame_trajectory(&flight, &init.orientation_world, tcp_rotation);
+    mock.position.into_iter().zip(mock.rotvec).collect()
+}
+
+/// The Analytical baseline carried through the gripper's latency (see
+/// [`nominal_separation_s`]): what a robot that knows its gripper would predict.
+pub fn analytical_carried(data: &TossData, i: usize) -> Trajectory {
+    let (init, r_tcp) = analytical_init(data, i);
+    let tcp = data.column("release_tcp_pose").row(i);
+    let tw = data.column("release_tcp_twist").row(i);
+    carried_flight(
+        data,
+        &mass_properties(data, i),
+        &init,
+        &v3(&tcp[..3]),
+        &v3(&tw[..3]),
+        &v3(&tw[3..6]),
+        &r_tcp,
+        nominal_separation_s(data),
+    )
+}
+
+/// Errors of the latency-carried Analytical baseline on every toss of `data`.
+pub fn evaluate_analytical_carried(data: &TossData) -> Vec<TossErrors> {
+    let pred: Vec<Trajectory> = (0..data.len())
+        .map(|i| analytical_carried(data, i))
+        .collect();
+    score(data, &pred)
+}
+
 /// How far back the sensed release state's straight-line twist fit reaches [s].
 pub const RELEASE_FIT_S: f64 = 0.016;
 
@@ -236,11 +319,13 @@ pub fn sensed_release(
 }
 
 /// The Identified-Analytical trajectory of row `i` (`id` is reset and run on the row's
-/// streams), or why the object could not be identified.
+/// streams), or why the object could not be identified; with `carry` the object rides the
+/// follow-through until [`nominal_separation_s`].
 pub fn identified(
     data: &TossData,
     i: usize,
     id: &mut crate::identify::PayloadIdentifier,
+    carry: bool,
 ) -> Result<Trajectory, crate::identify::IdentifyError> {
     let est = crate::identify::dataset::identify_row(id, data, i)?;
     let r = sensed_release(
@@ -265,23 +350,34 @@ pub fn identified(
         orientation_world: r.orientation,
         angular_velocity_world: r.angular_velocity,
     };
-    let cfg = &data.manifest.sim_config.flight;
-    let flight = FlightIntegrator::new(&mass, cfg).run(&init, |_| f64::INFINITY, 0.0);
-    let mock = mock_frame_trajectory(&flight, &init.orientation_world, &r.orientation);
-    Ok(mock.position.into_iter().zip(mock.rotvec).collect())
+    let t_sep = if carry {
+        nominal_separation_s(data)
+    } else {
+        0.0
+    };
+    Ok(carried_flight(
+        data,
+        &mass,
+        &init,
+        &r.position,
+        &r.velocity,
+        &r.angular_velocity,
+        &r.orientation,
+        t_sep,
+    ))
 }
 
 /// Errors of the Identified-Analytical baseline on every toss of `data` (default
-/// identification settings); a toss whose object could not be identified falls back to the
-/// ballistic guess from the sensed release state. Also returns how many fell back.
-pub fn evaluate_identified(data: &TossData) -> (Vec<TossErrors>, usize) {
+/// identification settings; `carry`: through the gripper's latency); a toss whose object could
+/// not be identified falls back to the ballistic guess. Also returns how many fell back.
+pub fn evaluate_identified(data: &TossData, carry: bool) -> (Vec<TossErrors>, usize) {
     use rayon::prelude::*;
     let cfg = crate::identify::IdentifyConfig::default();
     let pred: Vec<(Trajectory, bool)> = (0..data.len())
         .into_par_iter()
         .map_init(
             || crate::identify::dataset::identifier(data, &cfg),
-            |id, i| match identified(data, i, id) {
+            |id, i| match identified(data, i, id, carry) {
                 Ok(t) => (t, false),
                 Err(_) => (ballistic_of(data, i), true),
             },
@@ -332,5 +428,52 @@ mod tests {
                 "waypoint {j}: {rv:?}"
             );
         }
+    }
+
+    /// The follow-through carry: a CoM 0.1 m off the TCP on a hand turning at 2 rad/s about z
+    /// while moving at v stays on its circle around the moving TCP, with v + ω × arm.
+    #[test]
+    fn carried_state_rides_the_follow_through() {
+        let (p, v, w) = (
+            Vector3::new(0.5, 0.0, 0.3),
+            Vector3::new(1.0, 0.0, 2.0),
+            Vector3::new(0.0, 0.0, 2.0),
+        );
+        let init = FlightInit {
+            com_world: p + Vector3::new(0.1, 0.0, 0.0),
+            com_velocity_world: Vector3::zeros(),
+            orientation_world: UnitQuaternion::identity(),
+            angular_velocity_world: w,
+        };
+        let t = 0.25;
+        let c = carried(&init, &p, &v, &w, t);
+        let arm = Vector3::new(0.1 * (2.0 * t).cos(), 0.1 * (2.0 * t).sin(), 0.0);
+        assert!((c.com_world - (p + v * t + arm)).norm() < 1e-12);
+        assert!((c.com_velocity_world - (v + w.cross(&arm))).norm() < 1e-12);
+        assert!((c.orientation_world.angle() - 2.0 * t).abs() < 1e-12);
+    }
+
+    /// The sensed release state fits a straight line to the last 16 ms of the twist: on a
+    /// constant-acceleration stream it gives the velocity at t = 0 exactly, which the last
+    /// sample (2 ms earlier) misses by a·2 ms.
+    #[test]
+    fn sensed_release_extrapolates_an_accelerating_twist() {
+        let a = Vector3::new(20.0, -5.0, 10.0);
+        let v0 = Vector3::new(1.5, 0.2, 2.0);
+        let t: Vec<f32> = (0..20).map(|k| -0.002 - 0.002 * (19 - k) as f32).collect();
+        let mut pose = Vec::new();
+        let mut tw = Vec::new();
+        for &tk in &t {
+            let tk = tk as f64;
+            let p = v0 * tk + a * (0.5 * tk * tk);
+            pose.extend([p.x as f32, p.y as f32, p.z as f32, 1.0, 0.0, 0.0, 0.0]);
+            let v = v0 + a * tk;
+            tw.extend([v.x as f32, v.y as f32, v.z as f32, 0.0, 0.0, 0.0]);
+        }
+        let r = sensed_release(&t, &pose, &tw, RELEASE_FIT_S);
+        assert!((r.velocity - v0).norm() < 1e-4, "{}", r.velocity);
+        assert!(r.position.norm() < 1e-6, "{}", r.position);
+        let last = release_reference(&t, &pose, &tw);
+        assert!(((last.velocity - v0).norm() - a.norm() * 0.002).abs() < 1e-4);
     }
 }
