@@ -159,8 +159,8 @@ fn cell(m: f64, s: f64) -> String {
     format!("{m:.2e} ({s:.1e})")
 }
 
-/// The two physics baselines on one dataset split: (ballistic, analytical).
-fn physics(data: &Path, subset: Subset) -> Result<(Score, Score)> {
+/// The physics baselines on one dataset split, in the order of [`PHYSICS_ROWS`].
+fn physics(data: &Path, subset: Subset) -> Result<Vec<Score>> {
     let d = TossData::load(data, subset)?;
     let score = |e: Vec<TossErrors>| {
         let s = summarize(&e);
@@ -172,11 +172,24 @@ fn physics(data: &Path, subset: Subset) -> Result<(Score, Score)> {
             finished: true,
         }
     };
-    Ok((
-        score(tossnet_model::baseline::evaluate_ballistic(&d)),
-        score(tossnet_model::baseline::evaluate_analytical(&d)),
-    ))
+    use tossnet_model::baseline as b;
+    Ok(vec![
+        score(b::evaluate_ballistic(&d)),
+        score(b::evaluate_analytical(&d)),
+        score(b::evaluate_analytical_carried(&d)),
+        score(b::evaluate_identified(&d, false).0),
+        score(b::evaluate_identified(&d, true).0),
+    ])
 }
+
+/// Row labels of the physics baselines.
+const PHYSICS_ROWS: [&str; 5] = [
+    "ballistic",
+    "Analytical (Sec. IV-B, nominal grasp)",
+    "Analytical, carried through the gripper's latency",
+    "Identified-Analytical (sensed object and release state)",
+    "Identified-Analytical, carried through the latency",
+];
 
 fn has_run(run: &Path) -> bool {
     run.join("config.json").exists() || !fold_dirs(run).is_empty()
@@ -308,7 +321,11 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
          Analytical row is the paper's physics baseline (Newton–Euler flight with the true mass,\n\
          CoM and inertia from the nominal grasp carried rigidly to release). The\n\
          ballistic row is the constant-velocity guess from the end-effector release state (not in\n\
-         the paper).\n",
+         the paper). Identified-Analytical flies the object identified from the F/T window (mass,\n\
+         CoM; constant spin where the inertia was not observed) from the release state the robot\n\
+         senses (docs/identification.md); the \"carried\" rows let the object ride the hand's\n\
+         follow-through until the gripper has opened (its latency; no change for an instant\n\
+         release).\n",
     );
     let mut sc = Scorer {
         runs,
@@ -316,10 +333,10 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
         cache: Default::default(),
         missing: Default::default(),
     };
-    let mut physics_rows: Vec<Row> = vec![
-        ("ballistic".into(), Vec::new()),
-        ("Analytical (Sec. IV-B, nominal grasp)".into(), Vec::new()),
-    ];
+    let mut physics_rows: Vec<Row> = PHYSICS_ROWS
+        .iter()
+        .map(|l| (l.to_string(), Vec::new()))
+        .collect();
     for (title, train_set, eval_set, subset) in COLUMNS {
         let data = data_root.join(eval_set);
         if !data.join("manifest.json").exists() {
@@ -330,14 +347,15 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
             );
             continue;
         }
-        let (ball, analytical) = physics(&data, subset)?;
-        physics_rows[0].1.push(Some(ball));
-        physics_rows[1].1.push(Some(analytical));
+        for (row, score) in physics_rows.iter_mut().zip(physics(&data, subset)?) {
+            row.1.push(Some(score));
+        }
         sc.cols.push((title, train_set, data, subset));
     }
     let cols: Vec<&str> = sc.cols.iter().map(|c| c.0).collect();
     // Tables I–IV: the baselines of Sec. IV-B.
     let mut base_rows = vec![("Analytical".to_string(), physics_rows[1].1.clone())];
+    base_rows.extend(physics_rows[2..].iter().cloned());
     base_rows.extend(sc.rows(&BASELINES)?);
     base_rows.push(physics_rows[0].clone());
     md += "\nTables I–IV of the paper: ADE in I (simulated sets) and II (real-world sets), FDE in \

@@ -171,7 +171,13 @@ fn carrying_through_the_gripper_latency_recovers_the_opening_release() {
         plain.mean.ade_pos_m, carried.mean.ade_pos_m, ident.mean.ade_pos_m
     );
     assert!(plain.mean.ade_pos_m > 0.01, "{plain:?}");
-    assert!(carried.mean.ade_pos_m < 0.2 * plain.mean.ade_pos_m, "{carried:?}");
-    assert!(ident.mean.ade_pos_m < 0.2 * plain.mean.ade_pos_m && fell_back == 0, "{ident:?}");
+    assert!(
+        carried.mean.ade_pos_m < 0.2 * plain.mean.ade_pos_m,
+        "{carried:?}"
+    );
+    assert!(
+        ident.mean.ade_pos_m < 0.2 * plain.mean.ade_pos_m && fell_back == 0,
+        "{ident:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
