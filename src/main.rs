@@ -202,9 +202,9 @@ enum Cmd {
         /// Dataset directory.
         #[arg(long)]
         data: PathBuf,
-        /// Split: test, val, train or all (default 70/20/10 split).
-        #[arg(long, default_value = "test")]
-        split: String,
+        /// Split of the default 70/20/10 split.
+        #[arg(long, value_enum, default_value = "test")]
+        split: SplitArg,
         /// Identification settings (TOML, the fields of `IdentifyConfig`; missing fields take
         /// defaults).
         #[arg(long)]
@@ -218,19 +218,16 @@ enum Cmd {
         /// Dataset directory.
         #[arg(long)]
         data: PathBuf,
-        /// Split: test, val, train or all (default 70/20/10 split).
-        #[arg(long, default_value = "test")]
-        split: String,
+        /// Split of the default 70/20/10 split.
+        #[arg(long, value_enum, default_value = "test")]
+        split: SplitArg,
         /// Trained run directory (from `tossnet train`).
         #[arg(long)]
         run: Option<PathBuf>,
-        /// Physics baseline to score when no --run is given: ballistic (end-effector state),
-        /// analytical (Newton–Euler flight from the nominal grasp, paper Sec. IV-B),
-        /// identified (the flight of the object identified from the F/T window, from the
-        /// sensed release state); the -latency variants carry the object with the hand's
-        /// follow-through until the gripper has opened (its latency) before the flight.
-        #[arg(long, default_value = "ballistic")]
-        baseline: String,
+        /// Physics baseline to score when no --run is given (the -latency variants let the
+        /// object ride the hand's follow-through until the gripper has opened).
+        #[arg(long, value_enum, default_value = "ballistic")]
+        baseline: BaselineArg,
         /// Also write the per-toss errors and the summary as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -238,6 +235,50 @@ enum Cmd {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+}
+
+/// A split of the default 70/20/10 split.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum SplitArg {
+    Test,
+    Val,
+    Train,
+    All,
+}
+
+impl SplitArg {
+    fn subset(self) -> tossnet_data::loader::Subset {
+        use tossnet_data::loader::Subset;
+        match self {
+            SplitArg::Test => Subset::Test,
+            SplitArg::Val => Subset::Val(None),
+            SplitArg::Train => Subset::Train(None),
+            SplitArg::All => Subset::All,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            SplitArg::Test => "test",
+            SplitArg::Val => "val",
+            SplitArg::Train => "train",
+            SplitArg::All => "all",
+        }
+    }
+}
+
+/// A physics baseline of `eval`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum BaselineArg {
+    /// The end-effector state extrapolated to release, flying ballistically.
+    Ballistic,
+    /// Newton–Euler flight from the nominal grasp with the true mass properties (Sec. IV-B).
+    Analytical,
+    /// Analytical, the object carried through the gripper's opening latency first.
+    AnalyticalLatency,
+    /// The flight of the object identified from the F/T window, from the sensed release state.
+    Identified,
+    /// Identified, carried through the gripper's opening latency first.
+    IdentifiedLatency,
 }
 
 #[derive(Subcommand)]
@@ -389,7 +430,22 @@ fn print_objects(lib: &ObjectLibrary) {
 }
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            // clap's message on one line (the house style for bad input).
+            let text = e.to_string();
+            let lines: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+                .collect();
+            eprintln!("{}", lines.join(" "));
+            std::process::exit(2);
+        }
+    };
+    if let Err(e) = run(cli) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
@@ -526,7 +582,7 @@ fn run(cli: Cli) -> Result<()> {
             split,
             config,
             json,
-        } => identify(&data, &split, config.as_deref(), json.as_deref())?,
+        } => identify(&data, split, config.as_deref(), json.as_deref())?,
         Cmd::Eval {
             data,
             split,
@@ -536,9 +592,9 @@ fn run(cli: Cli) -> Result<()> {
             csv,
         } => eval(
             &data,
-            &split,
+            split,
             run.as_deref(),
-            &baseline,
+            baseline,
             json.as_deref(),
             csv.as_deref(),
         )?,
@@ -612,7 +668,7 @@ fn identified_baseline(
 
 fn identify(
     data: &std::path::Path,
-    split: &str,
+    split: SplitArg,
     config: Option<&std::path::Path>,
     json: Option<&std::path::Path>,
 ) -> Result<()> {
@@ -624,37 +680,26 @@ fn identify(
         }
         None => IdentifyConfig::default(),
     };
-    let d = tossnet_data::loader::TossData::load(data, parse_split(split)?)?;
+    let d = tossnet_data::loader::TossData::load(data, split.subset())?;
     let report = evaluate(&d, &cfg);
     print!("{}", report.markdown());
     if let Some(path) = json {
-        let v = serde_json::json!({ "data": data, "split": split, "config": cfg, "rows": report.rows, "tosses": report.tosses });
+        let v = serde_json::json!({ "data": data, "split": split.name(), "config": cfg, "rows": report.rows, "tosses": report.tosses });
         tossnet_data::dataset::write_atomic(path, &serde_json::to_vec_pretty(&v)?)?;
     }
     Ok(())
 }
 
-fn parse_split(s: &str) -> Result<tossnet_data::loader::Subset> {
-    use tossnet_data::loader::Subset;
-    Ok(match s {
-        "test" => Subset::Test,
-        "val" => Subset::Val(None),
-        "train" => Subset::Train(None),
-        "all" => Subset::All,
-        _ => bail!("--split: unknown split '{s}': expected test, val, train or all"),
-    })
-}
-
 fn eval(
     data: &std::path::Path,
-    split: &str,
+    split_arg: SplitArg,
     run: Option<&std::path::Path>,
-    baseline: &str,
+    baseline: BaselineArg,
     json: Option<&std::path::Path>,
     csv: Option<&std::path::Path>,
 ) -> Result<()> {
     use tossnet_model::metrics::summarize;
-    let subset = parse_split(split)?;
+    let (split, subset) = (split_arg.name(), split_arg.subset());
     if let Some(r) = run {
         let folds = report::fold_dirs(r);
         if !folds.is_empty() {
@@ -668,18 +713,19 @@ fn eval(
             (trained.evaluate(data, subset)?, name)
         }
         None => {
+            use tossnet_model::baseline as b;
             let eval: fn(&tossnet_data::loader::TossData) -> Vec<_> = match baseline {
-                "ballistic" => tossnet_model::baseline::evaluate_ballistic,
-                "analytical" => tossnet_model::baseline::evaluate_analytical,
-                "analytical-latency" => tossnet_model::baseline::evaluate_analytical_carried,
-                "identified" => |d| identified_baseline(d, false),
-                "identified-latency" => |d| identified_baseline(d, true),
-                _ => bail!(
-                    "--baseline: unknown baseline '{baseline}': expected ballistic, analytical, analytical-latency, identified or identified-latency"
-                ),
+                BaselineArg::Ballistic => b::evaluate_ballistic,
+                BaselineArg::Analytical => b::evaluate_analytical,
+                BaselineArg::AnalyticalLatency => b::evaluate_analytical_carried,
+                BaselineArg::Identified => |d| identified_baseline(d, false),
+                BaselineArg::IdentifiedLatency => |d| identified_baseline(d, true),
             };
             let d = tossnet_data::loader::TossData::load(data, subset)?;
-            (eval(&d), format!("{baseline} baseline"))
+            let name = clap::ValueEnum::to_possible_value(&baseline)
+                .map(|v| v.get_name().to_string())
+                .unwrap_or_default();
+            (eval(&d), format!("{name} baseline"))
         }
     };
     let s = summarize(&errors);

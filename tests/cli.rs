@@ -156,6 +156,22 @@ fn folds_eval_predict_and_report_end_to_end() {
     let (code, out, err) = tossnet(&["eval", "--data", &s(&data), "--run", &s(&run)]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("2 folds"), "{out}");
+    // The identification and the baseline built on it.
+    let (code, out, err) = tossnet(&["identify", "--data", &s(&data), "--split", "all"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("| all (M_s) |"), "{out}");
+    let (code, out, err) = tossnet(&[
+        "eval",
+        "--data",
+        &s(&data),
+        "--baseline",
+        "identified-latency",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("identified-latency baseline"), "{out}");
+    let (code, _, err) = tossnet(&["eval", "--data", &s(&data), "--baseline", "oracle"]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "invalid value 'oracle' for '--baseline");
 
     // predict from a shard entry, then from the same toss saved as JSON: the same trajectory.
     let fold = run.join("fold-0");
