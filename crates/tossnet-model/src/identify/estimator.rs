@@ -175,14 +175,23 @@ impl Estimator {
     /// Solve the normal equations: θ and N⁻¹ (None if the system is singular even with the
     /// ridge, i.e. no samples).
     fn solve(&self) -> Option<(Theta, Info)> {
+        // The prior's weight is relative to the rows' real scatter (σ̂² per unit row weight,
+        // which model errors can make far from the sensor's spec): fit, measure, refit.
+        let (theta, _) = self.solve_with(1.0)?;
+        self.solve_with(self.residual_variance(&theta))
+    }
+
+    /// Solve with the bias prior in units of `row_variance` (σ̂²).
+    fn solve_with(&self, row_variance: f64) -> Option<(Theta, Info)> {
         let n = self.n_unknowns();
         let mut info = self.info;
         let max_diag = (0..n).map(|j| info[(j, j)]).fold(0.0, f64::max);
         if max_diag.is_nan() || max_diag <= 0.0 || !max_diag.is_finite() {
             return None;
         }
-        // A bias prior counts as much as the rows do: scaled by their overlap.
-        let kappa = self.cfg.rows_per_sample.max(1.0);
+        // The rows overcount their information by their overlap κ, so a prior of precision
+        // 1/σ_b² enters the normal equations as κ·σ̂²/σ_b².
+        let kappa = self.cfg.rows_per_sample.max(1.0) * row_variance;
         for j in 0..N_UNKNOWNS {
             if j < n {
                 info[(j, j)] += 1e-12 * max_diag;
