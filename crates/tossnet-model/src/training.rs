@@ -417,6 +417,118 @@ impl RunFiles {
     pub fn state(&self) -> PathBuf {
         self.dir.join("state.json")
     }
+    /// `RUN/last.optim.bpk`: Adam's moments and step counts at the latest epoch (burnpack).
+    pub fn optimizer(&self) -> PathBuf {
+        self.dir.join("last.optim.bpk")
+    }
+    /// `RUN/last.optim.json`: which epoch the optimizer file holds and the parameter ids it
+    /// is keyed by, in the model's visiting order.
+    pub fn optimizer_ids(&self) -> PathBuf {
+        self.dir.join("last.optim.json")
+    }
+}
+
+/// What `last.optim.json` holds.
+#[derive(Serialize, Deserialize)]
+struct OptimizerIds {
+    epoch: usize,
+    param_ids: Vec<u64>,
+}
+
+/// The model's float-parameter ids in visiting order.
+fn param_ids<M: Module>(model: &M) -> Vec<u64> {
+    struct Ids(Vec<u64>);
+    impl burn::module::ModuleVisitor for Ids {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            self.0.push(param.id.val());
+        }
+    }
+    let mut v = Ids(Vec::new());
+    model.visit(&mut v);
+    v.0
+}
+
+/// `model` with its float parameters' ids replaced, in visiting order, by `ids` (parameter ids
+/// are random per process, and the optimizer state is keyed by them).
+fn with_param_ids<M: Module>(model: M, ids: &[u64]) -> Option<M> {
+    struct Remap<'a>(&'a [u64], usize);
+    impl burn::module::ModuleMapper for Remap<'_> {
+        fn map_float<const D: usize>(
+            &mut self,
+            param: burn::module::Param<Tensor<D>>,
+        ) -> burn::module::Param<Tensor<D>> {
+            let (id, value, mapper) = param.consume();
+            let new = self
+                .0
+                .get(self.1)
+                .map_or(id, |&v| burn::module::ParamId::from(v));
+            self.1 += 1;
+            burn::module::Param::from_mapped_value(new, value, mapper)
+        }
+    }
+    if param_ids(&model).len() != ids.len() {
+        return None;
+    }
+    let mut m = Remap(ids, 0);
+    Some(model.map(&mut m))
+}
+
+/// Save the optimizer's state for `epoch` beside the last checkpoint, atomically.
+fn save_optimizer<M: Module>(
+    files: &RunFiles,
+    model: &M,
+    optim: &burn::optim::ModuleOptimizer,
+    epoch: usize,
+) -> Result<(), ModelError> {
+    let path = files.optimizer();
+    let bytes = optim
+        .to_record()
+        .into_bytes()
+        .map_err(|e| msg(format!("{}: {e:?}", path.display())))?;
+    tossnet_data::dataset::write_atomic(&path, &bytes)?;
+    write_json(
+        &files.optimizer_ids(),
+        &OptimizerIds {
+            epoch,
+            param_ids: param_ids(model),
+        },
+    )
+}
+
+/// The optimizer state saved for `epoch`, and the model re-keyed to it; None if the run has
+/// none for that epoch (saved before optimizer checkpoints existed, or killed between the
+/// writes): Adam then restarts.
+fn load_optimizer<M: Module>(
+    files: &RunFiles,
+    model: M,
+    optim: burn::optim::ModuleOptimizer,
+    epoch: usize,
+) -> Result<(M, burn::optim::ModuleOptimizer, bool), ModelError> {
+    let (ids_path, path) = (files.optimizer_ids(), files.optimizer());
+    if !ids_path.exists() || !path.exists() {
+        return Ok((model, optim, false));
+    }
+    let ids: OptimizerIds = read_json(&ids_path)?;
+    if ids.epoch != epoch {
+        return Ok((model, optim, false));
+    }
+    let Some(model) = with_param_ids(model, &ids.param_ids) else {
+        return Err(msg(format!(
+            "{}: holds {} parameters, the model has others",
+            ids_path.display(),
+            ids.param_ids.len()
+        )));
+    };
+    let bytes = std::fs::read(&path).map_err(|e| msg(format!("{}: {e}", path.display())))?;
+    let record =
+        burn::optim::OptimizerRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
+            .map_err(|e| {
+                msg(format!(
+                    "{}: corrupt optimizer state: {e:?}",
+                    path.display()
+                ))
+            })?;
+    Ok((model, optim.load_record(record), true))
 }
 
 /// Write `v` as pretty JSON, atomically.
@@ -628,11 +740,13 @@ pub fn fit<M: TrajectoryNet>(
 ) -> Result<TrainState, ModelError> {
     let plain = crate::backend::device();
     let device = plain.clone().autodiff();
+    let mut optim = cfg.adam().init();
     if state.epochs_done > 0 {
         load_weights(&mut model, &files.last())?;
+        // Adam's moments come back with the weights, so a resumed run ends where an
+        // uninterrupted one does (runs saved before this restart them).
+        (model, optim, _) = load_optimizer(files, model, optim, state.epochs_done)?;
     }
-    // Adam moments restart on resume (only weights are checkpointed).
-    let mut optim = cfg.adam().init();
     let n = train_p.features.n;
     let steps = n.div_ceil(cfg.batch_size.max(1));
     for epoch in state.epochs_done + 1..=cfg.epochs {
@@ -679,6 +793,7 @@ pub fn fit<M: TrajectoryNet>(
             state.stale += 1;
         }
         save_weights(&model.valid(), &files.last())?;
+        save_optimizer(files, &model, &optim, epoch)?;
         state.finished = state.stale >= cfg.patience || epoch == cfg.epochs;
         write_json(&files.state(), &state)?;
         if state.finished {

@@ -195,3 +195,75 @@ fn train_beats_ballistic_and_reloads_identically() {
     let _ = std::fs::remove_dir_all(&data);
     let _ = std::fs::remove_dir_all(&run);
 }
+
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+/// A run killed after an epoch and resumed ends with the same bytes as an uninterrupted one:
+/// the checkpoint carries Adam's moments and step counts. Without them (a run saved before
+/// they were checkpointed) the resumed weights differ — the state is what makes the match.
+#[test]
+fn resumed_training_ends_with_the_uninterrupted_weights() {
+    let data = tmp("resume-data");
+    let mut sim = SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    let o = GenerateOptions {
+        preset: Preset::Ms,
+        n: 48,
+        seed: 8,
+        out: data.clone(),
+        shard_size: 48,
+        sim,
+        library: ObjectLibrary::builtin(),
+        shards: None,
+    };
+    generate(&o, &|| {}).unwrap();
+    let cfg = TrainConfig::new(
+        TossNetConfig::new(Variant::TossNet)
+            .with_encoder_hidden(8)
+            .with_embedding(8)
+            .with_decoder_hidden(8),
+    )
+    .with_window_s(0.1)
+    .with_batch_size(8)
+    .with_epochs(3)
+    .with_patience(3);
+    let full = tmp("resume-full");
+    train(&data, &full, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
+    // The same run, its directory copied as it stood when epoch 2 ended (its files then hold
+    // epoch 1: what a kill during epoch 2 leaves).
+    let (killed, other) = (tmp("resume-killed"), tmp("resume-other"));
+    train(&data, &other, &cfg, &mut |_, _, _| {}, &mut |log| {
+        if log.epoch == 2 {
+            copy_dir(&other, &killed);
+        }
+    })
+    .unwrap();
+    let stale = tmp("resume-no-optim");
+    copy_dir(&killed, &stale);
+    std::fs::remove_file(stale.join("last.optim.bpk")).unwrap();
+    for dir in [&killed, &stale] {
+        let s = train(&data, dir, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
+        assert_eq!(s.epochs_done, 3);
+    }
+    let bytes = |d: &std::path::Path| std::fs::read(d.join("last.safetensors")).unwrap();
+    assert_eq!(bytes(&full), bytes(&other), "training is not deterministic");
+    assert_eq!(
+        bytes(&full),
+        bytes(&killed),
+        "the resumed run ends elsewhere"
+    );
+    assert_ne!(
+        bytes(&full),
+        bytes(&stale),
+        "Adam's state made no difference"
+    );
+    for d in [data, full, killed, other, stale] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
