@@ -14,9 +14,10 @@ use tossnet_sim::SimConfig;
 
 /// Version of the file layout; bump on any change of arrays or manifest fields.
 /// - 1: until 2026-12-15.
+/// - 3: `gripper_width_m` (the finger opening the gripper reports); version 2 files lack it.
 /// - 2: the `separation_*` arrays and `recontact` (the opening gripper); version 1 files
 ///   still load (they have none of these; their release was instant).
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// The oldest layout this build reads.
 pub const OLDEST_SCHEMA_VERSION: u32 = 1;

@@ -39,6 +39,12 @@ pub const SCHEMA: &[(&str, &str, &str, &str)] = &[
     ),
     ("grip_force_n", "[N]", "float64", "grip force [N]"),
     (
+        "gripper_width_m",
+        "[N]",
+        "float32",
+        "finger opening the gripper reports at the open command (pads' distance, in steps of sensor.gripper_position_resolution_m) [m]",
+    ),
+    (
         "attempts",
         "[N]",
         "int32",
@@ -385,6 +391,11 @@ pub fn shard_arrays(
         "grip_force_n",
         &[n],
         &it().map(|r| r.1.grip_force_n).collect::<Vec<_>>(),
+    )?;
+    w.add_f32(
+        "gripper_width_m",
+        &[n],
+        &it().map(|r| r.1.gripper_width_m as f32).collect::<Vec<_>>(),
     )?;
     w.add_i32(
         "attempts",

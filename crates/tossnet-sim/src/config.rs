@@ -295,6 +295,10 @@ pub enum Tare {
     InitialPose,
 }
 
+fn default_gripper_position_resolution_m() -> f64 {
+    0.085 / 255.0
+}
+
 /// Sensor rates, noise, bias and the recorded window.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -313,6 +317,10 @@ pub struct SensorConfig {
     pub ft_rate_hz: f64,
     /// F/T timestamp jitter (uniform ±).
     pub ft_jitter_s: f64,
+    /// Step of the gripper's reported finger opening [m] (the 2F-85's position register: 85 mm
+    /// of stroke in 255 counts); 0: exact.
+    #[serde(default = "default_gripper_position_resolution_m")]
+    pub gripper_position_resolution_m: f64,
     /// F/T white noise (std) per force axis.
     pub ft_noise_force_n: f64,
     /// F/T white noise (std) per torque axis.
@@ -352,6 +360,7 @@ impl Default for SensorConfig {
             joint_velocity_noise_rad_s: 1e-3,
             ft_rate_hz: 1000.0,
             ft_jitter_s: 0.0001,
+            gripper_position_resolution_m: default_gripper_position_resolution_m(),
             ft_noise_force_n: 0.06,
             ft_noise_torque_nm: 0.0015,
             ft_resolution_force_n: 1.0 / 16.0,
@@ -523,6 +532,10 @@ impl SimConfig {
         for (v, n) in [
             (s.robot_jitter_s, "sensor.robot_jitter_s"),
             (s.ft_jitter_s, "sensor.ft_jitter_s"),
+            (
+                s.gripper_position_resolution_m,
+                "sensor.gripper_position_resolution_m",
+            ),
             (
                 s.joint_position_noise_rad,
                 "sensor.joint_position_noise_rad",

@@ -47,6 +47,9 @@ pub struct TossRecord {
     pub separation: FlightInit,
     /// Whether an opening pad touched the object again after it had first let go.
     pub recontact: bool,
+    /// The finger opening the gripper reports at the open command [m]: the pads' distance,
+    /// quantized to `sensor.gripper_position_resolution_m` (the 2F-85's 8-bit register).
+    pub gripper_width_m: f64,
     /// Robot state stream.
     pub robot: RobotStream,
     /// F/T stream time stamps [s].
@@ -98,6 +101,9 @@ pub struct InHandRun {
     pub object: Vec<BodyState>,
     /// How the object left the hand.
     pub separation: Separation,
+    /// The pads' inner-face distance at the open command [m] (the object's width across the
+    /// grasp, as the gripper's finger position shows it).
+    pub finger_gap_m: f64,
 }
 
 /// The object leaving the hand: at the command (instant release) or when the opening
@@ -236,6 +242,7 @@ fn simulate_in_hand(
         }
         states.push(s);
     }
+    let finger_gap_m = sim.finger_gap_m();
     let separation = match cfg.grasp.release {
         Release::Instant => {
             sim.release();
@@ -252,6 +259,7 @@ fn simulate_in_hand(
         motion,
         object: states,
         separation,
+        finger_gap_m,
     })
 }
 
@@ -297,6 +305,15 @@ fn open_hand(cfg: &SimConfig, sim: &mut InHandSim, motion: &RealizedMotion) -> O
 /// How far the fingers open before the object is taken to have left the hand [m]: a pad that
 /// has not touched it by then would need the object to move toward it faster than it opens.
 pub const OPEN_CLEARANCE_M: f64 = 0.003;
+
+/// `x` rounded to a multiple of `step` (unchanged for `step` ≤ 0).
+fn quantize(x: f64, step: f64) -> f64 {
+    if step > 0.0 {
+        (x / step).round() * step
+    } else {
+        x
+    }
+}
 
 /// True F/T reading at every physics tick: gripper inertial wrench + the object's Newton–Euler
 /// wrench from its simulated motion (so slip shows up), in the sensor frame.
@@ -427,6 +444,7 @@ fn record(
         separation_t_s: sep.t_s,
         separation: init(&sep.state),
         recontact: sep.recontact,
+        gripper_width_m: quantize(run.finger_gap_m, sc.gripper_position_resolution_m),
         robot,
         ft_t_s: ft_t,
         ft,

@@ -537,3 +537,32 @@ fn an_opening_hand_lets_go_after_its_latency_with_the_object_carried_until_then(
     assert!((sep.state.com_velocity_world - v).norm() < 9.80665 * 2.5 * g.dt_s);
     assert!(!sep.recontact);
 }
+
+#[test]
+fn the_finger_gap_is_the_held_objects_width_then_opens_with_both_fingers() {
+    // Held: the pads' inner faces are the grasp width apart, less the contacts' ~0.1 mm
+    // penetration per side. Opening 30 ms at 0.1 m/s: each finger 3 mm, the gap 6 mm more.
+    let cfg = SimConfig::default();
+    let pose = approach_down();
+    let grasp = centred_grasp();
+    let mut sim = InHandSim::new(&block(0.8), &grasp, 40.0, &cfg.grasp, &pose);
+    for _ in 0..100 {
+        sim.step(&pose);
+    }
+    let held = sim.finger_gap_m();
+    eprintln!("finger gap {held:.6} m, grasp width {:.6} m", grasp.width_m);
+    assert!(
+        held <= grasp.width_m + 1e-6 && held > grasp.width_m - 5e-4,
+        "{held}"
+    );
+    sim.open(0.1);
+    for _ in 0..30 {
+        sim.step(&pose);
+    }
+    let open = sim.finger_gap_m();
+    assert!(
+        (open - held - 0.006).abs() < 0.02 * 0.006,
+        "opened by {}",
+        open - held
+    );
+}

@@ -122,6 +122,8 @@ pub struct InHandSim {
     pad_a_closed_y_m: f32,
     /// Once opening: (finger speed [m/s], distance each finger has moved away so far [m]).
     opening: Option<(f32, f32)>,
+    /// Pad thickness along the closing axis [m].
+    pad_thickness_m: f32,
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -286,6 +288,7 @@ impl InHandSim {
             inertia_com_object_kg_m2: object.mass.inertia_com_object_kg_m2,
             carry: None,
             finger_joint,
+            pad_thickness_m: cfg.pad_thickness_m as f32,
             pad_a_closed_y_m: -half_w - pt,
             opening: None,
         }
@@ -445,6 +448,18 @@ impl InHandSim {
                 .set_motor_velocity(JointAxis::LinX, speed, 1.0e4)
                 .set_motor_max_force(JointAxis::LinX, f32::MAX);
         }
+    }
+
+    /// The distance between the two pads' inner faces along the closing axis [m]: what the
+    /// gripper's finger position encodes (the object's width across the grasp while held).
+    pub fn finger_gap_m(&self) -> f64 {
+        let hand = from_pose(self.world.bodies[self.gripper].position()).inverse();
+        let y = |c: ColliderHandle| {
+            let p = from_pose(self.world.colliders[c].position());
+            (hand * p).translation.y
+        };
+        let half_thickness = 0.5 * self.pad_thickness_m as f64;
+        (y(self.pads[1]) - half_thickness) - (y(self.pads[0]) + half_thickness)
     }
 
     /// Distance each finger has moved away since [`Self::open`] [m]; 0 before.
