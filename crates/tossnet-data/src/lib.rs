@@ -1,6 +1,8 @@
 //! tossnet-data: the paper's simulated datasets (M_s, G_s, O_s, unseen) as npz shards that
 //! numpy opens directly, with a JSON manifest, deterministic splits and summaries.
 
+#![warn(missing_docs)]
+
 pub mod dataset;
 pub mod loader;
 pub mod npz;

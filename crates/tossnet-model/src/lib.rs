@@ -10,6 +10,8 @@
 //! learned baselines of Sec. IV-B, and `runs` loads any run directory. The backend (burn's
 //! `flex` CPU backend, or a GPU with the `cuda` / `wgpu` cargo features) is chosen in `backend`.
 
+#![warn(missing_docs)]
+
 pub mod backend;
 pub mod baseline;
 pub mod compensation;

@@ -6,6 +6,8 @@
 //! streams are measured ([`sensor`]); at release the exact free flight ([`flight`]) gives the
 //! ground truth, parameterized in the paper's mock body frame ([`trajectory`]).
 
+#![warn(missing_docs)]
+
 pub mod config;
 pub mod flight;
 pub mod grasp;

@@ -45,19 +45,31 @@ pub struct Ur5 {
 #[derive(Debug, Clone, PartialEq)]
 pub enum KinematicsError {
     /// No IK solution exists (or none converged) for the requested pose.
-    Unreachable { reason: String },
+    Unreachable {
+        /// Why, in words.
+        reason: String,
+    },
     /// Jacobian too close to singular to invert; `sigma_min` is its smallest singular value.
-    Singular { sigma_min: f64 },
+    Singular {
+        /// Smallest singular value of the Jacobian.
+        sigma_min: f64,
+    },
     /// Joint `joint` (1-based) is beyond its position limit.
     JointLimit {
+        /// Joint number, 1-based.
         joint: usize,
+        /// Its position [rad].
         value_rad: f64,
+        /// The limit [rad].
         limit_rad: f64,
     },
     /// Joint `joint` (1-based) is beyond its speed limit.
     SpeedLimit {
+        /// Joint number, 1-based.
         joint: usize,
+        /// Its speed [rad/s].
         value_rad_s: f64,
+        /// The limit [rad/s].
         limit_rad_s: f64,
     },
 }
