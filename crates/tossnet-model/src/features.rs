@@ -357,15 +357,110 @@ impl Reference {
 
 /// Release reference from the last robot sample, extrapolated to t = 0 at constant twist.
 pub fn release_reference(robot_t: &[f32], robot_pose: &[f32], robot_twist: &[f32]) -> Reference {
-    let k = robot_t.len() - 1;
-    Reference::extrapolate(
-        robot_t[k],
-        &robot_pose[7 * k..7 * k + 7],
-        &robot_twist[6 * k..6 * k + 6],
+    release_reference_with(
+        ReleaseEstimate::LastSample,
+        robot_t,
+        robot_pose,
+        robot_twist,
     )
 }
 
+/// How the end-effector's state at release (t = 0) is estimated from the robot stream.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReleaseEstimate {
+    /// The last sample's twist held constant to t = 0 (runs saved before the choice existed).
+    #[default]
+    LastSample,
+    /// The twist fitted by a straight line over the last [`LINE_FIT_S`] of samples and
+    /// evaluated at t = 0: the last sample, 0–2 ms old at 500 Hz, misses the TCP's
+    /// acceleration (8.4 mm/s median on O_s).
+    LineFit,
+}
+
+/// How far back the straight-line twist fit reaches [s].
+pub const LINE_FIT_S: f32 = 0.016;
+
+/// Most twist samples the fit takes (more than 16 ms holds at 2 kHz and below).
+pub const LINE_FIT_MAX: usize = 32;
+
+/// The first index of the samples `t` (ascending) the line fit uses: those within
+/// [`LINE_FIT_S`] of the last, at least two, at most [`LINE_FIT_MAX`].
+pub fn line_fit_start(t: &[f32]) -> usize {
+    let n = t.len();
+    let last = t[n - 1];
+    let first = t.partition_point(|&x| x < last - LINE_FIT_S);
+    first
+        .min(n.saturating_sub(2))
+        .max(n.saturating_sub(LINE_FIT_MAX))
+}
+
+/// Release reference of a robot stream (times, poses x y z qw qx qy qz, twists v ω).
+pub fn release_reference_with(
+    kind: ReleaseEstimate,
+    robot_t: &[f32],
+    robot_pose: &[f32],
+    robot_twist: &[f32],
+) -> Reference {
+    let k = robot_t.len() - 1;
+    let pose = &robot_pose[7 * k..7 * k + 7];
+    match kind {
+        ReleaseEstimate::LastSample => {
+            Reference::extrapolate(robot_t[k], pose, &robot_twist[6 * k..6 * k + 6])
+        }
+        ReleaseEstimate::LineFit => {
+            let first = line_fit_start(robot_t);
+            Reference::line_fit(
+                robot_t[k],
+                pose,
+                (first..=k).map(|j| (robot_t[j], &robot_twist[6 * j..6 * j + 6])),
+            )
+        }
+    }
+}
+
 impl Reference {
+    /// The pose (x y z qw qx qy qz) sampled at `t_pose`, carried to t = 0 by a straight-line
+    /// fit of the twist samples `twists` (time, v ω), which gives the twist at t = 0; the pose
+    /// moves with the fitted twist at the midpoint of its interval. One sample: held constant.
+    pub fn line_fit<'a>(
+        t_pose: f32,
+        pose: &[f32],
+        twists: impl Iterator<Item = (f32, &'a [f32])> + Clone,
+    ) -> Self {
+        let (mut st, mut stt, mut k) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut sx, mut stx) = ([0.0f64; 6], [0.0f64; 6]);
+        let mut last = [0.0f64; 6];
+        for (t, tw) in twists {
+            let t = t as f64;
+            (st, stt, k) = (st + t, stt + t * t, k + 1.0);
+            for c in 0..6 {
+                let x = tw[c] as f64;
+                sx[c] += x;
+                stx[c] += t * x;
+                last[c] = x;
+            }
+        }
+        let det = k * stt - st * st;
+        let at = |c: usize, t: f64| -> f64 {
+            if k < 2.0 || det.abs() < 1e-18 {
+                return last[c];
+            }
+            let x1 = (k * stx[c] - st * sx[c]) / det;
+            x1 * t + (sx[c] - x1 * st) / k
+        };
+        let v3 = |t: f64, o: usize| Vector3::new(at(o, t), at(o + 1, t), at(o + 2, t));
+        let mid = 0.5 * t_pose as f64;
+        let dt = -(t_pose as f64);
+        Reference {
+            position: Vector3::new(pose[0] as f64, pose[1] as f64, pose[2] as f64)
+                + v3(mid, 0) * dt,
+            orientation: UnitQuaternion::from_scaled_axis(v3(mid, 3) * dt) * quat(pose),
+            velocity: v3(0.0, 0),
+            angular_velocity: v3(0.0, 3),
+        }
+    }
+
     /// The last pose (x y z qw qx qy qz) and twist, sampled at `t_s`, carried to t = 0.
     pub fn extrapolate(t_s: f32, p: &[f32], tw: &[f32]) -> Self {
         let dt = -(t_s as f64);
@@ -388,14 +483,18 @@ pub struct InputWindow {
     /// When set, the F/T steps (and the synchronized stream's wrench) are tool-compensated
     /// with this gripper model ([`crate::compensation`]).
     pub ft_tool: Option<ToolModel>,
+    /// How the release reference (the ballistic guess the targets are residuals over) is
+    /// estimated.
+    pub release: ReleaseEstimate,
 }
 
 impl InputWindow {
-    /// The last `window_s` seconds, raw F/T.
+    /// The last `window_s` seconds, raw F/T, the last-sample release reference.
     pub fn new(window_s: f64) -> Self {
         Self {
             window_s,
             ft_tool: None,
+            release: ReleaseEstimate::LastSample,
         }
     }
 }
@@ -504,7 +603,7 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
                 f.sync.extend_from_slice(&buf);
             }),
         )?;
-        let r = release_reference(t, pose, twist);
+        let r = release_reference_with(win.release, t, pose, twist);
         f.reference.push(r);
         let tp = data.column("traj_pos").row(i);
         let to = data.column("traj_rotvec").row(i);

@@ -69,6 +69,7 @@ impl TrainedRun {
         let win = InputWindow {
             window_s: config.window_s,
             ft_tool: config.ft_tool(&data.manifest.sim_config.robot),
+            release: config.release_estimate,
         };
         let mut f = build(data, win).map_err(ModelError::Msg)?;
         let frame = config.target_frame();
@@ -76,6 +77,7 @@ impl TrainedRun {
         let mut normalization = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
         normalization.residual_frame = frame;
         normalization.ft_tool = win.ft_tool;
+        normalization.release = win.release;
         let device = crate::backend::device();
         device.seed(seed);
         Ok(Self {
@@ -91,6 +93,7 @@ impl TrainedRun {
         InputWindow {
             window_s: self.config.window_s,
             ft_tool: self.normalization.ft_tool,
+            release: self.normalization.release,
         }
     }
 

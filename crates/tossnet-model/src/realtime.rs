@@ -23,8 +23,9 @@
 use crate::compensation::{Compensator, ToolModel};
 use crate::fastmath::{sigmoid_in_place, tanh_in_place};
 use crate::features::{
-    compensate_sync, pose_features, sync_features, timed_features, to_trajectory_into, validate,
-    validate_quat, BinMode, Binner, Normalizer, Reference, ResidualFrame, SampleError, OUT_DIM,
+    compensate_sync, line_fit_start, pose_features, sync_features, timed_features,
+    to_trajectory_into, validate, validate_quat, BinMode, Binner, Normalizer, Reference,
+    ReleaseEstimate, ResidualFrame, SampleError, LINE_FIT_MAX, OUT_DIM,
 };
 use crate::inference::TrainedRun;
 use crate::lstm::PackedLstm;
@@ -433,6 +434,11 @@ pub struct RealtimePredictor {
     traj_t_s: Vec<f32>,
     last_pose: Option<(f32, [f32; 7])>,
     last_twist: Option<(f32, [f32; 6])>,
+    /// How the release reference is estimated, and the last twist samples it fits.
+    release_estimate: ReleaseEstimate,
+    twist_t: [f32; LINE_FIT_MAX],
+    twist_hist: [[f32; 6]; LINE_FIT_MAX],
+    twist_len: usize,
     released: bool,
     finals: Vec<f32>,
     e: Vec<f32>,
@@ -528,6 +534,10 @@ impl RealtimePredictor {
             traj_t_s: norm.traj_t_s.clone(),
             last_pose: None,
             last_twist: None,
+            release_estimate: norm.release,
+            twist_t: [0.0; LINE_FIT_MAX],
+            twist_hist: [[0.0; 6]; LINE_FIT_MAX],
+            twist_len: 0,
             released: false,
             finals: vec![0.0; n_finals],
             e: vec![0.0; emb],
@@ -561,6 +571,7 @@ impl RealtimePredictor {
         }
         self.last_pose = None;
         self.last_twist = None;
+        self.twist_len = 0;
         self.released = false;
     }
 
@@ -622,6 +633,14 @@ impl RealtimePredictor {
         })?;
         self.feed(Modality::Twist, t_s, twist)?;
         self.last_twist = Some((t_s, *twist));
+        if self.twist_len == LINE_FIT_MAX {
+            self.twist_t.copy_within(1.., 0);
+            self.twist_hist.copy_within(1.., 0);
+            self.twist_len -= 1;
+        }
+        self.twist_t[self.twist_len] = t_s;
+        self.twist_hist[self.twist_len] = *twist;
+        self.twist_len += 1;
         Ok(())
     }
 
@@ -703,7 +722,19 @@ impl RealtimePredictor {
         if self.y.iter().any(|v| !v.is_finite()) {
             return Err(PredictError::NonFinite);
         }
-        let r = Reference::extrapolate(tp, &pose, &twist);
+        // The same estimate, on the same samples, as the batched features.
+        let r = match self.release_estimate {
+            ReleaseEstimate::LastSample => Reference::extrapolate(tp, &pose, &twist),
+            ReleaseEstimate::LineFit => {
+                let n = self.twist_len;
+                let first = line_fit_start(&self.twist_t[..n]);
+                Reference::line_fit(
+                    tp,
+                    &pose,
+                    (first..n).map(|j| (self.twist_t[j], &self.twist_hist[j][..])),
+                )
+            }
+        };
         to_trajectory_into(&self.y, &self.traj_t_s, &r, self.frame, &mut self.traj);
         Ok(&self.traj)
     }

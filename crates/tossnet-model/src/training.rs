@@ -3,7 +3,8 @@
 
 use crate::compensation::{FtCompensation, ToolModel};
 use crate::features::{
-    build, rebase, targets_to_frame, Features, InputWindow, Normalizer, ResidualFrame, OUT_DIM,
+    build, rebase, targets_to_frame, Features, InputWindow, Normalizer, ReleaseEstimate,
+    ResidualFrame, OUT_DIM,
 };
 use crate::model::{Modality, TossNet, TossNetConfig};
 use burn::optim::{AdamConfig, GradientsParams};
@@ -59,15 +60,20 @@ pub struct TrainConfig {
     /// F/T input: the raw reading or tool-compensated (the gripper's own wrench subtracted).
     #[config(default = "FtCompensation::Tool")]
     pub ft_compensation: FtCompensation,
+    /// How the release reference the targets are residuals over is estimated from the robot
+    /// stream (runs saved before the choice: the last sample).
+    #[config(default = "ReleaseEstimate::LineFit")]
+    pub release_estimate: ReleaseEstimate,
 }
 
 /// Fields added to `config.json` after runs were first saved, with the value that reproduces
 /// those older runs (they are filled in when missing).
-const LATER_FIELDS: [(&str, &str); 4] = [
+const LATER_FIELDS: [(&str, &str); 5] = [
     ("residual_frame", "\"world\""),
     ("weight_decay", "0.0"),
     ("ft_compensation", "\"none\""),
     ("lr_final_fraction", "1.0"),
+    ("release_estimate", "\"last-sample\""),
 ];
 
 /// Fields added to the `model` object of `config.json` later, as [`LATER_FIELDS`].
@@ -203,6 +209,9 @@ pub struct Normalization {
     /// The gripper model the F/T inputs were compensated with (absent: raw F/T).
     #[serde(default)]
     pub ft_tool: Option<ToolModel>,
+    /// How the release reference was estimated (absent: the last sample).
+    #[serde(default)]
+    pub release: ReleaseEstimate,
 }
 
 /// Per-epoch record.
@@ -277,6 +286,7 @@ impl Normalization {
             traj_t_s: traj_t_s.to_vec(),
             residual_frame: ResidualFrame::World,
             ft_tool: None,
+            release: ReleaseEstimate::LastSample,
         }
     }
 }
@@ -685,6 +695,7 @@ pub fn train(
     let win = InputWindow {
         window_s: cfg.window_s,
         ft_tool: cfg.ft_tool(&train_data.manifest.sim_config.robot),
+        release: cfg.release_estimate,
     };
     let mut model_cfg = cfg.model.clone();
     model_cfg.waypoints = train_data.traj_t_s.len();
@@ -702,6 +713,7 @@ pub fn train(
     let mut norm = Normalization::fit(&ftr, &traj_t_s, &model_cfg);
     norm.residual_frame = frame;
     norm.ft_tool = win.ft_tool;
+    norm.release = win.release;
     let train_p = prepare(ftr, &model_cfg, &norm);
     let val_p = prepare(fva, &model_cfg, &norm);
     cfg.save(files.config())
@@ -819,6 +831,7 @@ pub fn time_steps(
         InputWindow {
             window_s: cfg.window_s,
             ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
+            release: cfg.release_estimate,
         },
     )
     .map_err(msg)?;

@@ -97,6 +97,7 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
         InputWindow {
             window_s: 1.0,
             ft_tool: Some(tool),
+            release: tossnet_model::features::ReleaseEstimate::LastSample,
         },
     )
     .unwrap();

@@ -1,8 +1,9 @@
 //! Physics guesses from proprioception alone, the floor every learned model must clear.
 //!
-//! `Ballistic`: the object is assumed to leave with the end-effector's state — the last robot
-//! sample extrapolated to release at constant velocity — and to fly ballistically while turning
-//! at the end-effector's angular velocity. It ignores the grasp offset, the CoM and slip.
+//! `Ballistic`: the object is assumed to leave with the end-effector's state — the twist of the
+//! last 16 ms of the robot stream fitted by a straight line and evaluated at release — and to
+//! fly ballistically while turning at the end-effector's angular velocity. It ignores the grasp
+//! offset, the CoM and slip.
 //!
 //! `Analytical` (paper Sec. IV-B): Newton–Euler flight (Eq. 5) of the object with its
 //! ground-truth mass, CoM and inertia, from the initial state it would have if the nominal grasp
@@ -24,7 +25,7 @@ pub mod mlp;
 pub mod run;
 pub mod s2s;
 
-use crate::features::{quat_wxyz, release_reference, to_trajectory, OUT_DIM};
+use crate::features::{quat_wxyz, to_trajectory, OUT_DIM};
 use crate::metrics::{toss_errors, TossErrors};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use tossnet_data::loader::TossData;
@@ -34,15 +35,16 @@ use tossnet_sim::trajectory::mock_frame_trajectory;
 
 pub use crate::features::Trajectory;
 
-/// The constant-velocity ballistic guess from the end-effector release state: TossNet's
-/// output with a zero residual (see `features`).
+/// The constant-velocity ballistic guess from the end-effector release state sensed by the
+/// line fit ([`sensed_release`]): the output of a TossNet with a zero residual (see
+/// `features`; runs saved before the line fit: over the last sample instead).
 pub fn ballistic(
     robot_t_s: &[f32],
     robot_pose: &[f32],
     robot_twist: &[f32],
     traj_t_s: &[f32],
 ) -> Trajectory {
-    let r = release_reference(robot_t_s, robot_pose, robot_twist);
+    let r = sensed_release(robot_t_s, robot_pose, robot_twist);
     to_trajectory(&vec![0.0; traj_t_s.len() * OUT_DIM], traj_t_s, &r)
 }
 
@@ -263,59 +265,20 @@ pub fn evaluate_analytical_carried(data: &TossData) -> Vec<TossErrors> {
     score(data, &pred)
 }
 
-/// How far back the sensed release state's straight-line twist fit reaches [s].
-pub const RELEASE_FIT_S: f64 = 0.016;
-
 /// The end-effector state at t = 0 sensed from the robot stream: the twist fitted by a
-/// straight line over the samples of the last `fit_s` and evaluated at 0 (at least the last
-/// two samples), the pose carried from the last sample by the mean fitted twist.
+/// straight line over the samples of the last 16 ms and evaluated at 0
+/// ([`ReleaseEstimate::LineFit`](crate::features::ReleaseEstimate)).
 pub fn sensed_release(
     robot_t_s: &[f32],
     robot_pose: &[f32],
     robot_twist: &[f32],
-    fit_s: f64,
 ) -> crate::features::Reference {
-    let n = robot_t_s.len();
-    let t_last = robot_t_s[n - 1] as f64;
-    let first = robot_t_s
-        .partition_point(|&t| (t as f64) < t_last - fit_s)
-        .min(n.saturating_sub(2));
-    // Least-squares line x(t) = x0 + x1·t per channel.
-    let (mut st, mut stt, mut k) = (0.0, 0.0, 0.0);
-    let (mut sx, mut stx) = ([0.0f64; 6], [0.0f64; 6]);
-    for j in first..n {
-        let t = robot_t_s[j] as f64;
-        (st, stt, k) = (st + t, stt + t * t, k + 1.0);
-        for c in 0..6 {
-            let x = robot_twist[6 * j + c] as f64;
-            sx[c] += x;
-            stx[c] += t * x;
-        }
-    }
-    let det = k * stt - st * st;
-    let at = |c: usize, t: f64| -> f64 {
-        if det.abs() < 1e-18 {
-            return robot_twist[6 * (n - 1) + c] as f64;
-        }
-        let x1 = (k * stx[c] - st * sx[c]) / det;
-        let x0 = (sx[c] - x1 * st) / k;
-        x0 + x1 * t
-    };
-    let v0 = Vector3::new(at(0, 0.0), at(1, 0.0), at(2, 0.0));
-    let w0 = Vector3::new(at(3, 0.0), at(4, 0.0), at(5, 0.0));
-    let mid = 0.5 * t_last;
-    let (v_mean, w_mean) = (
-        Vector3::new(at(0, mid), at(1, mid), at(2, mid)),
-        Vector3::new(at(3, mid), at(4, mid), at(5, mid)),
-    );
-    let p = &robot_pose[7 * (n - 1)..7 * n];
-    let dt = -t_last;
-    crate::features::Reference {
-        position: v3(&p[..3]) + v_mean * dt,
-        orientation: UnitQuaternion::from_scaled_axis(w_mean * dt) * quat_wxyz(&p[3..7]),
-        velocity: v0,
-        angular_velocity: w0,
-    }
+    crate::features::release_reference_with(
+        crate::features::ReleaseEstimate::LineFit,
+        robot_t_s,
+        robot_pose,
+        robot_twist,
+    )
 }
 
 /// The Identified-Analytical trajectory of row `i` (`id` is reset and run on the row's
@@ -332,7 +295,6 @@ pub fn identified(
         data.column("robot_t_s").row(i),
         data.column("robot_pose").row(i),
         data.column("robot_twist").row(i),
-        RELEASE_FIT_S,
     );
     // The object frame is taken as the TCP frame at release; without an observed inertia the
     // object spins at constant ω (an isotropic inertia).
@@ -397,10 +359,12 @@ pub fn evaluate_analytical(data: &TossData) -> Vec<TossErrors> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::features::release_reference;
 
     #[test]
     fn ballistic_extrapolates_the_last_sample_to_release_then_falls() {
-        // Last robot sample 2 ms before release at p with velocity v and spin w about z.
+        // Last robot sample 2 ms before release at p with velocity v and spin w about z (the
+        // twist constant over the fitted samples).
         let (p, v, w) = (
             Vector3::new(0.4, 0.1, 0.5),
             Vector3::new(1.0, 0.0, 2.0),
@@ -411,11 +375,8 @@ mod tests {
             0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, p.x as f32, p.y as f32, p.z as f32, 1.0, 0.0, 0.0,
             0.0,
         ];
-        let tw = [0.0; 6]
-            .iter()
-            .chain(&[v.x as f32, v.y as f32, v.z as f32, 0.0, 0.0, w as f32])
-            .copied()
-            .collect::<Vec<f32>>();
+        let one = [v.x as f32, v.y as f32, v.z as f32, 0.0, 0.0, w as f32];
+        let tw = [one, one].concat();
         let traj_t: Vec<f32> = (1..=60).map(|j| 0.01 * j as f32).collect();
         let pred = ballistic(&t, &pose, &tw, &traj_t);
         for (j, (pos, rv)) in pred.iter().enumerate() {
@@ -470,7 +431,7 @@ mod tests {
             let v = v0 + a * tk;
             tw.extend([v.x as f32, v.y as f32, v.z as f32, 0.0, 0.0, 0.0]);
         }
-        let r = sensed_release(&t, &pose, &tw, RELEASE_FIT_S);
+        let r = sensed_release(&t, &pose, &tw);
         assert!((r.velocity - v0).norm() < 1e-4, "{}", r.velocity);
         assert!(r.position.norm() < 1e-6, "{}", r.position);
         let last = release_reference(&t, &pose, &tw);
