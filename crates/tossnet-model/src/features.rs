@@ -13,7 +13,9 @@
 //! sample and reproduces these batched features exactly.
 //!
 //! Targets, per waypoint, are residuals over the ballistic guess from the end-effector release
-//! state (the last robot sample extrapolated to t = 0; `baseline::ballistic`), which the network
+//! state (the robot stream carried to t = 0: by a straight-line fit of its last 16 ms of twist,
+//! [`ReleaseEstimate::LineFit`], or, in older runs, the last sample; `baseline::ballistic`),
+//! which the network
 //! can compute from its own inputs: the CoM position minus the ballistic position, and the
 //! rotation vector of R^r_b'(t_j)·R_ball(t_j)ᵀ. A zero output is the ballistic guess, so the
 //! network learns only what proprioception adds (grasp offset, CoM, slip, tumbling). The
@@ -332,7 +334,7 @@ fn quat(p: &[f32]) -> UnitQuaternion<f64> {
     quat_wxyz(&p[3..7])
 }
 
-/// End-effector state at release estimated from the last robot sample (constant twist).
+/// End-effector state at release estimated from the robot stream ([`ReleaseEstimate`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reference {
     /// Position at t = 0.
