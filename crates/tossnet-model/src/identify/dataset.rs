@@ -200,26 +200,44 @@ pub struct IdentifyReport {
     pub config: IdentifyConfig,
     /// One row per object, by name, then every toss.
     pub rows: Vec<ObjectScore>,
-    /// Per toss (row order of the data): the global toss index and its errors (None: no
-    /// estimate).
-    pub tosses: Vec<(usize, Option<TossIdError>)>,
+    /// Per toss (row order of the data).
+    pub tosses: Vec<TossResult>,
+}
+
+/// One toss's estimate and its errors against the truth.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TossResult {
+    /// Global toss index.
+    pub toss: usize,
+    /// The estimate, or why there is none.
+    pub estimate: Result<PayloadEstimate, String>,
+    /// Its errors (None without an estimate).
+    pub errors: Option<TossIdError>,
 }
 
 /// Identify every toss of `data` (in parallel; the result does not depend on the threads)
 /// and score the estimates per object. A toss with no estimate counts as failed.
 pub fn evaluate(data: &TossData, cfg: &IdentifyConfig) -> IdentifyReport {
     use rayon::prelude::*;
-    let errs: Vec<Option<TossIdError>> = (0..data.len())
+    let results: Vec<TossResult> = (0..data.len())
         .into_par_iter()
         .map_init(
             || identifier(data, cfg),
             |id, i| {
-                identify_row(id, data, i)
+                let estimate = identify_row(id, data, i).map_err(|e| e.to_string());
+                let errors = estimate
+                    .as_ref()
                     .ok()
-                    .map(|e| errors(&e, &truth_row(data, i)))
+                    .map(|e| errors(e, &truth_row(data, i)));
+                TossResult {
+                    toss: data.indices[i],
+                    estimate,
+                    errors,
+                }
             },
         )
         .collect();
+    let errs: Vec<Option<TossIdError>> = results.iter().map(|r| r.errors).collect();
     let names = data.manifest.object_names();
     let ids = data.column("object_id");
     let mut by: std::collections::BTreeMap<String, Vec<Option<TossIdError>>> = Default::default();
@@ -236,11 +254,10 @@ pub fn evaluate(data: &TossData, cfg: &IdentifyConfig) -> IdentifyReport {
         format!("all ({})", data.manifest.preset.name()),
         &errs,
     ));
-    let tosses = data.indices.iter().copied().zip(errs).collect();
     IdentifyReport {
         config: *cfg,
         rows,
-        tosses,
+        tosses: results,
     }
 }
 
