@@ -675,8 +675,9 @@ fn identify(
     use tossnet_model::identify::{dataset::evaluate, IdentifyConfig};
     let cfg: IdentifyConfig = match config {
         Some(p) => {
-            toml::from_str(&std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?)
-                .with_context(|| format!("{}", p.display()))?
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?;
+            toml::from_str(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.message()))?
         }
         None => IdentifyConfig::default(),
     };

@@ -169,6 +169,11 @@ fn folds_eval_predict_and_report_end_to_end() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("identified-latency baseline"), "{out}");
+    let bad = data.join("bad-identify.toml");
+    std::fs::write(&bad, "half_window = 0.02\n").unwrap();
+    let (code, _, err) = tossnet(&["identify", "--data", &s(&data), "--config", &s(&bad)]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "unknown field `half_window`");
     let (code, _, err) = tossnet(&["eval", "--data", &s(&data), "--baseline", "oracle"]);
     assert_ne!(code, 0);
     assert_one_line_error(&err, "invalid value 'oracle' for '--baseline");
