@@ -152,6 +152,9 @@ pub struct PayloadEstimate {
     pub principal_moments_kg_m2: [f64; 3],
     /// Largest standard deviation of the six inertia parameters [kg·m²].
     pub inertia_std_kg_m2: f64,
+    /// Standard deviation of each of the ten parameters φ = [m, m·c (3), I (6)] about the
+    /// sensor origin in sensor axes [kg, kg·m, kg·m²]: which ones this toss excited.
+    pub param_std: [f64; 10],
     /// Whether the toss excited the inertia enough to estimate it (see
     /// [`IdentifyConfig::inertia_observed_ratio`]); if not, use a prior instead.
     pub inertia_observed: bool,
@@ -372,6 +375,7 @@ impl PayloadIdentifier {
             }),
             principal_moments_kg_m2: [moments.x, moments.y, moments.z],
             inertia_std_kg_m2: istd,
+            param_std: std::array::from_fn(|j| raw.covariance[(j, j)].max(0.0).sqrt()),
             inertia_observed: istd.is_finite()
                 && istd < self.cfg.inertia_observed_ratio * mean_moment,
             inertia_projected: projected,
