@@ -476,17 +476,22 @@ mod tests {
         }
     }
 
-    /// Exact readings of a translating hand: mass and CoM come back to the smoother's
-    /// quadrature error, and with no rotation the inertia is reported unobserved.
-    #[test]
-    fn recovers_mass_and_com_and_reports_an_unexcited_inertia_as_unobserved() {
-        let mut id = PayloadIdentifier::new(
+    /// The default identifier on an exact sensor, no latency.
+    fn exact_identifier() -> PayloadIdentifier {
+        PayloadIdentifier::new(
             IdentifyConfig::default(),
             &tool(),
             &exact_sensor(),
             0.0,
             0.0,
-        );
+        )
+    }
+
+    /// Exact readings of a translating hand: mass and CoM come back to the smoother's
+    /// quadrature error, and with no rotation the inertia is reported unobserved.
+    #[test]
+    fn recovers_mass_and_com_and_reports_an_unexcited_inertia_as_unobserved() {
+        let mut id = exact_identifier();
         let c = Vector3::new(0.012, -0.004, 0.031);
         translating_toss(&mut id, 0.21, c, 1.0);
         let e = id.finish().unwrap();
@@ -502,13 +507,7 @@ mod tests {
 
     #[test]
     fn too_short_a_stream_is_unobserved_not_nan() {
-        let mut id = PayloadIdentifier::new(
-            IdentifyConfig::default(),
-            &tool(),
-            &exact_sensor(),
-            0.0,
-            0.0,
-        );
+        let mut id = exact_identifier();
         translating_toss(&mut id, 0.21, Vector3::zeros(), 0.05);
         match id.finish() {
             Err(IdentifyError::Unobserved(msg)) => assert!(msg.contains("usable samples"), "{msg}"),
@@ -521,13 +520,7 @@ mod tests {
 
     #[test]
     fn non_finite_and_backward_samples_are_errors() {
-        let mut id = PayloadIdentifier::new(
-            IdentifyConfig::default(),
-            &tool(),
-            &exact_sensor(),
-            0.0,
-            0.0,
-        );
+        let mut id = exact_identifier();
         let e = id
             .push_ft(-0.5, &[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0])
             .unwrap_err();
