@@ -23,6 +23,7 @@ pub mod lstm;
 pub mod lstm_fused;
 pub mod metrics;
 pub mod model;
+pub mod phys;
 pub mod realtime;
 pub mod record;
 pub mod runs;
