@@ -6,3 +6,4 @@
 
 pub mod dual;
 pub mod flight;
+pub mod op;
