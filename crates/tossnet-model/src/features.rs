@@ -303,6 +303,9 @@ pub struct Features {
     pub valid: Vec<bool>,
     /// Release reference per toss: the end-effector state extrapolated to t = 0.
     pub reference: Vec<Reference>,
+    /// Payload identification features `[n, phys::data::STATIC_DIM]` (phys-TossNet only;
+    /// empty unless set by `phys::data::identification`).
+    pub statics: Vec<f32>,
 }
 
 /// The first two columns of the rotation matrix (the 6-D rotation representation).

@@ -30,6 +30,12 @@ impl TrainedRun {
             dir: run_dir.to_path_buf(),
         };
         let config = TrainConfig::read(&files.config())?;
+        if config.model.variant == crate::model::Variant::PhysTossNet {
+            return Err(ModelError::Msg(format!(
+                "{}: a phys-tossnet run (load it with runs::Run or phys::train::PhysRun)",
+                files.config().display()
+            )));
+        }
         let text = std::fs::read_to_string(files.normalization())
             .map_err(|e| ModelError::Msg(format!("{}: {e}", files.normalization().display())))?;
         let normalization: Normalization = serde_json::from_str(&text)

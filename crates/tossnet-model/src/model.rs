@@ -23,6 +23,8 @@ pub enum Modality {
     Ft,
     /// Synchronized multimodal stream c.
     Sync,
+    /// The payload identification's estimate (phys-TossNet; one step per toss).
+    Static,
 }
 
 impl Modality {
@@ -34,6 +36,7 @@ impl Modality {
             Modality::Twist => TWIST_DIM,
             Modality::Ft => FT_DIM,
             Modality::Sync => SYNC_DIM,
+            Modality::Static => crate::phys::data::STATIC_DIM,
         }
     }
 }
@@ -57,6 +60,10 @@ pub enum Variant {
     /// Analytical flight (true mass properties, nominal grasp) instead of the ballistic guess.
     #[serde(rename = "analy-tossnet")]
     AnalyTossNet,
+    /// phys-TossNet (issue 17): TossNet's encoders and the identification's estimate feed a
+    /// head that emits the release state and inertia; the exact flight is the decoder.
+    #[serde(rename = "phys-tossnet")]
+    PhysTossNet,
 }
 
 impl Variant {
@@ -68,8 +75,10 @@ impl Variant {
             "r-tossnet" => Ok(Self::RTossNet),
             "ft-tossnet" => Ok(Self::FtTossNet),
             "analy-tossnet" => Ok(Self::AnalyTossNet),
+            "phys-tossnet" => Ok(Self::PhysTossNet),
             _ => Err(format!(
-                "unknown model '{s}': expected tossnet, syn-tossnet, r-tossnet, ft-tossnet or analy-tossnet"
+                "unknown model '{s}': expected tossnet, syn-tossnet, r-tossnet, ft-tossnet, \
+                 analy-tossnet or phys-tossnet"
             )),
         }
     }
@@ -81,6 +90,7 @@ impl Variant {
             Self::RTossNet => "r-tossnet",
             Self::FtTossNet => "ft-tossnet",
             Self::AnalyTossNet => "analy-tossnet",
+            Self::PhysTossNet => "phys-tossnet",
         }
     }
     /// Whether the outputs are residuals over the Analytical flight (else over the ballistic
@@ -96,6 +106,7 @@ impl Variant {
             Self::SynTossNet => &[Pose, Twist, Ft, Sync],
             Self::RTossNet => &[Pose, Twist],
             Self::FtTossNet => &[Ft],
+            Self::PhysTossNet => &[Pose, Twist, Ft, Static],
         }
     }
 }
@@ -121,6 +132,9 @@ pub struct TossNetConfig {
     /// (regularizes the robot-motion encoders, which overfit; 0: off).
     #[config(default = 0.0)]
     pub dropout: f64,
+    /// phys-TossNet's head and decoder (unused by the other variants).
+    #[config(default = "crate::phys::model::PhysConfig::new()")]
+    pub phys: crate::phys::model::PhysConfig,
 }
 
 /// The network.

@@ -354,6 +354,7 @@ impl EncoderStep<'_> {
                 }
                 None => sync_features(v, x),
             },
+            Modality::Static => unreachable!("refused by RealtimePredictor::new"),
         }
         self.norm.apply(x);
         self.xh[n_in..].copy_from_slice(self.h);
@@ -463,6 +464,18 @@ impl RealtimePredictor {
                 run.config.model.variant.name()
             ));
         }
+        if run
+            .config
+            .model
+            .variant
+            .modalities()
+            .contains(&Modality::Static)
+        {
+            return Err(format!(
+                "{}: the real-time predictor does not run this model yet",
+                run.config.model.variant.name()
+            ));
+        }
         let tw = norm.waypoints;
         if norm.traj_t_s.len() != tw {
             return Err(
@@ -488,10 +501,11 @@ impl RealtimePredictor {
                     Modality::Twist => (BinMode::Last, 6),
                     Modality::Ft => (BinMode::Mean, 6),
                     Modality::Sync => (BinMode::Last, 19),
+                    Modality::Static => unreachable!("refused above"),
                 };
                 let tool = match modality {
                     Modality::Ft | Modality::Sync => norm.ft_tool,
-                    Modality::Pose | Modality::Twist => None,
+                    Modality::Pose | Modality::Twist | Modality::Static => None,
                 };
                 Encoder {
                     modality,
@@ -592,7 +606,7 @@ impl RealtimePredictor {
             match modality {
                 Modality::Pose => r.push_pose(t_s, raw).map_err(err)?,
                 Modality::Twist => r.push_twist(t_s, raw).map_err(err)?,
-                Modality::Ft | Modality::Sync => {}
+                Modality::Ft | Modality::Sync | Modality::Static => {}
             }
         }
         self.drain();

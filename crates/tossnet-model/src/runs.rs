@@ -6,6 +6,7 @@ use crate::baseline::run::BaselineRun;
 use crate::baseline::Trajectory;
 use crate::inference::TrainedRun;
 use crate::metrics::TossErrors;
+use crate::phys::train::PhysRun;
 use crate::training::{ModelError, RunFiles};
 use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};
@@ -16,6 +17,8 @@ pub enum Run {
     TossNet(Box<TrainedRun>),
     /// A baseline of Sec. IV-B.
     Baseline(Box<BaselineRun>),
+    /// phys-TossNet.
+    Phys(Box<PhysRun>),
 }
 
 impl Run {
@@ -31,6 +34,8 @@ impl Run {
             .is_some_and(|v| v.get("baseline").is_some());
         Ok(if is_baseline {
             Run::Baseline(Box::new(BaselineRun::load(run_dir)?))
+        } else if is_phys(&config) {
+            Run::Phys(Box::new(PhysRun::load(run_dir)?))
         } else {
             Run::TossNet(Box::new(TrainedRun::load(run_dir)?))
         })
@@ -41,6 +46,7 @@ impl Run {
         match self {
             Run::TossNet(r) => r.config.model.variant.name(),
             Run::Baseline(r) => r.config.baseline.name(),
+            Run::Phys(r) => r.config.model.variant.name(),
         }
     }
 
@@ -49,6 +55,7 @@ impl Run {
         match self {
             Run::TossNet(r) => r.predict(data),
             Run::Baseline(r) => r.predict(data),
+            Run::Phys(r) => r.predict(data),
         }
     }
 
@@ -57,6 +64,15 @@ impl Run {
         match self {
             Run::TossNet(r) => r.evaluate(data_dir, subset),
             Run::Baseline(r) => r.evaluate(data_dir, subset),
+            Run::Phys(r) => r.evaluate(data_dir, subset),
         }
     }
+}
+
+/// Whether the run configuration at `config` is a phys-TossNet's.
+pub fn is_phys(config: &Path) -> bool {
+    std::fs::read_to_string(config)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v["model"]["variant"] == "phys-tossnet")
 }

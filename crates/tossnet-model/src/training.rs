@@ -77,7 +77,14 @@ const LATER_FIELDS: [(&str, &str); 5] = [
 ];
 
 /// Fields added to the `model` object of `config.json` later, as [`LATER_FIELDS`].
-const LATER_MODEL_FIELDS: [(&str, &str); 1] = [("dropout", "0.0")];
+const LATER_MODEL_FIELDS: [(&str, &str); 2] = [
+    ("dropout", "0.0"),
+    (
+        "phys",
+        r#"{"head_hidden": 128, "flight_dt_s": 0.0025, "com_scale_m": 0.01,
+            "velocity_scale_m_s": 0.05, "angular_velocity_scale_rad_s": 0.5}"#,
+    ),
+];
 
 /// Fill the fields in `later` that `obj` lacks with their old-run values.
 fn fill_later(obj: &mut serde_json::Map<String, serde_json::Value>, later: &[(&str, &str)]) {
@@ -212,6 +219,10 @@ pub struct Normalization {
     /// How the release reference was estimated (absent: the last sample).
     #[serde(default)]
     pub release: ReleaseEstimate,
+    /// When the object leaves the opening hand after the release command [s] (phys-TossNet's
+    /// decoder; `baseline::nominal_separation_s` of the training data; absent: 0).
+    #[serde(default)]
+    pub separation_s: f64,
 }
 
 /// Per-epoch record.
@@ -266,6 +277,7 @@ pub fn modality_data(f: &Features, m: Modality) -> (&[f32], usize) {
         Modality::Twist => (&f.twist, f.tx),
         Modality::Ft => (&f.ft, f.tf),
         Modality::Sync => (&f.sync, f.tc),
+        Modality::Static => (&f.statics, 1),
     }
 }
 
@@ -287,6 +299,7 @@ impl Normalization {
             residual_frame: ResidualFrame::World,
             ft_tool: None,
             release: ReleaseEstimate::LastSample,
+            separation_s: 0.0,
         }
     }
 }
@@ -680,6 +693,9 @@ pub fn train(
     on_step: &mut dyn FnMut(usize, usize, f64),
     on_epoch: &mut dyn FnMut(&EpochLog),
 ) -> Result<TrainState, ModelError> {
+    if cfg.model.variant == crate::model::Variant::PhysTossNet {
+        return crate::phys::train::train(data_dir, run_dir, cfg, on_step, on_epoch);
+    }
     let files = RunFiles {
         dir: run_dir.to_path_buf(),
     };

@@ -1,0 +1,167 @@
+//! The phys-TossNet network: TossNet's encoders and fusion, a head reading the fused toss
+//! embedding and the identification's estimate, and the physical decoder.
+//!
+//! e = tanh(W_fuse [e_x, e_ẋ, e_f] + b)                     (Eq. 1, as TossNet)
+//! u = W₂ tanh(W₁ [e, s] + b₁) + b₂                         (s: identification features)
+//! θ = θ₀ + σ ⊙ u                                           (θ₀: identified CoM, rigid release,
+//!                                                           a sphere; σ: the parameters' scales)
+//! ŷ = (flight(θ) − μ) / σ_y                                (the exact flight, normalized as the
+//!                                                           targets)
+//!
+//! W₂ and b₂ start at zero, so an untrained network predicts the Identified-Analytical flight
+//! carried through the gripper's latency, with constant spin.
+
+use super::data::{CONTEXT_DIM, STATIC_DIM};
+use super::flight::{Grid, TossContext, AXES, COM, CONTEXT, DV, DW, LOG_S, OUT, PARAMS};
+use crate::lstm::PackedLstm;
+use crate::model::TossNetConfig;
+use burn::nn::{Initializer, Linear, LinearConfig};
+use burn::prelude::*;
+
+/// phys-TossNet's own hyperparameters (beside the encoders' in [`TossNetConfig`]).
+#[derive(Config, Debug, PartialEq)]
+pub struct PhysConfig {
+    /// Hidden width of the head.
+    #[config(default = 128)]
+    pub head_hidden: usize,
+    /// Largest RK4 step of the flight in training and prediction [s] (the simulator's is
+    /// 0.1 ms; at 2.5 ms RK4's error is below 1e-5 rad over 0.6 s of a 20 rad/s tumble).
+    #[config(default = 2.5e-3)]
+    pub flight_dt_s: f64,
+    /// Scale of the head's CoM correction [m].
+    #[config(default = 0.01)]
+    pub com_scale_m: f64,
+    /// Scale of the release velocity correction [m/s].
+    #[config(default = 0.05)]
+    pub velocity_scale_m_s: f64,
+    /// Scale of the release angular velocity correction [rad/s].
+    #[config(default = 0.5)]
+    pub angular_velocity_scale_rad_s: f64,
+}
+
+/// The network.
+#[derive(Module, Debug)]
+pub struct PhysTossNet {
+    pub(crate) encoders: Vec<PackedLstm>,
+    pub(crate) fusion: Linear,
+    pub(crate) hidden: Linear,
+    pub(crate) out: Linear,
+    /// σ of θ = θ₀ + σ ⊙ u.
+    #[module(skip)]
+    pub(crate) scale: [f32; PARAMS],
+    /// Waypoints, step and residual frame of the decoder.
+    #[module(skip)]
+    pub(crate) grid: Grid,
+    /// Target normalization μ, σ_y per output.
+    #[module(skip)]
+    pub(crate) target_mean: [f32; OUT],
+    #[module(skip)]
+    pub(crate) target_std: [f32; OUT],
+}
+
+impl PhysConfig {
+    /// Build with random encoder weights and a zero head output layer, for a decoder on `grid`
+    /// and targets normalized by (`mean`, `std`).
+    pub fn init(
+        &self,
+        net: &TossNetConfig,
+        grid: Grid,
+        mean: &[f32],
+        std: &[f32],
+        device: &Device,
+    ) -> PhysTossNet {
+        let mods = net.variant.modalities();
+        // The streams the encoders read: every modality but the identification features.
+        let encoded: Vec<_> = mods
+            .iter()
+            .filter(|m| **m != crate::model::Modality::Static)
+            .collect();
+        let encoders = encoded
+            .iter()
+            .map(|m| PackedLstm::new(m.dim(), net.encoder_hidden, device))
+            .collect();
+        let fusion =
+            LinearConfig::new(net.encoder_hidden * encoded.len(), net.embedding).init(device);
+        let hidden = LinearConfig::new(net.embedding + STATIC_DIM, self.head_hidden).init(device);
+        let out = LinearConfig::new(self.head_hidden, PARAMS)
+            .with_initializer(Initializer::Zeros)
+            .init(device);
+        let mut scale = [1.0f32; PARAMS];
+        scale[COM..COM + 3].fill(self.com_scale_m as f32);
+        scale[DV..DV + 3].fill(self.velocity_scale_m_s as f32);
+        scale[DW..DW + 3].fill(self.angular_velocity_scale_rad_s as f32);
+        let arr = |v: &[f32]| std::array::from_fn(|k| v[k]);
+        PhysTossNet {
+            encoders,
+            fusion,
+            hidden,
+            out,
+            scale,
+            grid,
+            target_mean: arr(mean),
+            target_std: arr(std),
+        }
+    }
+}
+
+/// θ₀ of one toss: the identified CoM (from its context row), no corrections, equal second
+/// moments (a sphere: constant spin), principal axes = the mock frame.
+fn prior(ctx_row: &[f32]) -> [f32; PARAMS] {
+    let mut p = [0.0f32; PARAMS];
+    p[COM..COM + 3].copy_from_slice(&ctx_row[CONTEXT..CONTEXT + 3]);
+    p[LOG_S..LOG_S + 3].fill(0.0);
+    p[AXES] = 1.0;
+    p
+}
+
+impl PhysTossNet {
+    /// The decoder parameters θ `[B, PARAMS]` from the inputs (pose, twist, F/T `[B, T, F]`,
+    /// identification features `[B, 1, STATIC_DIM]`, context `[B, 1, CONTEXT_DIM]`), and each
+    /// toss's context.
+    pub fn parameters(&self, mut inputs: Vec<Tensor<3>>) -> (Tensor<2>, Vec<TossContext>) {
+        let context = inputs.pop().expect("context input");
+        let statics = inputs.pop().expect("identification input");
+        let [b, _, _] = context.dims();
+        let device = context.device();
+        let ctx: Vec<f32> = context
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .expect("f32 context");
+        let contexts = ctx
+            .chunks_exact(CONTEXT_DIM)
+            .map(TossContext::unpack)
+            .collect();
+        let prior: Vec<f32> = ctx.chunks_exact(CONTEXT_DIM).flat_map(prior).collect();
+        let theta0 = Tensor::<2>::from_data(TensorData::new(prior, [b, PARAMS]), &device);
+        let finals = inputs
+            .into_iter()
+            .zip(&self.encoders)
+            .map(|(x, l)| l.forward_final(x).0)
+            .collect();
+        let e = self.fusion.forward(Tensor::cat(finals, 1)).tanh();
+        let z = Tensor::cat(vec![e, statics.reshape([b, STATIC_DIM])], 1);
+        let u = self.out.forward(self.hidden.forward(z).tanh());
+        let sigma = Tensor::<1>::from_data(TensorData::new(self.scale.to_vec(), [PARAMS]), &device);
+        (theta0 + u * sigma.unsqueeze_dim(0), contexts)
+    }
+
+    /// Normalized residuals `[B, n, 6]` (the targets' space) from the inputs.
+    pub fn forward(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
+        let (theta, contexts) = self.parameters(inputs);
+        let device = theta.device();
+        let raw = super::op::flight(theta, &contexts, &self.grid);
+        let row = |v: &[f32; OUT]| {
+            Tensor::<1>::from_data(TensorData::new(v.to_vec(), [OUT]), &device)
+                .unsqueeze_dim::<2>(0)
+                .unsqueeze_dim::<3>(0)
+        };
+        (raw - row(&self.target_mean)) / row(&self.target_std)
+    }
+}
+
+impl crate::training::TrajectoryNet for PhysTossNet {
+    fn predict_batch(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
+        self.forward(inputs)
+    }
+}

@@ -1,0 +1,244 @@
+//! Training and using phys-TossNet runs: the same run directory, loss (Eq. 4 on the normalized
+//! residual targets), epoch loop and checkpoints as TossNet (`training::fit`), with the
+//! identification features and the decoder context added to the inputs.
+
+use super::data::{contexts, identification, CONTEXT_DIM};
+use super::flight::Grid;
+use super::model::PhysTossNet;
+use crate::baseline::{nominal_separation_s, Trajectory};
+use crate::features::{build, targets_to_frame, to_trajectory_in, Features, InputWindow, OUT_DIM};
+use crate::metrics::TossErrors;
+use crate::training::{
+    batch, fit, load_weights, open_run, prepare, write_json, EpochLog, ModelError, Normalization,
+    Prepared, RunFiles, TrainConfig, TrainState,
+};
+use burn::prelude::*;
+use std::path::Path;
+use tossnet_data::loader::{Subset, TossData};
+
+fn msg(e: impl std::fmt::Display) -> ModelError {
+    ModelError::Msg(e.to_string())
+}
+
+/// The decoder's grid of a run normalized by `norm`.
+pub fn grid(cfg: &TrainConfig, norm: &Normalization) -> Grid {
+    Grid {
+        t_s: norm.traj_t_s.iter().map(|&t| t as f64).collect(),
+        dt_s: cfg.model.phys.flight_dt_s,
+        frame: norm.residual_frame,
+    }
+}
+
+/// Features of `data` with the identification features set.
+fn features(data: &TossData, win: InputWindow) -> Result<Features, ModelError> {
+    let mut f = build(data, win).map_err(ModelError::Msg)?;
+    f.statics = identification(data);
+    Ok(f)
+}
+
+/// Normalized inputs of `f` with the (unnormalized) decoder context as the last stream.
+fn prepared(f: Features, cfg: &TrainConfig, norm: &Normalization) -> Prepared {
+    let ctx = contexts(&f, norm.separation_s);
+    let mut p = prepare(f, &cfg.model, norm);
+    p.inputs.push((ctx, 1, CONTEXT_DIM));
+    p
+}
+
+fn init(cfg: &TrainConfig, norm: &Normalization, device: &Device) -> PhysTossNet {
+    cfg.model.phys.init(
+        &cfg.model,
+        grid(cfg, norm),
+        &norm.target.mean,
+        &norm.target.std,
+        device,
+    )
+}
+
+/// Train (or resume) a phys-TossNet run in `run_dir` on the dataset in `data_dir`.
+pub fn train(
+    data_dir: &Path,
+    run_dir: &Path,
+    cfg: &TrainConfig,
+    on_step: &mut dyn FnMut(usize, usize, f64),
+    on_epoch: &mut dyn FnMut(&EpochLog),
+) -> Result<TrainState, ModelError> {
+    if crate::backend::name() != "flex (CPU)" {
+        return Err(msg(format!(
+            "phys-tossnet trains on the flex CPU backend only (its flight operation has no {} \
+             kernel); build without the GPU feature",
+            crate::backend::name()
+        )));
+    }
+    if cfg.model.variant.over_analytical() {
+        return Err(msg(
+            "phys-tossnet: residuals over the Analytical flight are not supported",
+        ));
+    }
+    let files = RunFiles {
+        dir: run_dir.to_path_buf(),
+    };
+    let state = open_run(&files, |p| {
+        let old = TrainConfig::read(p)?;
+        Ok(format!("{old:?}") == format!("{cfg:?}"))
+    })?;
+    if state.finished {
+        return Ok(state);
+    }
+    let train_data = TossData::load(data_dir, Subset::Train(cfg.fold))?;
+    let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
+    let win = InputWindow {
+        window_s: cfg.window_s,
+        ft_tool: cfg.ft_tool(&train_data.manifest.sim_config.robot),
+        release: cfg.release_estimate,
+    };
+    let mut ftr = features(&train_data, win)?;
+    let mut fva = features(&val_data, win)?;
+    let traj_t_s = train_data.traj_t_s.clone();
+    let frame = cfg.target_frame();
+    targets_to_frame(&mut ftr, &traj_t_s, frame);
+    targets_to_frame(&mut fva, &traj_t_s, frame);
+    let mut norm = Normalization::fit(&ftr, &traj_t_s, &cfg.model);
+    norm.residual_frame = frame;
+    norm.ft_tool = win.ft_tool;
+    norm.release = win.release;
+    norm.separation_s = nominal_separation_s(&train_data);
+    drop((train_data, val_data));
+    let train_p = prepared(ftr, cfg, &norm);
+    let val_p = prepared(fva, cfg, &norm);
+    cfg.save(files.config())
+        .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
+    write_json(&files.normalization(), &norm)?;
+    let device = crate::backend::device().autodiff();
+    device.seed(cfg.seed);
+    let model = init(cfg, &norm, &device);
+    fit(
+        model,
+        &train_p,
+        &val_p,
+        &cfg.loop_config(),
+        &files,
+        state,
+        on_step,
+        on_epoch,
+    )
+}
+
+/// A trained phys-TossNet run ready for inference (CPU, f32).
+pub struct PhysRun {
+    /// Training configuration.
+    pub config: TrainConfig,
+    /// Input/target normalization.
+    pub normalization: Normalization,
+    /// The network.
+    pub model: PhysTossNet,
+    /// Device.
+    pub device: Device,
+}
+
+impl PhysRun {
+    /// Load `RUN/config.json`, `RUN/normalization.json` and the best checkpoint.
+    pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
+        let files = RunFiles {
+            dir: run_dir.to_path_buf(),
+        };
+        let config = TrainConfig::read(&files.config())?;
+        let normalization: Normalization = crate::training::read_json(&files.normalization())?;
+        let mods = config.model.variant.modalities();
+        if normalization.inputs.len() != mods.len()
+            || normalization
+                .inputs
+                .iter()
+                .zip(mods)
+                .any(|(n, m)| n.mean.len() != m.dim())
+            || normalization.target.mean.len() != OUT_DIM
+            || normalization.traj_t_s.len() != normalization.waypoints
+        {
+            return Err(msg(format!(
+                "{}: normalization does not match the phys-tossnet model in config.json",
+                files.normalization().display()
+            )));
+        }
+        let device = crate::backend::device();
+        let mut model = init(&config, &normalization, &device);
+        load_weights(&mut model, &files.best())?;
+        Ok(Self {
+            config,
+            normalization,
+            model,
+            device,
+        })
+    }
+
+    /// An untrained run (seeded random encoders, a zero head: the Identified-Analytical
+    /// flight), normalization fitted on `data`.
+    pub fn untrained(data: &TossData, config: TrainConfig, seed: u64) -> Result<Self, ModelError> {
+        let win = InputWindow {
+            window_s: config.window_s,
+            ft_tool: config.ft_tool(&data.manifest.sim_config.robot),
+            release: config.release_estimate,
+        };
+        let mut f = features(data, win)?;
+        let frame = config.target_frame();
+        targets_to_frame(&mut f, &data.traj_t_s, frame);
+        let mut normalization = Normalization::fit(&f, &data.traj_t_s, &config.model);
+        normalization.residual_frame = frame;
+        normalization.ft_tool = win.ft_tool;
+        normalization.release = win.release;
+        normalization.separation_s = nominal_separation_s(data);
+        let device = crate::backend::device();
+        device.seed(seed);
+        Ok(Self {
+            model: init(&config, &normalization, &device),
+            config,
+            normalization,
+            device,
+        })
+    }
+
+    /// Predicted (p_j, o_j) trajectories for every toss of `data`.
+    pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
+        let win = InputWindow {
+            window_s: self.config.window_s,
+            ft_tool: self.normalization.ft_tool,
+            release: self.normalization.release,
+        };
+        let f = features(data, win)?;
+        if f.tw != self.normalization.waypoints {
+            return Err(msg(format!(
+                "{}: trajectories have {} waypoints, the model predicts {}",
+                data.dir.display(),
+                f.tw,
+                self.normalization.waypoints
+            )));
+        }
+        let p = prepared(f, &self.config, &self.normalization);
+        let rows: Vec<usize> = (0..p.features.n).collect();
+        let l = p.features.tw * OUT_DIM;
+        let mut out = Vec::with_capacity(rows.len());
+        for chunk in rows.chunks(256) {
+            let (x, _, _) = batch(&p, chunk, &self.device);
+            let mut y: Vec<f32> = self
+                .model
+                .forward(x)
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| msg(format!("{e:?}")))?;
+            self.normalization.target.invert(&mut y);
+            for (k, &r) in chunk.iter().enumerate() {
+                out.push(to_trajectory_in(
+                    &y[k * l..(k + 1) * l],
+                    &data.traj_t_s,
+                    &p.features.reference[r],
+                    self.normalization.residual_frame,
+                ));
+            }
+        }
+        Ok(out)
+    }
+
+    /// Per-toss errors on `subset` of the dataset in `data_dir`.
+    pub fn evaluate(&self, data_dir: &Path, subset: Subset) -> Result<Vec<TossErrors>, ModelError> {
+        let data = TossData::load(data_dir, subset)?;
+        Ok(crate::baseline::score(&data, &self.predict(&data)?))
+    }
+}

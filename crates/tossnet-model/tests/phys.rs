@@ -1,0 +1,181 @@
+//! phys-TossNet on tiny simulated datasets: its decoder is the simulator's flight, an untrained
+//! network is the Identified-Analytical baseline, training lowers the loss, and a saved run
+//! reloads to identical predictions.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use std::path::PathBuf;
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_model::features::{to_trajectory_in, Reference, ResidualFrame};
+use tossnet_model::metrics::summarize;
+use tossnet_model::model::{TossNetConfig, Variant};
+use tossnet_model::phys::flight::{residuals, Grid, TossContext, DV, DW, OUT};
+use tossnet_model::phys::train::PhysRun;
+use tossnet_model::runs::Run;
+use tossnet_model::training::{train, TrainConfig};
+use tossnet_sim::config::Release;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tossnet-phys-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn dataset(name: &str, n: usize, release: Release) -> PathBuf {
+    let dir = tmp(name);
+    let mut sim = tossnet_sim::SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    sim.grasp.release = release;
+    let o = GenerateOptions {
+        preset: Preset::Os,
+        n,
+        seed: 5,
+        out: dir.clone(),
+        shard_size: n,
+        sim,
+        library: tossnet_sim::object::ObjectLibrary::builtin(),
+        shards: None,
+    };
+    generate(&o, &|| {}).unwrap();
+    dir
+}
+
+fn v3(a: &[f32]) -> Vector3<f64> {
+    Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64)
+}
+
+fn quat(a: &[f32]) -> UnitQuaternion<f64> {
+    tossnet_model::features::quat_wxyz(a)
+}
+
+#[test]
+fn decoder_with_the_true_release_state_reproduces_the_dataset_flight() {
+    let dir = dataset("exact", 6, Release::Instant);
+    let data = TossData::load(&dir, Subset::All).unwrap();
+    let dt = data.manifest.sim_config.flight.integration_dt_s;
+    for frame in [ResidualFrame::Carried, ResidualFrame::World] {
+        let grid = Grid {
+            t_s: data.traj_t_s.iter().map(|&t| t as f64).collect(),
+            dt_s: dt,
+            frame,
+        };
+        let mut worst = (0.0f64, 0.0f64);
+        for i in 0..data.len() {
+            let tcp = data.column("release_tcp_pose").row(i);
+            let tw = data.column("release_tcp_twist").row(i);
+            let r = Reference {
+                position: v3(&tcp[..3]),
+                orientation: quat(&tcp[3..7]),
+                velocity: v3(&tw[..3]),
+                angular_velocity: v3(&tw[3..6]),
+            };
+            let r0 = r.orientation.inverse();
+            let com = v3(data.column("release_com_world").row(i));
+            let v_com = v3(data.column("release_com_velocity_world").row(i));
+            let w_obj = v3(data.column("release_angular_velocity_world").row(i));
+            let q_obj = quat(data.column("release_object_quat_world").row(i));
+            let arm = com - r.position;
+            let m = tossnet_model::baseline::mass_properties(&data, i);
+            // The object's inertia about its CoM in the gripper (= mock) frame at release.
+            let rot = (r0 * q_obj).to_rotation_matrix();
+            let i_g: Matrix3<f64> =
+                rot.matrix() * m.inertia_com_object_kg_m2 * rot.matrix().transpose();
+            let mut p = tossnet_model::phys::flight::params_of(&(r0 * arm), &i_g);
+            let dv = r0 * (v_com - r.velocity - r.angular_velocity.cross(&arm));
+            let dw = r0 * (w_obj - r.angular_velocity);
+            p[DV..DV + 3].copy_from_slice(dv.as_slice());
+            p[DW..DW + 3].copy_from_slice(dw.as_slice());
+            let mut out = vec![[0.0; OUT]; grid.t_s.len()];
+            residuals(&p, &TossContext::new(&r, 0.0), &grid, &mut out);
+            let flat: Vec<f32> = out.iter().flatten().map(|&x| x as f32).collect();
+            let traj = to_trajectory_in(&flat, &data.traj_t_s, &r, frame);
+            let (tp, to) = (
+                data.column("traj_pos").row(i),
+                data.column("traj_rotvec").row(i),
+            );
+            let valid = data.column("traj_valid").row(i);
+            for (j, (pos, rv)) in traj.iter().enumerate() {
+                if valid[j] < 0.5 {
+                    continue;
+                }
+                let dp = (pos - v3(&tp[3 * j..])).norm();
+                let dq = UnitQuaternion::from_scaled_axis(*rv)
+                    .angle_to(&UnitQuaternion::from_scaled_axis(v3(&to[3 * j..])));
+                worst = (worst.0.max(dp), worst.1.max(dq));
+            }
+        }
+        eprintln!("{frame:?}: worst {:.2e} m, {:.2e} rad", worst.0, worst.1);
+        // The dataset stores f32 values: its rotation vectors of up to ~10 rad carry ~1e-6.
+        assert!(worst.0 < 1e-6 && worst.1 < 1e-6, "{frame:?}: {worst:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn tiny(epochs: usize) -> TrainConfig {
+    let mut net = TossNetConfig::new(Variant::PhysTossNet)
+        .with_encoder_hidden(16)
+        .with_embedding(16);
+    net.phys.head_hidden = 16;
+    TrainConfig::new(net)
+        .with_window_s(0.2)
+        .with_batch_size(16)
+        .with_epochs(epochs)
+        .with_patience(epochs)
+        .with_learning_rate(3e-3)
+}
+
+#[test]
+fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
+    let data_dir = dataset("train", 96, Release::Open);
+    let test = TossData::load(&data_dir, Subset::Test).unwrap();
+
+    // A zero head: the identified CoM carried through the gripper's latency, constant spin.
+    let all = TossData::load(&data_dir, Subset::All).unwrap();
+    let untrained = PhysRun::untrained(&all, tiny(1), 1).unwrap();
+    let pred = untrained.predict(&test).unwrap();
+    let cfg = tossnet_model::identify::IdentifyConfig::default();
+    let mut id = tossnet_model::identify::dataset::identifier(&test, &cfg);
+    let mut worst = (0.0f64, 0.0f64);
+    for (i, p) in pred.iter().enumerate() {
+        let Ok(b) = tossnet_model::baseline::identified(&test, i, &mut id, true) else {
+            continue;
+        };
+        for ((pp, po), (bp, bo)) in p.iter().zip(&b) {
+            let dq = UnitQuaternion::from_scaled_axis(*po)
+                .angle_to(&UnitQuaternion::from_scaled_axis(*bo));
+            worst = (worst.0.max((pp - bp).norm()), worst.1.max(dq));
+        }
+    }
+    eprintln!("untrained vs Identified-Analytical: {worst:?}");
+    // f32 inputs and outputs, RK4 at 2.5 ms against 0.1 ms (1.6e-7 measured).
+    assert!(worst.0 < 1e-6 && worst.1 < 1e-6, "{worst:?}");
+
+    let run = tmp("run");
+    let state = train(&data_dir, &run, &tiny(12), &mut |_, _, _| {}, &mut |_| {}).unwrap();
+    let (first, last) = (
+        state.log.first().unwrap().train_loss,
+        state.log.last().unwrap().train_loss,
+    );
+    eprintln!("train loss {first:.4} → {last:.4}");
+    assert!(last < 0.8 * first, "training did not lower the loss");
+
+    // Loaded through the run interface, twice: identical predictions; scored like any model.
+    let a = Run::load(&run).unwrap();
+    assert_eq!(a.name(), "phys-tossnet");
+    let b = PhysRun::load(&run).unwrap();
+    let (pa, pb) = (a.predict(&test).unwrap(), b.predict(&test).unwrap());
+    assert_eq!(pa, pb);
+    let s = summarize(&a.evaluate(&data_dir, Subset::Test).unwrap());
+    assert!(
+        s.mean.ade_pos_m.is_finite() && s.mean.ade_pos_m < 0.05,
+        "{s:?}"
+    );
+    // TossNet's loader refuses it with a pointer to the right one.
+    let e = tossnet_model::inference::TrainedRun::load(&run)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("phys-tossnet"), "{e}");
+    let _ = std::fs::remove_dir_all(&run);
+    let _ = std::fs::remove_dir_all(&data_dir);
+}
