@@ -111,7 +111,7 @@ enum Cmd {
         /// Dataset directory.
         #[arg(long)]
         data: PathBuf,
-        /// tossnet, syn-tossnet, r-tossnet, ft-tossnet, analy-tossnet, or a baseline:
+        /// tossnet, syn-tossnet, r-tossnet, ft-tossnet, analy-tossnet, phys-tossnet, or a baseline:
         /// analytical, mlp, e-mlp, e-gpr, atten-s2s, conv-s2s.
         #[arg(long, default_value = "tossnet")]
         model: String,

@@ -30,6 +30,8 @@ use crate::features::{
 use crate::inference::TrainedRun;
 use crate::lstm::PackedLstm;
 use crate::model::Modality;
+use crate::phys::flight::{residuals, Grid, TossContext, OUT as PHYS_OUT, PARAMS};
+use crate::phys::train::PhysRun;
 use burn::nn::Linear;
 use burn::prelude::*;
 use nalgebra::Vector3;
@@ -423,11 +425,8 @@ pub struct RealtimePredictor {
     encoders: Vec<Encoder>,
     steps: usize,
     fusion: Dense,
-    /// Decoder columns acting on e (with the whole bias): constant over a toss.
-    decoder_e: Dense,
-    /// Decoder columns acting on [ŷ_{j−1}; h_{j−1}].
-    decoder: LstmCell,
-    head: Dense,
+    /// What turns the toss embedding e into the residuals.
+    decoder: Decoder,
     target: Normalizer,
     frame: ResidualFrame,
     /// Robot steps for the compensated F/T encoder (None: raw F/T or no F/T encoder).
@@ -443,20 +442,54 @@ pub struct RealtimePredictor {
     released: bool,
     finals: Vec<f32>,
     e: Vec<f32>,
+    y: Vec<f32>,
+    traj: Vec<Waypoint>,
+}
+
+/// TossNet's autoregressive decoder and its buffers.
+#[derive(Clone, Debug)]
+struct LstmDecoder {
+    /// Decoder columns acting on e (with the whole bias): constant over a toss.
+    decoder_e: Dense,
+    /// Decoder columns acting on [ŷ_{j−1}; h_{j−1}].
+    decoder: LstmCell,
+    head: Dense,
     z_e: Vec<f32>,
     z: Vec<f32>,
     xh: Vec<f32>,
     h: Vec<f32>,
     c: Vec<f32>,
-    y: Vec<f32>,
-    traj: Vec<Waypoint>,
+}
+
+/// phys-TossNet's streaming identification, head and exact flight, and their buffers.
+#[derive(Clone, Debug)]
+struct PhysDecoder {
+    identifier: crate::identify::PayloadIdentifier,
+    /// The pose sample waiting for its twist (the identifier takes both at once).
+    pose: Option<(f32, [f32; 7])>,
+    statics: Normalizer,
+    hidden: Dense,
+    out: Dense,
+    scale: [f32; PARAMS],
+    grid: Grid,
+    separation_s: f64,
+    /// [e, s] and the head's hidden layer.
+    z: Vec<f32>,
+    hid: Vec<f32>,
+    u: [f32; PARAMS],
+    res: Vec<[f64; PHYS_OUT]>,
+}
+
+#[derive(Clone, Debug)]
+enum Decoder {
+    Lstm(LstmDecoder),
+    Phys(Box<PhysDecoder>),
 }
 
 impl RealtimePredictor {
     /// Copy a trained run into a predictor (allocates every buffer once).
     pub fn new(run: &TrainedRun) -> Result<Self, String> {
         let m = &run.model;
-        let norm = &run.normalization;
         if run.config.model.variant.over_analytical() {
             return Err(format!(
                 "{}: predicts residuals over the Analytical flight, which needs the object's \
@@ -464,18 +497,81 @@ impl RealtimePredictor {
                 run.config.model.variant.name()
             ));
         }
-        if run
-            .config
-            .model
-            .variant
-            .modalities()
-            .contains(&Modality::Static)
-        {
-            return Err(format!(
-                "{}: the real-time predictor does not run this model yet",
-                run.config.model.variant.name()
-            ));
+        // The decoder's context term (e → gates, with the bias) is constant over a toss.
+        let decoder_e = Dense::from_linear(&m.decoder_context);
+        let decoder = LstmCell::from_packed(&m.decoder);
+        let hd = decoder.hidden;
+        let emb = decoder_e.n_in;
+        let lstm = LstmDecoder {
+            decoder_e,
+            head: Dense::from_linear(&m.head),
+            z_e: vec![0.0; 4 * hd],
+            z: vec![0.0; 4 * hd],
+            xh: vec![0.0; OUT_DIM + hd],
+            h: vec![0.0; hd],
+            c: vec![0.0; hd],
+            decoder,
+        };
+        Self::build(
+            &run.config,
+            &run.normalization,
+            &m.encoders,
+            &m.fusion,
+            emb,
+            Decoder::Lstm(lstm),
+        )
+    }
+
+    /// Copy a trained phys-TossNet run into a predictor: the payload identification runs on
+    /// every robot and F/T sample (push both streams interleaved in time, as they arrive);
+    /// at release the head and the exact flight (allocates every buffer once).
+    pub fn from_phys(run: &PhysRun) -> Result<Self, String> {
+        let m = &run.model;
+        let norm = &run.normalization;
+        let statics = norm
+            .inputs
+            .last()
+            .filter(|n| n.mean.len() == crate::phys::data::STATIC_DIM)
+            .ok_or("normalization.json: no identification inputs")?
+            .clone();
+        let hidden = Dense::from_linear(&m.hidden);
+        let out = Dense::from_linear(&m.out);
+        let emb = m.fusion.weight.val().dims()[1];
+        if hidden.n_in != emb + statics.mean.len() || out.b.len() != PARAMS {
+            return Err("model.safetensors: fusion and head sizes disagree".into());
         }
+        let phys = PhysDecoder {
+            identifier: run.setup.identifier(),
+            pose: None,
+            statics,
+            z: vec![0.0; hidden.n_in],
+            hid: vec![0.0; hidden.b.len()],
+            hidden,
+            out,
+            u: [0.0; PARAMS],
+            scale: m.scale,
+            res: vec![[0.0; PHYS_OUT]; m.grid.t_s.len()],
+            grid: m.grid.clone(),
+            separation_s: norm.separation_s,
+        };
+        Self::build(
+            &run.config,
+            norm,
+            &m.encoders,
+            &m.fusion,
+            emb,
+            Decoder::Phys(Box::new(phys)),
+        )
+    }
+
+    fn build(
+        config: &crate::training::TrainConfig,
+        norm: &crate::training::Normalization,
+        lstms: &[PackedLstm],
+        fusion: &Linear,
+        emb: usize,
+        decoder: Decoder,
+    ) -> Result<Self, String> {
         let tw = norm.waypoints;
         if norm.traj_t_s.len() != tw {
             return Err(
@@ -484,15 +580,16 @@ impl RealtimePredictor {
                     .into(),
             );
         }
-        let window_s = run.config.window_s;
+        let window_s = config.window_s;
         let steps = crate::features::steps_for(window_s);
-        let encoders: Vec<Encoder> = run
-            .config
+        let encoded = config
             .model
             .variant
             .modalities()
             .iter()
-            .zip(&m.encoders)
+            .filter(|m| **m != Modality::Static);
+        let encoders: Vec<Encoder> = encoded
+            .zip(lstms)
             .zip(&norm.inputs)
             .map(|((&modality, l), n)| {
                 let cell = LstmCell::from_packed(l);
@@ -501,7 +598,7 @@ impl RealtimePredictor {
                     Modality::Twist => (BinMode::Last, 6),
                     Modality::Ft => (BinMode::Mean, 6),
                     Modality::Sync => (BinMode::Last, 19),
-                    Modality::Static => unreachable!("refused above"),
+                    Modality::Static => unreachable!("filtered out above"),
                 };
                 let tool = match modality {
                     Modality::Ft | Modality::Sync => norm.ft_tool,
@@ -527,12 +624,7 @@ impl RealtimePredictor {
             .iter()
             .any(Encoder::deferred)
             .then(|| RobotSteps::new(window_s, steps));
-        let fusion = Dense::from_linear(&m.fusion);
-        // The decoder's context term (e → gates, with the bias) is constant over a toss.
-        let decoder_e = Dense::from_linear(&m.decoder_context);
-        let decoder = LstmCell::from_packed(&m.decoder);
-        let (hd, emb) = (decoder.hidden, decoder_e.n_in);
-        let head = Dense::from_linear(&m.head);
+        let fusion = Dense::from_linear(fusion);
         let n_finals: usize = encoders.iter().map(|e| e.cell.hidden).sum();
         if n_finals != fusion.n_in || fusion.b.len() != emb {
             return Err("model.safetensors: encoder, fusion and decoder sizes disagree".into());
@@ -540,8 +632,6 @@ impl RealtimePredictor {
         Ok(Self {
             steps,
             fusion,
-            decoder_e,
-            head,
             target: norm.target.clone(),
             frame: norm.residual_frame,
             robot,
@@ -555,11 +645,6 @@ impl RealtimePredictor {
             released: false,
             finals: vec![0.0; n_finals],
             e: vec![0.0; emb],
-            z_e: vec![0.0; 4 * hd],
-            z: vec![0.0; 4 * hd],
-            xh: vec![0.0; OUT_DIM + hd],
-            h: vec![0.0; hd],
-            c: vec![0.0; hd],
             y: vec![0.0; tw * OUT_DIM],
             traj: vec![(Vector3::zeros(), Vector3::zeros()); tw],
             encoders,
@@ -587,6 +672,10 @@ impl RealtimePredictor {
         self.last_twist = None;
         self.twist_len = 0;
         self.released = false;
+        if let Decoder::Phys(p) = &mut self.decoder {
+            p.identifier.reset();
+            p.pose = None;
+        }
     }
 
     fn feed(&mut self, modality: Modality, t_s: f32, raw: &[f32]) -> Result<(), PredictError> {
@@ -634,6 +723,9 @@ impl RealtimePredictor {
         validate_quat(&pose[3..]).map_err(err)?;
         self.feed(Modality::Pose, t_s, pose)?;
         self.last_pose = Some((t_s, *pose));
+        if let Decoder::Phys(p) = &mut self.decoder {
+            p.pose = Some((t_s, *pose));
+        }
         Ok(())
     }
 
@@ -647,6 +739,15 @@ impl RealtimePredictor {
         })?;
         self.feed(Modality::Twist, t_s, twist)?;
         self.last_twist = Some((t_s, *twist));
+        if let Decoder::Phys(p) = &mut self.decoder {
+            // A robot sample is a pose and a twist with one time stamp; both were validated,
+            // so the identifier accepts them.
+            if let Some((tp, pose)) = p.pose.take().filter(|(tp, _)| *tp == t_s) {
+                let pose = std::array::from_fn(|k| pose[k] as f64);
+                let tw = std::array::from_fn(|k| twist[k] as f64);
+                let _ = p.identifier.push_robot(tp as f64, &pose, &tw);
+            }
+        }
         if self.twist_len == LINE_FIT_MAX {
             self.twist_t.copy_within(1.., 0);
             self.twist_hist.copy_within(1.., 0);
@@ -660,7 +761,14 @@ impl RealtimePredictor {
 
     /// Wrist F/T sample (force [N], torque [N·m], sensor frame) at `t_s`.
     pub fn push_ft(&mut self, t_s: f32, wrench: &[f32; 6]) -> Result<(), PredictError> {
-        self.feed(Modality::Ft, t_s, wrench)
+        self.feed(Modality::Ft, t_s, wrench)?;
+        if let Decoder::Phys(p) = &mut self.decoder {
+            let w = std::array::from_fn(|k| wrench[k] as f64);
+            // Accepted by the encoder's validation, so by the identifier (a reading at the
+            // sensor's range is counted as saturated there and not used).
+            let _ = p.identifier.push_ft(t_s as f64, &w);
+        }
+        Ok(())
     }
 
     /// Synchronized sample (pose 7, twist 6, wrench 6) at `t_s` (used by syn-TossNet only).
@@ -717,25 +825,6 @@ impl RealtimePredictor {
         // e = tanh(W_fuse [e_x, e_ẋ, e_f(, e_c)] + b)
         self.fusion.apply(&self.finals, &mut self.e);
         self.e.iter_mut().for_each(|v| *v = v.tanh());
-        // The decoder's e term is the same at every waypoint: compute it once.
-        self.decoder_e.apply(&self.e, &mut self.z_e);
-        self.h.fill(0.0);
-        self.c.fill(0.0);
-        self.xh.fill(0.0);
-        for j in 0..self.traj.len() {
-            // xh = [ŷ_{j−1}; h_{j−1}]
-            self.xh[OUT_DIM..].copy_from_slice(&self.h);
-            self.z.copy_from_slice(&self.z_e);
-            self.decoder
-                .step(&self.xh, &mut self.z, &mut self.h, &mut self.c, true);
-            let y = &mut self.y[j * OUT_DIM..(j + 1) * OUT_DIM];
-            self.head.apply(&self.h, y);
-            self.xh[..OUT_DIM].copy_from_slice(y);
-        }
-        self.target.invert(&mut self.y);
-        if self.y.iter().any(|v| !v.is_finite()) {
-            return Err(PredictError::NonFinite);
-        }
         // The same estimate, on the same samples, as the batched features.
         let r = match self.release_estimate {
             ReleaseEstimate::LastSample => Reference::extrapolate(tp, &pose, &twist),
@@ -749,7 +838,71 @@ impl RealtimePredictor {
                 )
             }
         };
+        match &mut self.decoder {
+            Decoder::Lstm(d) => {
+                d.decode(&self.e, &mut self.y);
+                self.target.invert(&mut self.y);
+            }
+            Decoder::Phys(p) => p.decode(&self.e, &r, &mut self.y),
+        }
+        if self.y.iter().any(|v| !v.is_finite()) {
+            return Err(PredictError::NonFinite);
+        }
         to_trajectory_into(&self.y, &self.traj_t_s, &r, self.frame, &mut self.traj);
         Ok(&self.traj)
+    }
+}
+
+impl LstmDecoder {
+    /// The n normalized waypoint residuals `y` `[n·6]` from e (Eq. 2).
+    fn decode(&mut self, e: &[f32], y: &mut [f32]) {
+        // The decoder's e term is the same at every waypoint: compute it once.
+        self.decoder_e.apply(e, &mut self.z_e);
+        self.h.fill(0.0);
+        self.c.fill(0.0);
+        self.xh.fill(0.0);
+        for y in y.chunks_exact_mut(OUT_DIM) {
+            // xh = [ŷ_{j−1}; h_{j−1}]
+            self.xh[OUT_DIM..].copy_from_slice(&self.h);
+            self.z.copy_from_slice(&self.z_e);
+            self.decoder
+                .step(&self.xh, &mut self.z, &mut self.h, &mut self.c, true);
+            self.head.apply(&self.h, y);
+            self.xh[..OUT_DIM].copy_from_slice(y);
+        }
+    }
+}
+
+impl PhysDecoder {
+    /// The residuals `y` `[n·6]` (physical units) from e and the release reference `r`:
+    /// θ = θ₀ + σ ⊙ W₂ tanh(W₁ [e, s] + b₁) + b₂, then the exact flight.
+    fn decode(&mut self, e: &[f32], r: &Reference, y: &mut [f32]) {
+        let s = crate::phys::data::static_row(self.identifier.finish());
+        let (ze, zs) = self.z.split_at_mut(e.len());
+        ze.copy_from_slice(e);
+        zs.copy_from_slice(&s);
+        self.statics.apply(zs);
+        self.hidden.apply(&self.z, &mut self.hid);
+        self.hid.iter_mut().for_each(|v| *v = v.tanh());
+        self.out.apply(&self.hid, &mut self.u);
+        // The context goes through f32 as in the batched inputs.
+        let mut row = [0.0f32; crate::phys::data::CONTEXT_DIM];
+        let ctx = TossContext::new(r, self.separation_s).pack();
+        row[..ctx.len()].copy_from_slice(&ctx);
+        row[ctx.len()..].copy_from_slice(&s[1..4]);
+        let prior = crate::phys::model::prior(&row);
+        let theta: [f64; PARAMS] =
+            std::array::from_fn(|k| (prior[k] + self.scale[k] * self.u[k]) as f64);
+        residuals(
+            &theta,
+            &TossContext::unpack(&row),
+            &self.grid,
+            &mut self.res,
+        );
+        for (y, r) in y.chunks_exact_mut(PHYS_OUT).zip(&self.res) {
+            for (a, b) in y.iter_mut().zip(r) {
+                *a = *b as f32;
+            }
+        }
     }
 }

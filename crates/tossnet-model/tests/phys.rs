@@ -1,6 +1,7 @@
 //! phys-TossNet on tiny simulated datasets: its decoder is the simulator's flight, an untrained
-//! network is the Identified-Analytical baseline, training lowers the loss, and a saved run
-//! reloads to identical predictions.
+//! network is the Identified-Analytical baseline, training lowers the loss, a saved run reloads
+//! to identical predictions, and the streaming predictor equals the batched one without
+//! allocating.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
@@ -11,9 +12,56 @@ use tossnet_model::metrics::summarize;
 use tossnet_model::model::{TossNetConfig, Variant};
 use tossnet_model::phys::flight::{residuals, Grid, TossContext, DV, DW, OUT};
 use tossnet_model::phys::train::PhysRun;
+use tossnet_model::realtime::RealtimePredictor;
 use tossnet_model::runs::Run;
 use tossnet_model::training::{train, TrainConfig};
 use tossnet_sim::config::Release;
+
+/// Counts this thread's heap allocations.
+struct Counting;
+thread_local! {
+    static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, n: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.realloc(p, l, n) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocs() -> usize {
+    ALLOCS.with(|c| c.get())
+}
+
+/// Feed toss `i` to `p` as a robot delivers it: robot and F/T samples interleaved in time.
+fn feed(p: &mut RealtimePredictor, data: &TossData, i: usize) {
+    let col = |n: &str| data.column(n).row(i);
+    let (rt, pose, twist) = (col("robot_t_s"), col("robot_pose"), col("robot_twist"));
+    let (ft_t, ft) = (col("ft_t_s"), col("ft_wrench"));
+    let (mut r, mut f) = (0, 0);
+    while r < rt.len() || f < ft_t.len() {
+        if f == ft_t.len() || (r < rt.len() && rt[r] <= ft_t[f]) {
+            p.push_pose(rt[r], pose[7 * r..7 * r + 7].try_into().unwrap())
+                .unwrap();
+            p.push_twist(rt[r], twist[6 * r..6 * r + 6].try_into().unwrap())
+                .unwrap();
+            r += 1;
+        } else {
+            p.push_ft(ft_t[f], ft[6 * f..6 * f + 6].try_into().unwrap())
+                .unwrap();
+            f += 1;
+        }
+    }
+}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tossnet-phys-{}-{name}", std::process::id()));
@@ -105,7 +153,6 @@ fn decoder_with_the_true_release_state_reproduces_the_dataset_flight() {
             }
         }
         eprintln!("{frame:?}: worst {:.2e} m, {:.2e} rad", worst.0, worst.1);
-        // The dataset stores f32 values: its rotation vectors of up to ~10 rad carry ~1e-6.
         assert!(worst.0 < 1e-6 && worst.1 < 1e-6, "{frame:?}: {worst:?}");
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -165,6 +212,22 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
     let b = PhysRun::load(&run).unwrap();
     let (pa, pb) = (a.predict(&test).unwrap(), b.predict(&test).unwrap());
     assert_eq!(pa, pb);
+
+    // The streaming predictor: identification per sample, head and flight at release.
+    let mut rt = RealtimePredictor::from_phys(&b).unwrap();
+    let mut worst = 0.0f64;
+    for (i, want) in pb.iter().enumerate() {
+        rt.reset();
+        let before = allocs();
+        feed(&mut rt, &test, i);
+        let got = rt.release().unwrap();
+        assert_eq!(allocs(), before, "the phys predictor allocated");
+        for (g, w) in got.iter().zip(want) {
+            worst = worst.max((g.0 - w.0).amax().max((g.1 - w.1).amax()));
+        }
+    }
+    eprintln!("streaming vs batched: {worst:.2e}");
+    assert!(worst < 1e-5, "streaming differs by {worst:e}");
     let s = summarize(&a.evaluate(&data_dir, Subset::Test).unwrap());
     assert!(
         s.mean.ade_pos_m.is_finite() && s.mean.ade_pos_m < 0.05,

@@ -3,11 +3,72 @@
 //! the separation time, the identified CoM), which is not normalized.
 
 use super::flight::{TossContext, CONTEXT};
+use crate::compensation::ToolModel;
 use crate::features::Features;
-use crate::identify::dataset::{identifier, identify_row};
-use crate::identify::IdentifyConfig;
+use crate::identify::dataset::{identify_row, SIM_FT_DELAY_S};
+use crate::identify::{IdentifyConfig, IdentifyError, PayloadEstimate, PayloadIdentifier};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use tossnet_data::loader::TossData;
+use tossnet_sim::config::SensorConfig;
+
+/// What the identification needs to know of the robot, saved with a run
+/// (`RUN/identification.json`) so that a predictor built from the run alone identifies as
+/// training did: the gripper's model, the sensor's rates, noise, range and bias spread, and
+/// the F/T reading's delay.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IdentifySetup {
+    /// The gripper whose wrench is subtracted.
+    pub tool: ToolModel,
+    /// The F/T sensor and robot stream.
+    pub sensor: SensorConfig,
+    /// The F/T reading's delay behind the robot stream [s].
+    pub ft_delay_s: f64,
+}
+
+impl IdentifySetup {
+    /// The setup of a dataset's robot and sensor.
+    pub fn of(data: &TossData) -> Self {
+        let sim = &data.manifest.sim_config;
+        Self {
+            tool: ToolModel::from_robot(&sim.robot),
+            sensor: sim.sensor.clone(),
+            ft_delay_s: SIM_FT_DELAY_S,
+        }
+    }
+    /// A streaming identifier with the default settings.
+    pub fn identifier(&self) -> PayloadIdentifier {
+        PayloadIdentifier::new(
+            IdentifyConfig::default(),
+            &self.tool,
+            &self.sensor,
+            self.ft_delay_s,
+            0.0,
+        )
+    }
+}
+
+/// The identification features of one toss's estimate (zeros and a 0 flag if none).
+pub fn static_row(est: Result<PayloadEstimate, IdentifyError>) -> [f32; STATIC_DIM] {
+    match est {
+        Ok(e) => {
+            let ln = |s: f64| s.max(1e-12).ln() as f32;
+            let (c, s) = (e.com_in_tcp_m, e.com_std_m);
+            [
+                e.mass_kg as f32,
+                c[0] as f32,
+                c[1] as f32,
+                c[2] as f32,
+                ln(e.mass_std_kg),
+                ln(s[0]),
+                ln(s[1]),
+                ln(s[2]),
+                1.0,
+            ]
+        }
+        Err(_) => [0.0; STATIC_DIM],
+    }
+}
 
 /// Identification features per toss: mass [kg], CoM in the TCP frame (3) [m], ln σ of the mass
 /// and of the CoM (3), and 1 if identified (0 and zeros elsewhere if not).
@@ -17,33 +78,14 @@ pub const STATIC_DIM: usize = 9;
 pub const CONTEXT_DIM: usize = CONTEXT + 3;
 
 /// The identification features `[n, STATIC_DIM]` of every toss of `data` (default
-/// identification settings, the whole recorded streams), computed in parallel; the result does
-/// not depend on the thread count.
-pub fn identification(data: &TossData) -> Vec<f32> {
-    let cfg = IdentifyConfig::default();
+/// identification settings, the whole recorded streams, the robot of `setup`), computed in
+/// parallel; the result does not depend on the thread count.
+pub fn identification(data: &TossData, setup: &IdentifySetup) -> Vec<f32> {
     let rows: Vec<[f32; STATIC_DIM]> = (0..data.len())
         .into_par_iter()
         .map_init(
-            || identifier(data, &cfg),
-            |id, i| match identify_row(id, data, i) {
-                Ok(e) => {
-                    let ln = |s: f64| s.max(1e-12).ln() as f32;
-                    let c = e.com_in_tcp_m;
-                    let s = e.com_std_m;
-                    [
-                        e.mass_kg as f32,
-                        c[0] as f32,
-                        c[1] as f32,
-                        c[2] as f32,
-                        ln(e.mass_std_kg),
-                        ln(s[0]),
-                        ln(s[1]),
-                        ln(s[2]),
-                        1.0,
-                    ]
-                }
-                Err(_) => [0.0; STATIC_DIM],
-            },
+            || setup.identifier(),
+            |id, i| static_row(identify_row(id, data, i)),
         )
         .collect();
     rows.into_iter().flatten().collect()

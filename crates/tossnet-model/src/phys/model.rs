@@ -106,7 +106,7 @@ impl PhysConfig {
 
 /// θ₀ of one toss: the identified CoM (from its context row), no corrections, equal second
 /// moments (a sphere: constant spin), principal axes = the mock frame.
-fn prior(ctx_row: &[f32]) -> [f32; PARAMS] {
+pub(crate) fn prior(ctx_row: &[f32]) -> [f32; PARAMS] {
     let mut p = [0.0f32; PARAMS];
     p[COM..COM + 3].copy_from_slice(&ctx_row[CONTEXT..CONTEXT + 3]);
     p[LOG_S..LOG_S + 3].fill(0.0);

@@ -2,7 +2,7 @@
 //! residual targets), epoch loop and checkpoints as TossNet (`training::fit`), with the
 //! identification features and the decoder context added to the inputs.
 
-use super::data::{contexts, identification, CONTEXT_DIM};
+use super::data::{contexts, identification, IdentifySetup, CONTEXT_DIM};
 use super::flight::Grid;
 use super::model::PhysTossNet;
 use crate::baseline::{nominal_separation_s, Trajectory};
@@ -29,11 +29,20 @@ pub fn grid(cfg: &TrainConfig, norm: &Normalization) -> Grid {
     }
 }
 
-/// Features of `data` with the identification features set.
-fn features(data: &TossData, win: InputWindow) -> Result<Features, ModelError> {
+/// Features of `data` with the identification features (by `setup`) set.
+fn features(
+    data: &TossData,
+    win: InputWindow,
+    setup: &IdentifySetup,
+) -> Result<Features, ModelError> {
     let mut f = build(data, win).map_err(ModelError::Msg)?;
-    f.statics = identification(data);
+    f.statics = identification(data, setup);
     Ok(f)
+}
+
+/// `RUN/identification.json`: the robot the identification assumes.
+fn setup_file(dir: &Path) -> std::path::PathBuf {
+    dir.join("identification.json")
 }
 
 /// Normalized inputs of `f` with the (unnormalized) decoder context as the last stream.
@@ -91,8 +100,9 @@ pub fn train(
         ft_tool: cfg.ft_tool(&train_data.manifest.sim_config.robot),
         release: cfg.release_estimate,
     };
-    let mut ftr = features(&train_data, win)?;
-    let mut fva = features(&val_data, win)?;
+    let setup = IdentifySetup::of(&train_data);
+    let mut ftr = features(&train_data, win, &setup)?;
+    let mut fva = features(&val_data, win, &setup)?;
     let traj_t_s = train_data.traj_t_s.clone();
     let frame = cfg.target_frame();
     targets_to_frame(&mut ftr, &traj_t_s, frame);
@@ -108,6 +118,7 @@ pub fn train(
     cfg.save(files.config())
         .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
     write_json(&files.normalization(), &norm)?;
+    write_json(&setup_file(run_dir), &setup)?;
     let device = crate::backend::device().autodiff();
     device.seed(cfg.seed);
     let model = init(cfg, &norm, &device);
@@ -131,6 +142,8 @@ pub struct PhysRun {
     pub normalization: Normalization,
     /// The network.
     pub model: PhysTossNet,
+    /// The robot the identification assumes.
+    pub setup: IdentifySetup,
     /// Device.
     pub device: Device,
 }
@@ -158,6 +171,7 @@ impl PhysRun {
                 files.normalization().display()
             )));
         }
+        let setup = crate::training::read_json(&setup_file(run_dir))?;
         let device = crate::backend::device();
         let mut model = init(&config, &normalization, &device);
         load_weights(&mut model, &files.best())?;
@@ -165,6 +179,7 @@ impl PhysRun {
             config,
             normalization,
             model,
+            setup,
             device,
         })
     }
@@ -177,7 +192,8 @@ impl PhysRun {
             ft_tool: config.ft_tool(&data.manifest.sim_config.robot),
             release: config.release_estimate,
         };
-        let mut f = features(data, win)?;
+        let setup = IdentifySetup::of(data);
+        let mut f = features(data, win, &setup)?;
         let frame = config.target_frame();
         targets_to_frame(&mut f, &data.traj_t_s, frame);
         let mut normalization = Normalization::fit(&f, &data.traj_t_s, &config.model);
@@ -191,6 +207,7 @@ impl PhysRun {
             model: init(&config, &normalization, &device),
             config,
             normalization,
+            setup,
             device,
         })
     }
@@ -202,7 +219,7 @@ impl PhysRun {
             ft_tool: self.normalization.ft_tool,
             release: self.normalization.release,
         };
-        let f = features(data, win)?;
+        let f = features(data, win, &self.setup)?;
         if f.tw != self.normalization.waypoints {
             return Err(msg(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",
