@@ -321,6 +321,9 @@ enum BenchCmd {
         /// Tosses to replay.
         #[arg(long, default_value_t = 40)]
         tosses: usize,
+        /// The untrained default model when no --run is given: tossnet or phys-tossnet.
+        #[arg(long, default_value = "tossnet")]
+        model: String,
     },
     /// Training step time (batch 64, paper-size TossNet) beside the PyTorch peer in bench/.
     Train {
@@ -546,8 +549,16 @@ fn run(cli: Cli) -> Result<()> {
                     run,
                     window,
                     tosses,
+                    model,
                 },
-        } => predict::bench_infer(&data, run.as_deref(), window, tosses)?,
+        } => predict::bench_infer(
+            &data,
+            run.as_deref(),
+            window,
+            tosses,
+            tossnet_model::model::Variant::parse(&model)
+                .map_err(|e| anyhow::anyhow!("--model: {e}"))?,
+        )?,
         Cmd::Bench {
             cmd:
                 BenchCmd::Train {

@@ -121,17 +121,39 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// `tossnet bench infer`: real-time predictor per-sample and release times, burn batch-1
 /// forward, and the PyTorch peer when it can run.
-pub fn bench_infer(data: &Path, run: Option<&Path>, window: f64, tosses: usize) -> Result<()> {
+pub fn bench_infer(
+    data: &Path,
+    run: Option<&Path>,
+    window: f64,
+    tosses: usize,
+    model: Variant,
+) -> Result<()> {
     let d = TossData::load(data, Subset::Test)?;
     if d.is_empty() {
         bail!("{}: the test split is empty", data.display());
+    }
+    let phys_run = match run {
+        Some(r) if tossnet_model::runs::is_phys(&r.join("config.json")) => {
+            Some(tossnet_model::phys::train::PhysRun::load(r)?)
+        }
+        None if model == Variant::PhysTossNet => {
+            Some(tossnet_model::phys::train::PhysRun::untrained(
+                &d,
+                TrainConfig::new(TossNetConfig::new(model)).with_window_s(window),
+                0,
+            )?)
+        }
+        _ => None,
+    };
+    if let Some(phys) = phys_run {
+        return bench_infer_phys(data, &d, &phys, tosses);
     }
     let trained = match run {
         Some(r) => TrainedRun::load(r)?,
         // Timing does not depend on the weights' values: the paper-size model, untrained.
         None => TrainedRun::untrained(
             &d,
-            TrainConfig::new(TossNetConfig::new(Variant::TossNet)).with_window_s(window),
+            TrainConfig::new(TossNetConfig::new(model)).with_window_s(window),
             0,
         )?,
     };
@@ -148,43 +170,9 @@ pub fn bench_infer(data: &Path, run: Option<&Path>, window: f64, tosses: usize) 
         data.display()
     );
     let mut p = RealtimePredictor::new(&trained).map_err(anyhow::Error::msg)?;
-    let (mut push_us, mut step_us, mut release_us) = (Vec::new(), Vec::new(), Vec::new());
-    let mut max_push_us = 0.0f64;
     let n = tosses.min(d.len()).max(1);
-    for rep in 0..2 {
-        for i in 0..n {
-            let rec = record_of(&d, i);
-            p.reset();
-            // Samples in arrival order across streams, as a robot would deliver them.
-            let mut events: Vec<(f32, u8, usize)> = Vec::new();
-            events.extend(rec.robot.t_s.iter().enumerate().map(|(k, &t)| (t, 0, k)));
-            events.extend(rec.ft.t_s.iter().enumerate().map(|(k, &t)| (t, 1, k)));
-            events.sort_by(|a, b| a.0.total_cmp(&b.0));
-            for &(t, s, k) in &events {
-                let steps = p.encoder_steps();
-                let t0 = Instant::now();
-                if s == 0 {
-                    p.push_pose(t, &rec.robot.pose[k])?;
-                    p.push_twist(t, &rec.robot.twist[k])?;
-                } else {
-                    p.push_ft(t, &rec.ft.wrench[k])?;
-                }
-                let us = t0.elapsed().as_secs_f64() * 1e6;
-                if rep == 1 {
-                    push_us.push(us);
-                    max_push_us = max_push_us.max(us);
-                    if p.encoder_steps() > steps {
-                        step_us.push(us);
-                    }
-                }
-            }
-            let t0 = Instant::now();
-            std::hint::black_box(p.release()?);
-            if rep == 1 {
-                release_us.push(t0.elapsed().as_secs_f64() * 1e6);
-            }
-        }
-    }
+    let (mut push_us, mut step_us, mut release_us) = replay(&mut p, &d, n)?;
+    let max_push_us = push_us.iter().copied().fold(0.0, f64::max);
     let n_steps = step_us.len();
     let step_med = median(&mut step_us);
     let step_p99 = step_us[(n_steps * 99) / 100];
@@ -230,6 +218,101 @@ pub fn bench_infer(data: &Path, run: Option<&Path>, window: f64, tosses: usize) 
             println!("| PyTorch streaming: update (all three encoders step) / release | {u:.2} µs / {r:.3} ms | ratios {:.1}× (vs a bin-closing sample) / {:.1}× |", u / step_med, r * 1e3 / rel);
         }
     }
+    Ok(())
+}
+
+/// Per-sample update times, those of samples that closed a bin, and release times [µs] of
+/// replaying `n` tosses of `d` (twice; the second pass is timed) through `p`.
+fn replay(
+    p: &mut RealtimePredictor,
+    d: &TossData,
+    n: usize,
+) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let (mut push_us, mut step_us, mut release_us) = (Vec::new(), Vec::new(), Vec::new());
+    for rep in 0..2 {
+        for i in 0..n {
+            let rec = record_of(d, i);
+            p.reset();
+            // Samples in arrival order across streams, as a robot would deliver them.
+            let mut events: Vec<(f32, u8, usize)> = Vec::new();
+            events.extend(rec.robot.t_s.iter().enumerate().map(|(k, &t)| (t, 0, k)));
+            events.extend(rec.ft.t_s.iter().enumerate().map(|(k, &t)| (t, 1, k)));
+            events.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for &(t, s, k) in &events {
+                let steps = p.encoder_steps();
+                let t0 = Instant::now();
+                if s == 0 {
+                    p.push_pose(t, &rec.robot.pose[k])?;
+                    p.push_twist(t, &rec.robot.twist[k])?;
+                } else {
+                    p.push_ft(t, &rec.ft.wrench[k])?;
+                }
+                let us = t0.elapsed().as_secs_f64() * 1e6;
+                if rep == 1 {
+                    push_us.push(us);
+                    if p.encoder_steps() > steps {
+                        step_us.push(us);
+                    }
+                }
+            }
+            let t0 = Instant::now();
+            std::hint::black_box(p.release()?);
+            if rep == 1 {
+                release_us.push(t0.elapsed().as_secs_f64() * 1e6);
+            }
+        }
+    }
+    Ok((push_us, step_us, release_us))
+}
+
+/// `tossnet bench infer` for a phys-TossNet run: the streaming predictor (identification on
+/// every sample, head and exact flight at release) and burn's batch-1 forward pass.
+fn bench_infer_phys(
+    data: &Path,
+    d: &TossData,
+    run: &tossnet_model::phys::train::PhysRun,
+    tosses: usize,
+) -> Result<()> {
+    let cfg = &run.config;
+    let n = tosses.min(d.len()).max(1);
+    println!(
+        "phys-tossnet (encoder {}, embedding {}, head {}), window {} s, {} waypoints, RK4 step {} ms; {} test tosses of {}",
+        cfg.model.encoder_hidden,
+        cfg.model.embedding,
+        cfg.model.phys.head_hidden,
+        cfg.window_s,
+        run.normalization.waypoints,
+        cfg.model.phys.flight_dt_s * 1e3,
+        n,
+        data.display()
+    );
+    let mut p = RealtimePredictor::from_phys(run).map_err(anyhow::Error::msg)?;
+    let (mut push_us, mut step_us, mut release_us) = replay(&mut p, d, n)?;
+    let max_push = push_us.iter().copied().fold(0.0, f64::max);
+    let n_steps = step_us.len();
+    let (upd, step_med) = (median(&mut push_us), median(&mut step_us));
+    let step_p99 = step_us[(n_steps * 99) / 100];
+    let rel = median(&mut release_us);
+    let prepared = run.prepare(d)?;
+    let mut burn_ms = Vec::new();
+    for i in 0..n.min(30) {
+        let (x, _, _) = tossnet_model::training::batch(&prepared, &[i], &run.device);
+        let t0 = Instant::now();
+        std::hint::black_box(run.model.forward(x).into_data());
+        burn_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    let burn = median(&mut burn_ms);
+    println!("| path (batch 1, one thread) | median | note |\n|---|---|---|");
+    println!("| real-time: per sample update, all samples | {upd:.2} µs | max {max_push:.1} µs; includes the identification |");
+    println!(
+        "| real-time: samples that close a 10 ms bin | {step_med:.2} µs | p99 {step_p99:.2} µs |"
+    );
+    println!(
+        "| real-time: release → trajectory | {:.3} ms | identification solve, fusion, head, exact flight of {} waypoints |",
+        rel / 1e3,
+        run.normalization.waypoints
+    );
+    println!("| burn forward pass, batch 1 | {burn:.3} ms | encoders over the window + head + flight (identification not included) |");
     Ok(())
 }
 

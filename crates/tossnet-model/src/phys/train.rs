@@ -212,8 +212,9 @@ impl PhysRun {
         })
     }
 
-    /// Predicted (p_j, o_j) trajectories for every toss of `data`.
-    pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
+    /// The model's inputs for every toss of `data` (identification included), batched by
+    /// `training::batch`.
+    pub fn prepare(&self, data: &TossData) -> Result<Prepared, ModelError> {
         let win = InputWindow {
             window_s: self.config.window_s,
             ft_tool: self.normalization.ft_tool,
@@ -228,7 +229,12 @@ impl PhysRun {
                 self.normalization.waypoints
             )));
         }
-        let p = prepared(f, &self.config, &self.normalization);
+        Ok(prepared(f, &self.config, &self.normalization))
+    }
+
+    /// Predicted (p_j, o_j) trajectories for every toss of `data`.
+    pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
+        let p = self.prepare(data)?;
         let rows: Vec<usize> = (0..p.features.n).collect();
         let l = p.features.tw * OUT_DIM;
         let mut out = Vec::with_capacity(rows.len());
