@@ -161,7 +161,7 @@ fn carrying_through_the_gripper_latency_recovers_the_opening_release() {
     };
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
-    assert!((tossnet_model::baseline::nominal_separation_s(&data) - 0.011).abs() < 1e-12);
+    assert!((tossnet_model::baseline::nominal_separation_s(&data) - 0.010).abs() < 1e-12);
     let plain = summarize(&evaluate_analytical(&data));
     let carried = summarize(&tossnet_model::baseline::evaluate_analytical_carried(&data));
     let (ident, fell_back) = tossnet_model::baseline::evaluate_identified(&data, true);

@@ -183,14 +183,17 @@ pub fn analytical(data: &TossData, i: usize) -> Trajectory {
 }
 
 /// When the object leaves an opening hand after the command at t = 0, as the robot knows it:
-/// its gripper's latency (`grasp.open_latency_s`) plus one physics step (the simulator's last
-/// pad contact ends at the first tick the fingers move: every O_s toss of a rigid grasp
-/// separates at 11 ms); 0 for an instant release.
+/// its gripper's latency (`grasp.open_latency_s`); 0 for an instant release. The fingers start
+/// to move on the tick after the latency, and no pad pushes the object in that step: the
+/// simulator records the separation one step later (11 ms on O_s for every rigid grasp), from a
+/// state that has already fallen freely for that step (its velocity is the carry's plus g·dt, 9.8
+/// mm/s at the 1 ms step). Carrying to the recorded 11 ms instead misses that g·dt: 5.8 mm
+/// at 0.6 s.
 pub fn nominal_separation_s(data: &TossData) -> f64 {
     let g = &data.manifest.sim_config.grasp;
     match g.release {
         tossnet_sim::config::Release::Instant => 0.0,
-        tossnet_sim::config::Release::Open => g.open_latency_s + g.dt_s,
+        tossnet_sim::config::Release::Open => g.open_latency_s,
     }
 }
 
