@@ -3,8 +3,9 @@
 //!
 //! Naming convention under `--runs DIR` (what `experiments/ablations.sh` and
 //! `experiments/baselines.sh` write): `{M_s,G_s,O_s}-{mlp,e-mlp,e-gpr,conv-s2s,atten-s2s,
-//! tossnet,analy-tossnet}` for the baselines of Tables I–IV (Analytical needs no run), and
-//! `{M_s,G_s,O_s}-{tossnet,syn-tossnet,r-tossnet,ft-tossnet}` (ADE: Tables V and VI, FDE: VII
+//! tossnet,analy-tossnet,phys-tossnet}` for the baselines of Tables I–IV (Analytical needs no
+//! run), and `{M_s,G_s,O_s}-{tossnet,syn-tossnet,r-tossnet,ft-tossnet,phys-tossnet}` (ADE:
+//! Tables V and VI, FDE: VII
 //! and VIII; the paper's real-world columns become the unseen objects, scored with the O_s
 //! runs) and `O_s-tossnet-w0.1`, `O_s-tossnet-w0.5` beside the 1.0 s default `O_s-tossnet`
 //! (Table IX). A run is either one directory or `fold-k`
@@ -140,11 +141,15 @@ pub fn metric_table(m: &TossErrors, s: &TossErrors) -> String {
     )
 }
 
-const VARIANTS: [(&str, &str); 4] = [
+const VARIANTS: [(&str, &str); 5] = [
     ("r-tossnet", "r-TossNet"),
     ("ft-tossnet", "ft-TossNet"),
     ("tossnet", "TossNet"),
     ("syn-tossnet", "syn-TossNet"),
+    (
+        "phys-tossnet",
+        "phys-TossNet (ours: identification + exact flight)",
+    ),
 ];
 
 /// Columns of the paper's tables: (column title, training set, evaluated set, subset).
@@ -237,7 +242,7 @@ fn table(title: &str, cols: &[&str], rows: &[(String, Vec<Option<Score>>)], pick
 
 /// The baselines of Tables I–IV, as (run-name suffix, row label), in the paper's row order;
 /// Analytical (first row) is computed without a run.
-const BASELINES: [(&str, &str); 7] = [
+const BASELINES: [(&str, &str); 8] = [
     ("mlp", "MLP"),
     ("e-mlp", "e-MLP"),
     ("e-gpr", "e-GPR"),
@@ -245,6 +250,10 @@ const BASELINES: [(&str, &str); 7] = [
     ("atten-s2s", "AttenS2S"),
     ("tossnet", "TossNet"),
     ("analy-tossnet", "Analy-TossNet"),
+    (
+        "phys-tossnet",
+        "phys-TossNet (ours: identification + exact flight)",
+    ),
 ];
 
 type Row = (String, Vec<Option<Score>>);
