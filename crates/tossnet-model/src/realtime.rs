@@ -482,7 +482,7 @@ struct PhysDecoder {
 
 #[derive(Clone, Debug)]
 enum Decoder {
-    Lstm(LstmDecoder),
+    Lstm(Box<LstmDecoder>),
     Phys(Box<PhysDecoder>),
 }
 
@@ -518,7 +518,7 @@ impl RealtimePredictor {
             &m.encoders,
             &m.fusion,
             emb,
-            Decoder::Lstm(lstm),
+            Decoder::Lstm(Box::new(lstm)),
         )
     }
 

@@ -105,14 +105,12 @@ impl<const N: usize> Sub for Dual<N> {
 impl<const N: usize> Mul for Dual<N> {
     type Output = Self;
     #[inline(always)]
+    // The product rule: d(ab) = a db + b da.
+    #[allow(clippy::suspicious_arithmetic_impl)]
     fn mul(self, o: Self) -> Self {
-        let mut eps = [0.0; N];
-        for k in 0..N {
-            eps[k] = self.eps[k] * o.re + self.re * o.eps[k];
-        }
         Self {
             re: self.re * o.re,
-            eps,
+            eps: std::array::from_fn(|k| self.eps[k] * o.re + self.re * o.eps[k]),
         }
     }
 }
@@ -123,11 +121,10 @@ impl<const N: usize> Div for Dual<N> {
     fn div(self, o: Self) -> Self {
         let inv = 1.0 / o.re;
         let q = self.re * inv;
-        let mut eps = [0.0; N];
-        for k in 0..N {
-            eps[k] = (self.eps[k] - q * o.eps[k]) * inv;
+        Self {
+            re: q,
+            eps: std::array::from_fn(|k| (self.eps[k] - q * o.eps[k]) * inv),
         }
-        Self { re: q, eps }
     }
 }
 
@@ -160,13 +157,9 @@ impl<const N: usize> Scalar for Dual<N> {
     fn atan2(self, x: Self) -> Self {
         // d atan2(y, x) = (x dy − y dx) / (x² + y²)
         let (y, r2) = (self.re, self.re * self.re + x.re * x.re);
-        let mut eps = [0.0; N];
-        for k in 0..N {
-            eps[k] = (x.re * self.eps[k] - y * x.eps[k]) / r2;
-        }
         Self {
             re: y.atan2(x.re),
-            eps,
+            eps: std::array::from_fn(|k| (x.re * self.eps[k] - y * x.eps[k]) / r2),
         }
     }
     #[inline(always)]
