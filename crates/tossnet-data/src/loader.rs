@@ -37,6 +37,9 @@ pub const LOADED: &[&str] = &[
     "slip_rotation_rad",
 ];
 
+/// Arrays loaded when the dataset has them (a newer schema): `gripper_width_m` (schema 3).
+pub const OPTIONAL: &[&str] = &["gripper_width_m"];
+
 /// One loaded array: f32 rows of `row_shape` each (booleans become 0/1, ids become f32).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Column {
@@ -151,7 +154,14 @@ impl TossData {
                 sync_t = to_f32(get("sync_t_s")?).unwrap_or_default();
                 traj_t = to_f32(get("traj_t_s")?).unwrap_or_default();
             }
-            for name in LOADED {
+            let first_shard = order.is_empty();
+            // An optional array: present in every loaded shard or in none.
+            let optional: Vec<&str> = OPTIONAL
+                .iter()
+                .copied()
+                .filter(|n| arrays.contains_key(*n) && (first_shard || columns.contains_key(*n)))
+                .collect();
+            for name in LOADED.iter().copied().chain(optional) {
                 let a = get(name)?;
                 if a.shape.first() != Some(&shard.count) {
                     return Err(DataError::Invalid(format!(
@@ -188,6 +198,17 @@ impl TossData {
             }
             order.extend_from_slice(&want[lo..hi]);
         }
+        for name in OPTIONAL {
+            if columns
+                .get(*name)
+                .is_some_and(|c| c.data.len() != order.len() * c.row_len())
+            {
+                return Err(DataError::Invalid(format!(
+                    "{}: array '{name}' is in some shards only",
+                    dir.display()
+                )));
+            }
+        }
         if order.len() != indices.len() {
             return Err(DataError::Invalid(format!(
                 "{}: {} of {} requested tosses found in the shards",
@@ -219,5 +240,9 @@ impl TossData {
     /// Column `name` (one of [`LOADED`]).
     pub fn column(&self, name: &str) -> &Column {
         &self.columns[name]
+    }
+    /// One of the [`OPTIONAL`] arrays, if the dataset has it.
+    pub fn optional_column(&self, name: &str) -> Option<&Column> {
+        self.columns.get(name)
     }
 }

@@ -259,6 +259,53 @@ fn loader_splits_partition_the_dataset() {
         te.column("ft_wrench").row(0),
         full.column("ft_wrench").row(i)
     );
+    // The grasp width (schema 3) is loaded: 2F-85 register steps of 85/255 mm, inside its stroke.
+    let w = full.optional_column("gripper_width_m").unwrap();
+    assert_eq!(w.data.len(), 10);
+    for &x in &w.data {
+        let steps = x as f64 / (0.085 / 255.0);
+        assert!(
+            x > 0.0 && x < 0.085 && (steps - steps.round()).abs() < 1e-3,
+            "{x}"
+        );
+    }
+    // A shard written without it (schema 2): loads without it if every shard lacks it, and is an
+    // error naming the array if only some do.
+    let drop_width = |shard: &std::path::Path| {
+        use tossnet_data::npz::{read_npz, NpyData, NpzWriter};
+        let mut w = NpzWriter::new();
+        for (name, a) in read_npz(shard).unwrap() {
+            if name == "gripper_width_m" {
+                continue;
+            }
+            match &a.data {
+                NpyData::F32(v) => w.add_f32(&name, &a.shape, v),
+                NpyData::F64(v) => w.add_f64(&name, &a.shape, v),
+                NpyData::I32(v) => w.add_i32(&name, &a.shape, v),
+                NpyData::I64(v) => w.add_i64(&name, &a.shape, v),
+                NpyData::U8(v) => w.add_u8(&name, &a.shape, v),
+                NpyData::Bool(v) => w.add_bool(&name, &a.shape, v),
+            }
+            .unwrap();
+        }
+        w.write_atomic(shard).unwrap();
+    };
+    let shards: Vec<_> = full
+        .manifest
+        .shards
+        .iter()
+        .map(|s| d.join(&s.file))
+        .collect();
+    assert!(shards.len() >= 2);
+    drop_width(shards.last().unwrap());
+    let e = TossData::load(&d, Subset::All).unwrap_err().to_string();
+    assert!(e.contains("gripper_width_m"), "{e}");
+    for s in &shards[..shards.len() - 1] {
+        drop_width(s);
+    }
+    let old = TossData::load(&d, Subset::All).unwrap();
+    assert!(old.optional_column("gripper_width_m").is_none());
+    assert_eq!(old.column("ft_wrench"), full.column("ft_wrench"));
     // A truncated shard is reported with its file name.
     let shard = d.join("shard_00001.npz");
     let bytes = std::fs::read(&shard).unwrap();

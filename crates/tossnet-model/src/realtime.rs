@@ -70,6 +70,9 @@ pub enum PredictError {
     /// The network produced a non-finite value (never returned as a trajectory).
     #[error("the network produced a non-finite output")]
     NonFinite,
+    /// A grasp width that is negative or not finite.
+    #[error("grasp width {0} m rejected: not a finger opening")]
+    BadGraspWidth(f32),
     /// `release` was called twice without `reset`.
     #[error("release already happened; call reset() before the next toss")]
     Released,
@@ -467,6 +470,8 @@ struct PhysDecoder {
     identifier: crate::identify::PayloadIdentifier,
     /// The pose sample waiting for its twist (the identifier takes both at once).
     pose: Option<(f32, [f32; 7])>,
+    /// The finger opening the gripper reported for this toss.
+    grasp_width_m: Option<f32>,
     statics: Normalizer,
     hidden: Dense,
     out: Dense,
@@ -543,6 +548,7 @@ impl RealtimePredictor {
         let phys = PhysDecoder {
             identifier: run.setup.identifier(),
             pose: None,
+            grasp_width_m: None,
             statics,
             z: vec![0.0; hidden.n_in],
             hid: vec![0.0; hidden.b.len()],
@@ -675,6 +681,7 @@ impl RealtimePredictor {
         if let Decoder::Phys(p) = &mut self.decoder {
             p.identifier.reset();
             p.pose = None;
+            p.grasp_width_m = None;
         }
     }
 
@@ -767,6 +774,19 @@ impl RealtimePredictor {
             // Accepted by the encoder's validation, so by the identifier (a reading at the
             // sensor's range is counted as saturated there and not used).
             let _ = p.identifier.push_ft(t_s as f64, &w);
+        }
+        Ok(())
+    }
+
+    /// The finger opening [m] the gripper reports for this toss (the 2F-85's position
+    /// register; used by phys-TossNet, which was trained with it when its dataset had it:
+    /// `gripper_width_m`). Ignored by the other models.
+    pub fn set_grasp_width(&mut self, width_m: f32) -> Result<(), PredictError> {
+        if !width_m.is_finite() || width_m < 0.0 {
+            return Err(PredictError::BadGraspWidth(width_m));
+        }
+        if let Decoder::Phys(p) = &mut self.decoder {
+            p.grasp_width_m = Some(width_m);
         }
         Ok(())
     }
@@ -877,7 +897,7 @@ impl PhysDecoder {
     /// The residuals `y` `[n·6]` (physical units) from e and the release reference `r`:
     /// θ = θ₀ + σ ⊙ W₂ tanh(W₁ [e, s] + b₁) + b₂, then the exact flight.
     fn decode(&mut self, e: &[f32], r: &Reference, y: &mut [f32]) {
-        let s = crate::phys::data::static_row(self.identifier.finish());
+        let s = crate::phys::data::static_row(self.identifier.finish(), self.grasp_width_m);
         let (ze, zs) = self.z.split_at_mut(e.len());
         ze.copy_from_slice(e);
         zs.copy_from_slice(&s);

@@ -47,6 +47,9 @@ fn feed(p: &mut RealtimePredictor, data: &TossData, i: usize) {
     let col = |n: &str| data.column(n).row(i);
     let (rt, pose, twist) = (col("robot_t_s"), col("robot_pose"), col("robot_twist"));
     let (ft_t, ft) = (col("ft_t_s"), col("ft_wrench"));
+    if let Some(w) = data.optional_column("gripper_width_m") {
+        p.set_grasp_width(w.row(i)[0]).unwrap();
+    }
     let (mut r, mut f) = (0, 0);
     while r < rt.len() || f < ft_t.len() {
         if f == ft_t.len() || (r < rt.len() && rt[r] <= ft_t[f]) {

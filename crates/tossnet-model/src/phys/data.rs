@@ -48,31 +48,38 @@ impl IdentifySetup {
     }
 }
 
-/// The identification features of one toss's estimate (zeros and a 0 flag if none).
-pub fn static_row(est: Result<PayloadEstimate, IdentifyError>) -> [f32; STATIC_DIM] {
-    match est {
-        Ok(e) => {
-            let ln = |s: f64| s.max(1e-12).ln() as f32;
-            let (c, s) = (e.com_in_tcp_m, e.com_std_m);
-            [
-                e.mass_kg as f32,
-                c[0] as f32,
-                c[1] as f32,
-                c[2] as f32,
-                ln(e.mass_std_kg),
-                ln(s[0]),
-                ln(s[1]),
-                ln(s[2]),
-                1.0,
-            ]
-        }
-        Err(_) => [0.0; STATIC_DIM],
+/// The static features of one toss: its identification estimate (zeros and a 0 flag if none)
+/// and the grasp width the gripper reported, if it did.
+pub fn static_row(
+    est: Result<PayloadEstimate, IdentifyError>,
+    grasp_width_m: Option<f32>,
+) -> [f32; STATIC_DIM] {
+    let mut row = [0.0f32; STATIC_DIM];
+    if let Ok(e) = est {
+        let ln = |s: f64| s.max(1e-12).ln() as f32;
+        let (c, s) = (e.com_in_tcp_m, e.com_std_m);
+        row[..9].copy_from_slice(&[
+            e.mass_kg as f32,
+            c[0] as f32,
+            c[1] as f32,
+            c[2] as f32,
+            ln(e.mass_std_kg),
+            ln(s[0]),
+            ln(s[1]),
+            ln(s[2]),
+            1.0,
+        ]);
     }
+    if let Some(w) = grasp_width_m {
+        row[9..].copy_from_slice(&[w, 1.0]);
+    }
+    row
 }
 
 /// Identification features per toss: mass [kg], CoM in the TCP frame (3) [m], ln σ of the mass
-/// and of the CoM (3), and 1 if identified (0 and zeros elsewhere if not).
-pub const STATIC_DIM: usize = 9;
+/// and of the CoM (3), and 1 if identified (0 and zeros elsewhere if not); then the finger
+/// opening the gripper reports [m] and 1 if it reported one (datasets of schema 3; 0, 0 if not).
+pub const STATIC_DIM: usize = 11;
 
 /// Context values per toss: [`TossContext::pack`] and the identified CoM (3) [m].
 pub const CONTEXT_DIM: usize = CONTEXT + 3;
@@ -81,11 +88,12 @@ pub const CONTEXT_DIM: usize = CONTEXT + 3;
 /// identification settings, the whole recorded streams, the robot of `setup`), computed in
 /// parallel; the result does not depend on the thread count.
 pub fn identification(data: &TossData, setup: &IdentifySetup) -> Vec<f32> {
+    let width = data.optional_column("gripper_width_m");
     let rows: Vec<[f32; STATIC_DIM]> = (0..data.len())
         .into_par_iter()
         .map_init(
             || setup.identifier(),
-            |id, i| static_row(identify_row(id, data, i)),
+            |id, i| static_row(identify_row(id, data, i), width.map(|w| w.row(i)[0])),
         )
         .collect();
     rows.into_iter().flatten().collect()
