@@ -64,16 +64,33 @@ pub struct TrainConfig {
     /// stream (runs saved before the choice: the last sample).
     #[config(default = "ReleaseEstimate::LineFit")]
     pub release_estimate: ReleaseEstimate,
+    /// The training loss (None: the model's own — Eq. (4) for the TossNet variants, the
+    /// Euclidean form for phys-TossNet).
+    #[config(default = "None")]
+    pub loss: Option<LossKind>,
+}
+
+/// How the per-waypoint errors of Eq. (4) are summed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LossKind {
+    /// Eq. (4): squared L2 of the normalized position and orientation residuals.
+    #[default]
+    Squared,
+    /// The L2 norms themselves (√(‖·‖² + ε)), what the rooted ADE averages: an outlier toss
+    /// (a slip, a chattering grasp) weighs in proportion to its error, not its square.
+    Euclidean,
 }
 
 /// Fields added to `config.json` after runs were first saved, with the value that reproduces
 /// those older runs (they are filled in when missing).
-const LATER_FIELDS: [(&str, &str); 5] = [
+const LATER_FIELDS: [(&str, &str); 6] = [
     ("residual_frame", "\"world\""),
     ("weight_decay", "0.0"),
     ("ft_compensation", "\"none\""),
     ("lr_final_fraction", "1.0"),
     ("release_estimate", "\"last-sample\""),
+    ("loss", "null"),
 ];
 
 /// Fields added to the `model` object of `config.json` later, as [`LATER_FIELDS`].
@@ -136,6 +153,13 @@ impl TrainConfig {
             seed: self.seed,
             weight_decay: self.weight_decay,
             stochastic: self.model.dropout > 0.0,
+            loss: self.loss.unwrap_or(
+                if self.model.variant == crate::model::Variant::PhysTossNet {
+                    LossKind::Euclidean
+                } else {
+                    LossKind::Squared
+                },
+            ),
         }
     }
 }
@@ -163,6 +187,8 @@ pub struct LoopConfig {
     pub weight_decay: f64,
     /// Training draws random numbers (dropout): reseed the device every epoch.
     pub stochastic: bool,
+    /// The loss.
+    pub loss: LossKind,
 }
 
 impl LoopConfig {
@@ -406,11 +432,30 @@ pub fn batch(
 /// Eq. (4) on normalized targets over valid waypoints:
 /// w_p Σ_j ‖p_j − p̂_j‖² / n + w_o Σ_j ‖o_j − ô_j‖² / n, averaged over the batch.
 pub fn loss(pred: Tensor<3>, y: Tensor<3>, mask: Tensor<3>, w_p: f64, w_o: f64) -> Tensor<1> {
+    loss_of(LossKind::Squared, pred, y, mask, w_p, w_o)
+}
+
+/// The loss `kind` on normalized targets over valid waypoints (see [`LossKind`]).
+pub fn loss_of(
+    kind: LossKind,
+    pred: Tensor<3>,
+    y: Tensor<3>,
+    mask: Tensor<3>,
+    w_p: f64,
+    w_o: f64,
+) -> Tensor<1> {
     let n = mask.clone().sum();
-    let se = (pred - y).powi_scalar(2) * mask;
-    let lp = se.clone().slice(s![.., .., 0..3]).sum() / n.clone();
-    let lo = se.slice(s![.., .., 3..6]).sum() / n;
-    lp.mul_scalar(w_p) + lo.mul_scalar(w_o)
+    let se = (pred - y).powi_scalar(2);
+    let part = |r: std::ops::Range<usize>| -> Tensor<1> {
+        let e = se.clone().slice(s![.., .., r]);
+        let e = match kind {
+            LossKind::Squared => e,
+            // ε keeps the gradient finite at an exact prediction (1e-6 of a normalized unit).
+            LossKind::Euclidean => e.sum_dim(2).add_scalar(1e-12).sqrt(),
+        };
+        (e * mask.clone()).sum() / n.clone()
+    };
+    part(0..3).mul_scalar(w_p) + part(3..6).mul_scalar(w_o)
 }
 
 /// Files of a run directory.
@@ -653,7 +698,8 @@ pub fn evaluate_loss<M: TrajectoryNet>(
     let (mut total, mut count) = (0.0, 0.0);
     for chunk in rows.chunks(cfg.batch_size.max(1)) {
         let (x, y, m) = batch(p, chunk, device);
-        let l = loss(model.predict_batch(x), y, m, cfg.w_p, cfg.w_o).into_scalar::<f32>() as f64;
+        let l = loss_of(cfg.loss, model.predict_batch(x), y, m, cfg.w_p, cfg.w_o)
+            .into_scalar::<f32>() as f64;
         total += l * chunk.len() as f64;
         count += chunk.len() as f64;
     }
@@ -794,7 +840,7 @@ pub fn fit<M: TrajectoryNet>(
         let lr = cfg.learning_rate_at(epoch);
         for (s, rows) in order.chunks(cfg.batch_size.max(1)).enumerate() {
             let (x, y, m) = batch(train_p, rows, &device);
-            let l = loss(model.predict_batch(x), y, m, cfg.w_p, cfg.w_o);
+            let l = loss_of(cfg.loss, model.predict_batch(x), y, m, cfg.w_p, cfg.w_o);
             let lv = l.clone().into_scalar::<f32>() as f64;
             let grads = GradientsParams::from_grads(l.backward(), &model);
             model = optim.step(lr, model, grads);
@@ -877,6 +923,30 @@ pub fn time_steps(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn losses_on_a_known_residual() {
+        let d = Device::flex();
+        // Two waypoints: position error (3, 4, 0) and orientation error (0, 0, 2) on the first,
+        // a masked-out second one with a huge error.
+        let pred = Tensor::<3>::from_data(
+            TensorData::new(
+                vec![
+                    3.0f32, 4.0, 0.0, 0.0, 0.0, 2.0, 9e3, 0.0, 0.0, 0.0, 0.0, 0.0,
+                ],
+                [1, 2, 6],
+            ),
+            &d,
+        );
+        let y = Tensor::<3>::zeros([1, 2, 6], &d);
+        let mask = Tensor::<3>::from_data(TensorData::new(vec![1.0f32, 0.0], [1, 2, 1]), &d);
+        let l = |k: LossKind, w_p: f64, w_o: f64| {
+            loss_of(k, pred.clone(), y.clone(), mask.clone(), w_p, w_o).into_scalar::<f32>()
+        };
+        assert_eq!(l(LossKind::Squared, 1.0, 1.0), 25.0 + 4.0);
+        assert!((l(LossKind::Euclidean, 1.0, 1.0) - 7.0).abs() < 1e-5);
+        assert!((l(LossKind::Euclidean, 2.0, 0.5) - 11.0).abs() < 1e-5);
+    }
 
     #[test]
     fn cosine_schedule_runs_from_the_rate_to_its_final_fraction() {

@@ -151,6 +151,7 @@ impl BaselineConfig {
             seed: self.seed,
             weight_decay: 0.0,
             stochastic: false,
+            loss: crate::training::LossKind::Squared,
         }
     }
 
