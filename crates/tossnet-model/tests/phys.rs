@@ -171,7 +171,7 @@ fn tiny(epochs: usize) -> TrainConfig {
         .with_batch_size(16)
         .with_epochs(epochs)
         .with_patience(epochs)
-        .with_learning_rate(3e-3)
+        .with_learning_rate(1e-2)
 }
 
 #[test]
