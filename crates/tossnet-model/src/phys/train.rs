@@ -232,6 +232,33 @@ impl PhysRun {
         Ok(prepared(f, &self.config, &self.normalization))
     }
 
+    /// The decoder parameters θ the network chose for every toss of `data` (see
+    /// [`super::flight`] for their layout).
+    pub fn parameters(
+        &self,
+        data: &TossData,
+    ) -> Result<Vec<[f32; super::flight::PARAMS]>, ModelError> {
+        let p = self.prepare(data)?;
+        let rows: Vec<usize> = (0..p.features.n).collect();
+        let mut out = Vec::with_capacity(rows.len());
+        for chunk in rows.chunks(256) {
+            let (x, _, _) = batch(&p, chunk, &self.device);
+            let theta: Vec<f32> = self
+                .model
+                .parameters(x)
+                .0
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| msg(format!("{e:?}")))?;
+            out.extend(
+                theta
+                    .chunks_exact(super::flight::PARAMS)
+                    .map(|r| std::array::from_fn(|k| r[k])),
+            );
+        }
+        Ok(out)
+    }
+
     /// Predicted (p_j, o_j) trajectories for every toss of `data`.
     pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
         let p = self.prepare(data)?;
