@@ -1,14 +1,15 @@
 //! What a trained phys-TossNet learned about the held object, against the dataset's truth:
 //! per object, the median CoM error (the network's and the identification's) and the error of
 //! the inertia's shape in the gripper frame, ‖Î/tr Î − I/tr I‖_F (Frobenius, trace-normalized:
-//! only the shape matters to a torque-free flight), beside that of a sphere (constant spin).
+//! only the shape matters to a torque-free flight), beside that of a sphere (constant spin), and
+//! the median |δω| the network adds to the gripper's angular velocity.
 //!
 //! cargo run --release -p tossnet-model --example phys_params -- RUN DATA [test|all]
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use tossnet_data::loader::{Subset, TossData};
-use tossnet_model::phys::flight::{AXES, COM, LOG_S};
+use tossnet_model::phys::flight::{AXES, COM, DW, LOG_S};
 use tossnet_model::phys::train::PhysRun;
 
 fn median(v: &mut [f64]) -> f64 {
@@ -35,8 +36,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let names = data.manifest.object_names();
     let statics = tossnet_model::phys::data::identification(&data, &run.setup);
     let dim = tossnet_model::phys::data::STATIC_DIM;
-    // Per object: (network CoM error, identified CoM error, inertia shape error, sphere's).
-    let mut per: BTreeMap<String, [Vec<f64>; 4]> = BTreeMap::new();
+    // Per object: (network CoM error, identified CoM error, inertia shape error, sphere's,
+    // |δω|).
+    let mut per: BTreeMap<String, [Vec<f64>; 5]> = BTreeMap::new();
     let shape = |i: &Matrix3<f64>| i / i.trace();
     for (i, th) in theta.iter().enumerate() {
         let truth = tossnet_model::identify::dataset::truth_row(&data, i);
@@ -70,33 +72,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         });
         e[2].push((shape(&i_pred) - shape(&i_true)).norm());
         e[3].push((Matrix3::identity() / 3.0 - shape(&i_true)).norm());
+        e[4].push(Vector3::new(th[DW] as f64, th[DW + 1] as f64, th[DW + 2] as f64).norm());
     }
-    println!("| object | tosses | CoM error, network [mm] | identification [mm] | inertia shape error, network | sphere |");
-    println!("|---|---|---|---|---|---|");
-    let mut all: [Vec<f64>; 4] = Default::default();
+    println!("| object | tosses | CoM error, network [mm] | identification [mm] | inertia shape error, network | sphere | |δω| [rad/s] |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut all: [Vec<f64>; 5] = Default::default();
     for (name, mut v) in per {
-        for k in 0..4 {
+        for k in 0..5 {
             all[k].extend(v[k].iter().copied().filter(|x| x.is_finite()));
         }
         let n = v[0].len();
-        let [a, b, c, d] = &mut v;
+        let [a, b, c, d, w] = &mut v;
         b.retain(|x| x.is_finite());
         println!(
-            "| {name} | {n} | {:.2} | {:.2} | {:.3} | {:.3} |",
+            "| {name} | {n} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} |",
             1e3 * median(a),
             1e3 * median(b),
             median(c),
-            median(d)
+            median(d),
+            median(w)
         );
     }
     let n = all[0].len();
-    let [a, b, c, d] = &mut all;
+    let [a, b, c, d, w] = &mut all;
     println!(
-        "| all | {n} | {:.2} | {:.2} | {:.3} | {:.3} |",
+        "| all | {n} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} |",
         1e3 * median(a),
         1e3 * median(b),
         median(c),
-        median(d)
+        median(d),
+        median(w)
     );
     Ok(())
 }
