@@ -19,17 +19,18 @@ pub fn predict_cmd(
     out: Option<&Path>,
     save_input: Option<&Path>,
 ) -> Result<()> {
-    if let tossnet_model::runs::Run::Baseline(b) = tossnet_model::runs::Run::load(run)? {
-        bail!(
+    let (p, name) = match tossnet_model::runs::Run::load(run)? {
+        tossnet_model::runs::Run::Baseline(b) => bail!(
             "--run: {} holds the {} baseline; the streaming predictor runs TossNet variants \
              (score baselines with tossnet eval)",
             run.display(),
             b.config.baseline.name()
-        );
-    }
-    let trained = TrainedRun::load(run)?;
-    let mut p =
-        RealtimePredictor::new(&trained).map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
+        ),
+        tossnet_model::runs::Run::Phys(r) => (RealtimePredictor::from_phys(&r), r.config),
+        tossnet_model::runs::Run::TossNet(r) => (RealtimePredictor::new(&r), r.config),
+    };
+    let name = name.model.variant.name();
+    let mut p = p.map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
     let rec = match input.extension().and_then(|e| e.to_str()) {
         Some("npz") => TossRecord::from_shard(input, entry),
         Some("json") => TossRecord::from_json(input),
@@ -61,7 +62,7 @@ pub fn predict_cmd(
     let t_s = p.waypoint_times();
     println!(
         "{} ({}), {} waypoints predicted in {release_ms:.3} ms at release",
-        trained.config.model.variant.name(),
+        name,
         run.display(),
         traj.len()
     );
@@ -233,6 +234,9 @@ fn replay(
         for i in 0..n {
             let rec = record_of(d, i);
             p.reset();
+            if let Some(w) = rec.grasp_width_m {
+                p.set_grasp_width(w)?;
+            }
             // Samples in arrival order across streams, as a robot would deliver them.
             let mut events: Vec<(f32, u8, usize)> = Vec::new();
             events.extend(rec.robot.t_s.iter().enumerate().map(|(k, &t)| (t, 0, k)));
@@ -333,6 +337,7 @@ fn record_of(d: &TossData, i: usize) -> TossRecord {
         },
         sync: None,
         truth_pos: None,
+        grasp_width_m: d.optional_column("gripper_width_m").map(|w| w.row(i)[0]),
     }
 }
 

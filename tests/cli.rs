@@ -234,6 +234,68 @@ fn folds_eval_predict_and_report_end_to_end() {
     assert_one_line_error(&err, "rec.json");
     assert!(!c.exists());
 
+    // phys-TossNet through the same commands: train, eval, predict from a shard entry and from
+    // the record saved from it (which keeps the grasp width): the same trajectory.
+    let phys = runs.join("M_s-phys-tossnet");
+    let (code, _, err) = tossnet(&[
+        "train",
+        "--data",
+        &s(&data),
+        "--model",
+        "phys-tossnet",
+        "--out",
+        &s(&phys),
+        "--config",
+        &s(&cfg),
+        "--epochs",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(phys.join("identification.json").exists());
+    let (code, out, err) = tossnet(&["eval", "--data", &s(&data), "--run", &s(&phys)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("phys-tossnet"), "{out}");
+    let (pa, prec, pb) = (
+        root.join("pa.json"),
+        root.join("prec.json"),
+        root.join("pb.json"),
+    );
+    let (code, out, err) = tossnet(&[
+        "predict",
+        "--run",
+        &s(&phys),
+        "--input",
+        &s(&shard),
+        "--entry",
+        "3",
+        "--out",
+        &s(&pa),
+        "--save-input",
+        &s(&prec),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("phys-tossnet") && out.contains("vs the recorded flight"),
+        "{out}"
+    );
+    assert!(read(&prec)["grasp_width_m"]
+        .as_f64()
+        .is_some_and(|w| w > 0.0));
+    let (code, _, err) = tossnet(&[
+        "predict",
+        "--run",
+        &s(&phys),
+        "--input",
+        &s(&prec),
+        "--out",
+        &s(&pb),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        read(&pa)["com_position_world_m"],
+        read(&pb)["com_position_world_m"]
+    );
+
     // Baselines: e-MLP on each fold's TossNet embedding, Analytical (a run directory only);
     // e-GPR without an embedding run and predict on a baseline run are one-line errors.
     let emlp = runs.join("M_s-e-mlp");

@@ -56,6 +56,9 @@ pub struct TossRecord {
     /// Ground truth when the record comes from a dataset: CoM positions [m] per waypoint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth_pos: Option<Vec<[f32; 3]>>,
+    /// The finger opening the gripper reported [m] (phys-TossNet's input), if known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp_width_m: Option<f32>,
 }
 
 fn chunks<const N: usize>(v: &[f32]) -> Vec<[f32; N]> {
@@ -115,6 +118,11 @@ impl TossRecord {
                 t_s: sync_t,
             }),
             truth_pos: Some(chunks(&get("traj_pos", width("traj_pos")?)?)),
+            // Schema 3 shards have it.
+            grasp_width_m: match a.contains_key("gripper_width_m") {
+                true => get("gripper_width_m", 1)?.first().copied(),
+                false => None,
+            },
         })
     }
 
@@ -152,8 +160,10 @@ impl TossRecord {
         Ok(r)
     }
 
-    /// Push every sample into `p` (after `p.reset()`), stream by stream; rejected samples are
-    /// skipped (the predictor's rule) and returned.
+    /// Push every sample into `p` (after `p.reset()`), the robot and F/T streams interleaved in
+    /// time as a robot delivers them (the payload identification of phys-TossNet pairs them),
+    /// then the synchronized stream; rejected samples are skipped (the predictor's rule) and
+    /// returned.
     pub fn replay(&self, p: &mut RealtimePredictor) -> Vec<PredictError> {
         let mut rejected = Vec::new();
         let mut keep = |r: Result<(), PredictError>| {
@@ -161,18 +171,27 @@ impl TossRecord {
                 rejected.push(e);
             }
         };
-        for ((&t, pose), twist) in self
-            .robot
-            .t_s
-            .iter()
-            .zip(&self.robot.pose)
-            .zip(&self.robot.twist)
-        {
-            keep(p.push_pose(t, pose));
-            keep(p.push_twist(t, twist));
+        if let Some(w) = self.grasp_width_m {
+            keep(p.set_grasp_width(w));
         }
-        for (&t, w) in self.ft.t_s.iter().zip(&self.ft.wrench) {
-            keep(p.push_ft(t, w));
+        let (rt, ft) = (&self.robot.t_s, &self.ft.t_s);
+        let (n_r, n_f) = (
+            rt.len()
+                .min(self.robot.pose.len())
+                .min(self.robot.twist.len()),
+            ft.len().min(self.ft.wrench.len()),
+        );
+        let (mut r, mut f) = (0, 0);
+        while r < n_r || f < n_f {
+            // NaN time stamps sort last and are rejected by the predictor.
+            if f == n_f || (r < n_r && !(rt[r] > ft[f])) {
+                keep(p.push_pose(rt[r], &self.robot.pose[r]));
+                keep(p.push_twist(rt[r], &self.robot.twist[r]));
+                r += 1;
+            } else {
+                keep(p.push_ft(ft[f], &self.ft.wrench[f]));
+                f += 1;
+            }
         }
         if let Some(s) = &self.sync {
             for (&t, row) in s.t_s.iter().zip(&s.rows) {
