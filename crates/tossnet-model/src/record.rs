@@ -184,7 +184,9 @@ impl TossRecord {
         let (mut r, mut f) = (0, 0);
         while r < n_r || f < n_f {
             // NaN time stamps sort last and are rejected by the predictor.
-            if f == n_f || (r < n_r && !(rt[r] > ft[f])) {
+            if f == n_f
+                || (r < n_r && rt[r].partial_cmp(&ft[f]) != Some(std::cmp::Ordering::Greater))
+            {
                 keep(p.push_pose(rt[r], &self.robot.pose[r]));
                 keep(p.push_twist(rt[r], &self.robot.twist[r]));
                 r += 1;
