@@ -183,7 +183,8 @@ impl TossRecord {
         );
         let (mut r, mut f) = (0, 0);
         while r < n_r || f < n_f {
-            // NaN time stamps sort last and are rejected by the predictor.
+            // A NaN time stamp compares as neither: the sample is pushed (and rejected), and
+            // both streams still advance.
             if f == n_f
                 || (r < n_r && rt[r].partial_cmp(&ft[f]) != Some(std::cmp::Ordering::Greater))
             {
