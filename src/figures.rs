@@ -320,9 +320,9 @@ pub fn figures_cmd(runs: &Path, data: &Path, set: &str, out: &Path, toss: usize)
     }
     let (true_traj, valid) = truth(&d, toss);
     let ball = ballistic(
-        d.column("robot_t_s").row(toss),
-        d.column("robot_pose").row(toss),
-        d.column("robot_twist").row(toss),
+        d.robot_t_s().row(toss),
+        d.robot_pose().row(toss),
+        d.robot_twist().row(toss),
         &d.traj_t_s,
     );
     let mut preds = Vec::new();
@@ -348,7 +348,7 @@ pub fn figures_cmd(runs: &Path, data: &Path, set: &str, out: &Path, toss: usize)
     let analytical = tossnet_model::baseline::analytical(&d, toss);
     lines.push(("Analytical", RGBColor(140, 86, 75), &analytical));
     lines.push(("ballistic", RGBColor(150, 150, 150), &ball));
-    let object = d.column("object_id").row(toss)[0];
+    let object = d.object_id().row(toss)[0];
     let title = format!(
         "{set} test toss {} (object id {object}): predicted vs true trajectory",
         d.indices[toss]

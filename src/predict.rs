@@ -322,22 +322,21 @@ fn bench_infer_phys(
 
 /// The recorded streams of row `i` of `d`.
 fn record_of(d: &TossData, i: usize) -> TossRecord {
-    let c = |n: &str| d.column(n).row(i);
     let seven = |v: &[f32]| v.chunks_exact(7).map(|c| c.try_into().unwrap()).collect();
     let six = |v: &[f32]| v.chunks_exact(6).map(|c| c.try_into().unwrap()).collect();
     TossRecord {
         robot: tossnet_model::record::RobotStream {
-            t_s: c("robot_t_s").to_vec(),
-            pose: seven(c("robot_pose")),
-            twist: six(c("robot_twist")),
+            t_s: d.robot_t_s().row(i).to_vec(),
+            pose: seven(d.robot_pose().row(i)),
+            twist: six(d.robot_twist().row(i)),
         },
         ft: tossnet_model::record::FtStream {
-            t_s: c("ft_t_s").to_vec(),
-            wrench: six(c("ft_wrench")),
+            t_s: d.ft_t_s().row(i).to_vec(),
+            wrench: six(d.ft_wrench().row(i)),
         },
         sync: None,
         truth_pos: None,
-        grasp_width_m: d.optional_column("gripper_width_m").map(|w| w.row(i)[0]),
+        grasp_width_m: d.gripper_width_m().map(|w| w.row(i)[0]),
     }
 }
 

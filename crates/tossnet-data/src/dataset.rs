@@ -1,7 +1,8 @@
 //! Dataset presets of the paper (Sec. IV-A) and their deterministic, resumable generation.
 
 use crate::npz::{read_npz, NpzError};
-use crate::shard::{shard_arrays, TossMeta, SCHEMA};
+use crate::schema::SCHEMA;
+use crate::shard::{shard_arrays, TossMeta};
 use crate::splits::write_splits;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -186,7 +187,7 @@ pub struct Manifest {
     pub grasp_sets: Vec<GraspSet>,
     /// Fixed grip force of M_s, if any.
     pub fixed_grip_force_n: Option<f64>,
-    /// Array name → [shape, dtype, description].
+    /// Array name → [shape, dtype, unit, meaning], from [`crate::schema::SCHEMA`].
     pub arrays: serde_json::Value,
     /// Shards.
     pub shards: Vec<ShardInfo>,
@@ -222,15 +223,10 @@ impl Manifest {
     }
 }
 
-/// Write `bytes` to `path` atomically (temp file in the same directory, then rename). The
-/// temp name carries the process id: job-array tasks sharing a directory each write the
-/// (identical) manifest, and must not write into one another's temp file.
+/// Write `bytes` to `path` atomically ([`crate::npz::write_atomic`]: a uniquely named temporary
+/// file in the same directory, so job-array tasks writing the same manifest never share one).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(name);
-    std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
+    Ok(crate::npz::write_atomic(path, bytes)?)
 }
 
 /// Grasp/force redraws allowed for one toss before generation fails.
@@ -299,7 +295,10 @@ pub fn generate(
         .collect();
     let arrays: serde_json::Map<String, serde_json::Value> = SCHEMA
         .iter()
-        .map(|(n, s, d, doc)| (n.to_string(), serde_json::json!([s, d, doc])))
+        .map(|a| {
+            let spec = serde_json::json!([a.shape_symbol(), a.dtype.name(), a.unit, a.meaning]);
+            (a.name.to_string(), spec)
+        })
         .collect();
     let manifest = Manifest {
         schema_version: SCHEMA_VERSION,

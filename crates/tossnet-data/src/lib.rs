@@ -6,6 +6,7 @@
 pub mod dataset;
 pub mod loader;
 pub mod npz;
+pub mod schema;
 pub mod shard;
 pub mod splits;
 pub mod summary;

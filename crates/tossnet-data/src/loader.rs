@@ -5,43 +5,68 @@
 
 use crate::dataset::{DataError, Manifest};
 use crate::npz::{read_npz, NpyArray};
+use crate::schema::{array, ArraySpec};
 use crate::splits::{default_split, fold_split, Split};
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Names of the arrays a [`TossData`] holds, in this order.
-pub const LOADED: &[&str] = &[
-    "robot_t_s",
-    "robot_pose",
-    "robot_twist",
-    "ft_t_s",
-    "ft_wrench",
-    "sync",
-    "traj_pos",
-    "traj_rotvec",
-    "traj_delta_rotvec",
-    "traj_valid",
-    "release_tcp_pose",
-    "release_tcp_twist",
-    "grasp_object_in_gripper",
-    "com_in_object_m",
-    "mass_kg",
-    "inertia_com_object_kg_m2",
-    "release_com_world",
-    "release_object_quat_world",
-    "release_com_velocity_world",
-    "release_angular_velocity_world",
-    "object_id",
-    "object_in_gripper_release",
-    "slip_translation_m",
-    "slip_rotation_rad",
-];
+/// The arrays a [`TossData`] holds: one accessor each, generated from the contract
+/// ([`crate::schema::array`]), so a misspelt name does not compile.
+macro_rules! columns {
+    (required: $($r:ident),* $(,)?; optional: $($o:ident),* $(,)?;) => {
+        /// The loaded arrays, one field per array of the contract that models read.
+        #[derive(Clone, Debug, Default, PartialEq)]
+        pub struct Columns {
+            $(#[doc = concat!("`", stringify!($r), "`: see [`crate::schema::array::", stringify!($r), "`].")]
+            pub $r: Column,)*
+            $(#[doc = concat!("`", stringify!($o), "`, in datasets of schema ≥ its `since_schema`: see [`crate::schema::array::", stringify!($o), "`].")]
+            pub $o: Option<Column>,)*
+        }
 
-/// Arrays loaded when the dataset has them (a newer schema): `gripper_width_m` (schema 3).
-pub const OPTIONAL: &[&str] = &["gripper_width_m"];
+        /// Arrays every dataset has, loaded for every toss.
+        pub const LOADED: &[&ArraySpec] = &[$(&array::$r),*];
+        /// Arrays loaded when the dataset has them (a newer schema).
+        pub const OPTIONAL: &[&ArraySpec] = &[$(&array::$o),*];
+
+        impl TossData {
+            $(#[doc = concat!("`", stringify!($r), "`: see [`crate::schema::array::", stringify!($r), "`].")]
+            pub fn $r(&self) -> &Column {
+                &self.arrays.$r
+            })*
+            $(#[doc = concat!("`", stringify!($o), "` if the dataset has it: see [`crate::schema::array::", stringify!($o), "`].")]
+            pub fn $o(&self) -> Option<&Column> {
+                self.arrays.$o.as_ref()
+            })*
+        }
+
+        impl Columns {
+            fn required_mut(&mut self, spec: &ArraySpec) -> &mut Column {
+                match spec.name {
+                    $(stringify!($r) => &mut self.$r,)*
+                    other => unreachable!("'{other}' is not a loaded array"),
+                }
+            }
+            fn optional_mut(&mut self, spec: &ArraySpec) -> &mut Option<Column> {
+                match spec.name {
+                    $(stringify!($o) => &mut self.$o,)*
+                    other => unreachable!("'{other}' is not an optional array"),
+                }
+            }
+        }
+    };
+}
+
+columns! {
+    required: robot_t_s, robot_pose, robot_twist, ft_t_s, ft_wrench, sync, traj_pos,
+        traj_rotvec, traj_delta_rotvec, traj_valid, release_tcp_pose, release_tcp_twist,
+        grasp_object_in_gripper, com_in_object_m, mass_kg, inertia_com_object_kg_m2,
+        release_com_world, release_object_quat_world, release_com_velocity_world,
+        release_angular_velocity_world, object_id, object_in_gripper_release,
+        slip_translation_m, slip_rotation_rad;
+    optional: gripper_width_m;
+}
 
 /// One loaded array: f32 rows of `row_shape` each (booleans become 0/1, ids become f32).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Column {
     /// Shape of one toss's slice (the leading toss axis removed).
     pub row_shape: Vec<usize>,
@@ -74,8 +99,8 @@ pub struct TossData {
     pub sync_t_s: Vec<f32>,
     /// Waypoint times [s].
     pub traj_t_s: Vec<f32>,
-    /// Arrays by name (see [`LOADED`]).
-    pub columns: BTreeMap<String, Column>,
+    /// The arrays, one field each.
+    pub arrays: Columns,
 }
 
 /// Which tosses of a dataset to load.
@@ -109,18 +134,6 @@ impl Subset {
     }
 }
 
-fn to_f32(a: &NpyArray) -> Option<Vec<f32>> {
-    use crate::npz::NpyData::*;
-    Some(match &a.data {
-        F32(v) => v.clone(),
-        F64(v) => v.iter().map(|&x| x as f32).collect(),
-        I32(v) => v.iter().map(|&x| x as f32).collect(),
-        I64(v) => v.iter().map(|&x| x as f32).collect(),
-        U8(v) => v.iter().map(|&x| x as f32).collect(),
-        Bool(v) => v.iter().map(|&x| x as u8 as f32).collect(),
-    })
-}
-
 impl TossData {
     /// Load `subset` of the dataset in `dir`.
     pub fn load(dir: &Path, subset: Subset) -> Result<Self, DataError> {
@@ -132,7 +145,7 @@ impl TossData {
             )));
         }
         let indices = subset.indices(manifest.n_tosses, manifest.seed);
-        let mut columns: BTreeMap<String, Column> = BTreeMap::new();
+        let mut arrays = Columns::default();
         let (mut sync_t, mut traj_t) = (Vec::new(), Vec::new());
         let mut want = indices.clone();
         want.sort_unstable();
@@ -144,68 +157,57 @@ impl TossData {
                 continue;
             }
             let path = dir.join(&shard.file);
-            let arrays = read_npz(&path)?;
-            let get = |name: &str| -> Result<&NpyArray, DataError> {
-                arrays.get(name).ok_or_else(|| {
-                    DataError::Invalid(format!("{}: missing array '{name}'", path.display()))
+            let file = read_npz(&path)?;
+            let get = |spec: &ArraySpec| -> Result<&NpyArray, DataError> {
+                file.get(spec.name).ok_or_else(|| {
+                    DataError::Invalid(format!("{}: missing array '{}'", path.display(), spec.name))
                 })
             };
             if sync_t.is_empty() {
-                sync_t = to_f32(get("sync_t_s")?).unwrap_or_default();
-                traj_t = to_f32(get("traj_t_s")?).unwrap_or_default();
+                sync_t = get(&array::sync_t_s)?.to_f32();
+                traj_t = get(&array::traj_t_s)?.to_f32();
             }
             let first_shard = order.is_empty();
+            let rows = &want[lo..hi];
+            for spec in LOADED.iter().copied() {
+                append(
+                    arrays.required_mut(spec),
+                    spec,
+                    get(spec)?,
+                    &path,
+                    shard,
+                    rows,
+                )?;
+            }
             // An optional array: present in every loaded shard or in none.
-            let optional: Vec<&str> = OPTIONAL
-                .iter()
-                .copied()
-                .filter(|n| arrays.contains_key(*n) && (first_shard || columns.contains_key(*n)))
-                .collect();
-            for name in LOADED.iter().copied().chain(optional) {
-                let a = get(name)?;
-                if a.shape.first() != Some(&shard.count) {
-                    return Err(DataError::Invalid(format!(
-                        "{}: array '{name}' has {:?} rows, manifest says {}",
-                        path.display(),
-                        a.shape.first(),
-                        shard.count
-                    )));
-                }
-                let row_shape = a.shape[1..].to_vec();
-                let data = to_f32(a).unwrap_or_default();
-                if data.iter().any(|x| !x.is_finite()) {
-                    return Err(DataError::Invalid(format!(
-                        "{}: array '{name}' holds NaN or Inf",
-                        path.display()
-                    )));
-                }
-                let col = columns.entry(name.to_string()).or_insert_with(|| Column {
-                    row_shape: row_shape.clone(),
-                    data: Vec::new(),
-                });
-                if col.row_shape != row_shape {
-                    return Err(DataError::Invalid(format!(
-                        "{}: array '{name}' rows are {row_shape:?}, other shards have {:?}",
-                        path.display(),
-                        col.row_shape
-                    )));
-                }
-                let l: usize = row_shape.iter().product();
-                for &i in &want[lo..hi] {
-                    let r = i - shard.first_toss;
-                    col.data.extend_from_slice(&data[r * l..(r + 1) * l]);
+            for spec in OPTIONAL.iter().copied() {
+                let slot = arrays.optional_mut(spec);
+                if let Some(a) = file
+                    .get(spec.name)
+                    .filter(|_| first_shard || slot.is_some())
+                {
+                    append(
+                        slot.get_or_insert_with(Column::default),
+                        spec,
+                        a,
+                        &path,
+                        shard,
+                        rows,
+                    )?;
                 }
             }
-            order.extend_from_slice(&want[lo..hi]);
+            order.extend_from_slice(rows);
         }
-        for name in OPTIONAL {
-            if columns
-                .get(*name)
+        for spec in OPTIONAL.iter().copied() {
+            if arrays
+                .optional_mut(spec)
+                .as_ref()
                 .is_some_and(|c| c.data.len() != order.len() * c.row_len())
             {
                 return Err(DataError::Invalid(format!(
-                    "{}: array '{name}' is in some shards only",
-                    dir.display()
+                    "{}: array '{}' is in some shards only",
+                    dir.display(),
+                    spec.name
                 )));
             }
         }
@@ -223,7 +225,7 @@ impl TossData {
             indices: order,
             sync_t_s: sync_t,
             traj_t_s: traj_t,
-            columns,
+            arrays,
         })
     }
 
@@ -236,13 +238,49 @@ impl TossData {
     pub fn is_empty(&self) -> bool {
         self.indices.is_empty()
     }
+}
 
-    /// Column `name` (one of [`LOADED`]).
-    pub fn column(&self, name: &str) -> &Column {
-        &self.columns[name]
+/// Append the rows `rows` (global indices inside `shard`) of array `a` to `col`, checking its
+/// row count, its per-toss shape against the other shards, and that it holds no NaN or Inf.
+fn append(
+    col: &mut Column,
+    spec: &ArraySpec,
+    a: &NpyArray,
+    path: &Path,
+    shard: &crate::dataset::ShardInfo,
+    rows: &[usize],
+) -> Result<(), DataError> {
+    let name = spec.name;
+    if a.shape.first() != Some(&shard.count) {
+        return Err(DataError::Invalid(format!(
+            "{}: array '{name}' has {:?} rows, manifest says {}",
+            path.display(),
+            a.shape.first(),
+            shard.count
+        )));
     }
-    /// One of the [`OPTIONAL`] arrays, if the dataset has it.
-    pub fn optional_column(&self, name: &str) -> Option<&Column> {
-        self.columns.get(name)
+    let row_shape = a.shape[1..].to_vec();
+    if col.data.is_empty() && col.row_shape.is_empty() {
+        col.row_shape = row_shape.clone();
     }
+    if col.row_shape != row_shape {
+        return Err(DataError::Invalid(format!(
+            "{}: array '{name}' rows are {row_shape:?}, other shards have {:?}",
+            path.display(),
+            col.row_shape
+        )));
+    }
+    let data = a.to_f32();
+    if data.iter().any(|x| !x.is_finite()) {
+        return Err(DataError::Invalid(format!(
+            "{}: array '{name}' holds NaN or Inf",
+            path.display()
+        )));
+    }
+    let l: usize = row_shape.iter().product();
+    for &i in rows {
+        let r = i - shard.first_toss;
+        col.data.extend_from_slice(&data[r * l..(r + 1) * l]);
+    }
+    Ok(())
 }

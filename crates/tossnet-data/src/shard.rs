@@ -1,290 +1,97 @@
-//! Shard schema: how a batch of tosses becomes named numpy arrays.
-//!
-//! `N` is the number of tosses in the shard, `m1`/`m3`/`mc` the robot/F/T/synchronized sample
-//! counts, `n` the number of trajectory waypoints. Every array is documented in
-//! `docs/dataset.md`; [`SCHEMA`] is the machine-readable copy written into the manifest.
+//! How a batch of tosses becomes the arrays of one shard, each written against its
+//! [`ArraySpec`] in the dataset contract ([`crate::schema`]): the writer refuses an array out of
+//! the contract's order, of another dtype or shape, and a shard missing one.
 
 use crate::npz::{NpzError, NpzWriter};
+use crate::schema::{array, ArraySpec, Dtype, Sizes, SCHEMA};
 use tossnet_sim::flight::FlightInit;
 use tossnet_sim::math::pose7;
 use tossnet_sim::toss::TossRecord;
 
-/// Array name, shape (symbolic), dtype, unit and frame.
-pub const SCHEMA: &[(&str, &str, &str, &str)] = &[
-    (
-        "toss_index",
-        "[N]",
-        "int64",
-        "global toss index in the dataset",
-    ),
-    ("object_id", "[N]", "int32", "index into manifest.objects"),
-    (
-        "grasp_id",
-        "[N]",
-        "int32",
-        "index into manifest.grasp_sets[object].grasps",
-    ),
-    ("mass_kg", "[N]", "float64", "object mass [kg]"),
-    (
-        "com_in_object_m",
-        "[N,3]",
-        "float64",
-        "CoM in the object frame [m]",
-    ),
-    (
-        "inertia_com_object_kg_m2",
-        "[N,3,3]",
-        "float64",
-        "inertia about the CoM, object axes [kg m^2]",
-    ),
-    ("grip_force_n", "[N]", "float64", "grip force [N]"),
-    (
-        "gripper_width_m",
-        "[N]",
-        "float32",
-        "finger opening the gripper reports at the open command (pads' distance, in steps of sensor.gripper_position_resolution_m) [m]",
-    ),
-    (
-        "attempts",
-        "[N]",
-        "int32",
-        "toss actions sampled until a feasible one (1 = first)",
-    ),
-    (
-        "grasp_object_in_gripper",
-        "[N,7]",
-        "float64",
-        "nominal grasp: object frame in gripper (TCP) frame, (x,y,z,qw,qx,qy,qz) [m]",
-    ),
-    (
-        "object_in_gripper_start",
-        "[N,7]",
-        "float64",
-        "object in gripper when the toss motion starts",
-    ),
-    (
-        "object_in_gripper_release",
-        "[N,7]",
-        "float64",
-        "object in gripper at release",
-    ),
-    (
-        "slip_translation_m",
-        "[N]",
-        "float64",
-        "in-hand slip from motion start to release, translation [m]",
-    ),
-    (
-        "slip_rotation_rad",
-        "[N]",
-        "float64",
-        "in-hand slip from motion start to release, rotation [rad]",
-    ),
-    (
-        "release_tcp_pose",
-        "[N,7]",
-        "float64",
-        "realised TCP pose at release, robot frame",
-    ),
-    (
-        "release_tcp_twist",
-        "[N,6]",
-        "float64",
-        "realised TCP twist (v [m/s], w [rad/s]) at release, robot frame",
-    ),
-    (
-        "release_com_world",
-        "[N,3]",
-        "float64",
-        "object CoM at release, robot frame [m]",
-    ),
-    (
-        "release_object_quat_world",
-        "[N,4]",
-        "float64",
-        "object frame orientation at release (qw,qx,qy,qz)",
-    ),
-    (
-        "release_com_velocity_world",
-        "[N,3]",
-        "float64",
-        "CoM velocity at release [m/s]",
-    ),
-    (
-        "release_angular_velocity_world",
-        "[N,3]",
-        "float64",
-        "object angular velocity at release [rad/s]",
-    ),
-    (
-        "separation_t_s",
-        "[N]",
-        "float64",
-        "time the last pad contact ended after the open command at t = 0 (0: instant release) [s]",
-    ),
-    (
-        "separation_com_world",
-        "[N,3]",
-        "float64",
-        "CoM when the object left the hand (start of the flight) [m]",
-    ),
-    (
-        "separation_object_quat_world",
-        "[N,4]",
-        "float64",
-        "object frame orientation when it left the hand (qw,qx,qy,qz)",
-    ),
-    (
-        "separation_com_velocity_world",
-        "[N,3]",
-        "float64",
-        "CoM velocity when the object left the hand [m/s]",
-    ),
-    (
-        "separation_angular_velocity_world",
-        "[N,3]",
-        "float64",
-        "angular velocity when the object left the hand [rad/s]",
-    ),
-    (
-        "recontact",
-        "[N]",
-        "bool",
-        "an opening pad touched the object again after it had first let go",
-    ),
-    (
-        "plan_release_pose",
-        "[N,7]",
-        "float64",
-        "planned TCP release pose",
-    ),
-    (
-        "plan_release_twist",
-        "[N,6]",
-        "float64",
-        "planned TCP release twist",
-    ),
-    (
-        "plan_duration_s",
-        "[N]",
-        "float64",
-        "toss motion duration from rest [s]",
-    ),
-    (
-        "robot_t_s",
-        "[N,m1]",
-        "float32",
-        "robot state time stamps relative to release [s] (<= 0)",
-    ),
-    (
-        "robot_pose",
-        "[N,m1,7]",
-        "float32",
-        "measured TCP pose (x,y,z [m], qw,qx,qy,qz), robot frame; quaternion sign continuous",
-    ),
-    (
-        "robot_twist",
-        "[N,m1,6]",
-        "float32",
-        "measured TCP twist (v [m/s], w [rad/s]), robot frame",
-    ),
-    (
-        "ft_t_s",
-        "[N,m3]",
-        "float32",
-        "F/T time stamps relative to release [s] (<= 0)",
-    ),
-    (
-        "ft_wrench",
-        "[N,m3,6]",
-        "float32",
-        "F/T reading (Fx,Fy,Fz [N], Tx,Ty,Tz [N m]), sensor frame",
-    ),
-    (
-        "ft_bias",
-        "[N,6]",
-        "float64",
-        "residual F/T bias of the toss (already included in ft_wrench)",
-    ),
-    (
-        "sync_t_s",
-        "[mc]",
-        "float32",
-        "synchronized clock, ends at 0 (release) [s]",
-    ),
-    (
-        "sync",
-        "[N,mc,19]",
-        "float32",
-        "robot_pose(7) + robot_twist(6) + ft_wrench(6) resampled on sync_t_s",
-    ),
-    (
-        "traj_t_s",
-        "[n]",
-        "float64",
-        "waypoint times after release, j*T for j = 1..n [s]",
-    ),
-    (
-        "traj_pos",
-        "[N,n,3]",
-        "float64",
-        "p_j: CoM (= mock frame origin) in the robot frame [m]",
-    ),
-    (
-        "traj_rotvec",
-        "[N,n,3]",
-        "float64",
-        "o_j: rotation vector of the mock frame b' in the robot frame, continuous in time [rad]",
-    ),
-    (
-        "traj_delta_rotvec",
-        "[N,n,3]",
-        "float64",
-        "rotation vector of R_b'(t) R_b'(0)^T: rotation since release, continuous [rad]",
-    ),
-    (
-        "traj_object_quat",
-        "[N,n,4]",
-        "float64",
-        "object frame orientation (qw,qx,qy,qz), robot frame",
-    ),
-    (
-        "traj_com_velocity",
-        "[N,n,3]",
-        "float64",
-        "CoM velocity [m/s]",
-    ),
-    (
-        "traj_angular_velocity",
-        "[N,n,3]",
-        "float64",
-        "angular velocity, robot frame [rad/s]",
-    ),
-    (
-        "traj_valid",
-        "[N,n]",
-        "bool",
-        "false after landing (such waypoints repeat the touchdown state)",
-    ),
-    (
-        "landed",
-        "[N]",
-        "bool",
-        "touched the landing plane within the horizon",
-    ),
-    (
-        "landing_t_s",
-        "[N]",
-        "float64",
-        "touchdown time after release [s]; -1 if not landed",
-    ),
-    (
-        "landing_com_world",
-        "[N,3]",
-        "float64",
-        "CoM at touchdown [m]; 0 if not landed",
-    ),
-];
+/// An element type of the contract.
+pub trait Element: Copy {
+    /// Its dtype.
+    const DTYPE: Dtype;
+    /// Add an array of it to `w`.
+    fn add(w: &mut NpzWriter, name: &str, shape: &[usize], data: &[Self]) -> Result<(), NpzError>;
+}
+
+macro_rules! element {
+    ($($t:ty => $d:ident, $add:ident;)*) => {$(
+        impl Element for $t {
+            const DTYPE: Dtype = Dtype::$d;
+            fn add(w: &mut NpzWriter, name: &str, shape: &[usize], data: &[Self])
+                -> Result<(), NpzError> {
+                w.$add(name, shape, data)
+            }
+        }
+    )*};
+}
+
+element! {
+    f32 => F32, add_f32;
+    f64 => F64, add_f64;
+    i32 => I32, add_i32;
+    i64 => I64, add_i64;
+    bool => Bool, add_bool;
+}
+
+/// Writes one shard's arrays in the contract's order, checking each against its spec.
+pub struct ShardWriter {
+    w: NpzWriter,
+    sizes: Sizes,
+    next: usize,
+}
+
+impl ShardWriter {
+    /// A writer for a shard of these sizes.
+    pub fn new(sizes: Sizes) -> Self {
+        Self {
+            w: NpzWriter::new(),
+            sizes,
+            next: 0,
+        }
+    }
+
+    /// Write the next array of the contract.
+    pub fn put<T: Element>(&mut self, spec: &ArraySpec, data: &[T]) -> Result<(), NpzError> {
+        let invalid = |msg: String| NpzError::Invalid {
+            entry: Some(spec.name.to_string()),
+            msg,
+        };
+        match SCHEMA.get(self.next) {
+            Some(s) if s == spec => {}
+            Some(s) => {
+                return Err(invalid(format!(
+                    "written where the contract has '{}'",
+                    s.name
+                )))
+            }
+            None => return Err(invalid("written after the contract's last array".into())),
+        }
+        if T::DTYPE != spec.dtype {
+            return Err(invalid(format!(
+                "{} data for a {} array",
+                T::DTYPE.name(),
+                spec.dtype.name()
+            )));
+        }
+        T::add(&mut self.w, spec.name, &spec.shape(&self.sizes), data)?;
+        self.next += 1;
+        Ok(())
+    }
+
+    /// The finished archive; an error if an array of the contract is missing.
+    pub fn finish(self) -> Result<NpzWriter, NpzError> {
+        match SCHEMA.get(self.next) {
+            None => Ok(self.w),
+            Some(s) => Err(NpzError::Invalid {
+                entry: Some(s.name.to_string()),
+                msg: "missing from the shard".into(),
+            }),
+        }
+    }
+}
 
 /// Per-toss bookkeeping that is not in the [`TossRecord`] itself.
 #[derive(Clone, Copy, Debug)]
@@ -305,38 +112,25 @@ fn f32s(v: Vec<f64>) -> Vec<f32> {
     v.into_iter().map(|x| x as f32).collect()
 }
 
-/// A body state's four arrays, `{prefix}_com_world`, `_object_quat_world` (qw,qx,qy,qz),
-/// `_com_velocity_world` and `_angular_velocity_world`, for tosses 0..n.
-fn add_state<'a>(
-    w: &mut NpzWriter,
-    prefix: &str,
+/// A body state's four arrays (CoM, orientation (qw,qx,qy,qz), CoM velocity, angular
+/// velocity, all in the world frame), for tosses 0..n.
+fn put_state<'a>(
+    w: &mut ShardWriter,
+    specs: [&ArraySpec; 4],
     n: usize,
     state: impl Fn(usize) -> &'a FlightInit,
 ) -> Result<(), NpzError> {
     let rows = |f: &dyn Fn(&FlightInit) -> [f64; 3]| flat((0..n).map(|i| f(state(i))));
-    w.add_f64(
-        &format!("{prefix}_com_world"),
-        &[n, 3],
-        &rows(&|s| s.com_world.into()),
-    )?;
-    w.add_f64(
-        &format!("{prefix}_object_quat_world"),
-        &[n, 4],
+    w.put(specs[0], &rows(&|s| s.com_world.into()))?;
+    w.put(
+        specs[1],
         &flat((0..n).map(|i| {
             let q = state(i).orientation_world;
             [q.w, q.i, q.j, q.k]
         })),
     )?;
-    w.add_f64(
-        &format!("{prefix}_com_velocity_world"),
-        &[n, 3],
-        &rows(&|s| s.com_velocity_world.into()),
-    )?;
-    w.add_f64(
-        &format!("{prefix}_angular_velocity_world"),
-        &[n, 3],
-        &rows(&|s| s.angular_velocity_world.into()),
-    )
+    w.put(specs[2], &rows(&|s| s.com_velocity_world.into()))?;
+    w.put(specs[3], &rows(&|s| s.angular_velocity_world.into()))
 }
 
 /// Build the npz arrays of one shard. All records must come from one configuration.
@@ -349,37 +143,37 @@ pub fn shard_arrays(
     let m3 = first.ft_t_s.len();
     let mc = first.sync_t_s.len();
     let nw = first.flight.t_s.len();
-    let mut w = NpzWriter::new();
+    let mut w = ShardWriter::new(Sizes {
+        tosses: n,
+        robot_samples: m1,
+        ft_samples: m3,
+        sync_samples: mc,
+        waypoints: nw,
+    });
     let it = || records.iter();
-    w.add_i64(
-        "toss_index",
-        &[n],
+    w.put(
+        &array::toss_index,
         &it().map(|r| r.0.toss_index as i64).collect::<Vec<_>>(),
     )?;
-    w.add_i32(
-        "object_id",
-        &[n],
+    w.put(
+        &array::object_id,
         &it().map(|r| r.0.object_id as i32).collect::<Vec<_>>(),
     )?;
-    w.add_i32(
-        "grasp_id",
-        &[n],
+    w.put(
+        &array::grasp_id,
         &it().map(|r| r.0.grasp_id as i32).collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "mass_kg",
-        &[n],
+    w.put(
+        &array::mass_kg,
         &it().map(|r| r.2.mass_kg).collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "com_in_object_m",
-        &[n, 3],
+    w.put(
+        &array::com_in_object_m,
         &flat(it().map(|r| r.2.com_in_object_m.into())),
     )?;
     // nalgebra is column-major; write row-major 3x3.
-    w.add_f64(
-        "inertia_com_object_kg_m2",
-        &[n, 3, 3],
+    w.put(
+        &array::inertia_com_object_kg_m2,
         &it()
             .flat_map(|r| {
                 let i = r.2.inertia_com_object_kg_m2;
@@ -387,76 +181,82 @@ pub fn shard_arrays(
             })
             .collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "grip_force_n",
-        &[n],
+    w.put(
+        &array::grip_force_n,
         &it().map(|r| r.1.grip_force_n).collect::<Vec<_>>(),
     )?;
-    w.add_f32(
-        "gripper_width_m",
-        &[n],
+    w.put(
+        &array::gripper_width_m,
         &it().map(|r| r.1.gripper_width_m as f32).collect::<Vec<_>>(),
     )?;
-    w.add_i32(
-        "attempts",
-        &[n],
+    w.put(
+        &array::attempts,
         &it().map(|r| r.1.attempts as i32).collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "grasp_object_in_gripper",
-        &[n, 7],
+    w.put(
+        &array::grasp_object_in_gripper,
         &flat(it().map(|r| pose7(&r.1.grasp.object_in_gripper))),
     )?;
-    w.add_f64(
-        "object_in_gripper_start",
-        &[n, 7],
+    w.put(
+        &array::object_in_gripper_start,
         &flat(it().map(|r| pose7(&r.1.object_in_gripper_start))),
     )?;
-    w.add_f64(
-        "object_in_gripper_release",
-        &[n, 7],
+    w.put(
+        &array::object_in_gripper_release,
         &flat(it().map(|r| pose7(&r.1.object_in_gripper_release))),
     )?;
-    w.add_f64(
-        "slip_translation_m",
-        &[n],
+    w.put(
+        &array::slip_translation_m,
         &it().map(|r| r.1.slip_translation_m).collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "slip_rotation_rad",
-        &[n],
+    w.put(
+        &array::slip_rotation_rad,
         &it().map(|r| r.1.slip_rotation_rad).collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "release_tcp_pose",
-        &[n, 7],
+    w.put(
+        &array::release_tcp_pose,
         &flat(it().map(|r| pose7(&r.1.tcp_pose_release))),
     )?;
-    w.add_f64(
-        "release_tcp_twist",
-        &[n, 6],
+    w.put(
+        &array::release_tcp_twist,
         &flat(it().map(|r| r.1.tcp_twist_release.into())),
     )?;
-    add_state(&mut w, "release", n, |i| &records[i].1.release)?;
-    w.add_f64(
-        "separation_t_s",
-        &[n],
+    put_state(
+        &mut w,
+        [
+            &array::release_com_world,
+            &array::release_object_quat_world,
+            &array::release_com_velocity_world,
+            &array::release_angular_velocity_world,
+        ],
+        n,
+        |i| &records[i].1.release,
+    )?;
+    w.put(
+        &array::separation_t_s,
         &it().map(|r| r.1.separation_t_s).collect::<Vec<_>>(),
     )?;
-    add_state(&mut w, "separation", n, |i| &records[i].1.separation)?;
-    w.add_bool(
-        "recontact",
-        &[n],
+    put_state(
+        &mut w,
+        [
+            &array::separation_com_world,
+            &array::separation_object_quat_world,
+            &array::separation_com_velocity_world,
+            &array::separation_angular_velocity_world,
+        ],
+        n,
+        |i| &records[i].1.separation,
+    )?;
+    w.put(
+        &array::recontact,
         &it().map(|r| r.1.recontact).collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "plan_release_pose",
-        &[n, 7],
+    w.put(
+        &array::plan_release_pose,
         &flat(it().map(|r| pose7(&r.1.plan.release_pose_world))),
     )?;
-    w.add_f64(
-        "plan_release_twist",
-        &[n, 6],
+    w.put(
+        &array::plan_release_twist,
         &flat(it().map(|r| {
             let (v, o) = (
                 r.1.plan.release_velocity_world,
@@ -465,62 +265,51 @@ pub fn shard_arrays(
             [v.x, v.y, v.z, o.x, o.y, o.z]
         })),
     )?;
-    w.add_f64(
-        "plan_duration_s",
-        &[n],
+    w.put(
+        &array::plan_duration_s,
         &it().map(|r| r.1.plan.duration_s).collect::<Vec<_>>(),
     )?;
-    w.add_f32(
-        "robot_t_s",
-        &[n, m1],
+    w.put(
+        &array::robot_t_s,
         &f32s(it().flat_map(|r| r.1.robot.t_s.iter().copied()).collect()),
     )?;
-    w.add_f32(
-        "robot_pose",
-        &[n, m1, 7],
+    w.put(
+        &array::robot_pose,
         &f32s(flat(it().flat_map(|r| r.1.robot.pose.iter().copied()))),
     )?;
-    w.add_f32(
-        "robot_twist",
-        &[n, m1, 6],
+    w.put(
+        &array::robot_twist,
         &f32s(flat(it().flat_map(|r| r.1.robot.twist.iter().copied()))),
     )?;
-    w.add_f32(
-        "ft_t_s",
-        &[n, m3],
+    w.put(
+        &array::ft_t_s,
         &f32s(it().flat_map(|r| r.1.ft_t_s.iter().copied()).collect()),
     )?;
-    w.add_f32(
-        "ft_wrench",
-        &[n, m3, 6],
+    w.put(
+        &array::ft_wrench,
         &f32s(flat(it().flat_map(|r| r.1.ft.iter().copied()))),
     )?;
-    w.add_f64("ft_bias", &[n, 6], &flat(it().map(|r| r.1.ft_bias.into())))?;
-    w.add_f32("sync_t_s", &[mc], &f32s(first.sync_t_s.clone()))?;
-    w.add_f32(
-        "sync",
-        &[n, mc, 19],
+    w.put(&array::ft_bias, &flat(it().map(|r| r.1.ft_bias.into())))?;
+    w.put(&array::sync_t_s, &f32s(first.sync_t_s.clone()))?;
+    w.put(
+        &array::sync,
         &f32s(flat(it().flat_map(|r| r.1.sync.iter().copied()))),
     )?;
-    w.add_f64("traj_t_s", &[nw], &first.flight.t_s)?;
-    w.add_f64(
-        "traj_pos",
-        &[n, nw, 3],
+    w.put(&array::traj_t_s, &first.flight.t_s)?;
+    w.put(
+        &array::traj_pos,
         &flat(it().flat_map(|r| r.1.mock.position.iter().map(|v| (*v).into()))),
     )?;
-    w.add_f64(
-        "traj_rotvec",
-        &[n, nw, 3],
+    w.put(
+        &array::traj_rotvec,
         &flat(it().flat_map(|r| r.1.mock.rotvec.iter().map(|v| (*v).into()))),
     )?;
-    w.add_f64(
-        "traj_delta_rotvec",
-        &[n, nw, 3],
+    w.put(
+        &array::traj_delta_rotvec,
         &flat(it().flat_map(|r| r.1.mock.delta_rotvec.iter().map(|v| (*v).into()))),
     )?;
-    w.add_f64(
-        "traj_object_quat",
-        &[n, nw, 4],
+    w.put(
+        &array::traj_object_quat,
         &flat(it().flat_map(|r| {
             let mut prev = r.1.release.orientation_world;
             r.1.flight.orientation_world.iter().map(move |q| {
@@ -530,14 +319,12 @@ pub fn shard_arrays(
             })
         })),
     )?;
-    w.add_f64(
-        "traj_com_velocity",
-        &[n, nw, 3],
+    w.put(
+        &array::traj_com_velocity,
         &flat(it().flat_map(|r| r.1.flight.com_velocity_world.iter().map(|v| (*v).into()))),
     )?;
-    w.add_f64(
-        "traj_angular_velocity",
-        &[n, nw, 3],
+    w.put(
+        &array::traj_angular_velocity,
         &flat(it().flat_map(|r| {
             r.1.flight
                 .angular_velocity_world
@@ -545,31 +332,27 @@ pub fn shard_arrays(
                 .map(|v| (*v).into())
         })),
     )?;
-    w.add_bool(
-        "traj_valid",
-        &[n, nw],
+    w.put(
+        &array::traj_valid,
         &it()
             .flat_map(|r| r.1.flight.valid.iter().copied())
             .collect::<Vec<_>>(),
     )?;
-    w.add_bool(
-        "landed",
-        &[n],
+    w.put(
+        &array::landed,
         &it()
             .map(|r| r.1.flight.landing.is_some())
             .collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "landing_t_s",
-        &[n],
+    w.put(
+        &array::landing_t_s,
         &it()
             .map(|r| r.1.flight.landing.map_or(-1.0, |l| l.t_s))
             .collect::<Vec<_>>(),
     )?;
-    w.add_f64(
-        "landing_com_world",
-        &[n, 3],
+    w.put(
+        &array::landing_com_world,
         &flat(it().map(|r| r.1.flight.landing.map_or([0.0; 3], |l| l.com_world.into()))),
     )?;
-    Ok(w)
+    w.finish()
 }

@@ -106,6 +106,10 @@ fn a_seed_gives_the_pinned_arrays() {
         differ.is_empty(),
         "{} array digest lines differ from {FIXTURE} (want first, then got):\n{}",
         differ.len(),
-        differ.iter().map(|l| l.to_string()).collect::<Vec<_>>().join("\n")
+        differ
+            .iter()
+            .map(|l| l.to_string())
+            .collect::<Vec<_>>()
+            .join("\n")
     );
 }

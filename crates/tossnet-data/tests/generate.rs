@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use tossnet_data::npz::read_npz;
-use tossnet_data::shard::SCHEMA;
+use tossnet_data::schema::SCHEMA;
 use tossnet_data::{generate, merge, GenerateOptions, Manifest, Preset};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
@@ -182,16 +182,33 @@ fn shards_hold_exactly_the_documented_arrays() {
     ))
     .unwrap();
     assert_eq!(a.len(), SCHEMA.len());
-    for (name, shape, dtype, _) in SCHEMA {
-        let arr = a.get(*name).unwrap_or_else(|| panic!("missing {name}"));
-        assert_eq!(arr.dtype_name(), *dtype, "{name}");
-        let rank = shape.matches(',').count() + 1;
-        assert_eq!(arr.shape.len(), rank, "{name} {shape}");
-        assert!(
-            doc.contains(&format!("`{name}`")),
-            "{name} undocumented in docs/dataset.md"
-        );
+    for spec in SCHEMA {
+        let name = spec.name;
+        let arr = a.get(name).unwrap_or_else(|| panic!("missing {name}"));
+        assert_eq!(arr.dtype_name(), spec.dtype.name(), "{name}");
+        assert_eq!(arr.shape.len(), spec.dims.len(), "{name}");
     }
+    // docs/dataset.md's table is the contract's, word for word.
+    let table = tossnet_data::schema::markdown_table();
+    if std::env::var_os("TOSSNET_BLESS").is_some() {
+        let (begin, end) = (
+            doc.find("<!-- begin: tossnet_data::schema").unwrap(),
+            doc.find("<!-- end: tossnet_data::schema").unwrap(),
+        );
+        let begin = begin + doc[begin..].find('\n').unwrap() + 1;
+        let new = format!("{}{table}{}", &doc[..begin], &doc[end..]);
+        std::fs::write(
+            concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/dataset.md"),
+            new,
+        )
+        .unwrap();
+        return;
+    }
+    assert!(
+        doc.contains(&table),
+        "docs/dataset.md's array table differs from tossnet_data::schema::markdown_table(); \
+         paste this in:\n{table}"
+    );
     let n = m.sim_config.flight.horizon_s * m.sim_config.flight.waypoint_rate_hz;
     assert_eq!(a["traj_pos"].shape, [3, n.round() as usize, 3]);
     assert_eq!(a["robot_pose"].shape, [3, 501, 7]);
@@ -226,9 +243,9 @@ fn shards_hold_exactly_the_documented_arrays() {
     use tossnet_data::loader::{Subset, TossData};
     let all = TossData::load(&d, Subset::All).unwrap();
     assert_eq!(all.indices, [0, 1, 2]);
-    assert_eq!(all.column("traj_pos").row_shape, [60, 3]);
+    assert_eq!(all.traj_pos().row_shape, [60, 3]);
     let first: Vec<f32> = tp[..180].iter().map(|&x| x as f32).collect();
-    assert_eq!(all.column("traj_pos").row(0), first.as_slice());
+    assert_eq!(all.traj_pos().row(0), first.as_slice());
     assert_eq!(all.sync_t_s.len(), 101);
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -255,12 +272,9 @@ fn loader_splits_partition_the_dataset() {
     assert_eq!(all, (0..10).collect::<Vec<_>>());
     let full = TossData::load(&d, Subset::All).unwrap();
     let i = te.indices[0];
-    assert_eq!(
-        te.column("ft_wrench").row(0),
-        full.column("ft_wrench").row(i)
-    );
+    assert_eq!(te.ft_wrench().row(0), full.ft_wrench().row(i));
     // The grasp width (schema 3) is loaded: 2F-85 register steps of 85/255 mm, inside its stroke.
-    let w = full.optional_column("gripper_width_m").unwrap();
+    let w = full.gripper_width_m().unwrap();
     assert_eq!(w.data.len(), 10);
     for &x in &w.data {
         let steps = x as f64 / (0.085 / 255.0);
@@ -304,8 +318,8 @@ fn loader_splits_partition_the_dataset() {
         drop_width(s);
     }
     let old = TossData::load(&d, Subset::All).unwrap();
-    assert!(old.optional_column("gripper_width_m").is_none());
-    assert_eq!(old.column("ft_wrench"), full.column("ft_wrench"));
+    assert!(old.gripper_width_m().is_none());
+    assert_eq!(old.ft_wrench(), full.ft_wrench());
     // A truncated shard is reported with its file name.
     let shard = d.join("shard_00001.npz");
     let bytes = std::fs::read(&shard).unwrap();

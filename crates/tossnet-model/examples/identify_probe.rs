@@ -22,12 +22,12 @@ fn main() {
         &(v3(tool.com_in_tcp_m) - s),
         &Matrix3::from_diagonal(&v3(tool.inertia_diag_kg_m2)),
     );
-    let g = data.column("object_in_gripper_release").row(i);
+    let g = data.object_in_gripper_release().row(i);
     let f = |x: &[f32]| Vector3::new(x[0] as f64, x[1] as f64, x[2] as f64);
     let rg = quat_wxyz(&g[3..7]);
-    let com_tcp = f(&g[..3]) + rg * f(data.column("com_in_object_m").row(i));
+    let com_tcp = f(&g[..3]) + rg * f(data.com_in_object_m().row(i));
     let io: Vec<f64> = data
-        .column("inertia_com_object_kg_m2")
+        .inertia_com_object_kg_m2()
         .row(i)
         .iter()
         .map(|&x| x as f64)
@@ -35,7 +35,7 @@ fn main() {
     let ic = rg.to_rotation_matrix()
         * Matrix3::from_row_slice(&io)
         * rg.to_rotation_matrix().transpose();
-    let m = data.column("mass_kg").row(i)[0] as f64;
+    let m = data.mass_kg().row(i)[0] as f64;
     let obj_phi = params(m, &(com_tcp - s), &ic);
     let delay = shift;
     let mut sm = Smoother::new(
@@ -47,14 +47,11 @@ fn main() {
         s,
     );
     let (rt, rp, rw) = (
-        data.column("robot_t_s").row(i),
-        data.column("robot_pose").row(i),
-        data.column("robot_twist").row(i),
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
     );
-    let (ft, fw) = (
-        data.column("ft_t_s").row(i),
-        data.column("ft_wrench").row(i),
-    );
+    let (ft, fw) = (data.ft_t_s().row(i), data.ft_wrench().row(i));
     let (mut nr, mut nf) = (0, 0);
     println!("t_s  |res_f| N  |res_t| mNm   |obj f| N   |a-g|");
     let mut sum = nalgebra::Vector6::<f64>::zeros();

@@ -46,7 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let s = &statics[i * dim..];
         let c_id = Vector3::new(s[1] as f64, s[2] as f64, s[3] as f64);
         // The true inertia about the CoM in the gripper (= mock) frame at release.
-        let g = data.column("object_in_gripper_release").row(i);
+        let g = data.object_in_gripper_release().row(i);
         let r = tossnet_model::features::quat_wxyz(&g[3..7]).to_rotation_matrix();
         let m = tossnet_model::baseline::mass_properties(&data, i);
         let i_true = r.matrix() * m.inertia_com_object_kg_m2 * r.matrix().transpose();
@@ -62,7 +62,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let ax = q.to_rotation_matrix();
         let i_pred = ax.matrix() * moments * ax.matrix().transpose();
         let e = per
-            .entry(names[data.column("object_id").row(i)[0] as usize].clone())
+            .entry(names[data.object_id().row(i)[0] as usize].clone())
             .or_default();
         e[0].push((c - truth.com_in_tcp_m).norm());
         e[1].push(if s[8] > 0.5 {

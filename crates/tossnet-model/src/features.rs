@@ -514,7 +514,7 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
             data.dir.display()
         ));
     }
-    let rt = data.column("robot_t_s");
+    let rt = data.robot_t_s();
     let steps = steps_for(win.window_s);
     let (tx, tf, tc) = (steps, steps, steps);
     let tw = data.traj_t_s.len();
@@ -532,8 +532,8 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
     for i in 0..n {
         let (t, pose, twist) = (
             rt.row(i),
-            data.column("robot_pose").row(i),
-            data.column("robot_twist").row(i),
+            data.robot_pose().row(i),
+            data.robot_twist().row(i),
         );
         let bad = |what: &str, k: usize, e: SampleError| {
             format!(
@@ -574,10 +574,7 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
         )?;
         // This toss's robot steps (twist 6 + time), for the F/T compensation.
         let robot_twist_bins = &f.twist[f.twist.len() - steps * TWIST_DIM..];
-        let (ft_t, ft) = (
-            data.column("ft_t_s").row(i),
-            data.column("ft_wrench").row(i),
-        );
+        let (ft_t, ft) = (data.ft_t_s().row(i), data.ft_wrench().row(i));
         let mut comp = Compensator::default();
         let mut k = 0;
         let mut wrench = [0.0f32; 6];
@@ -594,7 +591,7 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
                 f.ft.extend(wrench.iter().copied().chain([t]))
             }),
         )?;
-        let sync = data.column("sync").row(i);
+        let sync = data.sync().row(i);
         let mut comp = Compensator::default();
         let mut row = [0.0f32; 19];
         check(
@@ -610,8 +607,8 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
         )?;
         let r = release_reference_with(win.release, t, pose, twist);
         f.reference.push(r);
-        let tp = data.column("traj_pos").row(i);
-        let to = data.column("traj_rotvec").row(i);
+        let tp = data.traj_pos().row(i);
+        let to = data.traj_rotvec().row(i);
         for j in 0..tw {
             let (pb, qb) = r.ballistic(data.traj_t_s[j] as f64);
             let v =
@@ -622,7 +619,7 @@ pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
                 .extend(dp.iter().chain(dq.iter()).map(|&x| x as f32));
         }
         f.valid
-            .extend(data.column("traj_valid").row(i).iter().map(|&v| v > 0.5));
+            .extend(data.traj_valid().row(i).iter().map(|&v| v > 0.5));
     }
     Ok(f)
 }

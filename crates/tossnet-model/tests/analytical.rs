@@ -88,14 +88,14 @@ fn release_grasp_errors(dt_s: f64, seed: u64) -> Vec<[f64; 4]> {
     let data = TossData::load(&dir, Subset::All).unwrap();
     let out = (0..data.len())
         .map(|i| {
-            let at_release = data.column("object_in_gripper_release").row(i);
+            let at_release = data.object_in_gripper_release().row(i);
             let (init, _) = tossnet_model::baseline::rigid_grasp_init(&data, i, at_release);
             let (rec, _) = true_init(&data, i);
             [
                 (init.com_world - rec.com_world).norm(),
                 init.orientation_world.angle_to(&rec.orientation_world),
                 (init.com_velocity_world - rec.com_velocity_world).norm(),
-                data.column("slip_translation_m").row(i)[0] as f64,
+                data.slip_translation_m().row(i)[0] as f64,
             ]
         })
         .collect();

@@ -102,7 +102,6 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
     )
     .unwrap();
     let raw = build(&data, InputWindow::new(1.0)).unwrap();
-    let col = |n: &str, i: usize| data.column(n).row(i).to_vec();
     let steps = comp.tf;
     let mut errs = Vec::new();
     for i in 0..data.len() {
@@ -121,7 +120,7 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
             )
         };
         let (f, tau) = mean(&comp.ft);
-        let mass = col("mass_kg", i)[0] as f64;
+        let mass = data.mass_kg().row(i).to_vec()[0] as f64;
         // Weight: the object's alone (the raw reading also carries the 0.9 kg gripper).
         let weight = mass * 9.81;
         assert!(
@@ -132,8 +131,8 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
         let (f_raw, tau_raw) = mean(&raw.ft);
         assert!(f_raw.norm() > weight + 0.8 * robot.gripper_mass_kg * 9.81);
         // First moment: tau = c × f, so the CoM's component across f is f × tau / |f|².
-        let q = col("object_in_gripper_release", i);
-        let com_obj = col("com_in_object_m", i);
+        let q = data.object_in_gripper_release().row(i).to_vec();
+        let com_obj = data.com_in_object_m().row(i).to_vec();
         let c_grip = Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64)
             + quat_wxyz(&q[3..7])
                 * Vector3::new(com_obj[0] as f64, com_obj[1] as f64, com_obj[2] as f64);

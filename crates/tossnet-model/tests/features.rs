@@ -76,8 +76,8 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
             )
         };
         let c0 = v(0) + (v(0) - v(1)) * (t1 / (t2 - t1));
-        let og = data.column("object_in_gripper_release").row(i);
-        let com = data.column("com_in_object_m").row(i);
+        let og = data.object_in_gripper_release().row(i);
+        let com = data.com_in_object_m().row(i);
         let q = UnitQuaternion::from_quaternion(Quaternion::new(
             og[3] as f64,
             og[4] as f64,
@@ -110,7 +110,7 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
         for (x, y) in a.iter().zip(&b) {
             assert!((x.0 - y.0).norm() < 1e-6 && (x.1 - y.1).norm() < 1e-5);
         }
-        let valid = data.column("traj_valid").row(i);
+        let valid = data.traj_valid().row(i);
         let (mut carried_err, mut gripper_err) = (0.0f64, 0.0f64);
         for j in (0..f.tw).filter(|&j| valid[j] > 0.5) {
             let hj = Vector3::new(h[6 * j] as f64, h[6 * j + 1] as f64, h[6 * j + 2] as f64);

@@ -36,7 +36,7 @@ fn ideal_sensor_tosses_give_back_mass_and_com() {
     for i in 0..data.len() {
         let est = identify_row(&mut id, &data, i).unwrap();
         let e = errors(&est, &truth_row(&data, i));
-        let slip_m = data.column("slip_translation_m").row(i)[0];
+        let slip_m = data.slip_translation_m().row(i)[0];
         eprintln!(
             "toss {i}: mass {:.3} % CoM {:.2} mm, inertia observed {}, slip {:.2} mm",
             100.0 * e.mass_rel,

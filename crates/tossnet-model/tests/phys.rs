@@ -44,10 +44,13 @@ fn allocs() -> usize {
 
 /// Feed toss `i` to `p` as a robot delivers it: robot and F/T samples interleaved in time.
 fn feed(p: &mut RealtimePredictor, data: &TossData, i: usize) {
-    let col = |n: &str| data.column(n).row(i);
-    let (rt, pose, twist) = (col("robot_t_s"), col("robot_pose"), col("robot_twist"));
-    let (ft_t, ft) = (col("ft_t_s"), col("ft_wrench"));
-    if let Some(w) = data.optional_column("gripper_width_m") {
+    let (rt, pose, twist) = (
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
+    );
+    let (ft_t, ft) = (data.ft_t_s().row(i), data.ft_wrench().row(i));
+    if let Some(w) = data.gripper_width_m() {
         p.set_grasp_width(w.row(i)[0]).unwrap();
     }
     let (mut r, mut f) = (0, 0);
@@ -112,8 +115,8 @@ fn decoder_with_the_true_release_state_reproduces_the_dataset_flight() {
         };
         let mut worst = (0.0f64, 0.0f64);
         for i in 0..data.len() {
-            let tcp = data.column("release_tcp_pose").row(i);
-            let tw = data.column("release_tcp_twist").row(i);
+            let tcp = data.release_tcp_pose().row(i);
+            let tw = data.release_tcp_twist().row(i);
             let r = Reference {
                 position: v3(&tcp[..3]),
                 orientation: quat(&tcp[3..7]),
@@ -121,10 +124,10 @@ fn decoder_with_the_true_release_state_reproduces_the_dataset_flight() {
                 angular_velocity: v3(&tw[3..6]),
             };
             let r0 = r.orientation.inverse();
-            let com = v3(data.column("release_com_world").row(i));
-            let v_com = v3(data.column("release_com_velocity_world").row(i));
-            let w_obj = v3(data.column("release_angular_velocity_world").row(i));
-            let q_obj = quat(data.column("release_object_quat_world").row(i));
+            let com = v3(data.release_com_world().row(i));
+            let v_com = v3(data.release_com_velocity_world().row(i));
+            let w_obj = v3(data.release_angular_velocity_world().row(i));
+            let q_obj = quat(data.release_object_quat_world().row(i));
             let arm = com - r.position;
             let m = tossnet_model::baseline::mass_properties(&data, i);
             // The object's inertia about its CoM in the gripper (= mock) frame at release.
@@ -140,11 +143,8 @@ fn decoder_with_the_true_release_state_reproduces_the_dataset_flight() {
             residuals(&p, &TossContext::new(&r, 0.0), &grid, &mut out);
             let flat: Vec<f32> = out.iter().flatten().map(|&x| x as f32).collect();
             let traj = to_trajectory_in(&flat, &data.traj_t_s, &r, frame);
-            let (tp, to) = (
-                data.column("traj_pos").row(i),
-                data.column("traj_rotvec").row(i),
-            );
-            let valid = data.column("traj_valid").row(i);
+            let (tp, to) = (data.traj_pos().row(i), data.traj_rotvec().row(i));
+            let valid = data.traj_valid().row(i);
             for (j, (pos, rv)) in traj.iter().enumerate() {
                 if valid[j] < 0.5 {
                     continue;

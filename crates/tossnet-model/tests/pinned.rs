@@ -116,13 +116,21 @@ fn a_seed_gives_the_pinned_training() {
     let _ = std::fs::remove_dir_all(&data);
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE);
     if let Some(to) = std::env::var_os("TOSSNET_BLESS") {
-        let to = if to == "1" { fixture } else { PathBuf::from(to) };
+        let to = if to == "1" {
+            fixture
+        } else {
+            PathBuf::from(to)
+        };
         std::fs::write(&to, &got).unwrap();
         return;
     }
     let want = std::fs::read_to_string(&fixture).unwrap();
     let (g, w): (Vec<_>, Vec<_>) = (got.lines().collect(), want.lines().collect());
-    assert_eq!(g.len(), w.len(), "line count differs from {FIXTURE}:\n{got}");
+    assert_eq!(
+        g.len(),
+        w.len(),
+        "line count differs from {FIXTURE}:\n{got}"
+    );
     for (g, w) in g.iter().zip(&w) {
         let ((gw, gn), (ww, wn)) = (split(g), split(w));
         let close = gn.len() == wn.len()
@@ -130,6 +138,9 @@ fn a_seed_gives_the_pinned_training() {
                 .iter()
                 .zip(&wn)
                 .all(|(a, b)| (a - b).abs() <= REL_TOL * b.abs().max(1e-6));
-        assert!(gw == ww && close, "differs from {FIXTURE}:\n want {w}\n  got {g}");
+        assert!(
+            gw == ww && close,
+            "differs from {FIXTURE}:\n want {w}\n  got {g}"
+        );
     }
 }

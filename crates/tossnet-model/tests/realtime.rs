@@ -107,9 +107,12 @@ fn feed_ordered(
     skip: &dyn Fn(Modality, f32) -> bool,
     ft_first: bool,
 ) {
-    let col = |n: &str| data.column(n).row(i);
-    let (rt, pose, twist) = (col("robot_t_s"), col("robot_pose"), col("robot_twist"));
-    let (ft_t, ft) = (col("ft_t_s"), col("ft_wrench"));
+    let (rt, pose, twist) = (
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
+    );
+    let (ft_t, ft) = (data.ft_t_s().row(i), data.ft_wrench().row(i));
     let push_ft = |p: &mut RealtimePredictor| {
         for (k, &t) in ft_t.iter().enumerate() {
             if !skip(Modality::Ft, t) {
@@ -132,7 +135,7 @@ fn feed_ordered(
     if !ft_first {
         push_ft(p);
     }
-    let sync = col("sync");
+    let sync = data.sync().row(i);
     for (k, &t) in data.sync_t_s.iter().enumerate() {
         if !skip(Modality::Sync, t) {
             p.push_sync(t, sync[19 * k..19 * k + 19].try_into().unwrap())
@@ -199,7 +202,7 @@ fn bad_samples_are_rejected_and_leave_the_prediction_unchanged() {
 
     // Inject NaN, duplicate, out-of-order, future, non-unit-quaternion samples mid-stream.
     p.reset();
-    let ft_t = data.column("ft_t_s").row(0);
+    let ft_t = data.ft_t_s().row(0);
     let half = ft_t.len() / 2;
     let mut injected = 0;
     feed(&mut p, &data, 0, &|m, t| {
@@ -231,7 +234,7 @@ fn bad_samples_are_rejected_and_leave_the_prediction_unchanged() {
             error: SampleError::AfterRelease
         })
     );
-    let later = data.column("robot_t_s").row(0)[0] + 1.0; // after the whole robot stream
+    let later = data.robot_t_s().row(0)[0] + 1.0; // after the whole robot stream
     let bad_quat = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     assert!(matches!(
         p.push_pose(later.min(0.0), &bad_quat),
@@ -241,7 +244,7 @@ fn bad_samples_are_rejected_and_leave_the_prediction_unchanged() {
         })
     ));
     // The rest of the F/T stream, then release: identical to the clean toss.
-    let ft = data.column("ft_wrench").row(0);
+    let ft = data.ft_wrench().row(0);
     for (k, &t) in ft_t.iter().enumerate().skip(half + 1) {
         p.push_ft(t, ft[6 * k..6 * k + 6].try_into().unwrap())
             .unwrap();

@@ -50,14 +50,9 @@ pub fn ballistic(
 
 /// True trajectory and valid mask of toss row `i` of `data`.
 pub fn truth(data: &TossData, i: usize) -> (Trajectory, Vec<bool>) {
-    let p = data.column("traj_pos").row(i);
-    let o = data.column("traj_rotvec").row(i);
-    let valid = data
-        .column("traj_valid")
-        .row(i)
-        .iter()
-        .map(|&v| v > 0.5)
-        .collect();
+    let p = data.traj_pos().row(i);
+    let o = data.traj_rotvec().row(i);
+    let valid = data.traj_valid().row(i).iter().map(|&v| v > 0.5).collect();
     let v3 = |x: &[f32], j: usize| {
         Vector3::new(x[3 * j] as f64, x[3 * j + 1] as f64, x[3 * j + 2] as f64)
     };
@@ -84,9 +79,9 @@ pub fn score(data: &TossData, predictions: &[Trajectory]) -> Vec<TossErrors> {
 /// The ballistic guess for toss row `i` of `data`.
 pub fn ballistic_of(data: &TossData, i: usize) -> Trajectory {
     ballistic(
-        data.column("robot_t_s").row(i),
-        data.column("robot_pose").row(i),
-        data.column("robot_twist").row(i),
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
         &data.traj_t_s,
     )
 }
@@ -108,10 +103,10 @@ fn v3(a: &[f32]) -> Vector3<f64> {
 
 /// The object's ground-truth mass properties stored with toss row `i`.
 pub fn mass_properties(data: &TossData, i: usize) -> MassProperties {
-    let inertia = data.column("inertia_com_object_kg_m2").row(i);
+    let inertia = data.inertia_com_object_kg_m2().row(i);
     MassProperties::from_mass_com_inertia(
-        data.column("mass_kg").row(i)[0] as f64,
-        v3(data.column("com_in_object_m").row(i)),
+        data.mass_kg().row(i)[0] as f64,
+        v3(data.com_in_object_m().row(i)),
         Matrix3::from_row_slice(&inertia.iter().map(|&x| x as f64).collect::<Vec<_>>()),
     )
 }
@@ -119,7 +114,7 @@ pub fn mass_properties(data: &TossData, i: usize) -> MassProperties {
 /// The Analytical baseline's release state of row `i`: the nominal grasp carried rigidly by the
 /// TCP. Also returns the TCP orientation at release (it defines the mock frame).
 pub fn analytical_init(data: &TossData, i: usize) -> (FlightInit, UnitQuaternion<f64>) {
-    rigid_grasp_init(data, i, data.column("grasp_object_in_gripper").row(i))
+    rigid_grasp_init(data, i, data.grasp_object_in_gripper().row(i))
 }
 
 /// The release state of row `i` if the object sat rigidly at `grasp` (object pose in the
@@ -129,13 +124,13 @@ pub fn rigid_grasp_init(
     i: usize,
     grasp: &[f32],
 ) -> (FlightInit, UnitQuaternion<f64>) {
-    let tcp = data.column("release_tcp_pose").row(i);
-    let tw = data.column("release_tcp_twist").row(i);
+    let tcp = data.release_tcp_pose().row(i);
+    let tw = data.release_tcp_twist().row(i);
     let (p_tcp, r_tcp) = (v3(&tcp[..3]), quat_wxyz(&tcp[3..7]));
     let (v, w) = (v3(&tw[..3]), v3(&tw[3..6]));
     let r_obj = r_tcp * quat_wxyz(&grasp[3..7]);
     let origin = p_tcp + r_tcp * v3(&grasp[..3]);
-    let com = origin + r_obj * v3(data.column("com_in_object_m").row(i));
+    let com = origin + r_obj * v3(data.com_in_object_m().row(i));
     (
         FlightInit {
             com_world: com,
@@ -149,13 +144,13 @@ pub fn rigid_grasp_init(
 
 /// The recorded (true) release state of row `i` and the TCP orientation.
 pub fn true_init(data: &TossData, i: usize) -> (FlightInit, UnitQuaternion<f64>) {
-    let tcp = data.column("release_tcp_pose").row(i);
+    let tcp = data.release_tcp_pose().row(i);
     (
         FlightInit {
-            com_world: v3(data.column("release_com_world").row(i)),
-            com_velocity_world: v3(data.column("release_com_velocity_world").row(i)),
-            orientation_world: quat_wxyz(data.column("release_object_quat_world").row(i)),
-            angular_velocity_world: v3(data.column("release_angular_velocity_world").row(i)),
+            com_world: v3(data.release_com_world().row(i)),
+            com_velocity_world: v3(data.release_com_velocity_world().row(i)),
+            orientation_world: quat_wxyz(data.release_object_quat_world().row(i)),
+            angular_velocity_world: v3(data.release_angular_velocity_world().row(i)),
         },
         quat_wxyz(&tcp[3..7]),
     )
@@ -246,8 +241,8 @@ pub fn carried_flight(
 /// [`nominal_separation_s`]): what a robot that knows its gripper would predict.
 pub fn analytical_carried(data: &TossData, i: usize) -> Trajectory {
     let (init, r_tcp) = analytical_init(data, i);
-    let tcp = data.column("release_tcp_pose").row(i);
-    let tw = data.column("release_tcp_twist").row(i);
+    let tcp = data.release_tcp_pose().row(i);
+    let tw = data.release_tcp_twist().row(i);
     carried_flight(
         data,
         &mass_properties(data, i),
@@ -295,9 +290,9 @@ pub fn identified(
 ) -> Result<Trajectory, crate::identify::IdentifyError> {
     let est = crate::identify::dataset::identify_row(id, data, i)?;
     let r = sensed_release(
-        data.column("robot_t_s").row(i),
-        data.column("robot_pose").row(i),
-        data.column("robot_twist").row(i),
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
     );
     // The object frame is taken as the TCP frame at release; without an observed inertia the
     // object spins at constant ω (an isotropic inertia).

@@ -202,7 +202,7 @@ pub fn initial_states(data: &TossData) -> Vec<f32> {
     let mut out = Vec::with_capacity(data.len() * INIT_STATE_DIM);
     for i in 0..data.len() {
         let (s, _) = analytical_init(data, i);
-        let tcp = data.column("release_tcp_pose").row(i);
+        let tcp = data.release_tcp_pose().row(i);
         let p_tcp = nalgebra::Vector3::new(tcp[0] as f64, tcp[1] as f64, tcp[2] as f64);
         out.extend(
             (s.com_world - p_tcp)

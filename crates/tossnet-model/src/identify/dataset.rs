@@ -40,14 +40,11 @@ pub fn identify_row(
 ) -> Result<PayloadEstimate, IdentifyError> {
     id.reset();
     let (rt, rp, rw) = (
-        data.column("robot_t_s").row(i),
-        data.column("robot_pose").row(i),
-        data.column("robot_twist").row(i),
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
     );
-    let (ft, fw) = (
-        data.column("ft_t_s").row(i),
-        data.column("ft_wrench").row(i),
-    );
+    let (ft, fw) = (data.ft_t_s().row(i), data.ft_wrench().row(i));
     let (mut r, mut f) = (0, 0);
     while r < rt.len() || f < ft.len() {
         if f == ft.len() || (r < rt.len() && rt[r] <= ft[f]) {
@@ -77,13 +74,13 @@ pub struct PayloadTruth {
 
 /// The truth of toss row `i`.
 pub fn truth_row(data: &TossData, i: usize) -> PayloadTruth {
-    let g = data.column("object_in_gripper_release").row(i);
-    let c = data.column("com_in_object_m").row(i);
+    let g = data.object_in_gripper_release().row(i);
+    let c = data.com_in_object_m().row(i);
     let v3 = |a: &[f32]| Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64);
     let com = v3(&g[..3]) + quat_wxyz(&g[3..7]) * v3(c);
     let inertia = Matrix3::from_row_slice(
         &data
-            .column("inertia_com_object_kg_m2")
+            .inertia_com_object_kg_m2()
             .row(i)
             .iter()
             .map(|&x| x as f64)
@@ -96,7 +93,7 @@ pub fn truth_row(data: &TossData, i: usize) -> PayloadTruth {
         .collect();
     j.sort_by(f64::total_cmp);
     PayloadTruth {
-        mass_kg: data.column("mass_kg").row(i)[0] as f64,
+        mass_kg: data.mass_kg().row(i)[0] as f64,
         com_in_tcp_m: com,
         principal_moments_kg_m2: Vector3::new(j[0], j[1], j[2]),
     }
@@ -239,7 +236,7 @@ pub fn evaluate(data: &TossData, cfg: &IdentifyConfig) -> IdentifyReport {
         .collect();
     let errs: Vec<Option<TossIdError>> = results.iter().map(|r| r.errors).collect();
     let names = data.manifest.object_names();
-    let ids = data.column("object_id");
+    let ids = data.object_id();
     let mut by: std::collections::BTreeMap<String, Vec<Option<TossIdError>>> = Default::default();
     for (i, e) in errs.iter().enumerate() {
         let id = ids.row(i)[0] as usize;

@@ -88,7 +88,7 @@ pub const CONTEXT_DIM: usize = CONTEXT + 3;
 /// identification settings, the whole recorded streams, the robot of `setup`), computed in
 /// parallel; the result does not depend on the thread count.
 pub fn identification(data: &TossData, setup: &IdentifySetup) -> Vec<f32> {
-    let width = data.optional_column("gripper_width_m");
+    let width = data.gripper_width_m();
     let rows: Vec<[f32; STATIC_DIM]> = (0..data.len())
         .into_par_iter()
         .map_init(
