@@ -37,7 +37,7 @@ fn unknown_preset() {
         out.to_str().unwrap(),
     ]);
     assert_ne!(code, 0);
-    assert_one_line_error(&err, "unknown preset 'X_s'");
+    assert_one_line_error(&err, "invalid value 'X_s' for '--preset <PRESET>'");
     assert!(!out.exists());
 }
 
@@ -107,8 +107,8 @@ fn corrupt_dataset_is_reported_with_its_file() {
 
 #[test]
 fn folds_eval_predict_and_report_end_to_end() {
-    use tossnet_model::model::{TossNetConfig, Variant};
-    use tossnet_model::training::TrainConfig;
+    use tossnet_model::nn::model::{TossNetConfig, Variant};
+    use tossnet_model::train::{OptimizerConfig, TrainConfig};
     let root = tmp("e2e");
     let (data, runs) = (root.join("M_s"), root.join("runs"));
     let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
@@ -132,7 +132,7 @@ fn folds_eval_predict_and_report_end_to_end() {
             .with_decoder_hidden(8),
     )
     .with_window_s(0.1)
-    .with_batch_size(8);
+    .with_optimizer(OptimizerConfig::new().with_batch_size(8));
     std::fs::write(&cfg, serde_json::to_string(&tiny).unwrap()).unwrap();
     let run = runs.join("M_s-tossnet");
     let (code, _, err) = tossnet(&[

@@ -23,45 +23,21 @@ pub const SCHEMA_VERSION: u32 = 3;
 /// The oldest layout this build reads.
 pub const OLDEST_SCHEMA_VERSION: u32 = 1;
 
-/// The paper's simulated datasets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Preset {
-    /// M_s: one cuboid, one fixed grasp, random release position/velocity (10 K).
-    #[serde(rename = "M_s")]
-    Ms,
-    /// G_s: one cuboid, random grasps and motions (20 K).
-    #[serde(rename = "G_s")]
-    Gs,
-    /// O_s: the 20 seen objects, random grasps and motions (20 K).
-    #[serde(rename = "O_s")]
-    Os,
-    /// The 11 unseen objects (400), for evaluation only.
-    #[serde(rename = "unseen")]
-    Unseen,
+tossnet_sim::named! {
+    /// The paper's simulated datasets.
+    pub enum Preset as "preset" {
+        /// M_s: one cuboid, one fixed grasp, random release position/velocity (10 K).
+        Ms = "M_s",
+        /// G_s: one cuboid, random grasps and motions (20 K).
+        Gs = "G_s",
+        /// O_s: the 20 seen objects, random grasps and motions (20 K).
+        Os = "O_s",
+        /// The 11 unseen objects (400), for evaluation only.
+        Unseen = "unseen",
+    }
 }
 
 impl Preset {
-    /// Parse "M_s", "G_s", "O_s" or "unseen" (case-insensitive, underscore optional).
-    pub fn parse(s: &str) -> Result<Self, String> {
-        match s.to_ascii_lowercase().replace('_', "").as_str() {
-            "ms" => Ok(Self::Ms),
-            "gs" => Ok(Self::Gs),
-            "os" => Ok(Self::Os),
-            "unseen" => Ok(Self::Unseen),
-            _ => Err(format!(
-                "unknown preset '{s}': expected one of M_s, G_s, O_s, unseen"
-            )),
-        }
-    }
-    /// Paper name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Ms => "M_s",
-            Self::Gs => "G_s",
-            Self::Os => "O_s",
-            Self::Unseen => "unseen",
-        }
-    }
     /// Number of tosses in the paper.
     pub fn default_count(&self) -> usize {
         match self {
@@ -260,18 +236,20 @@ pub fn generate(
         .validate()
         .map_err(|e| DataError::Invalid(format!("config: {e}")))?;
     if opts.n == 0 {
-        return Err(DataError::Invalid("--n: must be at least 1".into()));
+        return Err(DataError::Invalid(
+            "the toss count must be at least 1".into(),
+        ));
     }
     if opts.shard_size == 0 {
         return Err(DataError::Invalid(
-            "--shard-size: must be at least 1".into(),
+            "the shard size must be at least 1".into(),
         ));
     }
     let n_shards = opts.n.div_ceil(opts.shard_size);
     if let Some(r) = &opts.shards {
         if r.start >= r.end || r.end > n_shards {
             return Err(DataError::Invalid(format!(
-                "--shards: {}..{} is not a non-empty range within the dataset's {n_shards} shards (0..{n_shards})",
+                "shards {}..{}: not a non-empty range within the dataset's {n_shards} shards (0..{n_shards})",
                 r.start, r.end
             )));
         }
@@ -325,7 +303,7 @@ pub fn generate(
         let old = Manifest::load(&opts.out)?;
         if !same_dataset(&old, &manifest) {
             return Err(DataError::Invalid(format!(
-                "{}: holds a dataset made with other parameters; choose a new --out",
+                "{}: holds a dataset made with other parameters; choose another output directory",
                 manifest_path.display()
             )));
         }

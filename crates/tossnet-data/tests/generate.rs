@@ -98,7 +98,7 @@ fn shard_ranges_of_a_job_array_merge_into_the_full_runs_bytes() {
     let err = generate(&part(&tmp("jobs-bad"), 2..4), &|| {})
         .unwrap_err()
         .to_string();
-    assert!(err.contains("--shards") && err.contains("0..3"), "{err}");
+    assert!(err.contains("shards 2..4") && err.contains("0..3"), "{err}");
     let other = tmp("jobs-other");
     run(
         &GenerateOptions {
@@ -334,13 +334,23 @@ fn bad_requests_give_clear_errors() {
     let d = tmp("bad");
     let mut o = opts(&d, Preset::Ms, 0);
     let e = generate(&o, &|| {}).unwrap_err().to_string();
-    assert!(e.contains("--n"), "{e}");
+    assert!(e.contains("toss count"), "{e}");
     o.n = 2;
     o.sim.sensor.window_s = 2.0;
     let e = generate(&o, &|| {}).unwrap_err().to_string();
     assert!(e.contains("toss.duration_s"), "{e}");
-    assert!(Preset::parse("X_s").unwrap_err().contains("unknown preset"));
-    assert_eq!(Preset::parse("o_s").unwrap(), Preset::Os);
+    let e = Preset::parse("X_s").unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "unknown preset 'X_s': expected one of M_s, G_s, O_s, unseen"
+    );
+    assert_eq!(Preset::parse("O_s").unwrap(), Preset::Os);
+    // One spelling per name, in files and on the command line alike.
+    assert_eq!(
+        serde_json::from_str::<Preset>("\"unseen\"").unwrap(),
+        Preset::Unseen
+    );
+    assert!(serde_json::from_str::<Preset>("\"o_s\"").is_err());
     assert!(
         !d.join("manifest.json").exists(),
         "no partial output on bad input"

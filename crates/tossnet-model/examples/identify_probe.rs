@@ -2,8 +2,8 @@
 //! window does the reading depart from A·φ? `cargo run --release --example identify_probe -- DATA ROW`
 use nalgebra::{Matrix3, Vector3, Vector6};
 use tossnet_data::loader::{Subset, TossData};
-use tossnet_model::compensation::ToolModel;
-use tossnet_model::features::quat_wxyz;
+use tossnet_model::data::compensation::ToolModel;
+use tossnet_model::data::features::quat_wxyz;
 use tossnet_model::identify::kinematics::Smoother;
 use tossnet_model::identify::regressor::{params, regressor_from_outer};
 

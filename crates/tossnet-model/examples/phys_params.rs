@@ -47,7 +47,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let c_id = Vector3::new(s[1] as f64, s[2] as f64, s[3] as f64);
         // The true inertia about the CoM in the gripper (= mock) frame at release.
         let g = data.object_in_gripper_release().row(i);
-        let r = tossnet_model::features::quat_wxyz(&g[3..7]).to_rotation_matrix();
+        let r = tossnet_model::data::features::quat_wxyz(&g[3..7]).to_rotation_matrix();
         let m = tossnet_model::baseline::mass_properties(&data, i);
         let i_true = r.matrix() * m.inertia_com_object_kg_m2 * r.matrix().transpose();
         let sv: Vec<f64> = (0..3).map(|k| (th[LOG_S + k] as f64).exp()).collect();

@@ -1,30 +1,30 @@
-//! tossnet-model: TossNet and its variants (Sec. III-C), training (Sec. III-D), inference,
-//! and the paper's metrics (Sec. IV-A).
+//! tossnet-model: TossNet and its variants (Sec. III-C), training (Sec. III-D), prediction, the
+//! baselines of Sec. IV-B and the paper's metrics (Sec. IV-A), one folder per stage:
 //!
-//! `features` turns dataset rows into network inputs and targets (`compensation`: the F/T
-//! reading minus the gripper's own wrench), `model` is the network,
-//! `training` the loss, optimizer and run directory, `inference` loads a run and predicts,
-//! `realtime` is the streaming, allocation-free predictor of Algorithm 1, `identify` estimates
-//! the held object's mass, CoM and inertia from the raw F/T and robot streams, `metrics` computes
-//! rooted ADE/FDE, `baseline` holds the physics guesses every learned model must beat and the
-//! learned baselines of Sec. IV-B, and `runs` loads any run directory. The backend (burn's
-//! `flex` CPU backend, or a GPU with the `cuda` / `wgpu` cargo features) is chosen in `backend`.
+//! - [`data`]: dataset rows → network inputs and targets (features, F/T compensation,
+//!   normalization, batches);
+//! - [`nn`]: the networks (TossNet, the packed and fused LSTMs);
+//! - [`train`]: configuration, loss, the epoch loop, checkpoints, run directories;
+//! - [`predict`]: batched and real-time prediction, run loading, toss records;
+//! - [`baseline`]: the physics guesses every learned model must beat and the learned
+//!   baselines; [`identify`]: payload identification; [`phys`]: phys-TossNet;
+//! - [`metrics`]: rooted ADE/FDE; [`report`]: scoring runs and the paper's tables.
+//!
+//! The backend (burn's `flex` CPU backend, or a GPU with the `cuda` / `wgpu` cargo features)
+//! is chosen in [`backend`]; the one error type is [`ModelError`].
 
 #![warn(missing_docs)]
 
 pub mod backend;
 pub mod baseline;
-pub mod compensation;
-pub mod fastmath;
-pub mod features;
+pub mod data;
+mod error;
 pub mod identify;
-pub mod inference;
-pub mod lstm;
-pub mod lstm_fused;
 pub mod metrics;
-pub mod model;
+pub mod nn;
 pub mod phys;
-pub mod realtime;
-pub mod record;
-pub mod runs;
-pub mod training;
+pub mod predict;
+pub mod report;
+pub mod train;
+
+pub use error::ModelError;

@@ -10,11 +10,11 @@ use tossnet_model::baseline::mlp::MlpConfig;
 use tossnet_model::baseline::run::{train_baseline, BaselineConfig, BaselineKind};
 use tossnet_model::baseline::s2s::{AttenS2SConfig, ConvS2SConfig};
 use tossnet_model::baseline::{evaluate_analytical, truth};
-use tossnet_model::features::{build, to_trajectory, InputWindow, OUT_DIM};
+use tossnet_model::data::features::{build, to_trajectory, InputWindow, OUT_DIM};
 use tossnet_model::metrics::{summarize, toss_errors};
-use tossnet_model::model::{TossNetConfig, Variant};
-use tossnet_model::runs::Run;
-use tossnet_model::training::{train, TrainConfig};
+use tossnet_model::nn::model::{TossNetConfig, Variant};
+use tossnet_model::predict::run::Run;
+use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
@@ -56,10 +56,14 @@ fn mean_trajectory_ade(data: &Path) -> f64 {
 fn base(kind: BaselineKind, epochs: usize) -> BaselineConfig {
     BaselineConfig::new(kind)
         .with_window_s(WINDOW_S)
-        .with_epochs(epochs)
-        .with_patience(epochs)
-        .with_batch_size(16)
-        .with_learning_rate(3e-3)
+        .with_optimizer(
+            OptimizerConfig::new()
+                .with_lr_final_fraction(1.0)
+                .with_epochs(epochs)
+                .with_patience(epochs)
+                .with_batch_size(16)
+                .with_learning_rate(3e-3),
+        )
         .with_mlp(MlpConfig::new().with_hidden(32).with_layers(2))
         .with_atten(
             AttenS2SConfig::new()
@@ -79,7 +83,7 @@ fn base(kind: BaselineKind, epochs: usize) -> BaselineConfig {
         .with_gp(GpConfig::new().with_subset(200))
 }
 
-fn test_ade(run: &Path, data: &Path) -> (f64, tossnet_model::features::Trajectory) {
+fn test_ade(run: &Path, data: &Path) -> (f64, tossnet_model::data::features::Trajectory) {
     let r = Run::load(run).unwrap();
     let s = summarize(&r.evaluate(data, Subset::Test).unwrap());
     let first = r
@@ -117,10 +121,13 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
                 .with_decoder_hidden(16),
         )
         .with_window_s(WINDOW_S)
-        .with_batch_size(16)
-        .with_epochs(25)
-        .with_patience(25)
-        .with_learning_rate(5e-3)
+        .with_optimizer(
+            OptimizerConfig::new()
+                .with_batch_size(16)
+                .with_epochs(25)
+                .with_patience(25)
+                .with_learning_rate(5e-3),
+        )
     };
     let emb = tmp("run-tossnet");
     train(
@@ -152,7 +159,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
         let run = tmp(&format!("run-{}", kind.name()));
         let mut cfg = base(kind, epochs);
         if kind == BaselineKind::ConvS2S {
-            cfg.learning_rate = 1e-3;
+            cfg.optimizer.learning_rate = 1e-3;
         }
         if kind.needs_embedding() {
             cfg.embedding_run = Some(emb.display().to_string());
@@ -202,7 +209,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
     .err()
     .unwrap()
     .to_string();
-    assert!(e.contains("--embedding-run"), "{e}");
+    assert!(e.contains("embedding run"), "{e}");
     let mut other = base(BaselineKind::EGpr, 1).with_fold(Some(1));
     other.embedding_run = Some(emb.display().to_string());
     let e = train_baseline(

@@ -5,8 +5,8 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
-use tossnet_model::compensation::ToolModel;
-use tossnet_model::features::{build, quat_wxyz, InputWindow, FT_DIM};
+use tossnet_model::data::compensation::ToolModel;
+use tossnet_model::data::features::{build, quat_wxyz, InputWindow, FT_DIM};
 use tossnet_sim::config::RobotConfig;
 use tossnet_sim::rng::Rng;
 use tossnet_sim::robot::ToolStack;
@@ -97,7 +97,7 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
         InputWindow {
             window_s: 1.0,
             ft_tool: Some(tool),
-            release: tossnet_model::features::ReleaseEstimate::LastSample,
+            release: tossnet_model::data::features::ReleaseEstimate::LastSample,
         },
     )
     .unwrap();
@@ -157,10 +157,10 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
 
 #[test]
 fn configs_saved_before_the_option_read_as_raw_ft() {
-    use tossnet_model::compensation::FtCompensation;
-    use tossnet_model::features::ResidualFrame;
-    use tossnet_model::model::{TossNetConfig, Variant};
-    use tossnet_model::training::TrainConfig;
+    use tossnet_model::data::compensation::FtCompensation;
+    use tossnet_model::data::features::ResidualFrame;
+    use tossnet_model::nn::model::{TossNetConfig, Variant};
+    use tossnet_model::train::TrainConfig;
     let dir = std::env::temp_dir().join(format!("tossnet-comp-cfg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("config.json");
@@ -174,15 +174,18 @@ fn configs_saved_before_the_option_read_as_raw_ft() {
     let c = TrainConfig::read(&path).unwrap();
     assert_eq!(c.ft_compensation, FtCompensation::None);
     assert_eq!(c.residual_frame, ResidualFrame::World);
-    assert_eq!(c.weight_decay, 0.0);
-    assert_eq!(c.lr_final_fraction, 1.0);
+    assert_eq!(c.optimizer.weight_decay, 0.0);
+    assert_eq!(c.optimizer.learning_rate, 0.001);
+    assert_eq!(c.optimizer.batch_size, 64);
+    assert!(c.model.fused);
+    assert_eq!(c.optimizer.lr_final_fraction, 1.0);
     assert_eq!(c.model.dropout, 0.0);
     // New runs compensate, use carried residuals and decay the rate by default, and a written
     // config reads back unchanged.
     let new = TrainConfig::new(TossNetConfig::new(Variant::TossNet));
     assert_eq!(new.ft_compensation, FtCompensation::Tool);
     assert_eq!(new.residual_frame, ResidualFrame::Carried);
-    assert_eq!(new.lr_final_fraction, 0.05);
+    assert_eq!(new.optimizer.lr_final_fraction, 0.05);
     std::fs::write(&path, serde_json::to_string(&new).unwrap()).unwrap();
     let back = TrainConfig::read(&path).unwrap();
     assert_eq!(format!("{back:?}"), format!("{new:?}"));

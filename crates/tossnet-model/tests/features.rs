@@ -4,7 +4,7 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::baseline::truth;
-use tossnet_model::features::{
+use tossnet_model::data::features::{
     build, residual_to_frame, targets_to_frame, to_trajectory, to_trajectory_in, InputWindow,
     ResidualFrame, OUT_DIM,
 };
@@ -131,7 +131,7 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
     assert_eq!((short.tx, short.tf, short.tc), (11, 11, 11));
     // The short window is the tail of the long one.
     assert_eq!(&short.pose[..11 * 10], &f.pose[90 * 10..101 * 10]);
-    let e = build(&data, InputWindow::new(2.0)).unwrap_err();
-    assert!(e.contains("--window"), "{e}");
+    let e = build(&data, InputWindow::new(2.0)).unwrap_err().to_string();
+    assert!(e.contains("input window"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

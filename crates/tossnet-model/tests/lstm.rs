@@ -4,7 +4,7 @@
 use burn::nn::LstmConfig;
 use burn::prelude::*;
 use burn::tensor::Distribution;
-use tossnet_model::lstm::PackedLstm;
+use tossnet_model::nn::lstm::PackedLstm;
 
 const B: usize = 3;
 const T: usize = 9;
@@ -27,7 +27,7 @@ fn packed_lstm_equals_generic_in_outputs_and_gradients() {
     // The fused recurrence must be the path taken on this device, or the check is void.
     let xw = Tensor::<3>::zeros([B, T, 4 * H], &device);
     let w_h = Tensor::<2>::zeros([H, 4 * H], &device);
-    assert!(tossnet_model::lstm_fused::sequence_fused(&xw, &w_h).is_some());
+    assert!(tossnet_model::nn::lstm_fused::sequence_fused(&xw, &w_h).is_some());
     let g_state = generic.forward(x.clone(), None).1;
     let (h, c) = packed.forward_final(x);
     let dh = max_abs(g_state.hidden.clone(), h.clone());
@@ -122,7 +122,7 @@ fn packed_lstm_gradient_matches_finite_differences() {
 
 #[test]
 fn fused_gate_update_equals_tensor_ops_with_gradients() {
-    use tossnet_model::lstm_fused::{gates, gates_generic};
+    use tossnet_model::nn::lstm_fused::{gates, gates_generic};
     let device = Device::flex().autodiff();
     device.seed(11);
     let (b, h) = (5, 7);

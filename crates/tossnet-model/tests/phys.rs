@@ -7,14 +7,14 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
-use tossnet_model::features::{to_trajectory_in, Reference, ResidualFrame};
+use tossnet_model::data::features::{to_trajectory_in, Reference, ResidualFrame};
 use tossnet_model::metrics::summarize;
-use tossnet_model::model::{TossNetConfig, Variant};
+use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::phys::flight::{residuals, Grid, TossContext, DV, DW, OUT};
 use tossnet_model::phys::train::PhysRun;
-use tossnet_model::realtime::RealtimePredictor;
-use tossnet_model::runs::Run;
-use tossnet_model::training::{train, TrainConfig};
+use tossnet_model::predict::realtime::RealtimePredictor;
+use tossnet_model::predict::run::Run;
+use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
 use tossnet_sim::config::Release;
 
 /// Counts this thread's heap allocations.
@@ -99,7 +99,7 @@ fn v3(a: &[f32]) -> Vector3<f64> {
 }
 
 fn quat(a: &[f32]) -> UnitQuaternion<f64> {
-    tossnet_model::features::quat_wxyz(a)
+    tossnet_model::data::features::quat_wxyz(a)
 }
 
 #[test]
@@ -166,12 +166,13 @@ fn tiny(epochs: usize) -> TrainConfig {
         .with_encoder_hidden(16)
         .with_embedding(16);
     net.phys.head_hidden = 16;
-    TrainConfig::new(net)
-        .with_window_s(0.2)
-        .with_batch_size(16)
-        .with_epochs(epochs)
-        .with_patience(epochs)
-        .with_learning_rate(1e-2)
+    TrainConfig::new(net).with_window_s(0.2).with_optimizer(
+        OptimizerConfig::new()
+            .with_batch_size(16)
+            .with_epochs(epochs)
+            .with_patience(epochs)
+            .with_learning_rate(1e-2),
+    )
 }
 
 #[test]
@@ -237,7 +238,7 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
         "{s:?}"
     );
     // TossNet's loader refuses it with a pointer to the right one.
-    let e = tossnet_model::inference::TrainedRun::load(&run)
+    let e = tossnet_model::predict::batched::TrainedRun::load(&run)
         .err()
         .unwrap()
         .to_string();

@@ -11,10 +11,10 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
-use tossnet_model::inference::TrainedRun;
-use tossnet_model::model::{TossNetConfig, Variant};
+use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::phys::train::PhysRun;
-use tossnet_model::training::{train, TrainConfig};
+use tossnet_model::predict::batched::TrainedRun;
+use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
@@ -35,9 +35,12 @@ fn config(variant: Variant) -> TrainConfig {
             .with_decoder_hidden(8),
     )
     .with_window_s(0.1)
-    .with_batch_size(8)
-    .with_epochs(3)
-    .with_patience(3)
+    .with_optimizer(
+        OptimizerConfig::new()
+            .with_batch_size(8)
+            .with_epochs(3)
+            .with_patience(3),
+    )
 }
 
 /// Loss per epoch, then the first test toss's first and last predicted waypoints.

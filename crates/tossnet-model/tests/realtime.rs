@@ -5,13 +5,13 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
-use tossnet_model::compensation::FtCompensation;
-use tossnet_model::features::ResidualFrame;
-use tossnet_model::features::SampleError;
-use tossnet_model::inference::TrainedRun;
-use tossnet_model::model::{Modality, TossNetConfig, Variant};
-use tossnet_model::realtime::{PredictError, RealtimePredictor, Waypoint};
-use tossnet_model::training::TrainConfig;
+use tossnet_model::data::compensation::FtCompensation;
+use tossnet_model::data::features::ResidualFrame;
+use tossnet_model::data::features::SampleError;
+use tossnet_model::nn::model::{Modality, TossNetConfig, Variant};
+use tossnet_model::predict::batched::TrainedRun;
+use tossnet_model::predict::realtime::{PredictError, RealtimePredictor, Waypoint};
+use tossnet_model::train::TrainConfig;
 
 /// Counts this thread's heap allocations.
 struct Counting;

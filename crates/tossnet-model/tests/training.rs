@@ -6,11 +6,11 @@ use std::path::PathBuf;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::baseline::{ballistic_of, evaluate_ballistic};
-use tossnet_model::features::ResidualFrame;
-use tossnet_model::inference::TrainedRun;
+use tossnet_model::data::features::ResidualFrame;
 use tossnet_model::metrics::summarize;
-use tossnet_model::model::{TossNetConfig, Variant};
-use tossnet_model::training::{train, TrainConfig};
+use tossnet_model::nn::model::{TossNetConfig, Variant};
+use tossnet_model::predict::batched::TrainedRun;
+use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
@@ -28,10 +28,13 @@ fn tiny(variant: Variant, epochs: usize) -> TrainConfig {
             .with_decoder_hidden(24),
     )
     .with_window_s(0.2)
-    .with_batch_size(16)
-    .with_epochs(epochs)
-    .with_patience(epochs)
-    .with_learning_rate(5e-3)
+    .with_optimizer(
+        OptimizerConfig::new()
+            .with_batch_size(16)
+            .with_epochs(epochs)
+            .with_patience(epochs)
+            .with_learning_rate(5e-3),
+    )
 }
 
 #[test]
@@ -114,9 +117,11 @@ fn train_beats_ballistic_and_reloads_identically() {
     train(
         &data,
         &decayed,
-        &tiny(Variant::TossNet, 40)
-            .with_residual_frame(ResidualFrame::World)
-            .with_weight_decay(1.0),
+        &{
+            let mut c = tiny(Variant::TossNet, 40).with_residual_frame(ResidualFrame::World);
+            c.optimizer.weight_decay = 1.0;
+            c
+        },
         &mut |_, _, _| {},
         &mut |_| {},
     )
@@ -230,9 +235,12 @@ fn resumed_training_ends_with_the_uninterrupted_weights() {
             .with_decoder_hidden(8),
     )
     .with_window_s(0.1)
-    .with_batch_size(8)
-    .with_epochs(3)
-    .with_patience(3);
+    .with_optimizer(
+        OptimizerConfig::new()
+            .with_batch_size(8)
+            .with_epochs(3)
+            .with_patience(3),
+    );
     let full = tmp("resume-full");
     train(&data, &full, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
     // The same run, its directory copied as it stood when epoch 2 ended (its files then hold

@@ -12,6 +12,7 @@ pub mod config;
 pub mod flight;
 pub mod grasp;
 pub mod math;
+pub mod names;
 pub mod object;
 pub mod rng;
 pub mod robot;

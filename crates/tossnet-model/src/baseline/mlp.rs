@@ -2,8 +2,8 @@
 //! approximated initial object state (MLP) or TossNet's frozen embedding e (e-MLP) — to the
 //! whole trajectory at once.
 
-use crate::features::OUT_DIM;
-use crate::training::TrajectoryNet;
+use crate::data::features::OUT_DIM;
+use crate::train::TrajectoryNet;
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::relu;

@@ -25,7 +25,7 @@ pub mod mlp;
 pub mod run;
 pub mod s2s;
 
-use crate::features::{quat_wxyz, to_trajectory, OUT_DIM};
+use crate::data::features::{quat_wxyz, to_trajectory, OUT_DIM};
 use crate::metrics::{toss_errors, TossErrors};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use tossnet_data::loader::TossData;
@@ -33,7 +33,7 @@ use tossnet_sim::flight::{FlightInit, FlightIntegrator};
 use tossnet_sim::object::MassProperties;
 use tossnet_sim::trajectory::mock_frame_trajectory;
 
-pub use crate::features::Trajectory;
+pub use crate::data::features::Trajectory;
 
 /// The constant-velocity ballistic guess from the end-effector release state sensed by the
 /// line fit ([`sensed_release`]): the output of a TossNet with a zero residual (see
@@ -265,14 +265,14 @@ pub fn evaluate_analytical_carried(data: &TossData) -> Vec<TossErrors> {
 
 /// The end-effector state at t = 0 sensed from the robot stream: the twist fitted by a
 /// straight line over the samples of the last 16 ms and evaluated at 0
-/// ([`ReleaseEstimate::LineFit`](crate::features::ReleaseEstimate)).
+/// ([`ReleaseEstimate::LineFit`](crate::data::features::ReleaseEstimate)).
 pub fn sensed_release(
     robot_t_s: &[f32],
     robot_pose: &[f32],
     robot_twist: &[f32],
-) -> crate::features::Reference {
-    crate::features::release_reference_with(
-        crate::features::ReleaseEstimate::LineFit,
+) -> crate::data::features::Reference {
+    crate::data::features::release_reference_with(
+        crate::data::features::ReleaseEstimate::LineFit,
         robot_t_s,
         robot_pose,
         robot_twist,
@@ -357,7 +357,7 @@ pub fn evaluate_analytical(data: &TossData) -> Vec<TossErrors> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::release_reference;
+    use crate::data::features::release_reference;
 
     #[test]
     fn ballistic_extrapolates_the_last_sample_to_release_then_falls() {

@@ -18,65 +18,40 @@ use super::gpr::{Gp, GpConfig};
 use super::mlp::{Mlp, MlpConfig};
 use super::s2s::{AttenS2S, AttenS2SConfig, ConvS2S, ConvS2SConfig};
 use super::{analytical, analytical_init, score, Trajectory};
-use crate::features::{build, rot6, to_trajectory, Features, InputWindow, OUT_DIM};
-use crate::inference::TrainedRun;
+use crate::data::batch::{batch, prepare_inputs, Prepared};
+use crate::data::features::{build, rot6, to_trajectory, Features, InputWindow, OUT_DIM};
+use crate::data::normalization::{modality_inputs, Normalization, RawInput};
 use crate::metrics::TossErrors;
-use crate::model::{TossNetConfig, Variant};
-use crate::training::{
-    batch, fit, load_weights, modality_inputs, open_run, prepare_inputs, read_json, write_json,
-    EpochLog, LoopConfig, ModelError, Normalization, Prepared, RawInput, RunFiles, TrainState,
-    TrajectoryNet,
-};
+use crate::nn::model::{TossNetConfig, Variant};
+use crate::predict::batched::TrainedRun;
+use crate::train::checkpoint::{load_weights, read_json, write_json};
+use crate::train::config::LoopConfig;
+use crate::train::fit::open_run;
+use crate::train::{fit, EpochLog, OptimizerConfig, RunDir, TrainState, TrajectoryNet};
+use crate::ModelError;
 use burn::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
 
-/// The baselines of Sec. IV-B (besides Analy-TossNet, a TossNet variant).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum BaselineKind {
-    /// Newton–Euler flight with the true mass properties from the nominal grasp.
-    #[serde(rename = "analytical")]
-    Analytical,
-    /// MLP from the approximated initial object state.
-    #[serde(rename = "mlp")]
-    Mlp,
-    /// MLP from TossNet's embedding e.
-    #[serde(rename = "e-mlp")]
-    EMlp,
-    /// Gaussian processes from TossNet's embedding e.
-    #[serde(rename = "e-gpr")]
-    EGpr,
-    /// Transformer encoder–decoder.
-    #[serde(rename = "atten-s2s")]
-    AttenS2S,
-    /// Temporal-convolution encoder–decoder.
-    #[serde(rename = "conv-s2s")]
-    ConvS2S,
+tossnet_sim::named! {
+    /// The baselines of Sec. IV-B (besides Analy-TossNet, a TossNet variant).
+    pub enum BaselineKind as "baseline" {
+        /// Newton–Euler flight with the true mass properties from the nominal grasp.
+        Analytical = "analytical",
+        /// MLP from the approximated initial object state.
+        Mlp = "mlp",
+        /// MLP from TossNet's embedding e.
+        EMlp = "e-mlp",
+        /// Gaussian processes from TossNet's embedding e.
+        EGpr = "e-gpr",
+        /// Transformer encoder–decoder.
+        AttenS2S = "atten-s2s",
+        /// Temporal-convolution encoder–decoder.
+        ConvS2S = "conv-s2s",
+    }
 }
 
-const KINDS: [(&str, BaselineKind); 6] = [
-    ("analytical", BaselineKind::Analytical),
-    ("mlp", BaselineKind::Mlp),
-    ("e-mlp", BaselineKind::EMlp),
-    ("e-gpr", BaselineKind::EGpr),
-    ("atten-s2s", BaselineKind::AttenS2S),
-    ("conv-s2s", BaselineKind::ConvS2S),
-];
-
 impl BaselineKind {
-    /// Parse a CLI name.
-    pub fn parse(s: &str) -> Option<Self> {
-        KINDS.iter().find(|(n, _)| *n == s).map(|(_, k)| *k)
-    }
-    /// CLI name.
-    pub fn name(&self) -> &'static str {
-        KINDS
-            .iter()
-            .find(|(_, k)| k == self)
-            .map(|(n, _)| *n)
-            .unwrap()
-    }
     /// Whether the input is a trained TossNet run's embedding.
     pub fn needs_embedding(&self) -> bool {
         matches!(self, Self::EMlp | Self::EGpr)
@@ -84,7 +59,7 @@ impl BaselineKind {
 }
 
 /// Every setting of a baseline run.
-#[derive(Config, Debug)]
+#[derive(Config, Debug, PartialEq)]
 pub struct BaselineConfig {
     /// Which baseline.
     pub baseline: BaselineKind,
@@ -107,27 +82,10 @@ pub struct BaselineConfig {
     /// e-GPR hyperparameter search.
     #[config(default = "GpConfig::new()")]
     pub gp: GpConfig,
-    /// Position loss weight w_p (Eq. 4).
-    #[config(default = 1.0)]
-    pub w_p: f64,
-    /// Orientation loss weight w_o (Eq. 4).
-    #[config(default = 1.0)]
-    pub w_o: f64,
-    /// Adam learning rate.
-    #[config(default = 1e-3)]
-    pub learning_rate: f64,
-    /// Mini-batch size.
-    #[config(default = 64)]
-    pub batch_size: usize,
-    /// Maximum epochs.
-    #[config(default = 30)]
-    pub epochs: usize,
-    /// Epochs without validation improvement before stopping.
-    #[config(default = 5)]
-    pub patience: usize,
-    /// Seed of initialization, batch order and the GP subset.
-    #[config(default = 0)]
-    pub seed: u64,
+    /// The optimizer, the loss and the epoch loop (the baselines train at a constant learning
+    /// rate; the seed also draws e-GPR's subset).
+    #[config(default = "OptimizerConfig::new().with_lr_final_fraction(1.0)")]
+    pub optimizer: OptimizerConfig,
     /// Cross-validation fold (None: the default 70/20/10 split).
     #[config(default = "None")]
     pub fold: Option<usize>,
@@ -136,30 +94,28 @@ pub struct BaselineConfig {
 impl BaselineConfig {
     /// Read a configuration written by a previous run (`RUN/config.json`) or by hand.
     pub fn read(path: &Path) -> Result<Self, ModelError> {
-        Self::load(path).map_err(|e| ModelError::Msg(format!("{}: {e}", path.display())))
+        let text = std::fs::read_to_string(path).map_err(ModelError::io(path))?;
+        let mut v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| ModelError::file(path, e))?;
+        if let Some(obj) = v.as_object_mut() {
+            crate::train::config::migrate(obj);
+        }
+        serde_json::from_value(v).map_err(|e| ModelError::file(path, e))
     }
 
     fn loop_config(&self) -> LoopConfig {
         LoopConfig {
-            w_p: self.w_p,
-            w_o: self.w_o,
-            learning_rate: self.learning_rate,
-            lr_final_fraction: 1.0,
-            batch_size: self.batch_size,
-            epochs: self.epochs,
-            patience: self.patience,
-            seed: self.seed,
-            weight_decay: 0.0,
+            optimizer: self.optimizer.clone(),
+            loss: self.optimizer.loss.unwrap_or_default(),
             stochastic: false,
-            loss: crate::training::LossKind::Squared,
         }
     }
 
     /// The embedding run's directory for this run's fold.
     fn embedding_dir(&self) -> Result<PathBuf, ModelError> {
         let Some(dir) = &self.embedding_run else {
-            return Err(ModelError::Msg(format!(
-                "--embedding-run: {} needs a trained TossNet run (its embedding e is the input)",
+            return Err(ModelError::Run(format!(
+                "embedding run {}: needs a trained TossNet run (its embedding e is the input)",
                 self.baseline.name()
             )));
         };
@@ -178,10 +134,10 @@ impl BaselineConfig {
         }
         let dir = self.embedding_dir()?;
         let run =
-            TrainedRun::load(&dir).map_err(|e| ModelError::Msg(format!("--embedding-run: {e}")))?;
+            TrainedRun::load(&dir).map_err(|e| ModelError::Run(format!("embedding run: {e}")))?;
         if run.config.fold != self.fold {
-            return Err(ModelError::Msg(format!(
-                "--embedding-run: {} was trained on fold {:?}, this run uses fold {:?} \
+            return Err(ModelError::Run(format!(
+                "embedding run {}: was trained on fold {:?}, this run uses fold {:?} \
                  (its embedding of the test tosses would not be held out)",
                 dir.display(),
                 run.config.fold,
@@ -253,8 +209,8 @@ enum Net {
 }
 
 /// `RUN/gp.json`.
-fn gp_file(files: &RunFiles) -> PathBuf {
-    files.dir.join("gp.json")
+fn gp_file(files: &RunDir) -> PathBuf {
+    files.dir().join("gp.json")
 }
 
 /// GP training rows: `subset` random rows of `n` (all when fewer), ascending.
@@ -307,20 +263,14 @@ pub fn train_baseline(
     on_step: &mut dyn FnMut(usize, usize, f64),
     on_epoch: &mut dyn FnMut(&EpochLog),
 ) -> Result<TrainState, ModelError> {
-    let files = RunFiles {
-        dir: run_dir.to_path_buf(),
-    };
-    let mut state = open_run(&files, |p| {
-        let old = BaselineConfig::load(p)
-            .map_err(|e| ModelError::Msg(format!("{}: {e}", p.display())))?;
-        Ok(format!("{old:?}") == format!("{cfg:?}"))
-    })?;
+    let files = RunDir::new(run_dir);
+    let mut state = open_run(&files, |p| Ok(BaselineConfig::read(p)? == *cfg))?;
     if state.finished {
         return Ok(state);
     }
     let save_config = || {
         cfg.save(files.config())
-            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.config().display())))
+            .map_err(|e| ModelError::file(&files.config(), e))
     };
     if cfg.baseline == BaselineKind::Analytical {
         // Nothing to learn: the run only records what was evaluated.
@@ -336,16 +286,16 @@ pub fn train_baseline(
     let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
     if let Some(run) = &embedding {
         if !run.trained_on(&train_data)? {
-            return Err(ModelError::Msg(format!(
-                "--embedding-run: {} was not trained on the training split of {} \
+            return Err(ModelError::Run(format!(
+                "embedding run {}: was not trained on the training split of {} \
                  (its input normalization differs)",
                 cfg.embedding_dir()?.display(),
                 data_dir.display()
             )));
         }
     }
-    let ftr = build(&train_data, win).map_err(ModelError::Msg)?;
-    let fva = build(&val_data, win).map_err(ModelError::Msg)?;
+    let ftr = build(&train_data, win)?;
+    let fva = build(&val_data, win)?;
     let raw_tr = raw_inputs(cfg, &train_data, &ftr, embedding.as_ref())?;
     let raw_va = raw_inputs(cfg, &val_data, &fva, embedding.as_ref())?;
     let traj_t_s = train_data.traj_t_s.clone();
@@ -357,7 +307,7 @@ pub fn train_baseline(
     save_config()?;
     write_json(&files.normalization(), &norm)?;
     let device = crate::backend::device().autodiff();
-    device.seed(cfg.seed);
+    device.seed(cfg.optimizer.seed);
     let lc = cfg.loop_config();
     let input_dim = train_p.inputs[0].2;
     // The shared loop for whichever network this is.
@@ -375,7 +325,7 @@ pub fn train_baseline(
         BaselineKind::ConvS2S => fit_net!(cfg.conv.init(step_features(), tw, &device)),
         BaselineKind::EGpr => {
             let t0 = std::time::Instant::now();
-            let rows = gp_rows(train_p.features.n, cfg.gp.subset, cfg.seed);
+            let rows = gp_rows(train_p.features.n, cfg.gp.subset, cfg.optimizer.seed);
             let l = tw * OUT_DIM;
             let y: Vec<f64> = rows
                 .iter()
@@ -386,8 +336,13 @@ pub fn train_baseline(
                 |p: &Prepared| gp.predict(&gp_inputs(p, &(0..p.features.n).collect::<Vec<_>>()));
             let log = EpochLog {
                 epoch: 1,
-                train_loss: plain_loss(&all(&train_p), &train_p, cfg.w_p, cfg.w_o),
-                val_loss: plain_loss(&all(&val_p), &val_p, cfg.w_p, cfg.w_o),
+                train_loss: plain_loss(
+                    &all(&train_p),
+                    &train_p,
+                    cfg.optimizer.w_p,
+                    cfg.optimizer.w_o,
+                ),
+                val_loss: plain_loss(&all(&val_p), &val_p, cfg.optimizer.w_p, cfg.optimizer.w_o),
                 seconds: t0.elapsed().as_secs_f64(),
             };
             write_json(&gp_file(&files), &gp)?;
@@ -416,11 +371,9 @@ pub struct BaselineRun {
 impl BaselineRun {
     /// Load `RUN/config.json`, the normalization and the weights or GPs.
     pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
-        let files = RunFiles {
-            dir: run_dir.to_path_buf(),
-        };
+        let files = RunDir::new(run_dir);
         let config = BaselineConfig::load(files.config())
-            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.config().display())))?;
+            .map_err(|e| ModelError::file(&files.config(), e))?;
         let device = crate::backend::device();
         if config.baseline == BaselineKind::Analytical {
             return Ok(Self {
@@ -433,7 +386,7 @@ impl BaselineRun {
         }
         let norm: Normalization = read_json(&files.normalization())?;
         let bad = |what: &str| {
-            ModelError::Msg(format!(
+            ModelError::Run(format!(
                 "{}: {what} does not match the {} baseline in config.json",
                 files.normalization().display(),
                 config.baseline.name()
@@ -488,7 +441,7 @@ impl BaselineRun {
                             || o.lengthscale >= gp.lengthscales.len()
                     })
                 {
-                    return Err(ModelError::Msg(format!(
+                    return Err(ModelError::Run(format!(
                         "{}: GP shapes do not match the run",
                         gp_file(&files).display()
                     )));
@@ -510,9 +463,9 @@ impl BaselineRun {
         let Some(norm) = &self.normalization else {
             return Ok((0..data.len()).map(|i| analytical(data, i)).collect());
         };
-        let f = build(data, InputWindow::new(self.config.window_s)).map_err(ModelError::Msg)?;
+        let f = build(data, InputWindow::new(self.config.window_s))?;
         if f.tw != norm.waypoints {
-            return Err(ModelError::Msg(format!(
+            return Err(ModelError::Run(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",
                 data.dir.display(),
                 f.tw,
@@ -541,7 +494,7 @@ impl BaselineRun {
                     };
                     out.into_data()
                         .try_to_vec::<f32>()
-                        .map_err(|e| ModelError::Msg(format!("{e:?}")))?
+                        .map_err(|e| ModelError::Run(format!("{e:?}")))?
                 }
             };
             y.extend(part);

@@ -13,8 +13,8 @@
 //! Dropout is off: the datasets are noise-augmented simulations and runs must be
 //! deterministic.
 
-use crate::features::OUT_DIM;
-use crate::training::TrajectoryNet;
+use crate::data::features::OUT_DIM;
+use crate::train::TrajectoryNet;
 use burn::nn::conv::{Conv1d, Conv1dConfig};
 use burn::nn::transformer::{
     TransformerDecoder, TransformerDecoderConfig, TransformerDecoderInput, TransformerEncoder,

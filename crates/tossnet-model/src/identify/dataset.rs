@@ -5,8 +5,8 @@
 //! the principal moments about the CoM.
 
 use super::{IdentifyConfig, IdentifyError, PayloadEstimate, PayloadIdentifier};
-use crate::compensation::ToolModel;
-use crate::features::quat_wxyz;
+use crate::data::compensation::ToolModel;
+use crate::data::features::quat_wxyz;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use serde::Serialize;
 use tossnet_data::loader::TossData;

@@ -22,7 +22,7 @@ pub mod kinematics;
 pub mod physical;
 pub mod regressor;
 
-use crate::compensation::ToolModel;
+use crate::data::compensation::ToolModel;
 use estimator::{Estimator, EstimatorConfig, RawEstimate};
 use kinematics::Smoother;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};

@@ -3,8 +3,8 @@
 //! the separation time, the identified CoM), which is not normalized.
 
 use super::flight::{TossContext, CONTEXT};
-use crate::compensation::ToolModel;
-use crate::features::Features;
+use crate::data::compensation::ToolModel;
+use crate::data::features::Features;
 use crate::identify::dataset::{identify_row, SIM_FT_DELAY_S};
 use crate::identify::{IdentifyConfig, IdentifyError, PayloadEstimate, PayloadIdentifier};
 use rayon::prelude::*;

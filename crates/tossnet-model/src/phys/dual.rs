@@ -192,12 +192,10 @@ mod tests {
             let d = generic(Dual::<2>::var(x, 0), Dual::<2>::var(y, 1));
             assert!((d.re - generic(x, y)).abs() < 1e-15);
             let want = fd(generic::<f64>, x, y);
-            for k in 0..2 {
+            for (k, (got, want)) in d.eps.iter().zip(want).enumerate() {
                 assert!(
-                    (d.eps[k] - want[k]).abs() < 1e-7,
-                    "∂/∂{k} at ({x}, {y}): {} vs {}",
-                    d.eps[k],
-                    want[k]
+                    (got - want).abs() < 1e-7,
+                    "∂/∂{k} at ({x}, {y}): {got} vs {want}"
                 );
             }
         }

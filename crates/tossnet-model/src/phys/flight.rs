@@ -23,13 +23,13 @@
 //! axes) and only the moments' ratios matter to a torque-free body — and the principal axes in
 //! the mock frame as an unnormalized quaternion (4, normalized here).
 //!
-//! Outputs per waypoint t_j: the target of [`crate::features`] in the run's residual frame:
+//! Outputs per waypoint t_j: the target of [`crate::data::features`] in the run's residual frame:
 //! position residual d = R₀ᵀ(p − p_ball) (`Gripper`), (I + t[ω_g]×)⁻¹ d (`Carried`) or R₀ d
 //! (`World`), and the rotation vector of R_ballᵀR (`Gripper`, `Carried`) or R R_ballᵀ (`World`),
 //! with R_ball = R₀ exp(t[ω_g]×).
 
 use super::dual::Scalar;
-use crate::features::{Reference, ResidualFrame};
+use crate::data::features::{Reference, ResidualFrame};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Decoder parameters per toss.
@@ -436,7 +436,7 @@ mod tests {
                 let flat: Vec<f32> = out.iter().flatten().map(|&x| x as f32).collect();
                 let t32: Vec<f32> = g.t_s.iter().map(|&t| t as f32).collect();
                 // f32 residuals back to the trajectory, as a prediction is.
-                let traj = crate::features::to_trajectory_in(&flat, &t32, &r, frame);
+                let traj = crate::data::features::to_trajectory_in(&flat, &t32, &r, frame);
                 let (mut dp, mut dq) = (0.0f64, 0.0f64);
                 for ((p, o), (wp, wq)) in traj.iter().zip(&want) {
                     dp = dp.max((p - wp).norm());

@@ -13,8 +13,8 @@
 
 use super::data::{CONTEXT_DIM, STATIC_DIM};
 use super::flight::{Grid, TossContext, AXES, COM, CONTEXT, DV, DW, LOG_S, OUT, PARAMS};
-use crate::lstm::PackedLstm;
-use crate::model::TossNetConfig;
+use crate::nn::lstm::PackedLstm;
+use crate::nn::model::TossNetConfig;
 use burn::nn::{Initializer, Linear, LinearConfig};
 use burn::prelude::*;
 
@@ -74,11 +74,11 @@ impl PhysConfig {
         // The streams the encoders read: every modality but the identification features.
         let encoded: Vec<_> = mods
             .iter()
-            .filter(|m| **m != crate::model::Modality::Static)
+            .filter(|m| **m != crate::nn::model::Modality::Static)
             .collect();
         let encoders = encoded
             .iter()
-            .map(|m| PackedLstm::new(m.dim(), net.encoder_hidden, device))
+            .map(|m| PackedLstm::new(m.dim(), net.encoder_hidden, device).with_fused(net.fused))
             .collect();
         let fusion =
             LinearConfig::new(net.encoder_hidden * encoded.len(), net.embedding).init(device);
@@ -160,7 +160,7 @@ impl PhysTossNet {
     }
 }
 
-impl crate::training::TrajectoryNet for PhysTossNet {
+impl crate::train::TrajectoryNet for PhysTossNet {
     fn predict_batch(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
         self.forward(inputs)
     }

@@ -180,7 +180,7 @@ pub fn flight(params: Tensor<2>, contexts: &[TossContext], grid: &Grid) -> Tenso
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::{Reference, ResidualFrame};
+    use crate::data::features::{Reference, ResidualFrame};
     use nalgebra::{UnitQuaternion, Vector3};
 
     fn setup(b: usize) -> (Vec<TossContext>, Grid, Vec<f32>) {

@@ -6,19 +6,19 @@ use super::data::{contexts, identification, IdentifySetup, CONTEXT_DIM};
 use super::flight::Grid;
 use super::model::PhysTossNet;
 use crate::baseline::{nominal_separation_s, Trajectory};
-use crate::features::{build, targets_to_frame, to_trajectory_in, Features, InputWindow, OUT_DIM};
-use crate::metrics::TossErrors;
-use crate::training::{
-    batch, fit, load_weights, open_run, prepare, write_json, EpochLog, ModelError, Normalization,
-    Prepared, RunFiles, TrainConfig, TrainState,
+use crate::data::batch::{batch, prepare, Prepared};
+use crate::data::features::{
+    build, targets_to_frame, to_trajectory_in, Features, InputWindow, OUT_DIM,
 };
+use crate::data::normalization::Normalization;
+use crate::metrics::TossErrors;
+use crate::train::checkpoint::{load_weights, write_json};
+use crate::train::fit::open_run;
+use crate::train::{fit, EpochLog, RunDir, TrainConfig, TrainState};
+use crate::ModelError;
 use burn::prelude::*;
 use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};
-
-fn msg(e: impl std::fmt::Display) -> ModelError {
-    ModelError::Msg(e.to_string())
-}
 
 /// The decoder's grid of a run normalized by `norm`.
 pub fn grid(cfg: &TrainConfig, norm: &Normalization) -> Grid {
@@ -35,7 +35,7 @@ fn features(
     win: InputWindow,
     setup: &IdentifySetup,
 ) -> Result<Features, ModelError> {
-    let mut f = build(data, win).map_err(ModelError::Msg)?;
+    let mut f = build(data, win)?;
     f.statics = identification(data, setup);
     Ok(f)
 }
@@ -72,24 +72,19 @@ pub fn train(
     on_epoch: &mut dyn FnMut(&EpochLog),
 ) -> Result<TrainState, ModelError> {
     if crate::backend::name() != "flex (CPU)" {
-        return Err(msg(format!(
+        return Err(ModelError::Run(format!(
             "phys-tossnet trains on the flex CPU backend only (its flight operation has no {} \
              kernel); build without the GPU feature",
             crate::backend::name()
         )));
     }
     if cfg.model.variant.over_analytical() {
-        return Err(msg(
-            "phys-tossnet: residuals over the Analytical flight are not supported",
+        return Err(ModelError::Run(
+            "phys-tossnet: residuals over the Analytical flight are not supported".into(),
         ));
     }
-    let files = RunFiles {
-        dir: run_dir.to_path_buf(),
-    };
-    let state = open_run(&files, |p| {
-        let old = TrainConfig::read(p)?;
-        Ok(format!("{old:?}") == format!("{cfg:?}"))
-    })?;
+    let files = RunDir::new(run_dir);
+    let state = open_run(&files, |p| Ok(TrainConfig::read(p)? == *cfg))?;
     if state.finished {
         return Ok(state);
     }
@@ -116,11 +111,11 @@ pub fn train(
     let train_p = prepared(ftr, cfg, &norm);
     let val_p = prepared(fva, cfg, &norm);
     cfg.save(files.config())
-        .map_err(|e| msg(format!("{}: {e}", files.config().display())))?;
+        .map_err(|e| ModelError::file(&files.config(), e))?;
     write_json(&files.normalization(), &norm)?;
     write_json(&setup_file(run_dir), &setup)?;
     let device = crate::backend::device().autodiff();
-    device.seed(cfg.seed);
+    device.seed(cfg.optimizer.seed);
     let model = init(cfg, &norm, &device);
     fit(
         model,
@@ -151,11 +146,10 @@ pub struct PhysRun {
 impl PhysRun {
     /// Load `RUN/config.json`, `RUN/normalization.json` and the best checkpoint.
     pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
-        let files = RunFiles {
-            dir: run_dir.to_path_buf(),
-        };
+        let files = RunDir::new(run_dir);
         let config = TrainConfig::read(&files.config())?;
-        let normalization: Normalization = crate::training::read_json(&files.normalization())?;
+        let normalization: Normalization =
+            crate::train::checkpoint::read_json(&files.normalization())?;
         let mods = config.model.variant.modalities();
         if normalization.inputs.len() != mods.len()
             || normalization
@@ -166,12 +160,12 @@ impl PhysRun {
             || normalization.target.mean.len() != OUT_DIM
             || normalization.traj_t_s.len() != normalization.waypoints
         {
-            return Err(msg(format!(
+            return Err(ModelError::Run(format!(
                 "{}: normalization does not match the phys-tossnet model in config.json",
                 files.normalization().display()
             )));
         }
-        let setup = crate::training::read_json(&setup_file(run_dir))?;
+        let setup = crate::train::checkpoint::read_json(&setup_file(run_dir))?;
         let device = crate::backend::device();
         let mut model = init(&config, &normalization, &device);
         load_weights(&mut model, &files.best())?;
@@ -222,7 +216,7 @@ impl PhysRun {
         };
         let f = features(data, win, &self.setup)?;
         if f.tw != self.normalization.waypoints {
-            return Err(msg(format!(
+            return Err(ModelError::Run(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",
                 data.dir.display(),
                 f.tw,
@@ -249,7 +243,7 @@ impl PhysRun {
                 .0
                 .into_data()
                 .try_to_vec::<f32>()
-                .map_err(|e| msg(format!("{e:?}")))?;
+                .map_err(|e| ModelError::Run(format!("{e:?}")))?;
             out.extend(
                 theta
                     .chunks_exact(super::flight::PARAMS)
@@ -272,7 +266,7 @@ impl PhysRun {
                 .forward(x)
                 .into_data()
                 .try_to_vec::<f32>()
-                .map_err(|e| msg(format!("{e:?}")))?;
+                .map_err(|e| ModelError::Run(format!("{e:?}")))?;
             self.normalization.target.invert(&mut y);
             for (k, &r) in chunk.iter().enumerate() {
                 out.push(to_trajectory_in(

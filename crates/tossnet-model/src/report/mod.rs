@@ -1,5 +1,6 @@
-//! Cross-validated evaluation and `tossnet report`: the paper's Tables I–IX regenerated on our
-//! data from trained run directories.
+//! Scoring runs and the paper's tables: [`score`] a run (single or cross-validated) on a
+//! split, [`evaluate`] a run or a physics baseline toss by toss ([`eval`]), and [`tables`], the
+//! paper's Tables I–IX regenerated on our data from trained run directories.
 //!
 //! Naming convention under `--runs DIR` (what `experiments/ablations.sh` and
 //! `experiments/baselines.sh` write): `{M_s,G_s,O_s}-{mlp,e-mlp,e-gpr,conv-s2s,atten-s2s,
@@ -11,18 +12,26 @@
 //! (Table IX). A run is either one directory or `fold-k`
 //! subdirectories from `train --folds K` (cells are then mean (std) across folds).
 
-use anyhow::{bail, Result};
+pub mod eval;
+
+pub use eval::{evaluate, Evaluation, Predictor};
+
+use crate::metrics::{summarize, Summary, TossErrors};
+use crate::predict::run::Run;
+use crate::train::RunDir;
+use crate::ModelError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
-use tossnet_model::metrics::{summarize, Summary, TossErrors};
-use tossnet_model::runs::Run;
+
+type Result<T> = std::result::Result<T, ModelError>;
 
 /// `RUN/fold-k` directories holding a trained run, in fold order.
 pub fn fold_dirs(run: &Path) -> Vec<PathBuf> {
-    (0..tossnet_data::splits::FOLDS)
-        .map(|k| run.join(format!("fold-{k}")))
-        .filter(|d| d.join("config.json").exists())
+    RunDir::new(run)
+        .folds()
+        .into_iter()
+        .map(|f| f.dir().to_path_buf())
         .collect()
 }
 
@@ -44,9 +53,9 @@ pub struct Score {
 /// Whether the training in `dir` ended; a run without `state.json` (the Analytical baseline,
 /// which trains nothing) counts as ended.
 fn training_finished(dir: &Path) -> bool {
-    let state = dir.join("state.json");
+    let state = RunDir::new(dir).state();
     !state.exists()
-        || tossnet_model::training::read_json::<tossnet_model::training::TrainState>(&state)
+        || crate::train::checkpoint::read_json::<crate::train::TrainState>(&state)
             .is_ok_and(|s| s.finished)
 }
 
@@ -82,41 +91,58 @@ fn fold_summaries(folds: &[PathBuf], data: &Path, subset: Subset) -> Result<Vec<
         .collect()
 }
 
-/// `tossnet eval --run RUN` on a cross-validated run: each fold, then mean (std) across folds.
-pub fn eval_folds(
-    data: &Path,
-    split: &str,
-    subset: Subset,
-    run: &Path,
-    folds: &[PathBuf],
-    json: Option<&Path>,
-) -> Result<()> {
-    let per = fold_summaries(folds, data, subset)?;
-    for (f, s) in folds.iter().zip(&per) {
-        println!(
-            "{}: position ADE {:.3e} m, FDE {:.3e} m; rotation-vector ADE {:.3e} rad, FDE {:.3e} rad",
-            f.display(),
-            s.mean.ade_pos_m,
-            s.mean.fde_pos_m,
-            s.mean.ade_rotvec_rad,
-            s.mean.fde_rotvec_rad
+/// A cross-validated run's scores on a split: each fold's, then mean (std) across folds.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FoldScores {
+    /// The folds' run directories.
+    pub folds: Vec<PathBuf>,
+    /// Each fold's summary over the split's tosses.
+    pub per_fold: Vec<Summary>,
+    /// Mean (std) of the fold means.
+    pub across_folds: Summary,
+}
+
+impl FoldScores {
+    /// Score every fold of `run` on `subset` of `data`.
+    pub fn of(run: &Path, data: &Path, subset: Subset) -> Result<Self> {
+        let folds = fold_dirs(run);
+        if folds.is_empty() {
+            return Err(ModelError::Run(format!(
+                "{}: holds no fold-k runs",
+                run.display()
+            )));
+        }
+        let per_fold = fold_summaries(&folds, data, subset)?;
+        let across_folds = summarize(&per_fold.iter().map(|s| s.mean).collect::<Vec<_>>());
+        Ok(Self {
+            folds,
+            per_fold,
+            across_folds,
+        })
+    }
+
+    /// One line per fold, then the metric table of the mean (std) across folds.
+    pub fn markdown(&self) -> String {
+        let mut md = String::new();
+        for (f, s) in self.folds.iter().zip(&self.per_fold) {
+            let _ = writeln!(
+                md,
+                "{}: position ADE {:.3e} m, FDE {:.3e} m; rotation-vector ADE {:.3e} rad, FDE {:.3e} rad",
+                f.display(),
+                s.mean.ade_pos_m,
+                s.mean.fde_pos_m,
+                s.mean.ade_rotvec_rad,
+                s.mean.fde_rotvec_rad
+            );
+        }
+        let _ = writeln!(
+            md,
+            "{} tosses per fold, {} folds: mean (std) across folds",
+            self.per_fold[0].n,
+            self.per_fold.len()
         );
+        md + &metric_table(&self.across_folds.mean, &self.across_folds.std)
     }
-    let across = summarize(&per.iter().map(|s| s.mean).collect::<Vec<_>>());
-    println!(
-        "{split} split of {} ({} tosses), {} folds of {}: mean (std) across folds",
-        data.display(),
-        per[0].n,
-        per.len(),
-        run.display()
-    );
-    print!("{}", metric_table(&across.mean, &across.std));
-    if let Some(path) = json {
-        let v = serde_json::json!({ "dataset": data, "split": split, "run": run,
-            "folds": per, "across_folds": across });
-        tossnet_data::dataset::write_atomic(path, &serde_json::to_vec_pretty(&v)?)?;
-    }
-    Ok(())
 }
 
 /// The three-row metric table of `eval`.
@@ -177,7 +203,7 @@ fn physics(data: &Path, subset: Subset) -> Result<Vec<Score>> {
             finished: true,
         }
     };
-    use tossnet_model::baseline as b;
+    use crate::baseline as b;
     Ok(vec![
         score(b::evaluate_ballistic(&d)),
         score(b::evaluate_analytical(&d)),
@@ -197,7 +223,7 @@ const PHYSICS_ROWS: [&str; 5] = [
 ];
 
 fn has_run(run: &Path) -> bool {
-    run.join("config.json").exists() || !fold_dirs(run).is_empty()
+    RunDir::new(run).exists()
 }
 
 /// Picks (position mean, std, orientation mean, std) out of a score.
@@ -316,10 +342,14 @@ fn fde(s: &Score) -> [f64; 4] {
     ]
 }
 
-/// `tossnet report --runs DIR --data-root DIR [--out FILE]`.
-pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<()> {
+/// The paper's Tables I–IX as Markdown, from the run directories named by convention under
+/// `runs` (see the module docs) and the datasets M_s, G_s, O_s and unseen under `data_root`.
+pub fn tables(runs: &Path, data_root: &Path) -> Result<String> {
     if !runs.is_dir() {
-        bail!("--runs: {} is not a directory", runs.display());
+        return Err(ModelError::Run(format!(
+            "{}: is not a directory of runs",
+            runs.display()
+        )));
     }
     let mut md = String::from(
         "# TossNet, its baselines and ablations on tossnet data (analogues of the paper's Tables I–IX)\n\n\
@@ -449,16 +479,12 @@ pub fn report_cmd(runs: &Path, data_root: &Path, out: Option<&Path>) -> Result<(
             let _ = writeln!(md, "- {}", m.display());
         }
     }
-    print!("{md}");
-    if let Some(path) = out {
-        tossnet_data::dataset::write_atomic(path, md.as_bytes())?;
-    }
-    Ok(())
+    Ok(md)
 }
 
 /// Median wall time of the logged epochs [s] (the mean of the middle two for an even count);
 /// `None` before the first epoch.
-fn median_epoch_s(log: &[tossnet_model::training::EpochLog]) -> Option<f64> {
+fn median_epoch_s(log: &[crate::train::EpochLog]) -> Option<f64> {
     let mut s: Vec<f64> = log.iter().map(|l| l.seconds).collect();
     if s.is_empty() {
         return None;
@@ -476,7 +502,7 @@ fn median_epoch_s(log: &[tossnet_model::training::EpochLog]) -> Option<f64> {
 /// finished, the summed epoch wall time and the median epoch's.
 fn runs_used(runs: &Path) -> Result<String> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(runs)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", runs.display()))?
+        .map_err(ModelError::io(runs))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.is_dir())
         .collect();
@@ -490,12 +516,12 @@ fn runs_used(runs: &Path) -> Result<String> {
             parts.push(d.clone());
         }
         for p in parts {
-            let f = p.join("state.json");
+            let f = RunDir::new(&p).state();
             let Ok(text) = std::fs::read_to_string(&f) else {
                 continue;
             };
-            let st: tossnet_model::training::TrainState =
-                serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+            let st: crate::train::TrainState =
+                serde_json::from_str(&text).map_err(|e| ModelError::file(&f, e))?;
             // `+ 0.0`: an empty sum is −0.0, printed "-0".
             let secs: f64 = st.log.iter().map(|l| l.seconds).sum::<f64>() + 0.0;
             let median = median_epoch_s(&st.log)
@@ -521,8 +547,8 @@ fn runs_used(runs: &Path) -> Result<String> {
 #[cfg(test)]
 mod tests {
     use super::{ade, median_epoch_s, table, Score};
-    use tossnet_model::metrics::TossErrors;
-    use tossnet_model::training::EpochLog;
+    use crate::metrics::TossErrors;
+    use crate::train::EpochLog;
 
     fn score(ade_pos_m: f64, finished: bool) -> Option<Score> {
         Some(Score {

@@ -1,7 +1,7 @@
 //! `tossnet bench sim`: dataset generation throughput, and the in-hand phase of one toss beside
 //! the PyBullet peer in bench/ (`bench/pybullet_toss.py`, when pybullet is importable).
 
-use crate::{library, pool};
+use crate::cli::{median, pool, Ctx};
 use anyhow::{Context, Result};
 use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
@@ -16,19 +16,9 @@ use tossnet_sim::robot::ToolStack;
 use tossnet_sim::toss::run_in_hand;
 use tossnet_sim::SimConfig;
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
-}
-
 /// Generation throughput: `reps` O_s datasets of `n` tosses, then the peer comparison.
-pub fn bench_sim(
-    objects: &Option<PathBuf>,
-    n: usize,
-    reps: usize,
-    threads: Option<usize>,
-) -> Result<()> {
-    let lib = library(objects)?;
+pub fn run(ctx: &Ctx, n: usize, reps: usize, threads: Option<usize>) -> Result<()> {
+    let lib = ctx.library()?;
     let sim = SimConfig::default();
     let pool = pool(threads)?;
     let threads = pool.current_num_threads();
@@ -141,7 +131,7 @@ fn in_hand_beside_pybullet(
         );
         return Ok(());
     }
-    let python = crate::predict::peer_python();
+    let python = super::infer::peer_python();
     let out = std::process::Command::new(&python)
         .arg(&script)
         .arg(&file)

@@ -7,7 +7,7 @@
 //! Variants: TossNet (x, ẋ, f), syn-TossNet (+ the synchronized stream c, cascaded fusion =
 //! per-timestep concatenation), r-TossNet (x, ẋ) and ft-TossNet (f).
 
-use crate::lstm::{split_context, PackedLstm};
+use crate::nn::lstm::{split_context, PackedLstm};
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -30,7 +30,7 @@ pub enum Modality {
 impl Modality {
     /// Features per sample.
     pub fn dim(&self) -> usize {
-        use crate::features::*;
+        use crate::data::features::*;
         match self {
             Modality::Pose => POSE_DIM,
             Modality::Twist => TWIST_DIM,
@@ -41,58 +41,27 @@ impl Modality {
     }
 }
 
-/// The model variants of the paper (Tables V–VIII).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Variant {
-    /// Asynchronous TossNet: x, ẋ, f.
-    #[serde(rename = "tossnet")]
-    TossNet,
-    /// syn-TossNet: x, ẋ, f and the synchronized stream.
-    #[serde(rename = "syn-tossnet")]
-    SynTossNet,
-    /// r-TossNet: robot motion only.
-    #[serde(rename = "r-tossnet")]
-    RTossNet,
-    /// ft-TossNet: F/T only.
-    #[serde(rename = "ft-tossnet")]
-    FtTossNet,
-    /// Analy-TossNet (Sec. IV-B): TossNet's inputs and network, trained on residuals over the
-    /// Analytical flight (true mass properties, nominal grasp) instead of the ballistic guess.
-    #[serde(rename = "analy-tossnet")]
-    AnalyTossNet,
-    /// phys-TossNet (issue 17): TossNet's encoders and the identification's estimate feed a
-    /// head that emits the release state and inertia; the exact flight is the decoder.
-    #[serde(rename = "phys-tossnet")]
-    PhysTossNet,
+tossnet_sim::named! {
+    /// The model variants of the paper (Tables V–VIII).
+    pub enum Variant as "model" {
+        /// Asynchronous TossNet: x, ẋ, f.
+        TossNet = "tossnet",
+        /// syn-TossNet: x, ẋ, f and the synchronized stream.
+        SynTossNet = "syn-tossnet",
+        /// r-TossNet: robot motion only.
+        RTossNet = "r-tossnet",
+        /// ft-TossNet: F/T only.
+        FtTossNet = "ft-tossnet",
+        /// Analy-TossNet (Sec. IV-B): TossNet's inputs and network, trained on residuals over the
+        /// Analytical flight (true mass properties, nominal grasp) instead of the ballistic guess.
+        AnalyTossNet = "analy-tossnet",
+        /// phys-TossNet (issue 17): TossNet's encoders and the identification's estimate feed a
+        /// head that emits the release state and inertia; the exact flight is the decoder.
+        PhysTossNet = "phys-tossnet",
+    }
 }
 
 impl Variant {
-    /// Parse a CLI name.
-    pub fn parse(s: &str) -> Result<Self, String> {
-        match s {
-            "tossnet" => Ok(Self::TossNet),
-            "syn-tossnet" => Ok(Self::SynTossNet),
-            "r-tossnet" => Ok(Self::RTossNet),
-            "ft-tossnet" => Ok(Self::FtTossNet),
-            "analy-tossnet" => Ok(Self::AnalyTossNet),
-            "phys-tossnet" => Ok(Self::PhysTossNet),
-            _ => Err(format!(
-                "unknown model '{s}': expected tossnet, syn-tossnet, r-tossnet, ft-tossnet, \
-                 analy-tossnet or phys-tossnet"
-            )),
-        }
-    }
-    /// CLI name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::TossNet => "tossnet",
-            Self::SynTossNet => "syn-tossnet",
-            Self::RTossNet => "r-tossnet",
-            Self::FtTossNet => "ft-tossnet",
-            Self::AnalyTossNet => "analy-tossnet",
-            Self::PhysTossNet => "phys-tossnet",
-        }
-    }
     /// Whether the outputs are residuals over the Analytical flight (else over the ballistic
     /// guess from the end-effector release state).
     pub fn over_analytical(&self) -> bool {
@@ -135,6 +104,10 @@ pub struct TossNetConfig {
     /// phys-TossNet's head and decoder (unused by the other variants).
     #[config(default = "crate::phys::model::PhysConfig::new()")]
     pub phys: crate::phys::model::PhysConfig,
+    /// The fused CPU operations for the LSTMs (false: burn's tensor ops, the same math; for
+    /// comparisons and benchmarks). Other backends always use tensor ops.
+    #[config(default = true)]
+    pub fused: bool,
 }
 
 /// The network.
@@ -153,7 +126,7 @@ pub struct TossNet {
 }
 
 /// Output values per waypoint.
-pub const OUT: usize = crate::features::OUT_DIM;
+pub const OUT: usize = crate::data::features::OUT_DIM;
 
 impl TossNetConfig {
     /// Build with random weights on `device`.
@@ -161,12 +134,13 @@ impl TossNetConfig {
         let mods = self.variant.modalities();
         let encoders = mods
             .iter()
-            .map(|m| PackedLstm::new(m.dim(), self.encoder_hidden, device))
+            .map(|m| PackedLstm::new(m.dim(), self.encoder_hidden, device).with_fused(self.fused))
             .collect();
         let fusion =
             LinearConfig::new(self.encoder_hidden * mods.len(), self.embedding).init(device);
         let (decoder_context, decoder) = split_context(
-            PackedLstm::new(self.embedding + OUT, self.decoder_hidden, device),
+            PackedLstm::new(self.embedding + OUT, self.decoder_hidden, device)
+                .with_fused(self.fused),
             self.embedding,
             device,
         );
@@ -206,7 +180,10 @@ impl TossNet {
             .as_ref()
             .map(|b| b.val())
             .unwrap_or_else(|| Tensor::zeros([OUT], &context.device()));
-        crate::lstm_fused::decoder_sequence(
+        if !self.decoder.fused {
+            return self.decode_steps(context);
+        }
+        crate::nn::lstm_fused::decoder_sequence(
             &context,
             &self.decoder.gates_weight(),
             &self.head.weight.val(),
@@ -329,7 +306,7 @@ mod tests {
         let ctx = model.decoder_context(Tensor::<2>::from_data(e0.clone(), &device));
         let bias = model.head.bias.as_ref().unwrap().val();
         let w = (model.decoder.gates_weight(), model.head.weight.val());
-        assert!(crate::lstm_fused::decoder_sequence(&ctx, &w.0, &w.1, &bias, 9).is_some());
+        assert!(crate::nn::lstm_fused::decoder_sequence(&ctx, &w.0, &w.1, &bias, 9).is_some());
         let (ya, ga, dba) = run(true);
         let (yb, gb, dbb) = run(false);
         let mut worst = max_abs(ya, yb).max(max_abs(

@@ -19,15 +19,17 @@ use tossnet_sim::config::RobotConfig;
 use tossnet_sim::robot::ToolStack;
 use tossnet_sim::sensor::ft::true_reading;
 
-/// How the wrist F/T stream is presented to the network.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FtCompensation {
-    /// The sensor reading as recorded (gripper + object), as in runs saved before this option.
-    #[default]
-    None,
-    /// The reading minus the known gripper's predicted wrench: the object's wrench.
-    Tool,
+tossnet_sim::named! {
+    /// How the wrist F/T stream is presented to the network.
+    #[derive(Default)]
+    pub enum FtCompensation as "F/T compensation" {
+        /// The sensor reading as recorded (gripper + object), as in runs saved before this
+        /// option.
+        #[default]
+        None = "none",
+        /// The reading minus the known gripper's predicted wrench: the object's wrench.
+        Tool = "tool",
+    }
 }
 
 /// The gripper's mass properties as the robot controller knows them (its tool data).
@@ -75,7 +77,7 @@ impl ToolModel {
     pub fn reading(&self, pose: &[f32], twist: &[f32], accel: &[f64; 6]) -> [f64; 6] {
         let tool = self.stack();
         let p = Vector3::new(pose[0] as f64, pose[1] as f64, pose[2] as f64);
-        let tcp = Isometry3::from_parts(p.into(), crate::features::quat_wxyz(&pose[3..7]));
+        let tcp = Isometry3::from_parts(p.into(), crate::data::features::quat_wxyz(&pose[3..7]));
         let w = Vector3::new(twist[3] as f64, twist[4] as f64, twist[5] as f64);
         let a = Vector3::new(accel[0], accel[1], accel[2]);
         let alpha = Vector3::new(accel[3], accel[4], accel[5]);

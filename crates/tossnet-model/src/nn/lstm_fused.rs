@@ -10,7 +10,7 @@
 //! `burn_autodiff::ops::Backward`. An autodiff node has one output, so the op returns
 //! [h | c] `[B, 2H]` and the caller's two slices bring their gradients back summed.
 
-use crate::fastmath::{sigmoid_in_place, tanh_in_place};
+use crate::nn::fastmath::{sigmoid_in_place, tanh_in_place};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::{
     BalancedCheckpointing, CheckpointStrategy, NoCheckpointing,
@@ -22,19 +22,6 @@ use burn::backend::{Autodiff, Flex};
 use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
 use burn::tensor::DType;
-
-/// Whether the fused operations are used (on by default; `set_enabled(false)` falls back to
-/// burn tensor ops everywhere, for benchmarks and comparisons).
-static ENABLED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
-
-/// Switch the fused operations on or off (process-wide).
-pub fn set_enabled(on: bool) {
-    ENABLED.store(on, std::sync::atomic::Ordering::Relaxed);
-}
-
-fn enabled() -> bool {
-    ENABLED.load(std::sync::atomic::Ordering::Relaxed)
-}
 
 type FloatAd<C> = <Autodiff<Flex, C> as burn::backend::BackendTypes>::FloatTensorPrimitive;
 
@@ -276,25 +263,20 @@ fn gates_autodiff<C: CheckpointStrategy>(z: FloatAd<C>, c_prev: FloatAd<C>) -> O
 }
 
 /// Whether the fused operations run for tensors on `t`'s device (flex CPU backend, with or
-/// without autodiff, and not switched off).
+/// without autodiff).
 pub fn available<const D: usize>(t: &Tensor<D>) -> bool {
-    enabled()
-        && (t
-            .clone()
-            .try_into_primitive::<Autodiff<Flex, NoCheckpointing>>()
+    t.clone()
+        .try_into_primitive::<Autodiff<Flex, NoCheckpointing>>()
+        .is_ok()
+        || t.clone()
+            .try_into_primitive::<Autodiff<Flex, BalancedCheckpointing>>()
             .is_ok()
-            || t.clone()
-                .try_into_primitive::<Autodiff<Flex, BalancedCheckpointing>>()
-                .is_ok()
-            || t.clone().try_into_primitive::<Flex>().is_ok())
+        || t.clone().try_into_primitive::<Flex>().is_ok()
 }
 
 /// [h | c] through the fused op, if the tensors live on the flex backend (with or without
 /// autodiff); None on other backends.
 fn fused(z: &Tensor<2>, c_prev: &Tensor<2>) -> Option<Tensor<2>> {
-    if !enabled() {
-        return None;
-    }
     macro_rules! autodiff {
         ($c:ty) => {
             if let (Ok(zp), Ok(cp)) = (
@@ -640,9 +622,6 @@ fn seq_autodiff<C: CheckpointStrategy>(xw: FloatAd<C>, w_h: FloatAd<C>) -> Optio
 /// [h_T | c_T] of the recurrence over `xw` `[B, T, 4H]` (input part of the gates, bias included)
 /// with hidden weight `w_h` `[H, 4H]`, from a zero state: fused on flex, None elsewhere.
 pub fn sequence_fused(xw: &Tensor<3>, w_h: &Tensor<2>) -> Option<Tensor<2>> {
-    if !enabled() {
-        return None;
-    }
     macro_rules! autodiff {
         ($c:ty) => {
             if let (Ok(xp), Ok(wp)) = (
@@ -1095,9 +1074,6 @@ pub fn decoder_sequence(
     b_head: &Tensor<1>,
     n: usize,
 ) -> Option<Tensor<3>> {
-    if !enabled() {
-        return None;
-    }
     macro_rules! autodiff {
         ($c:ty) => {
             if let (Ok(a), Ok(b), Ok(c), Ok(d)) = (

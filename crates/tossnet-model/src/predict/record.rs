@@ -10,9 +10,12 @@
 //! ```
 //! `sync` is optional (only syn-TossNet reads it).
 
-use crate::realtime::{PredictError, RealtimePredictor};
+use crate::predict::realtime::{PredictError, RealtimePredictor};
+use crate::ModelError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use tossnet_data::loader::TossData;
+use tossnet_data::schema::{array, ArraySpec};
 
 /// The robot stream: pose and twist share its clock.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -69,72 +72,86 @@ fn chunks<const N: usize>(v: &[f32]) -> Vec<[f32; N]> {
 
 impl TossRecord {
     /// Entry `entry` (row within the shard) of a dataset shard file.
-    pub fn from_shard(path: &Path, entry: usize) -> Result<Self, String> {
-        let a = tossnet_data::npz::read_npz(path).map_err(|e| e.to_string())?;
-        let get = |name: &str, row_len: usize| -> Result<Vec<f32>, String> {
+    pub fn from_shard(path: &Path, entry: usize) -> Result<Self, ModelError> {
+        let a = tossnet_data::npz::read_npz(path).map_err(tossnet_data::DataError::from)?;
+        let err = |msg: String| ModelError::file(path, msg);
+        let get = |spec: &ArraySpec, row_len: Option<usize>| -> Result<Vec<f32>, ModelError> {
+            let name = spec.name;
             let arr = a
                 .get(name)
-                .ok_or_else(|| format!("{}: missing array '{name}'", path.display()))?;
-            let data: Vec<f32> = match (arr.as_f32(), arr.as_f64()) {
-                (Some(v), _) => v.to_vec(),
-                (_, Some(v)) => v.iter().map(|&x| x as f32).collect(),
-                _ => return Err(format!("{}: '{name}' is not a float array", path.display())),
+                .ok_or_else(|| err(format!("missing array '{name}'")))?;
+            let data = arr.to_f32();
+            let Some(row_len) = row_len else {
+                return Ok(data);
             };
             let rows = arr.shape.first().copied().unwrap_or(0);
-            if row_len == 0 {
-                return Ok(data);
-            }
             if entry >= rows || data.len() != rows * row_len {
-                return Err(format!(
-                    "{}: '{name}': entry {entry} is not among its {rows} rows of {row_len} values",
-                    path.display()
-                ));
+                return Err(err(format!(
+                    "'{name}': entry {entry} is not among its {rows} rows of {row_len} values"
+                )));
             }
             Ok(data[entry * row_len..(entry + 1) * row_len].to_vec())
         };
-        let width = |name: &str| -> Result<usize, String> {
+        let width = |spec: &ArraySpec| -> Result<Option<usize>, ModelError> {
             let arr = a
-                .get(name)
-                .ok_or_else(|| format!("{}: missing array '{name}'", path.display()))?;
-            Ok(arr.shape.iter().skip(1).product())
+                .get(spec.name)
+                .ok_or_else(|| err(format!("missing array '{}'", spec.name)))?;
+            Ok(Some(arr.shape.iter().skip(1).product()))
         };
-        let t = get("robot_t_s", width("robot_t_s")?)?;
-        let ft_t = get("ft_t_s", width("ft_t_s")?)?;
-        let sync_t = get("sync_t_s", 0)?;
+        let t = get(&array::robot_t_s, width(&array::robot_t_s)?)?;
+        let ft_t = get(&array::ft_t_s, width(&array::ft_t_s)?)?;
+        let sync_t = get(&array::sync_t_s, None)?;
         let m = t.len();
-        let rows = get("sync", width("sync")?)?;
+        let rows = get(&array::sync, width(&array::sync)?)?;
         Ok(Self {
             robot: RobotStream {
-                pose: chunks(&get("robot_pose", 7 * m)?),
-                twist: chunks(&get("robot_twist", 6 * m)?),
+                pose: chunks(&get(&array::robot_pose, Some(7 * m))?),
+                twist: chunks(&get(&array::robot_twist, Some(6 * m))?),
                 t_s: t,
             },
             ft: FtStream {
-                wrench: chunks(&get("ft_wrench", 6 * ft_t.len())?),
+                wrench: chunks(&get(&array::ft_wrench, Some(6 * ft_t.len()))?),
                 t_s: ft_t,
             },
             sync: Some(SyncStream {
                 rows: rows.chunks_exact(19).map(<[f32]>::to_vec).collect(),
                 t_s: sync_t,
             }),
-            truth_pos: Some(chunks(&get("traj_pos", width("traj_pos")?)?)),
+            truth_pos: Some(chunks(&get(&array::traj_pos, width(&array::traj_pos)?)?)),
             // Schema 3 shards have it.
-            grasp_width_m: match a.contains_key("gripper_width_m") {
-                true => get("gripper_width_m", 1)?.first().copied(),
+            grasp_width_m: match a.contains_key(array::gripper_width_m.name) {
+                true => get(&array::gripper_width_m, Some(1))?.first().copied(),
                 false => None,
             },
         })
     }
 
+    /// The robot and F/T streams (and the grasp width) of row `i` of loaded tosses.
+    pub fn of_row(d: &TossData, i: usize) -> Self {
+        TossRecord {
+            robot: RobotStream {
+                t_s: d.robot_t_s().row(i).to_vec(),
+                pose: chunks(d.robot_pose().row(i)),
+                twist: chunks(d.robot_twist().row(i)),
+            },
+            ft: FtStream {
+                t_s: d.ft_t_s().row(i).to_vec(),
+                wrench: chunks(d.ft_wrench().row(i)),
+            },
+            sync: None,
+            truth_pos: None,
+            grasp_width_m: d.gripper_width_m().map(|w| w.row(i)[0]),
+        }
+    }
+
     /// A JSON record (format in the module docs).
-    pub fn from_json(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let r: Self =
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn from_json(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(ModelError::io(path))?;
+        let r: Self = serde_json::from_str(&text).map_err(|e| ModelError::file(path, e))?;
         let bad = |field: &str| {
-            Err(format!(
-                "{}: {field}: length differs from t_s",
-                path.display()
+            Err(ModelError::file(
+                path,
+                format!("{field}: length differs from t_s"),
             ))
         };
         if r.robot.pose.len() != r.robot.t_s.len() {
@@ -151,9 +168,9 @@ impl TossRecord {
                 return bad("sync.rows");
             }
             if let Some(k) = s.rows.iter().position(|row| row.len() != 19) {
-                return Err(format!(
-                    "{}: sync.rows[{k}]: expected 19 values",
-                    path.display()
+                return Err(ModelError::file(
+                    path,
+                    format!("sync.rows[{k}]: expected 19 values"),
                 ));
             }
         }

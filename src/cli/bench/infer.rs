@@ -1,128 +1,20 @@
-//! `tossnet predict` (one recorded toss through the real-time predictor) and
-//! `tossnet bench infer` (its timing, beside burn's batched forward pass and PyTorch).
+//! `tossnet bench infer`: real-time predictor timing (per-sample update, release) beside burn's
+//! batched forward pass and the PyTorch peer in bench/ (when torch is importable).
 
+use crate::cli::median;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tossnet_data::loader::{Subset, TossData};
-use tossnet_model::inference::TrainedRun;
-use tossnet_model::model::{TossNetConfig, Variant};
-use tossnet_model::realtime::RealtimePredictor;
-use tossnet_model::record::TossRecord;
-use tossnet_model::training::TrainConfig;
-
-/// `tossnet predict --run RUN --input FILE [--entry K] [--out FILE] [--save-input FILE]`.
-pub fn predict_cmd(
-    run: &Path,
-    input: &Path,
-    entry: usize,
-    out: Option<&Path>,
-    save_input: Option<&Path>,
-) -> Result<()> {
-    let (p, name) = match tossnet_model::runs::Run::load(run)? {
-        tossnet_model::runs::Run::Baseline(b) => bail!(
-            "--run: {} holds the {} baseline; the streaming predictor runs TossNet variants \
-             (score baselines with tossnet eval)",
-            run.display(),
-            b.config.baseline.name()
-        ),
-        tossnet_model::runs::Run::Phys(r) => (RealtimePredictor::from_phys(&r), r.config),
-        tossnet_model::runs::Run::TossNet(r) => (RealtimePredictor::new(&r), r.config),
-    };
-    let name = name.model.variant.name();
-    let mut p = p.map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
-    let rec = match input.extension().and_then(|e| e.to_str()) {
-        Some("npz") => TossRecord::from_shard(input, entry),
-        Some("json") => TossRecord::from_json(input),
-        _ => bail!(
-            "--input: {}: expected a dataset shard (.npz) or a toss record (.json)",
-            input.display()
-        ),
-    }
-    .map_err(anyhow::Error::msg)?;
-    if let Some(path) = save_input {
-        let mut r = rec.clone();
-        r.truth_pos = None;
-        tossnet_data::dataset::write_atomic(path, &serde_json::to_vec(&r)?)?;
-    }
-    let rejected = rec.replay(&mut p);
-    if let Some(first) = rejected.first() {
-        eprintln!(
-            "warning: {}: skipped {} samples (first: {first})",
-            input.display(),
-            rejected.len()
-        );
-    }
-    let t0 = Instant::now();
-    let traj = p
-        .release()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?
-        .to_vec();
-    let release_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let t_s = p.waypoint_times();
-    println!(
-        "{} ({}), {} waypoints predicted in {release_ms:.3} ms at release",
-        name,
-        run.display(),
-        traj.len()
-    );
-    println!("| t [s] | x [m] | y [m] | z [m] | rx [rad] | ry [rad] | rz [rad] |");
-    println!("|---|---|---|---|---|---|---|");
-    for (j, (pos, o)) in traj.iter().enumerate() {
-        if j % 10 == 9 || j == 0 {
-            println!(
-                "| {:.2} | {:.4} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} |",
-                t_s[j], pos.x, pos.y, pos.z, o.x, o.y, o.z
-            );
-        }
-    }
-    if let Some(truth) = &rec.truth_pos {
-        let err: Vec<f64> = truth
-            .iter()
-            .zip(&traj)
-            .map(|(t, (p, _))| {
-                ((p.x - t[0] as f64).powi(2)
-                    + (p.y - t[1] as f64).powi(2)
-                    + (p.z - t[2] as f64).powi(2))
-                .sqrt()
-            })
-            .collect();
-        println!(
-            "vs the recorded flight: mean position error {:.4} m, final {:.4} m",
-            err.iter().sum::<f64>() / err.len().max(1) as f64,
-            err.last().copied().unwrap_or(f64::NAN)
-        );
-    }
-    if let Some(path) = out {
-        let bytes = match path.extension().and_then(|e| e.to_str()) {
-            Some("csv") => {
-                let mut s = String::from("t_s,x_m,y_m,z_m,rx_rad,ry_rad,rz_rad\n");
-                for (t, (p, o)) in t_s.iter().zip(&traj) {
-                    s += &format!("{t},{},{},{},{},{},{}\n", p.x, p.y, p.z, o.x, o.y, o.z);
-                }
-                s.into_bytes()
-            }
-            Some("json") => serde_json::to_vec_pretty(&serde_json::json!({
-                "run": run,
-                "t_s": t_s,
-                "com_position_world_m": traj.iter().map(|w| [w.0.x, w.0.y, w.0.z]).collect::<Vec<_>>(),
-                "mock_frame_rotvec_world_rad": traj.iter().map(|w| [w.1.x, w.1.y, w.1.z]).collect::<Vec<_>>(),
-            }))?,
-            _ => bail!("--out: {}: expected a .json or .csv file", path.display()),
-        };
-        tossnet_data::dataset::write_atomic(path, &bytes)?;
-    }
-    Ok(())
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
-}
+use tossnet_model::nn::model::{TossNetConfig, Variant};
+use tossnet_model::predict::batched::TrainedRun;
+use tossnet_model::predict::realtime::RealtimePredictor;
+use tossnet_model::predict::record::TossRecord;
+use tossnet_model::train::TrainConfig;
 
 /// `tossnet bench infer`: real-time predictor per-sample and release times, burn batch-1
 /// forward, and the PyTorch peer when it can run.
-pub fn bench_infer(
+pub fn run(
     data: &Path,
     run: Option<&Path>,
     window: f64,
@@ -134,7 +26,7 @@ pub fn bench_infer(
         bail!("{}: the test split is empty", data.display());
     }
     let phys_run = match run {
-        Some(r) if tossnet_model::runs::is_phys(&r.join("config.json")) => {
+        Some(r) if tossnet_model::predict::run::is_phys(&r.join("config.json")) => {
             Some(tossnet_model::phys::train::PhysRun::load(r)?)
         }
         None if model == Variant::PhysTossNet => {
@@ -170,7 +62,7 @@ pub fn bench_infer(
         tosses.min(d.len()),
         data.display()
     );
-    let mut p = RealtimePredictor::new(&trained).map_err(anyhow::Error::msg)?;
+    let mut p = RealtimePredictor::new(&trained)?;
     let n = tosses.min(d.len()).max(1);
     let (mut push_us, mut step_us, mut release_us) = replay(&mut p, &d, n)?;
     let max_push_us = push_us.iter().copied().fold(0.0, f64::max);
@@ -180,14 +72,13 @@ pub fn bench_infer(
     let rel = median(&mut release_us);
     let upd = median(&mut push_us);
     // burn batch-1 forward over the whole window (the generic LSTM path).
-    let f =
-        tossnet_model::features::build(&d, trained.input_window()).map_err(anyhow::Error::msg)?;
+    let f = tossnet_model::data::features::build(&d, trained.input_window())?;
     let mut model_cfg = cfg.model.clone();
     model_cfg.waypoints = f.tw;
-    let prepared = tossnet_model::training::prepare(f, &model_cfg, &trained.normalization);
+    let prepared = tossnet_model::data::batch::prepare(f, &model_cfg, &trained.normalization);
     let mut burn_ms = Vec::new();
     for i in 0..n.min(30) {
-        let (x, _, _) = tossnet_model::training::batch(&prepared, &[i], &trained.device);
+        let (x, _, _) = tossnet_model::data::batch::batch(&prepared, &[i], &trained.device);
         let t0 = Instant::now();
         let y = trained.model.forward(x).into_data();
         std::hint::black_box(y);
@@ -232,7 +123,7 @@ fn replay(
     let (mut push_us, mut step_us, mut release_us) = (Vec::new(), Vec::new(), Vec::new());
     for rep in 0..2 {
         for i in 0..n {
-            let rec = record_of(d, i);
+            let rec = TossRecord::of_row(d, i);
             p.reset();
             if let Some(w) = rec.grasp_width_m {
                 p.set_grasp_width(w)?;
@@ -290,7 +181,7 @@ fn bench_infer_phys(
         n,
         data.display()
     );
-    let mut p = RealtimePredictor::from_phys(run).map_err(anyhow::Error::msg)?;
+    let mut p = RealtimePredictor::from_phys(run)?;
     let (mut push_us, mut step_us, mut release_us) = replay(&mut p, d, n)?;
     let max_push = push_us.iter().copied().fold(0.0, f64::max);
     let n_steps = step_us.len();
@@ -300,7 +191,7 @@ fn bench_infer_phys(
     let prepared = run.prepare(d)?;
     let mut burn_ms = Vec::new();
     for i in 0..n.min(30) {
-        let (x, _, _) = tossnet_model::training::batch(&prepared, &[i], &run.device);
+        let (x, _, _) = tossnet_model::data::batch::batch(&prepared, &[i], &run.device);
         let t0 = Instant::now();
         std::hint::black_box(run.model.forward(x).into_data());
         burn_ms.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -320,61 +211,6 @@ fn bench_infer_phys(
     Ok(())
 }
 
-/// The recorded streams of row `i` of `d`.
-fn record_of(d: &TossData, i: usize) -> TossRecord {
-    let seven = |v: &[f32]| v.chunks_exact(7).map(|c| c.try_into().unwrap()).collect();
-    let six = |v: &[f32]| v.chunks_exact(6).map(|c| c.try_into().unwrap()).collect();
-    TossRecord {
-        robot: tossnet_model::record::RobotStream {
-            t_s: d.robot_t_s().row(i).to_vec(),
-            pose: seven(d.robot_pose().row(i)),
-            twist: six(d.robot_twist().row(i)),
-        },
-        ft: tossnet_model::record::FtStream {
-            t_s: d.ft_t_s().row(i).to_vec(),
-            wrench: six(d.ft_wrench().row(i)),
-        },
-        sync: None,
-        truth_pos: None,
-        grasp_width_m: d.gripper_width_m().map(|w| w.row(i)[0]),
-    }
-}
-
-/// `tossnet bench train`: median training step of the paper-size model at batch 64.
-pub fn bench_train(data: &Path, steps: usize, window: f64, model: &str) -> Result<()> {
-    let variant = Variant::parse(model).map_err(|e| anyhow::anyhow!("--model: {e}"))?;
-    let d = TossData::load(data, Subset::Test)?;
-    if d.is_empty() {
-        bail!("{}: the test split is empty", data.display());
-    }
-    let cfg = TrainConfig::new(TossNetConfig::new(variant)).with_window_s(window);
-    let mut t = tossnet_model::training::time_steps(&d, &cfg, steps.max(1))?;
-    let ms = median(&mut t);
-    // The same steps with the fused LSTM operations switched off (burn tensor ops only).
-    tossnet_model::lstm_fused::set_enabled(false);
-    let generic = tossnet_model::training::time_steps(&d, &cfg, steps.max(1));
-    tossnet_model::lstm_fused::set_enabled(true);
-    let generic_ms = median(&mut generic?);
-    println!(
-        "{} (hidden 128), batch {}, window {window} s ({} steps per stream), {} timed steps",
-        variant.name(),
-        cfg.batch_size,
-        tossnet_model::features::steps_for(window),
-        t.len()
-    );
-    println!("| training step (forward + backward + Adam), one thread | median |\n|---|---|");
-    println!("| tossnet, fused LSTM operations (burn 0.22, flex) | {ms:.1} ms |");
-    println!("| tossnet, burn tensor ops only (packed gates) | {generic_ms:.1} ms |");
-    let key = format!("train_ms_b64_w{window:.1}");
-    if let Some(j) = torch_run(data, window, "train", variant.name())? {
-        if let Some(v) = j.get(&key).and_then(|v| v.as_f64()) {
-            println!("| PyTorch | {v:.1} ms |");
-            println!("ratio tossnet / PyTorch: {:.2}", ms / v);
-        }
-    }
-    Ok(())
-}
-
 /// Run `bench/torch_tossnet.py` when a Python with torch is found; its JSON line.
 fn torch(data: &Path, window: f64) -> Result<Option<serde_json::Value>> {
     torch_run(data, window, "infer,stream", "tossnet")
@@ -390,7 +226,7 @@ pub fn peer_python() -> PathBuf {
     }
 }
 
-fn torch_run(
+pub(crate) fn torch_run(
     data: &Path,
     window: f64,
     which: &str,

@@ -23,6 +23,9 @@ pub struct PackedLstm {
     pub(crate) d_input: usize,
     /// Hidden size H.
     pub(crate) d_hidden: usize,
+    /// Whether the fused CPU operations run (where the backend allows); false: burn's tensor
+    /// ops, the same math (for comparisons).
+    pub(crate) fused: bool,
 }
 
 /// A burn linear layer from weight `[in, out]` and optional bias.
@@ -82,6 +85,7 @@ impl PackedLstm {
             gates: linear(Tensor::cat(w, 1), Some(Tensor::cat(b, 0)), device),
             d_input,
             d_hidden: l.d_hidden,
+            fused: true,
         }
     }
 
@@ -98,6 +102,12 @@ impl PackedLstm {
         )
     }
 
+    /// The same layer with the fused CPU operations on or off.
+    pub fn with_fused(mut self, fused: bool) -> Self {
+        self.fused = fused;
+        self
+    }
+
     /// The same layer with another gate weight (finite-difference checks).
     pub fn with_gates_weight(&self, weight: Tensor<2>) -> Self {
         let device = weight.device();
@@ -109,12 +119,17 @@ impl PackedLstm {
             ),
             d_input: self.d_input,
             d_hidden: self.d_hidden,
+            fused: self.fused,
         }
     }
 
     /// One step from pre-activations `z` `[B, 4H]` (input part already added) and state.
     pub fn update(&self, z: Tensor<2>, h_c: (Tensor<2>, Tensor<2>)) -> (Tensor<2>, Tensor<2>) {
-        crate::lstm_fused::gates(z, h_c.1)
+        if self.fused {
+            crate::nn::lstm_fused::gates(z, h_c.1)
+        } else {
+            crate::nn::lstm_fused::gates_generic(z, h_c.1)
+        }
     }
 
     /// One step on input `x` `[B, F]` from state (h, c); `extra` is added to the
@@ -136,7 +151,7 @@ impl PackedLstm {
     /// part of the gates is one product over all steps; the recurrence is one fused operation
     /// (`lstm_fused::sequence`).
     pub fn forward_final(&self, x: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
-        if !crate::lstm_fused::available(&x) {
+        if !self.fused || !crate::nn::lstm_fused::available(&x) {
             // Other backends: per-step tensor ops, slicing the (gradient-free) input.
             return self.forward_final_stepwise(x);
         }
@@ -148,7 +163,7 @@ impl PackedLstm {
         if let Some(bias) = &self.gates.bias {
             xw = xw + bias.val().unsqueeze_dim::<2>(0);
         }
-        crate::lstm_fused::sequence(xw.reshape([b, t, 4 * self.d_hidden]), w_h)
+        crate::nn::lstm_fused::sequence(xw.reshape([b, t, 4 * self.d_hidden]), w_h)
     }
 
     /// [`PackedLstm::forward_final`] step by step through [`PackedLstm::step`] (the reference
@@ -182,6 +197,7 @@ pub fn split_context(l: PackedLstm, d_context: usize, device: &Device) -> (Linea
         gates: linear(plain(w.slice(s![d_context..rows, ..])), None, device),
         d_input: l.d_input - d_context,
         d_hidden: l.d_hidden,
+        fused: true,
     };
     debug_assert_eq!(cols, 4 * l.d_hidden);
     (ctx, step)

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use tossnet_data::loader::TossData;
 use tossnet_sim::math::rotvec_continuous;
 
-use crate::compensation::{Compensator, ToolModel};
+use crate::data::compensation::{Compensator, ToolModel};
 
 /// Features per pose sample: position 3 + rotation 6 + time 1.
 pub const POSE_DIM: usize = 10;
@@ -486,7 +486,7 @@ pub struct InputWindow {
     /// Seconds before release (≤ the recorded window).
     pub window_s: f64,
     /// When set, the F/T steps (and the synchronized stream's wrench) are tool-compensated
-    /// with this gripper model ([`crate::compensation`]).
+    /// with this gripper model ([`crate::data::compensation`]).
     pub ft_tool: Option<ToolModel>,
     /// How the release reference (the ballistic guess the targets are residuals over) is
     /// estimated.
@@ -505,11 +505,15 @@ impl InputWindow {
 }
 
 /// Build features (and targets, if the dataset has them) for every toss of `data`.
-pub fn build(data: &TossData, win: InputWindow) -> Result<Features, String> {
+pub fn build(data: &TossData, win: InputWindow) -> Result<Features, crate::ModelError> {
+    features(data, win).map_err(crate::ModelError::Input)
+}
+
+fn features(data: &TossData, win: InputWindow) -> Result<Features, String> {
     let rec = data.manifest.sim_config.sensor.window_s;
     if !(win.window_s > 0.0 && win.window_s <= rec + 1e-9) {
         return Err(format!(
-            "--window: {} s is outside (0, {rec}] s, the window recorded in {}",
+            "input window {} s is outside (0, {rec}] s, the window recorded in {}",
             win.window_s,
             data.dir.display()
         ));

@@ -1,12 +1,16 @@
 //! Using a trained run: load it, predict trajectories, score them with the paper's metrics.
 
 use crate::baseline::{analytical, Trajectory};
-use crate::features::{build, on_base, targets_to_frame, to_trajectory_in, InputWindow, OUT_DIM};
-use crate::metrics::TossErrors;
-use crate::model::TossNet;
-use crate::training::{
-    batch, load_weights, prepare, ModelError, Normalization, RunFiles, TrainConfig,
+use crate::data::batch::{batch, prepare};
+use crate::data::features::{
+    build, on_base, targets_to_frame, to_trajectory_in, InputWindow, OUT_DIM,
 };
+use crate::data::normalization::Normalization;
+use crate::metrics::TossErrors;
+use crate::nn::model::TossNet;
+use crate::train::checkpoint::load_weights;
+use crate::train::{RunDir, TrainConfig};
+use crate::ModelError;
 use burn::prelude::*;
 use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};
@@ -26,20 +30,18 @@ pub struct TrainedRun {
 impl TrainedRun {
     /// Load `RUN/config.json`, `RUN/normalization.json` and the best checkpoint.
     pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
-        let files = RunFiles {
-            dir: run_dir.to_path_buf(),
-        };
+        let files = RunDir::new(run_dir);
         let config = TrainConfig::read(&files.config())?;
-        if config.model.variant == crate::model::Variant::PhysTossNet {
-            return Err(ModelError::Msg(format!(
+        if config.model.variant == crate::nn::model::Variant::PhysTossNet {
+            return Err(ModelError::Run(format!(
                 "{}: a phys-tossnet run (load it with runs::Run or phys::train::PhysRun)",
                 files.config().display()
             )));
         }
         let text = std::fs::read_to_string(files.normalization())
-            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.normalization().display())))?;
-        let normalization: Normalization = serde_json::from_str(&text)
-            .map_err(|e| ModelError::Msg(format!("{}: {e}", files.normalization().display())))?;
+            .map_err(|e| ModelError::file(&files.normalization(), e))?;
+        let normalization: Normalization =
+            serde_json::from_str(&text).map_err(|e| ModelError::file(&files.normalization(), e))?;
         let mods = config.model.variant.modalities();
         if normalization.inputs.len() != mods.len()
             || normalization
@@ -49,7 +51,7 @@ impl TrainedRun {
                 .any(|(n, m)| n.mean.len() != m.dim())
             || normalization.target.mean.len() != OUT_DIM
         {
-            return Err(ModelError::Msg(format!(
+            return Err(ModelError::Run(format!(
                 "{}: normalization does not match the model variant in config.json",
                 files.normalization().display()
             )));
@@ -77,7 +79,7 @@ impl TrainedRun {
             ft_tool: config.ft_tool(&data.manifest.sim_config.robot),
             release: config.release_estimate,
         };
-        let mut f = build(data, win).map_err(ModelError::Msg)?;
+        let mut f = build(data, win)?;
         let frame = config.target_frame();
         targets_to_frame(&mut f, &data.traj_t_s, frame);
         let mut normalization = Normalization::fit(&f, &data.traj_t_s, &model_cfg);
@@ -105,9 +107,9 @@ impl TrainedRun {
 
     /// Predicted (p_j, o_j) trajectories for every toss of `data`.
     pub fn predict(&self, data: &TossData) -> Result<Vec<Trajectory>, ModelError> {
-        let f = build(data, self.input_window()).map_err(ModelError::Msg)?;
+        let f = build(data, self.input_window())?;
         if f.tw != self.normalization.waypoints {
-            return Err(ModelError::Msg(format!(
+            return Err(ModelError::Run(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",
                 data.dir.display(),
                 f.tw,
@@ -130,7 +132,7 @@ impl TrainedRun {
                 .forward(x)
                 .into_data()
                 .try_to_vec::<f32>()
-                .map_err(|e| ModelError::Msg(format!("{e:?}")))?;
+                .map_err(|e| ModelError::Run(format!("{e:?}")))?;
             self.normalization.target.invert(&mut y);
             let l = p.features.tw * OUT_DIM;
             for (k, &r) in chunk.iter().enumerate() {
@@ -152,7 +154,7 @@ impl TrainedRun {
     /// The toss embedding e (Eq. 1) of every toss of `data`: `[n, E]` row-major (the input of
     /// the e-MLP and e-GPR baselines).
     pub fn embed(&self, data: &TossData) -> Result<(Vec<f32>, usize), ModelError> {
-        let f = build(data, self.input_window()).map_err(ModelError::Msg)?;
+        let f = build(data, self.input_window())?;
         let p = prepare(f, &self.config.model, &self.normalization);
         let rows: Vec<usize> = (0..p.features.n).collect();
         let mut out = Vec::with_capacity(rows.len() * self.config.model.embedding);
@@ -163,7 +165,7 @@ impl TrainedRun {
                     .embed(x)
                     .into_data()
                     .try_to_vec::<f32>()
-                    .map_err(|e| ModelError::Msg(format!("{e:?}")))?,
+                    .map_err(|e| ModelError::Run(format!("{e:?}")))?,
             );
         }
         Ok((out, self.config.model.embedding))
@@ -172,7 +174,7 @@ impl TrainedRun {
     /// Whether this run was trained on the training split of `train_data` (the normalization
     /// it saved is the one fitted there), so its embeddings of other splits are held out.
     pub fn trained_on(&self, train_data: &TossData) -> Result<bool, ModelError> {
-        let f = build(train_data, self.input_window()).map_err(ModelError::Msg)?;
+        let f = build(train_data, self.input_window())?;
         let norm = Normalization::fit(&f, &train_data.traj_t_s, &self.config.model);
         let close = |a: &[f32], b: &[f32]| {
             a.len() == b.len()

@@ -7,13 +7,13 @@ use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_model::baseline::{ballistic, truth, Trajectory};
-use tossnet_model::realtime::Waypoint;
-use tossnet_model::runs::Run;
-use tossnet_model::training::TrainState;
+use tossnet_model::predict::realtime::Waypoint;
+use tossnet_model::predict::run::Run;
+use tossnet_model::train::TrainState;
 
 /// The bundled font (DejaVu Sans Mono, license in assets/fonts), so PNG text needs no system
 /// fonts.
-const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSansMono.ttf");
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
 
 fn register_font() -> Result<()> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
@@ -58,7 +58,7 @@ fn e<E: std::fmt::Debug>(err: E) -> anyhow::Error {
 
 /// Validation-loss history per epoch of a run: one series, or one per fold.
 fn histories(run: &Path) -> Result<Vec<Vec<(f64, f64)>>> {
-    let mut dirs = crate::report::fold_dirs(run);
+    let mut dirs = tossnet_model::report::fold_dirs(run);
     if dirs.is_empty() {
         dirs.push(run.to_path_buf());
     }
@@ -274,8 +274,30 @@ fn trajectory<DB: DrawingBackend>(
     Ok(())
 }
 
-/// `tossnet figures --runs DIR --data DIR --set O_s --out DIR [--toss K]`.
-pub fn figures_cmd(runs: &Path, data: &Path, set: &str, out: &Path, toss: usize) -> Result<()> {
+/// Flags of `tossnet figures`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Directory of run directories (as for `report`).
+    #[arg(long)]
+    runs: PathBuf,
+    /// The dataset the runs were trained on.
+    #[arg(long)]
+    data: PathBuf,
+    /// Dataset name in the run names ({set}-tossnet, …).
+    #[arg(long, default_value = "O_s")]
+    set: String,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Test-split toss (row) for Fig. 13.
+    #[arg(long, default_value_t = 0)]
+    toss: usize,
+}
+
+/// Run `tossnet figures`: Fig. 14 (learning curves of the variants) and Fig. 13 (predicted vs
+/// true trajectory of one test toss) as PNG and SVG.
+pub fn run(a: Args) -> Result<()> {
+    let (runs, data, set, out, toss) = (&a.runs, &a.data, a.set.as_str(), &a.out, a.toss);
     register_font()?;
     std::fs::create_dir_all(out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
     let mut written = Vec::new();
@@ -291,7 +313,7 @@ pub fn figures_cmd(runs: &Path, data: &Path, set: &str, out: &Path, toss: usize)
     .enumerate()
     {
         let run = runs.join(format!("{set}-{dir}"));
-        if run.join("state.json").exists() || !crate::report::fold_dirs(&run).is_empty() {
+        if run.join("state.json").exists() || !tossnet_model::report::fold_dirs(&run).is_empty() {
             series.push((name.to_string(), k, mean_std(&histories(&run)?)));
         }
     }
@@ -331,7 +353,7 @@ pub fn figures_cmd(runs: &Path, data: &Path, set: &str, out: &Path, toss: usize)
         ("syn-tossnet", "syn-TossNet", COLORS[3]),
     ] {
         let mut run = runs.join(format!("{set}-{dir}"));
-        if let Some(f) = crate::report::fold_dirs(&run).first() {
+        if let Some(f) = tossnet_model::report::fold_dirs(&run).first() {
             run = f.clone();
         }
         if run.join("config.json").exists() {

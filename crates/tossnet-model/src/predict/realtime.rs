@@ -20,18 +20,18 @@
 //!   same bin has closed (the two streams are asynchronous); its LSTM step then runs on the
 //!   reading minus the gripper's predicted wrench, as in the batched features.
 
-use crate::compensation::{Compensator, ToolModel};
-use crate::fastmath::{sigmoid_in_place, tanh_in_place};
-use crate::features::{
+use crate::data::compensation::{Compensator, ToolModel};
+use crate::data::features::{
     compensate_sync, line_fit_start, pose_features, sync_features, timed_features,
     to_trajectory_into, validate, validate_quat, BinMode, Binner, Normalizer, Reference,
     ReleaseEstimate, ResidualFrame, SampleError, LINE_FIT_MAX, OUT_DIM,
 };
-use crate::inference::TrainedRun;
-use crate::lstm::PackedLstm;
-use crate::model::Modality;
+use crate::nn::fastmath::{sigmoid_in_place, tanh_in_place};
+use crate::nn::lstm::PackedLstm;
+use crate::nn::model::Modality;
 use crate::phys::flight::{residuals, Grid, TossContext, OUT as PHYS_OUT, PARAMS};
 use crate::phys::train::PhysRun;
+use crate::predict::batched::TrainedRun;
 use burn::nn::Linear;
 use burn::prelude::*;
 use nalgebra::Vector3;
@@ -493,7 +493,11 @@ enum Decoder {
 
 impl RealtimePredictor {
     /// Copy a trained run into a predictor (allocates every buffer once).
-    pub fn new(run: &TrainedRun) -> Result<Self, String> {
+    pub fn new(run: &TrainedRun) -> Result<Self, crate::ModelError> {
+        Self::of_tossnet(run).map_err(crate::ModelError::Run)
+    }
+
+    fn of_tossnet(run: &TrainedRun) -> Result<Self, String> {
         let m = &run.model;
         if run.config.model.variant.over_analytical() {
             return Err(format!(
@@ -530,7 +534,11 @@ impl RealtimePredictor {
     /// Copy a trained phys-TossNet run into a predictor: the payload identification runs on
     /// every robot and F/T sample (push both streams interleaved in time, as they arrive);
     /// at release the head and the exact flight (allocates every buffer once).
-    pub fn from_phys(run: &PhysRun) -> Result<Self, String> {
+    pub fn from_phys(run: &PhysRun) -> Result<Self, crate::ModelError> {
+        Self::of_phys(run).map_err(crate::ModelError::Run)
+    }
+
+    fn of_phys(run: &PhysRun) -> Result<Self, String> {
         let m = &run.model;
         let norm = &run.normalization;
         let statics = norm
@@ -571,8 +579,8 @@ impl RealtimePredictor {
     }
 
     fn build(
-        config: &crate::training::TrainConfig,
-        norm: &crate::training::Normalization,
+        config: &crate::train::TrainConfig,
+        norm: &crate::data::normalization::Normalization,
         lstms: &[PackedLstm],
         fusion: &Linear,
         emb: usize,
@@ -587,7 +595,7 @@ impl RealtimePredictor {
             );
         }
         let window_s = config.window_s;
-        let steps = crate::features::steps_for(window_s);
+        let steps = crate::data::features::steps_for(window_s);
         let encoded = config
             .model
             .variant

@@ -4,10 +4,11 @@
 
 use crate::baseline::run::BaselineRun;
 use crate::baseline::Trajectory;
-use crate::inference::TrainedRun;
 use crate::metrics::TossErrors;
 use crate::phys::train::PhysRun;
-use crate::training::{ModelError, RunFiles};
+use crate::predict::batched::TrainedRun;
+use crate::train::RunDir;
+use crate::ModelError;
 use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};
 
@@ -24,10 +25,7 @@ pub enum Run {
 impl Run {
     /// Load `run_dir`, whichever model it holds.
     pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
-        let config = RunFiles {
-            dir: run_dir.to_path_buf(),
-        }
-        .config();
+        let config = RunDir::new(run_dir).config();
         let is_baseline = std::fs::read_to_string(&config)
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())

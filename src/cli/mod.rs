@@ -1,0 +1,137 @@
+//! One file per command: each defines its flags (`Args`, clap derive), parses them, calls the
+//! library and prints. Shared here: the global options, the object library and simulator
+//! configuration files, the worker pool, and value parsers that take their names from the
+//! library's enums (each name written once, in the library).
+
+pub mod bench;
+pub mod config;
+pub mod demo;
+pub mod eval;
+pub mod figures;
+pub mod identify;
+pub mod merge;
+pub mod objects;
+pub mod predict;
+pub mod report;
+pub mod simulate;
+pub mod summary;
+pub mod train;
+
+use anyhow::{bail, Context, Result};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::time::Instant;
+use tossnet_data::{generate, GenerateOptions};
+use tossnet_sim::names::Named;
+use tossnet_sim::object::ObjectLibrary;
+use tossnet_sim::SimConfig;
+
+/// Options every command sees.
+pub struct Ctx {
+    /// `--objects FILE`: an object library instead of the built-in one.
+    pub objects: Option<PathBuf>,
+}
+
+impl Ctx {
+    /// The object library: `--objects FILE` or the built-in one.
+    pub fn library(&self) -> Result<ObjectLibrary> {
+        Ok(match &self.objects {
+            Some(p) => ObjectLibrary::from_file(p)?,
+            None => ObjectLibrary::builtin(),
+        })
+    }
+}
+
+/// A value parser for a library enum: its names are the possible values (`--help` lists them).
+pub fn named<T: Named + Send + Sync>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(T::ALL.iter().map(|v| v.name()))
+        .map(|s| T::parse(&s).expect("a possible value"))
+}
+
+/// A split of the default 70/20/10 split.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum SplitArg {
+    /// The test split (shared by all folds).
+    Test,
+    /// The validation split.
+    Val,
+    /// The training split.
+    Train,
+    /// Every toss.
+    All,
+}
+
+impl SplitArg {
+    /// The loader's subset.
+    pub fn subset(self) -> tossnet_data::loader::Subset {
+        use tossnet_data::loader::Subset;
+        match self {
+            SplitArg::Test => Subset::Test,
+            SplitArg::Val => Subset::Val(None),
+            SplitArg::Train => Subset::Train(None),
+            SplitArg::All => Subset::All,
+        }
+    }
+    /// Its name.
+    pub fn name(self) -> String {
+        clap::ValueEnum::to_possible_value(&self)
+            .map(|v| v.get_name().to_string())
+            .unwrap_or_default()
+    }
+}
+
+/// The simulator configuration: `--config FILE` (TOML, missing fields take defaults) or the
+/// defaults.
+pub fn sim_config(path: &Option<PathBuf>) -> Result<SimConfig> {
+    let Some(p) = path else {
+        return Ok(SimConfig::default());
+    };
+    let text =
+        std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+    let cfg: SimConfig =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.message()))?;
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    Ok(cfg)
+}
+
+/// The worker pool of `--threads` (default: all cores).
+pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        if t == 0 {
+            bail!("--threads: must be at least 1");
+        }
+        b = b.num_threads(t);
+    }
+    Ok(b.build()?)
+}
+
+/// Generate a dataset with a progress bar; the wall time [s].
+pub fn generate_with_progress(
+    opts: &GenerateOptions,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<f64> {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(opts.tosses_to_make() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} tosses {per_sec} eta {eta}")?
+            .progress_chars("=> "),
+    );
+    bar.set_message(format!("{} → {}", opts.preset.name(), opts.out.display()));
+    let t0 = Instant::now();
+    pool(threads)?.install(|| generate(opts, &|| bar.inc(1)))?;
+    bar.finish_and_clear();
+    Ok(t0.elapsed().as_secs_f64())
+}
+
+/// The median of `v` (sorted in place).
+pub fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
