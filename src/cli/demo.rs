@@ -11,7 +11,6 @@ use tossnet_data::{GenerateOptions, Preset};
 use tossnet_model::metrics::summarize as score;
 use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::train::{OptimizerConfig, TrainConfig};
-use tossnet_sim::SimConfig;
 
 /// Flags of `tossnet demo`.
 #[derive(clap::Args)]
@@ -32,16 +31,9 @@ pub struct Args {
 
 /// Run `tossnet demo`.
 pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
-    let opts = GenerateOptions {
-        preset: a.preset,
-        n: a.n,
-        seed: 0,
-        out: a.out.clone(),
-        shard_size: 100,
-        sim: SimConfig::default(),
-        library: ctx.library()?,
-        shards: None,
-    };
+    let opts = GenerateOptions::new(a.preset, a.n, &a.out)
+        .with_shard_size(100)
+        .with_library(ctx.library()?);
     println!(
         "tossnet demo: simulating {} {} tosses into {}",
         a.n,

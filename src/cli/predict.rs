@@ -4,7 +4,7 @@ use anyhow::{bail, Result};
 use std::path::PathBuf;
 use std::time::Instant;
 use tossnet_model::predict::realtime::RealtimePredictor;
-use tossnet_model::predict::record::TossRecord;
+use tossnet_model::predict::record::StreamRecord;
 
 /// Flags of `tossnet predict`.
 #[derive(clap::Args)]
@@ -44,8 +44,8 @@ pub fn run(a: Args) -> Result<()> {
     let name = name.model.variant.name();
     let mut p = p.map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
     let rec = match input.extension().and_then(|e| e.to_str()) {
-        Some("npz") => TossRecord::from_shard(input, entry),
-        Some("json") => TossRecord::from_json(input),
+        Some("npz") => StreamRecord::from_shard(input, entry),
+        Some("json") => StreamRecord::from_json(input),
         _ => bail!(
             "--input: {}: expected a dataset shard (.npz) or a toss record (.json)",
             input.display()

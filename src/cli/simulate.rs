@@ -50,16 +50,12 @@ fn shard_range(s: &str) -> Result<std::ops::Range<usize>, String> {
 
 /// Run `tossnet simulate`.
 pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
-    let opts = GenerateOptions {
-        preset: a.preset,
-        n: a.n.unwrap_or(a.preset.default_count()),
-        seed: a.seed,
-        out: a.out.clone(),
-        shard_size: a.shard_size,
-        sim: sim_config(&a.config)?,
-        library: ctx.library()?,
-        shards: a.shards,
-    };
+    let opts = GenerateOptions::new(a.preset, a.n.unwrap_or(a.preset.default_count()), &a.out)
+        .with_seed(a.seed)
+        .with_shard_size(a.shard_size)
+        .with_sim(sim_config(&a.config)?)
+        .with_library(ctx.library()?)
+        .with_shards(a.shards);
     let secs = generate_with_progress(&opts, a.threads, false)?;
     println!(
         "{}: {} tosses in {secs:.1} s ({:.1} tosses/s) → {}",

@@ -90,6 +90,46 @@ pub struct GenerateOptions {
 }
 
 impl GenerateOptions {
+    /// `n` tosses of `preset` into `out`: seed 0, 500 tosses per shard, the default simulator
+    /// and the built-in objects, every shard.
+    pub fn new(preset: Preset, n: usize, out: impl Into<PathBuf>) -> Self {
+        Self {
+            preset,
+            n,
+            seed: 0,
+            out: out.into(),
+            shard_size: 500,
+            sim: SimConfig::default(),
+            library: ObjectLibrary::builtin(),
+            shards: None,
+        }
+    }
+    /// With another seed.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+    /// With another shard size.
+    pub fn with_shard_size(mut self, shard_size: usize) -> Self {
+        self.shard_size = shard_size;
+        self
+    }
+    /// With other simulator parameters.
+    pub fn with_sim(mut self, sim: SimConfig) -> Self {
+        self.sim = sim;
+        self
+    }
+    /// With another object library.
+    pub fn with_library(mut self, library: ObjectLibrary) -> Self {
+        self.library = library;
+        self
+    }
+    /// Only shards `shards` (one task of a job array).
+    pub fn with_shards(mut self, shards: Option<std::ops::Range<usize>>) -> Self {
+        self.shards = shards;
+        self
+    }
+
     /// Tosses this run makes: all, or those of [`Self::shards`].
     pub fn tosses_to_make(&self) -> usize {
         let size = self.shard_size.max(1);

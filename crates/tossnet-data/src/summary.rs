@@ -9,7 +9,7 @@ use std::path::Path;
 
 /// Aggregate statistics of a dataset directory.
 #[derive(Clone, Debug, Default)]
-pub struct Summary {
+pub struct DatasetSummary {
     /// Preset name.
     pub preset: String,
     /// Tosses read.
@@ -75,11 +75,11 @@ fn f64s<'a>(a: &'a NpyArray, file: &Path, name: &str) -> Result<&'a [f64], DataE
 }
 
 /// Read every shard of `dir` and summarise it.
-pub fn summarize(dir: &Path) -> Result<Summary, DataError> {
+pub fn summarize(dir: &Path) -> Result<DatasetSummary, DataError> {
     let m = Manifest::load(dir)?;
     let names = m.object_names();
     let horizon = m.sim_config.flight.horizon_s;
-    let mut s = Summary {
+    let mut s = DatasetSummary {
         preset: m.preset.name().to_string(),
         ..Default::default()
     };
@@ -194,7 +194,7 @@ pub fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
     (mean, s[s.len() / 2], p90, s[s.len() - 1])
 }
 
-impl Summary {
+impl DatasetSummary {
     /// Human-readable report.
     pub fn report(&self) -> String {
         let mut o = String::new();

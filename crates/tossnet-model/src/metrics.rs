@@ -69,7 +69,7 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// Mean (std) of every error over a set of tosses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct Summary {
+pub struct ErrorSummary {
     /// Tosses.
     pub n: usize,
     /// Means.
@@ -79,7 +79,7 @@ pub struct Summary {
 }
 
 /// Summarise per-toss errors.
-pub fn summarize(errors: &[TossErrors]) -> Summary {
+pub fn summarize(errors: &[TossErrors]) -> ErrorSummary {
     let f = |g: fn(&TossErrors) -> f64| mean_std(&errors.iter().map(g).collect::<Vec<_>>());
     let fields: [fn(&TossErrors) -> f64; 6] = [
         |e| e.ade_pos_m,
@@ -98,7 +98,7 @@ pub fn summarize(errors: &[TossErrors]) -> Summary {
         ade_geodesic_rad: if k == 0 { ms[4].0 } else { ms[4].1 },
         fde_geodesic_rad: if k == 0 { ms[5].0 } else { ms[5].1 },
     };
-    Summary {
+    ErrorSummary {
         n: errors.len(),
         mean: pack(0),
         std: pack(1),

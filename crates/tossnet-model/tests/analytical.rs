@@ -18,16 +18,10 @@ fn analytical_flight_reproduces_the_simulator_and_errs_by_the_slip() {
     // the opening gripper it starts at the separation, after the latency, which the Analytical
     // baseline does not know: that is one of the dynamic uncertainties it misses.)
     sim.grasp.release = tossnet_sim::config::Release::Instant;
-    let o = GenerateOptions {
-        preset: Preset::Ms,
-        n: 8,
-        seed: 4,
-        out: dir.clone(),
-        shard_size: 8,
-        sim,
-        library: tossnet_sim::object::ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Ms, 8, dir.clone())
+        .with_seed(4)
+        .with_shard_size(8)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
     let mut worst = (0.0f64, 0.0f64);
@@ -74,16 +68,10 @@ fn release_grasp_errors(dt_s: f64, seed: u64) -> Vec<[f64; 4]> {
     let mut sim = tossnet_sim::SimConfig::default();
     sim.grasp.grasps_per_object = 3;
     sim.grasp.dt_s = dt_s;
-    let o = GenerateOptions {
-        preset: Preset::Os,
-        n: 16,
-        seed,
-        out: dir.clone(),
-        shard_size: 16,
-        sim,
-        library: tossnet_sim::object::ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Os, 16, dir.clone())
+        .with_seed(seed)
+        .with_shard_size(16)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
     let out = (0..data.len())
@@ -149,16 +137,10 @@ fn carrying_through_the_gripper_latency_recovers_the_opening_release() {
     let mut sim = tossnet_sim::SimConfig::default();
     sim.grasp.grasps_per_object = 3;
     sim.grasp.release = tossnet_sim::config::Release::Open;
-    let o = GenerateOptions {
-        preset: Preset::Ms,
-        n: 8,
-        seed: 4,
-        out: dir.clone(),
-        shard_size: 8,
-        sim,
-        library: tossnet_sim::object::ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Ms, 8, dir.clone())
+        .with_seed(4)
+        .with_shard_size(8)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
     assert!((tossnet_model::baseline::nominal_separation_s(&data) - 0.010).abs() < 1e-12);

@@ -99,16 +99,10 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
     let mut sim = SimConfig::default();
     sim.grasp.grasps_per_object = 3;
     generate(
-        &GenerateOptions {
-            preset: Preset::Gs,
-            n: 160,
-            seed: 8,
-            out: data.clone(),
-            shard_size: 80,
-            sim,
-            library: ObjectLibrary::builtin(),
-            shards: None,
-        },
+        &GenerateOptions::new(Preset::Gs, 160, data.clone())
+            .with_seed(8)
+            .with_shard_size(80)
+            .with_sim(sim),
         &|| {},
     )
     .unwrap();

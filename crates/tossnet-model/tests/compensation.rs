@@ -77,16 +77,10 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
     (s.ft_noise_force_n, s.ft_noise_torque_nm) = (0.0, 0.0);
     (s.ft_resolution_force_n, s.ft_resolution_torque_nm) = (0.0, 0.0);
     (s.ft_bias_force_n, s.ft_bias_torque_nm) = (0.0, 0.0);
-    let o = GenerateOptions {
-        preset: Preset::Os,
-        n: 6,
-        seed: 3,
-        out: dir.clone(),
-        shard_size: 6,
-        sim,
-        library: tossnet_sim::object::ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Os, 6, dir.clone())
+        .with_seed(3)
+        .with_shard_size(6)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
     let _ = std::fs::remove_dir_all(&dir);

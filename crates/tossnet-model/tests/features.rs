@@ -20,16 +20,10 @@ fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
     // The instant release, so that the CoM flies ballistically from the rigid carry at t = 0
     // (the opening gripper carries it on through its latency first).
     sim.grasp.release = tossnet_sim::config::Release::Instant;
-    let o = GenerateOptions {
-        preset: Preset::Gs,
-        n: 4,
-        seed: 1,
-        out: dir.clone(),
-        shard_size: 4,
-        sim,
-        library: ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Gs, 4, dir.clone())
+        .with_seed(1)
+        .with_shard_size(4)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
     let f = build(&data, InputWindow::new(1.0)).unwrap();

@@ -13,22 +13,11 @@ fn ideal_sensor_tosses_give_back_mass_and_com() {
     let _ = std::fs::remove_dir_all(&dir);
     let mut sim = tossnet_sim::SimConfig::default();
     sim.grasp.grasps_per_object = 3;
-    let s = &mut sim.sensor;
-    (s.robot_jitter_s, s.ft_jitter_s) = (0.0, 0.0);
-    (s.joint_position_noise_rad, s.joint_velocity_noise_rad_s) = (0.0, 0.0);
-    (s.ft_noise_force_n, s.ft_noise_torque_nm) = (0.0, 0.0);
-    (s.ft_resolution_force_n, s.ft_resolution_torque_nm) = (0.0, 0.0);
-    (s.ft_bias_force_n, s.ft_bias_torque_nm) = (0.0, 0.0);
-    let o = GenerateOptions {
-        preset: Preset::Os,
-        n: 6,
-        seed: 3,
-        out: dir.clone(),
-        shard_size: 6,
-        sim,
-        library: tossnet_sim::object::ObjectLibrary::builtin(),
-        shards: None,
-    };
+    sim.sensor = tossnet_sim::config::SensorConfig::ideal();
+    let o = GenerateOptions::new(Preset::Os, 6, dir.clone())
+        .with_seed(3)
+        .with_shard_size(6)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let data = TossData::load(&dir, Subset::All).unwrap();
     let cfg = IdentifyConfig::default();

@@ -80,16 +80,10 @@ fn dataset(name: &str, n: usize, release: Release) -> PathBuf {
     let mut sim = tossnet_sim::SimConfig::default();
     sim.grasp.grasps_per_object = 3;
     sim.grasp.release = release;
-    let o = GenerateOptions {
-        preset: Preset::Os,
-        n,
-        seed: 5,
-        out: dir.clone(),
-        shard_size: n,
-        sim,
-        library: tossnet_sim::object::ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Os, n, dir.clone())
+        .with_seed(5)
+        .with_shard_size(n)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     dir
 }

@@ -101,16 +101,10 @@ fn a_seed_gives_the_pinned_training() {
     let data = tmp("data");
     let mut sim = SimConfig::default();
     sim.grasp.grasps_per_object = 3;
-    let o = GenerateOptions {
-        preset: Preset::Ms,
-        n: 40,
-        seed: 11,
-        out: data.clone(),
-        shard_size: 40,
-        sim,
-        library: ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Ms, 40, data.clone())
+        .with_seed(11)
+        .with_shard_size(40)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let mut got = String::new();
     for v in [Variant::TossNet, Variant::PhysTossNet] {

@@ -43,16 +43,10 @@ fn dataset(name: &str) -> TossData {
     let _ = std::fs::remove_dir_all(&dir);
     let mut sim = tossnet_sim::SimConfig::default();
     sim.grasp.grasps_per_object = 3;
-    let o = GenerateOptions {
-        preset: Preset::Gs,
-        n: 6,
-        seed: 11,
-        out: dir.clone(),
-        shard_size: 6,
-        sim,
-        library: tossnet_sim::object::ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Gs, 6, dir.clone())
+        .with_seed(11)
+        .with_shard_size(6)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let d = TossData::load(&dir, Subset::All).unwrap();
     let _ = std::fs::remove_dir_all(&dir);

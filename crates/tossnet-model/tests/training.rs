@@ -42,16 +42,10 @@ fn train_beats_ballistic_and_reloads_identically() {
     let data = tmp("data");
     let mut sim = SimConfig::default();
     sim.grasp.grasps_per_object = 3;
-    let o = GenerateOptions {
-        preset: Preset::Ms,
-        n: 160,
-        seed: 3,
-        out: data.clone(),
-        shard_size: 80,
-        sim,
-        library: ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Ms, 160, data.clone())
+        .with_seed(3)
+        .with_shard_size(80)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let run = tmp("run");
     let cfg = tiny(Variant::TossNet, 40);
@@ -217,16 +211,10 @@ fn resumed_training_ends_with_the_uninterrupted_weights() {
     let data = tmp("resume-data");
     let mut sim = SimConfig::default();
     sim.grasp.grasps_per_object = 3;
-    let o = GenerateOptions {
-        preset: Preset::Ms,
-        n: 48,
-        seed: 8,
-        out: data.clone(),
-        shard_size: 48,
-        sim,
-        library: ObjectLibrary::builtin(),
-        shards: None,
-    };
+    let o = GenerateOptions::new(Preset::Ms, 48, data.clone())
+        .with_seed(8)
+        .with_shard_size(48)
+        .with_sim(sim);
     generate(&o, &|| {}).unwrap();
     let cfg = TrainConfig::new(
         TossNetConfig::new(Variant::TossNet)

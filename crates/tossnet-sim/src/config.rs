@@ -350,6 +350,26 @@ pub struct SensorConfig {
     pub sync_rate_hz: f64,
 }
 
+impl SensorConfig {
+    /// Ideal sensors: no noise, jitter, bias or quantization (the same tosses and flights as
+    /// the defaults; only the readings differ; as experiments/ideal-sensors.toml).
+    pub fn ideal() -> Self {
+        Self {
+            robot_jitter_s: 0.0,
+            joint_position_noise_rad: 0.0,
+            joint_velocity_noise_rad_s: 0.0,
+            ft_jitter_s: 0.0,
+            ft_noise_force_n: 0.0,
+            ft_noise_torque_nm: 0.0,
+            ft_resolution_force_n: 0.0,
+            ft_resolution_torque_nm: 0.0,
+            ft_bias_force_n: 0.0,
+            ft_bias_torque_nm: 0.0,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for SensorConfig {
     fn default() -> Self {
         Self {

@@ -9,7 +9,7 @@ use tossnet_data::loader::{Subset, TossData};
 use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::predict::batched::TrainedRun;
 use tossnet_model::predict::realtime::RealtimePredictor;
-use tossnet_model::predict::record::TossRecord;
+use tossnet_model::predict::record::StreamRecord;
 use tossnet_model::train::TrainConfig;
 
 /// `tossnet bench infer`: real-time predictor per-sample and release times, burn batch-1
@@ -123,7 +123,7 @@ fn replay(
     let (mut push_us, mut step_us, mut release_us) = (Vec::new(), Vec::new(), Vec::new());
     for rep in 0..2 {
         for i in 0..n {
-            let rec = TossRecord::of_row(d, i);
+            let rec = StreamRecord::of_row(d, i);
             p.reset();
             if let Some(w) = rec.grasp_width_m {
                 p.set_grasp_width(w)?;

@@ -31,16 +31,10 @@ pub fn run(ctx: &Ctx, n: usize, reps: usize, threads: Option<usize>) -> Result<(
         pool.install(|| tossnet_data::dataset::grasp_sets(&objs, &sim, r as u64))?;
         let g = t0.elapsed().as_secs_f64();
         let out = dir.join(format!("rep{r}"));
-        let opts = GenerateOptions {
-            preset: Preset::Os,
-            n,
-            seed: r as u64,
-            out: out.clone(),
-            shard_size: 500,
-            sim: sim.clone(),
-            library: lib.clone(),
-            shards: None,
-        };
+        let opts = GenerateOptions::new(Preset::Os, n, &out)
+            .with_seed(r as u64)
+            .with_sim(sim.clone())
+            .with_library(lib.clone());
         let t0 = Instant::now();
         pool.install(|| generate(&opts, &|| {}))?;
         let total = t0.elapsed().as_secs_f64();

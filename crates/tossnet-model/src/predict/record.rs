@@ -19,7 +19,7 @@ use tossnet_data::schema::{array, ArraySpec};
 
 /// The robot stream: pose and twist share its clock.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct RobotStream {
+pub struct RobotSamples {
     /// Time stamps [s].
     pub t_s: Vec<f32>,
     /// x y z [m], quaternion w x y z.
@@ -30,7 +30,7 @@ pub struct RobotStream {
 
 /// The F/T stream.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct FtStream {
+pub struct FtSamples {
     /// Time stamps [s].
     pub t_s: Vec<f32>,
     /// Force [N] and torque [N·m].
@@ -39,7 +39,7 @@ pub struct FtStream {
 
 /// The synchronized stream.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct SyncStream {
+pub struct SyncSamples {
     /// Time stamps [s].
     pub t_s: Vec<f32>,
     /// Pose 7, twist 6, wrench 6.
@@ -48,14 +48,14 @@ pub struct SyncStream {
 
 /// A recorded toss.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TossRecord {
+pub struct StreamRecord {
     /// Robot stream.
-    pub robot: RobotStream,
+    pub robot: RobotSamples,
     /// F/T stream.
-    pub ft: FtStream,
+    pub ft: FtSamples,
     /// Synchronized stream (optional).
     #[serde(default)]
-    pub sync: Option<SyncStream>,
+    pub sync: Option<SyncSamples>,
     /// Ground truth when the record comes from a dataset: CoM positions [m] per waypoint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth_pos: Option<Vec<[f32; 3]>>,
@@ -70,7 +70,7 @@ fn chunks<const N: usize>(v: &[f32]) -> Vec<[f32; N]> {
         .collect()
 }
 
-impl TossRecord {
+impl StreamRecord {
     /// Entry `entry` (row within the shard) of a dataset shard file.
     pub fn from_shard(path: &Path, entry: usize) -> Result<Self, ModelError> {
         let a = tossnet_data::npz::read_npz(path).map_err(tossnet_data::DataError::from)?;
@@ -104,16 +104,16 @@ impl TossRecord {
         let m = t.len();
         let rows = get(&array::sync, width(&array::sync)?)?;
         Ok(Self {
-            robot: RobotStream {
+            robot: RobotSamples {
                 pose: chunks(&get(&array::robot_pose, Some(7 * m))?),
                 twist: chunks(&get(&array::robot_twist, Some(6 * m))?),
                 t_s: t,
             },
-            ft: FtStream {
+            ft: FtSamples {
                 wrench: chunks(&get(&array::ft_wrench, Some(6 * ft_t.len()))?),
                 t_s: ft_t,
             },
-            sync: Some(SyncStream {
+            sync: Some(SyncSamples {
                 rows: rows.chunks_exact(19).map(<[f32]>::to_vec).collect(),
                 t_s: sync_t,
             }),
@@ -128,13 +128,13 @@ impl TossRecord {
 
     /// The robot and F/T streams (and the grasp width) of row `i` of loaded tosses.
     pub fn of_row(d: &TossData, i: usize) -> Self {
-        TossRecord {
-            robot: RobotStream {
+        StreamRecord {
+            robot: RobotSamples {
                 t_s: d.robot_t_s().row(i).to_vec(),
                 pose: chunks(d.robot_pose().row(i)),
                 twist: chunks(d.robot_twist().row(i)),
             },
-            ft: FtStream {
+            ft: FtSamples {
                 t_s: d.ft_t_s().row(i).to_vec(),
                 wrench: chunks(d.ft_wrench().row(i)),
             },

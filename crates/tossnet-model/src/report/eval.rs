@@ -2,7 +2,7 @@
 //! summary, the per-toss errors as JSON and CSV.
 
 use super::metric_table;
-use crate::metrics::{summarize, Summary, TossErrors};
+use crate::metrics::{summarize, ErrorSummary, TossErrors};
 use crate::predict::run::Run;
 use crate::ModelError;
 use std::path::{Path, PathBuf};
@@ -44,7 +44,7 @@ pub struct Evaluation {
     /// Who predicted, e.g. "tossnet (runs/O_s-tossnet)" or "ballistic baseline".
     pub predictor: String,
     /// Mean and standard deviation over the tosses.
-    pub summary: Summary,
+    pub summary: ErrorSummary,
     /// Global toss indices, in the rows' order (ascending).
     pub tosses: Vec<usize>,
     /// Errors per toss.

@@ -16,7 +16,7 @@ pub mod eval;
 
 pub use eval::{evaluate, Evaluation, Predictor};
 
-use crate::metrics::{summarize, Summary, TossErrors};
+use crate::metrics::{summarize, ErrorSummary, TossErrors};
 use crate::predict::run::Run;
 use crate::train::RunDir;
 use crate::ModelError;
@@ -84,7 +84,7 @@ pub fn score(run: &Path, data: &Path, subset: Subset) -> Result<Score> {
 }
 
 /// Each fold's summary on `subset` of `data`.
-fn fold_summaries(folds: &[PathBuf], data: &Path, subset: Subset) -> Result<Vec<Summary>> {
+fn fold_summaries(folds: &[PathBuf], data: &Path, subset: Subset) -> Result<Vec<ErrorSummary>> {
     folds
         .iter()
         .map(|f| Ok(summarize(&Run::load(f)?.evaluate(data, subset)?)))
@@ -97,9 +97,9 @@ pub struct FoldScores {
     /// The folds' run directories.
     pub folds: Vec<PathBuf>,
     /// Each fold's summary over the split's tosses.
-    pub per_fold: Vec<Summary>,
+    pub per_fold: Vec<ErrorSummary>,
     /// Mean (std) of the fold means.
-    pub across_folds: Summary,
+    pub across_folds: ErrorSummary,
 }
 
 impl FoldScores {
