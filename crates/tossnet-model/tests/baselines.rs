@@ -15,7 +15,6 @@ use tossnet_model::metrics::{summarize, toss_errors};
 use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::predict::run::Run;
 use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
-use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
 fn tmp(name: &str) -> PathBuf {

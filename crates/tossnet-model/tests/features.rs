@@ -8,7 +8,6 @@ use tossnet_model::data::features::{
     build, residual_to_frame, targets_to_frame, to_trajectory, to_trajectory_in, InputWindow,
     ResidualFrame, OUT_DIM,
 };
-use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
 #[test]

@@ -15,7 +15,6 @@ use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::phys::train::PhysRun;
 use tossnet_model::predict::batched::TrainedRun;
 use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
-use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
 const FIXTURE: &str = "tests/fixtures/training-curve.txt";

@@ -11,7 +11,6 @@ use tossnet_model::metrics::summarize;
 use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::predict::batched::TrainedRun;
 use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
-use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::SimConfig;
 
 fn tmp(name: &str) -> PathBuf {
