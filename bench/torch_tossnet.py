@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """PyTorch peer benchmark of TossNet, for side-by-side timing with the Rust implementation.
 
-Mirrors crates/tossnet-model (features.rs, model.rs, training.rs, realtime.rs) closely enough
+Mirrors crates/tossnet-model (data/features.rs, nn/model.rs, train/, predict/realtime.rs) closely enough
 that the work per call is the same: same input features and sizes, same layers, same
 autoregressive decoder, same masked loss and optimizer. It is a timing peer, not a second
 implementation to train with (see bench/README.md for what is simplified).
@@ -170,7 +170,7 @@ def targets(a, rows):
 # ---------------------------------------------------------------------------------------------
 
 class TossNet(nn.Module):
-    """Per-modality LSTM encoders, tanh fusion, autoregressive LSTM decoder (model.rs)."""
+    """Per-modality LSTM encoders, tanh fusion, autoregressive LSTM decoder (nn/model.rs)."""
 
     def __init__(self, dims, hidden=HIDDEN, embedding=HIDDEN, dec_hidden=HIDDEN, waypoints=60):
         super().__init__()
@@ -294,7 +294,7 @@ def bench_infer(arrays, rows, mods, window_s, calls):
 
 
 def bench_stream(mods, updates, releases):
-    """The real-time path (realtime.rs), batch 1, inference mode:
+    """The real-time path (predict/realtime.rs), batch 1, inference mode:
     - update: one LSTMCell step of every encoder on one (already normalized) sample each;
     - release: fusion of the encoders' hidden states + the 60 decoder steps."""
     torch.manual_seed(0)

@@ -5,7 +5,7 @@ Every F/T sample becomes the reading minus the gripper's own gravity and inertia
 predicted from the measured robot stream (acceleration: twist difference over 5 robot samples,
 interpolated to the F/T time stamps); the synchronized stream's wrench columns are resampled
 from it. This is the per-sample variant of what `tossnet train` does per 10 ms step with
-`ft_compensation = "tool"` (crates/tossnet-model/src/compensation.rs); it lets a Python model,
+`ft_compensation = "tool"` (crates/tossnet-model/src/data/compensation.rs); it lets a Python model,
 or experiments/com_estimate.py, see the object's wrench alone.
 
 Usage: python3 experiments/compensate_dataset.py SRC_DIR DST_DIR
