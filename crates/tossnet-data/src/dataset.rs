@@ -47,17 +47,17 @@ impl Preset {
         }
     }
     /// The objects this preset tosses.
-    pub fn objects<'a>(&self, lib: &'a ObjectLibrary) -> Result<Vec<&'a ObjectSpec>, String> {
+    pub fn objects<'a>(&self, lib: &'a ObjectLibrary) -> Result<Vec<&'a ObjectSpec>, DataError> {
         let objs = match self {
-            Self::Ms | Self::Gs => vec![lib.get("cuboid").map_err(|e| e.to_string())?],
+            Self::Ms | Self::Gs => vec![lib.get("cuboid").map_err(tossnet_sim::SimError::from)?],
             Self::Os => lib.by_set(ObjectSet::Seen),
             Self::Unseen => lib.by_set(ObjectSet::Unseen),
         };
         if objs.is_empty() {
-            return Err(format!(
+            return Err(DataError::Invalid(format!(
                 "preset {}: the object library has no objects for it",
                 self.name()
-            ));
+            )));
         }
         Ok(objs)
     }
@@ -155,6 +155,9 @@ pub enum DataError {
     /// npz encoding or decoding.
     #[error(transparent)]
     Npz(#[from] NpzError),
+    /// The simulator refused (configuration, objects, grasps).
+    #[error(transparent)]
+    Sim(#[from] tossnet_sim::SimError),
     /// Invalid request or data.
     #[error("{0}")]
     Invalid(String),
@@ -262,7 +265,7 @@ pub fn grasp_sets(
         .enumerate()
         .map(|(i, o)| {
             let mut rng = Rng::derive(seed, GRASP_STREAM + i as u64);
-            sample_grasps(o, &sim.grasp, &mut rng).map_err(DataError::Invalid)
+            sample_grasps(o, &sim.grasp, &mut rng).map_err(DataError::from)
         })
         .collect()
 }
@@ -294,10 +297,7 @@ pub fn generate(
             )));
         }
     }
-    let objects = opts
-        .preset
-        .objects(&opts.library)
-        .map_err(DataError::Invalid)?;
+    let objects = opts.preset.objects(&opts.library)?;
     std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
     let grasps = grasp_sets(&objects, &opts.sim, opts.seed)?;
     let fixed_force = opts.preset.fixed_grasp().then(|| {

@@ -415,7 +415,11 @@ pub struct SimConfig {
 
 impl SimConfig {
     /// Check the configuration; Err lists every bad field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::SimError> {
+        self.check().map_err(crate::SimError::Config)
+    }
+
+    fn check(&self) -> Result<(), String> {
         let mut e = Vec::new();
         let pos = |v: f64, name: &str, e: &mut Vec<String>| {
             if !(v.is_finite() && v > 0.0) {
@@ -634,6 +638,10 @@ mod tests {
         assert_eq!(SimConfig::default().grasp.release, Release::Open);
         let mut bad = SimConfig::default();
         bad.grasp.open_speed_m_s = 0.3;
-        assert!(bad.validate().unwrap_err().contains("grasp.open_speed_m_s"));
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("grasp.open_speed_m_s"));
     }
 }

@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+mod error;
 pub mod flight;
 pub mod grasp;
 pub mod math;
@@ -21,6 +22,7 @@ pub mod toss;
 pub mod trajectory;
 
 pub use config::SimConfig;
+pub use error::SimError;
 
 /// Revision of the simulator's physics, written into every dataset manifest (`generator`):
 /// a change that makes the same configuration give other tosses bumps it, so datasets and the

@@ -23,7 +23,7 @@ pub fn run(ctx: &Ctx, n: usize, reps: usize, threads: Option<usize>) -> Result<(
     let pool = pool(threads)?;
     let threads = pool.current_num_threads();
     let dir = std::env::temp_dir().join(format!("tossnet-bench-{}", std::process::id()));
-    let objs = Preset::Os.objects(&lib).map_err(anyhow::Error::msg)?;
+    let objs = Preset::Os.objects(&lib)?;
     let (mut totals, mut grasps) = (Vec::new(), Vec::new());
     for r in 0..reps.max(1) {
         // Grasp sampling is a once-per-dataset cost; time it alone, then the whole generation.

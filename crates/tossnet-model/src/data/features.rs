@@ -56,30 +56,23 @@ pub fn steps_for(window_s: f64) -> usize {
 }
 
 /// Why a raw sample was not accepted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum SampleError {
     /// A value or the time stamp is NaN or infinite.
+    #[error("NaN or infinite value")]
     NonFinite,
     /// The time stamp is after the release (t > 0).
+    #[error("time stamp after release (t > 0)")]
     AfterRelease,
     /// The time stamp is not later than the previous accepted one (out of order or duplicate).
+    #[error("time stamp not later than the previous sample")]
     NotIncreasing,
     /// Wrong number of values for the stream.
+    #[error("wrong number of values")]
     WrongLength,
     /// The orientation quaternion is far from unit length (|q| outside [0.9, 1.1]).
+    #[error("orientation quaternion is not unit length")]
     BadQuaternion,
-}
-
-impl std::fmt::Display for SampleError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Self::NonFinite => "NaN or infinite value",
-            Self::AfterRelease => "time stamp after release (t > 0)",
-            Self::NotIncreasing => "time stamp not later than the previous sample",
-            Self::WrongLength => "wrong number of values",
-            Self::BadQuaternion => "orientation quaternion is not unit length",
-        })
-    }
 }
 
 /// Check a raw sample: `dim` finite values, a finite time stamp t ≤ 0 later than `last_t`.

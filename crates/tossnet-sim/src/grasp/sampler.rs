@@ -35,7 +35,11 @@ pub fn sample_grasps(
     object: &ObjectSpec,
     cfg: &GraspConfig,
     rng: &mut Rng,
-) -> Result<GraspSet, String> {
+) -> Result<GraspSet, crate::SimError> {
+    sample(object, cfg, rng).map_err(crate::SimError::Grasp)
+}
+
+fn sample(object: &ObjectSpec, cfg: &GraspConfig, rng: &mut Rng) -> Result<GraspSet, String> {
     let shape = object.shared_shape();
     let mu = object
         .parts

@@ -23,7 +23,11 @@ pub struct UnitSolid {
 /// Volume, centroid and unit-density inertia of `shape` in its part frame.
 ///
 /// Fails only for a hull whose points do not span a volume.
-pub fn unit_solid(shape: &Shape) -> Result<UnitSolid, String> {
+pub fn unit_solid(shape: &Shape) -> Result<UnitSolid, crate::SimError> {
+    unit_solid_of(shape).map_err(crate::SimError::Geometry)
+}
+
+fn unit_solid_of(shape: &Shape) -> Result<UnitSolid, String> {
     use std::f64::consts::PI;
     let centred = |volume_m3: f64, diag: Vector3<f64>| UnitSolid {
         volume_m3,
@@ -81,7 +85,11 @@ pub fn unit_solid(shape: &Shape) -> Result<UnitSolid, String> {
 ///
 /// parry's hull (f32) supplies only the topology; every returned vertex is mapped back to the
 /// f64 input point it came from, so the integration below stays exact in f64.
-pub fn hull_triangles(points: &[Point3<f64>]) -> Result<Vec<[usize; 3]>, String> {
+pub fn hull_triangles(points: &[Point3<f64>]) -> Result<Vec<[usize; 3]>, crate::SimError> {
+    triangles_of(points).map_err(crate::SimError::Geometry)
+}
+
+fn triangles_of(points: &[Point3<f64>]) -> Result<Vec<[usize; 3]>, String> {
     use rapier3d::parry::transformation::try_convex_hull;
     if points.len() < 4 {
         return Err(format!(
@@ -135,7 +143,7 @@ fn verts_mean(points: &[Point3<f64>], idx: &[usize]) -> Vector3<f64> {
 
 /// Exact unit-density mass properties of the convex hull of `points` (signed tetrahedra).
 fn hull_unit_solid(points: &[Point3<f64>]) -> Result<UnitSolid, String> {
-    let tris = hull_triangles(points)?;
+    let tris = triangles_of(points)?;
     // Tetrahedra from an interior reference point keep the terms small and of one sign.
     let mut used: Vec<usize> = tris.iter().flatten().copied().collect();
     used.sort_unstable();
@@ -215,12 +223,16 @@ impl MassProperties {
 }
 
 /// Mass properties of a union of non-overlapping parts, in the object frame.
-pub fn compound_mass_properties(parts: &[Part]) -> Result<MassProperties, String> {
+pub fn compound_mass_properties(parts: &[Part]) -> Result<MassProperties, crate::SimError> {
+    compound_of(parts).map_err(crate::SimError::Geometry)
+}
+
+fn compound_of(parts: &[Part]) -> Result<MassProperties, String> {
     let mut solids = Vec::with_capacity(parts.len());
     let mut mass = 0.0;
     let mut moment = Vector3::zeros();
     for (i, part) in parts.iter().enumerate() {
-        let s = unit_solid(&part.shape).map_err(|e| format!("part {i}: {e}"))?;
+        let s = unit_solid_of(&part.shape).map_err(|e| format!("part {i}: {e}"))?;
         let m = s.volume_m3 * part.density_kg_m3;
         let c = part.pose_in_object * Point3::from(s.centroid_m);
         mass += m;

@@ -421,7 +421,7 @@ fn parse_part(
                 points_m.push(Point3::from(finite3(ctx, "points_m", p)?));
             }
             let shape = Shape::Hull { points_m };
-            unit_solid(&shape).map_err(|e| ctx.err("points_m", e))?;
+            unit_solid(&shape).map_err(|e| ctx.err("points_m", e.to_string()))?;
             // The f32 collider must also exist, so shape building later cannot fail.
             if let Shape::Hull { points_m } = &shape {
                 if SharedShape::convex_hull(&to_f32_points(points_m)).is_none() {
@@ -535,7 +535,7 @@ fn parse_object(
         parts.push(parse_part(&pctx, pv, materials)?);
     }
     check_no_overlap(&ctx, &parts)?;
-    let mass = compound_mass_properties(&parts).map_err(|e| ctx.err("parts", e))?;
+    let mass = compound_mass_properties(&parts).map_err(|e| ctx.err("parts", e.to_string()))?;
     if !(MIN_MASS_KG..=MAX_MASS_KG).contains(&mass.mass_kg) {
         return Err(ctx.err(
             "parts",

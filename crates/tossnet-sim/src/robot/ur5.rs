@@ -42,19 +42,22 @@ pub struct Ur5 {
 }
 
 /// Why a kinematic request failed; `joint` fields are 1-based joint numbers (1..=6).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum KinematicsError {
     /// No IK solution exists (or none converged) for the requested pose.
+    #[error("UR5 target pose unreachable: {reason}")]
     Unreachable {
         /// Why, in words.
         reason: String,
     },
     /// Jacobian too close to singular to invert; `sigma_min` is its smallest singular value.
+    #[error("UR5 Jacobian near singular: smallest singular value {sigma_min:.3e} < {SINGULAR_SIGMA_MIN:.1e}")]
     Singular {
         /// Smallest singular value of the Jacobian.
         sigma_min: f64,
     },
     /// Joint `joint` (1-based) is beyond its position limit.
+    #[error("UR5 joint {joint} position {value_rad:.6} rad outside limit ±{limit_rad:.6} rad")]
     JointLimit {
         /// Joint number, 1-based.
         joint: usize,
@@ -64,6 +67,9 @@ pub enum KinematicsError {
         limit_rad: f64,
     },
     /// Joint `joint` (1-based) is beyond its speed limit.
+    #[error(
+        "UR5 joint {joint} speed {value_rad_s:.6} rad/s outside limit ±{limit_rad_s:.6} rad/s"
+    )]
     SpeedLimit {
         /// Joint number, 1-based.
         joint: usize,
@@ -73,36 +79,6 @@ pub enum KinematicsError {
         limit_rad_s: f64,
     },
 }
-
-impl std::fmt::Display for KinematicsError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Unreachable { reason } => write!(f, "UR5 target pose unreachable: {reason}"),
-            Self::Singular { sigma_min } => write!(
-                f,
-                "UR5 Jacobian near singular: smallest singular value {sigma_min:.3e} < {SINGULAR_SIGMA_MIN:.1e}"
-            ),
-            Self::JointLimit {
-                joint,
-                value_rad,
-                limit_rad,
-            } => write!(
-                f,
-                "UR5 joint {joint} position {value_rad:.6} rad outside limit ±{limit_rad:.6} rad"
-            ),
-            Self::SpeedLimit {
-                joint,
-                value_rad_s,
-                limit_rad_s,
-            } => write!(
-                f,
-                "UR5 joint {joint} speed {value_rad_s:.6} rad/s outside limit ±{limit_rad_s:.6} rad/s"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for KinematicsError {}
 
 impl Default for Ur5 {
     /// UR5 CB3 with the TCP at the flange.
