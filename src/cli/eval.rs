@@ -1,7 +1,7 @@
 //! `tossnet eval`: score a trained run or a physics baseline on a dataset split (rooted ADE
 //! and FDE; a cross-validated run fold by fold, then across folds).
 
-use super::{named, SplitArg};
+use super::{named, DataSplit};
 use anyhow::Result;
 use std::path::PathBuf;
 use tossnet_model::report::eval::PhysicsBaseline;
@@ -10,12 +10,8 @@ use tossnet_model::report::{evaluate, FoldScores, Predictor};
 /// Flags of `tossnet eval`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset directory.
-    #[arg(long)]
-    data: PathBuf,
-    /// Split of the default 70/20/10 split.
-    #[arg(long, value_enum, default_value = "test")]
-    split: SplitArg,
+    #[command(flatten)]
+    set: DataSplit,
     /// Trained run directory (from `tossnet train`).
     #[arg(long)]
     run: Option<PathBuf>,
@@ -33,7 +29,7 @@ pub struct Args {
 
 /// Run `tossnet eval`.
 pub fn run(a: Args) -> Result<()> {
-    let (split, subset) = (a.split.name(), a.split.subset());
+    let (split, subset) = (a.set.split.name(), a.set.split.subset());
     let write = |path: &Option<PathBuf>, bytes: &[u8]| -> Result<()> {
         if let Some(p) = path {
             tossnet_data::dataset::write_atomic(p, bytes)?;
@@ -45,10 +41,14 @@ pub fn run(a: Args) -> Result<()> {
         .as_ref()
         .filter(|r| !tossnet_model::report::fold_dirs(r).is_empty())
     {
-        let f = FoldScores::of(r, &a.data, subset)?;
-        println!("{split} split of {}, {}:", a.data.display(), r.display());
+        let f = FoldScores::of(r, &a.set.data, subset)?;
+        println!(
+            "{split} split of {}, {}:",
+            a.set.data.display(),
+            r.display()
+        );
         print!("{}", f.markdown());
-        let v = serde_json::json!({ "dataset": a.data, "split": split, "run": r,
+        let v = serde_json::json!({ "dataset": a.set.data, "split": split, "run": r,
             "folds": f.per_fold, "across_folds": f.across_folds });
         return write(&a.json, &serde_json::to_vec_pretty(&v)?);
     }
@@ -56,7 +56,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(r) => Predictor::Run(r.clone()),
         None => Predictor::Baseline(a.baseline),
     };
-    let e = evaluate(&a.data, &split, subset, &predictor)?;
+    let e = evaluate(&a.set.data, &split, subset, &predictor)?;
     if e.unidentified > 0 {
         eprintln!(
             "identified: {} tosses not identified, scored as the ballistic guess",

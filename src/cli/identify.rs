@@ -1,7 +1,7 @@
 //! `tossnet identify`: each held object's mass, CoM and inertia identified from the raw F/T
 //! and robot streams, scored against the dataset's truth, per object.
 
-use super::SplitArg;
+use super::DataSplit;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 use tossnet_model::identify::{dataset::evaluate, IdentifyConfig};
@@ -9,12 +9,8 @@ use tossnet_model::identify::{dataset::evaluate, IdentifyConfig};
 /// Flags of `tossnet identify`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset directory.
-    #[arg(long)]
-    data: PathBuf,
-    /// Split of the default 70/20/10 split.
-    #[arg(long, value_enum, default_value = "test")]
-    split: SplitArg,
+    #[command(flatten)]
+    set: DataSplit,
     /// Identification settings (TOML, the fields of `IdentifyConfig`; missing fields take
     /// defaults).
     #[arg(long)]
@@ -34,11 +30,11 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => IdentifyConfig::default(),
     };
-    let d = tossnet_data::loader::TossData::load(&a.data, a.split.subset())?;
+    let d = tossnet_data::loader::TossData::load(&a.set.data, a.set.split.subset())?;
     let report = evaluate(&d, &cfg);
     print!("{}", report.markdown());
     if let Some(path) = &a.json {
-        let v = serde_json::json!({ "data": a.data, "split": a.split.name(), "config": cfg,
+        let v = serde_json::json!({ "data": a.set.data, "split": a.set.split.name(), "config": cfg,
             "rows": report.rows, "tosses": report.tosses });
         tossnet_data::dataset::write_atomic(path, &serde_json::to_vec_pretty(&v)?)?;
     }

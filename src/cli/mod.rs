@@ -49,6 +49,17 @@ pub fn named<T: Named + Send + Sync>() -> impl TypedValueParser<Value = T> {
         .map(|s| T::parse(&s).expect("a possible value"))
 }
 
+/// A dataset and one of its splits (`--data DIR [--split test]`).
+#[derive(clap::Args)]
+pub struct DataSplit {
+    /// Dataset directory.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Split of the default 70/20/10 split.
+    #[arg(long, value_enum, default_value = "test")]
+    pub split: SplitArg,
+}
+
 /// A split of the default 70/20/10 split.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum SplitArg {

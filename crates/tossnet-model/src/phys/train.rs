@@ -13,7 +13,7 @@ use crate::data::features::{
 use crate::data::normalization::Normalization;
 use crate::metrics::TossErrors;
 use crate::train::checkpoint::{load_weights, write_json};
-use crate::train::fit::open_run;
+use crate::train::fit::{begin, Begun};
 use crate::train::{fit, EpochLog, RunDir, TrainConfig, TrainState};
 use crate::ModelError;
 use burn::prelude::*;
@@ -84,16 +84,9 @@ pub fn train(
         ));
     }
     let files = RunDir::new(run_dir);
-    let state = open_run(&files, |p| Ok(TrainConfig::read(p)? == *cfg))?;
-    if state.finished {
-        return Ok(state);
-    }
-    let train_data = TossData::load(data_dir, Subset::Train(cfg.fold))?;
-    let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
-    let win = InputWindow {
-        window_s: cfg.window_s,
-        ft_tool: cfg.ft_tool(&train_data.manifest.sim_config.robot),
-        release: cfg.release_estimate,
+    let (state, train_data, val_data, win) = match begin(data_dir, &files, cfg)? {
+        Begun::Finished(state) => return Ok(state),
+        Begun::Start(s) => (s.state, s.train, s.val, s.window),
     };
     let setup = IdentifySetup::of(&train_data);
     let mut ftr = features(&train_data, win, &setup)?;

@@ -109,6 +109,53 @@ pub fn open_run(
     Ok(state)
 }
 
+/// Where a training of a [`TrainConfig`] begins: the run directory's saved state, the training
+/// and validation splits of its fold, the input window.
+pub(crate) struct Start {
+    /// The saved state (a fresh one for a new run).
+    pub state: TrainState,
+    /// The training split.
+    pub train: TossData,
+    /// The validation split.
+    pub val: TossData,
+    /// The input window for the data's robot.
+    pub window: InputWindow,
+}
+
+/// A run already finished, or one to train.
+pub(crate) enum Begun {
+    /// Nothing left to do.
+    Finished(TrainState),
+    /// Train from here.
+    Start(Box<Start>),
+}
+
+/// Open the run directory (refusing one started with another configuration) and, unless it
+/// is finished, load the splits.
+pub(crate) fn begin(
+    data_dir: &Path,
+    files: &RunDir,
+    cfg: &TrainConfig,
+) -> Result<Begun, ModelError> {
+    let state = open_run(files, |p| Ok(TrainConfig::read(p)? == *cfg))?;
+    if state.finished {
+        return Ok(Begun::Finished(state));
+    }
+    let train = TossData::load(data_dir, Subset::Train(cfg.fold))?;
+    let val = TossData::load(data_dir, Subset::Val(cfg.fold))?;
+    let window = InputWindow {
+        window_s: cfg.window_s,
+        ft_tool: cfg.ft_tool(&train.manifest.sim_config.robot),
+        release: cfg.release_estimate,
+    };
+    Ok(Begun::Start(Box::new(Start {
+        state,
+        train,
+        val,
+        window,
+    })))
+}
+
 /// Train (or resume) a run in `run_dir` on the dataset in `data_dir`.
 pub fn train(
     data_dir: &Path,
@@ -121,16 +168,9 @@ pub fn train(
         return crate::phys::train::train(data_dir, run_dir, cfg, on_step, on_epoch);
     }
     let files = RunDir::new(run_dir);
-    let state = open_run(&files, |p| Ok(TrainConfig::read(p)? == *cfg))?;
-    if state.finished {
-        return Ok(state);
-    }
-    let train_data = TossData::load(data_dir, Subset::Train(cfg.fold))?;
-    let val_data = TossData::load(data_dir, Subset::Val(cfg.fold))?;
-    let win = InputWindow {
-        window_s: cfg.window_s,
-        ft_tool: cfg.ft_tool(&train_data.manifest.sim_config.robot),
-        release: cfg.release_estimate,
+    let (state, train_data, val_data, win) = match begin(data_dir, &files, cfg)? {
+        Begun::Finished(state) => return Ok(state),
+        Begun::Start(s) => (s.state, s.train, s.val, s.window),
     };
     let mut model_cfg = cfg.model.clone();
     model_cfg.waypoints = train_data.traj_t_s.len();
