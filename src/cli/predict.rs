@@ -31,18 +31,10 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let (run, input, entry) = (a.run.as_path(), a.input.as_path(), a.entry);
     let (out, save_input) = (a.out.as_deref(), a.save_input.as_deref());
-    let (p, name) = match tossnet_model::predict::run::Run::load(run)? {
-        tossnet_model::predict::run::Run::Baseline(b) => bail!(
-            "--run: {} holds the {} baseline; the streaming predictor runs TossNet variants \
-             (score baselines with tossnet eval)",
-            run.display(),
-            b.config.baseline.name()
-        ),
-        tossnet_model::predict::run::Run::Phys(r) => (RealtimePredictor::from_phys(&r), r.config),
-        tossnet_model::predict::run::Run::TossNet(r) => (RealtimePredictor::new(&r), r.config),
-    };
-    let name = name.model.variant.name();
-    let mut p = p.map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
+    let loaded = tossnet_model::predict::run::Run::load(run)?;
+    let name = loaded.name();
+    let mut p = RealtimePredictor::for_run(&loaded)
+        .map_err(|e| anyhow::anyhow!("--run: {}: {e}", run.display()))?;
     let rec = match input.extension().and_then(|e| e.to_str()) {
         Some("npz") => StreamRecord::from_shard(input, entry),
         Some("json") => StreamRecord::from_json(input),

@@ -503,7 +503,9 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<Manifest, DataError> {
 /// A shard file that reads back with the expected number of tosses.
 fn shard_complete(path: &Path, count: usize) -> bool {
     match read_npz(path) {
-        Ok(a) => a.get("toss_index").is_some_and(|t| t.shape == [count]),
+        Ok(a) => a
+            .get(crate::schema::array::toss_index.name)
+            .is_some_and(|t| t.shape == [count]),
         Err(_) => false,
     }
 }

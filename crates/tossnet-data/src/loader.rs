@@ -39,6 +39,16 @@ macro_rules! columns {
         }
 
         impl Columns {
+            /// Every loaded array with its spec, in the contract's order of [`LOADED`] then
+            /// [`OPTIONAL`] (those the dataset has).
+            pub fn each(&self) -> Vec<(&'static ArraySpec, &Column)> {
+                let mut v: Vec<(&'static ArraySpec, &Column)> =
+                    vec![$((&array::$r, &self.$r)),*];
+                $(if let Some(c) = &self.$o {
+                    v.push((&array::$o, c));
+                })*
+                v
+            }
             fn required_mut(&mut self, spec: &ArraySpec) -> &mut Column {
                 match spec.name {
                     $(stringify!($r) => &mut self.$r,)*

@@ -2,6 +2,7 @@
 
 use crate::dataset::{DataError, Manifest};
 use crate::npz::{read_npz, NpyArray};
+use crate::schema::{array, ArraySpec};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6};
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -54,24 +55,34 @@ fn pose7(p: &[f64]) -> Isometry3<f64> {
     )
 }
 
+/// Array `spec` of a shard, present and of the contract's dtype.
 fn get<'a>(
     arrays: &'a BTreeMap<String, NpyArray>,
     file: &Path,
-    name: &str,
+    spec: &ArraySpec,
 ) -> Result<&'a NpyArray, DataError> {
-    arrays
+    let name = spec.name;
+    let a = arrays
         .get(name)
-        .ok_or_else(|| DataError::Invalid(format!("{}: missing array '{name}'", file.display())))
+        .ok_or_else(|| DataError::Invalid(format!("{}: missing array '{name}'", file.display())))?;
+    if a.dtype_name() != spec.dtype.name() {
+        return Err(DataError::Invalid(format!(
+            "{}: array '{name}' is {}, expected {}",
+            file.display(),
+            a.dtype_name(),
+            spec.dtype.name()
+        )));
+    }
+    Ok(a)
 }
 
-fn f64s<'a>(a: &'a NpyArray, file: &Path, name: &str) -> Result<&'a [f64], DataError> {
-    a.as_f64().ok_or_else(|| {
-        DataError::Invalid(format!(
-            "{}: array '{name}' is {}, expected float64",
-            file.display(),
-            a.dtype_name()
-        ))
-    })
+/// A float64 array of the contract.
+fn f64s<'a>(
+    arrays: &'a BTreeMap<String, NpyArray>,
+    file: &Path,
+    spec: &ArraySpec,
+) -> Result<&'a [f64], DataError> {
+    Ok(get(arrays, file, spec)?.as_f64().unwrap_or_default())
 }
 
 /// Read every shard of `dir` and summarise it.
@@ -86,9 +97,9 @@ pub fn summarize(dir: &Path) -> Result<DatasetSummary, DataError> {
     for shard in &m.shards {
         let path = dir.join(&shard.file);
         let a = read_npz(&path)?;
-        let ids = get(&a, &path, "object_id")?.as_i32().ok_or_else(|| {
-            DataError::Invalid(format!("{}: object_id must be int32", path.display()))
-        })?;
+        let ids = get(&a, &path, &array::object_id)?
+            .as_i32()
+            .unwrap_or_default();
         if ids.len() != shard.count {
             return Err(DataError::Invalid(format!(
                 "{}: holds {} tosses, manifest says {}",
@@ -97,10 +108,9 @@ pub fn summarize(dir: &Path) -> Result<DatasetSummary, DataError> {
                 shard.count
             )));
         }
-        let wrench = get(&a, &path, "ft_wrench")?;
-        let wrench = wrench.as_f32().ok_or_else(|| {
-            DataError::Invalid(format!("{}: ft_wrench must be float32", path.display()))
-        })?;
+        let wrench = get(&a, &path, &array::ft_wrench)?
+            .as_f32()
+            .unwrap_or_default();
         let per_toss = wrench.len() / ids.len().max(1);
         for (k, &id) in ids.iter().enumerate() {
             let name = names.get(id as usize).ok_or_else(|| {
@@ -115,28 +125,29 @@ pub fn summarize(dir: &Path) -> Result<DatasetSummary, DataError> {
             s.ft_jumps.push((df, dt));
             s.toss_object.push(name.clone());
         }
-        let col =
-            |name: &str| -> Result<&[f64], DataError> { f64s(get(&a, &path, name)?, &path, name) };
+        let col = |spec: &ArraySpec| f64s(&a, &path, spec);
         let (pose, twist, com) = (
-            col("release_tcp_pose")?,
-            col("release_tcp_twist")?,
-            col("release_com_world")?,
+            col(&array::release_tcp_pose)?,
+            col(&array::release_tcp_twist)?,
+            col(&array::release_com_world)?,
         );
         let (vel, omega) = (
-            col("release_com_velocity_world")?,
-            col("release_angular_velocity_world")?,
+            col(&array::release_com_velocity_world)?,
+            col(&array::release_angular_velocity_world)?,
         );
-        let separation = match (a.get("separation_t_s"), a.get("recontact")) {
-            (Some(t), Some(r)) => Some((
-                f64s(t, &path, "separation_t_s")?,
-                col("separation_com_world")?,
-                col("separation_com_velocity_world")?,
-                col("separation_angular_velocity_world")?,
-                r.as_bool().ok_or_else(|| {
-                    DataError::Invalid(format!("{}: recontact must be bool", path.display()))
-                })?,
+        // Schema 2 and later have them.
+        let has = |spec: &ArraySpec| a.contains_key(spec.name);
+        let separation = match has(&array::separation_t_s) && has(&array::recontact) {
+            true => Some((
+                col(&array::separation_t_s)?,
+                col(&array::separation_com_world)?,
+                col(&array::separation_com_velocity_world)?,
+                col(&array::separation_angular_velocity_world)?,
+                get(&a, &path, &array::recontact)?
+                    .as_bool()
+                    .unwrap_or_default(),
             )),
-            _ => None,
+            false => None,
         };
         for k in 0..ids.len() {
             let v3 = |a: &[f64]| Vector3::new(a[3 * k], a[3 * k + 1], a[3 * k + 2]);
@@ -151,30 +162,20 @@ pub fn summarize(dir: &Path) -> Result<DatasetSummary, DataError> {
             s.release_dv_m_s.push(dv);
             s.release_dw_rad_s.push(dw);
         }
-        s.slip_translation_m.extend_from_slice(f64s(
-            get(&a, &path, "slip_translation_m")?,
-            &path,
-            "slip_translation_m",
-        )?);
-        s.slip_rotation_rad.extend_from_slice(f64s(
-            get(&a, &path, "slip_rotation_rad")?,
-            &path,
-            "slip_rotation_rad",
-        )?);
-        let landing = f64s(get(&a, &path, "landing_t_s")?, &path, "landing_t_s")?;
+        s.slip_translation_m
+            .extend_from_slice(f64s(&a, &path, &array::slip_translation_m)?);
+        s.slip_rotation_rad
+            .extend_from_slice(f64s(&a, &path, &array::slip_rotation_rad)?);
+        let landing = f64s(&a, &path, &array::landing_t_s)?;
         s.landed += landing.iter().filter(|t| **t >= 0.0).count();
         s.flight_s
             .extend(landing.iter().map(|&t| if t >= 0.0 { t } else { horizon }));
-        let v = f64s(
-            get(&a, &path, "release_com_velocity_world")?,
-            &path,
-            "release_com_velocity_world",
-        )?;
+        let v = f64s(&a, &path, &array::release_com_velocity_world)?;
         s.release_speed_m_s.extend(
             v.chunks_exact(3)
                 .map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()),
         );
-        if let Some(att) = get(&a, &path, "attempts")?.as_i32() {
+        if let Some(att) = get(&a, &path, &array::attempts)?.as_i32() {
             s.attempts.extend(att.iter().map(|&x| x as f64));
         }
         s.tosses += ids.len();

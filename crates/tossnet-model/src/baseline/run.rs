@@ -119,12 +119,10 @@ impl BaselineConfig {
                 self.baseline.name()
             )));
         };
-        let dir = PathBuf::from(dir);
-        Ok(match self.fold {
-            Some(k) if dir.join(format!("fold-{k}")).join("config.json").exists() => {
-                dir.join(format!("fold-{k}"))
-            }
-            _ => dir,
+        let dir = RunDir::new(Path::new(dir));
+        Ok(match self.fold.map(|k| dir.fold(k)) {
+            Some(fold) if fold.config().exists() => fold.dir().to_path_buf(),
+            _ => dir.dir().to_path_buf(),
         })
     }
 
@@ -206,11 +204,6 @@ enum Net {
     Atten(AttenS2S),
     Conv(ConvS2S),
     Gp(Gp),
-}
-
-/// `RUN/gp.json`.
-fn gp_file(files: &RunDir) -> PathBuf {
-    files.dir().join("gp.json")
 }
 
 /// GP training rows: `subset` random rows of `n` (all when fewer), ascending.
@@ -345,7 +338,7 @@ pub fn train_baseline(
                 val_loss: plain_loss(&all(&val_p), &val_p, cfg.optimizer.w_p, cfg.optimizer.w_o),
                 seconds: t0.elapsed().as_secs_f64(),
             };
-            write_json(&gp_file(&files), &gp)?;
+            write_json(&files.gp(), &gp)?;
             on_epoch(&log);
             state.best_val = Some(log.val_loss);
             state.best_epoch = 1;
@@ -433,7 +426,7 @@ impl BaselineRun {
                 weights(Net::Conv(config.conv.init(step_features(), tw, &device)))?
             }
             BaselineKind::EGpr => {
-                let gp: Gp = read_json(&gp_file(&files))?;
+                let gp: Gp = read_json(&files.gp())?;
                 if gp.dim != expect[0]
                     || gp.outputs.len() != tw * OUT_DIM
                     || gp.outputs.iter().any(|o| {
@@ -443,7 +436,7 @@ impl BaselineRun {
                 {
                     return Err(ModelError::Run(format!(
                         "{}: GP shapes do not match the run",
-                        gp_file(&files).display()
+                        files.gp().display()
                     )));
                 }
                 Net::Gp(gp)

@@ -206,8 +206,10 @@ pub struct IdentifyReport {
 pub struct TossResult {
     /// Global toss index.
     pub toss: usize,
-    /// The estimate, or why there is none.
-    pub estimate: Result<PayloadEstimate, String>,
+    /// The estimate (None: unobserved or bad input, see `why_none`).
+    pub estimate: Option<PayloadEstimate>,
+    /// Why there is no estimate.
+    pub why_none: Option<String>,
     /// Its errors (None without an estimate).
     pub errors: Option<TossIdError>,
 }
@@ -221,14 +223,15 @@ pub fn evaluate(data: &TossData, cfg: &IdentifyConfig) -> IdentifyReport {
         .map_init(
             || identifier(data, cfg),
             |id, i| {
-                let estimate = identify_row(id, data, i).map_err(|e| e.to_string());
-                let errors = estimate
-                    .as_ref()
-                    .ok()
-                    .map(|e| errors(e, &truth_row(data, i)));
+                let (estimate, why_none) = match identify_row(id, data, i) {
+                    Ok(e) => (Some(e), None),
+                    Err(e) => (None, Some(e.to_string())),
+                };
+                let errors = estimate.as_ref().map(|e| errors(e, &truth_row(data, i)));
                 TossResult {
                     toss: data.indices[i],
                     estimate,
+                    why_none,
                     errors,
                 }
             },

@@ -40,11 +40,6 @@ fn features(
     Ok(f)
 }
 
-/// `RUN/identification.json`: the robot the identification assumes.
-fn setup_file(dir: &Path) -> std::path::PathBuf {
-    dir.join("identification.json")
-}
-
 /// Normalized inputs of `f` with the (unnormalized) decoder context as the last stream.
 fn prepared(f: Features, cfg: &TrainConfig, norm: &Normalization) -> Prepared {
     let ctx = contexts(&f, norm.separation_s);
@@ -106,7 +101,7 @@ pub fn train(
     cfg.save(files.config())
         .map_err(|e| ModelError::file(&files.config(), e))?;
     write_json(&files.normalization(), &norm)?;
-    write_json(&setup_file(run_dir), &setup)?;
+    write_json(&files.identification(), &setup)?;
     let device = crate::backend::device().autodiff();
     device.seed(cfg.optimizer.seed);
     let model = init(cfg, &norm, &device);
@@ -158,7 +153,7 @@ impl PhysRun {
                 files.normalization().display()
             )));
         }
-        let setup = crate::train::checkpoint::read_json(&setup_file(run_dir))?;
+        let setup = crate::train::checkpoint::read_json(&files.identification())?;
         let device = crate::backend::device();
         let mut model = init(&config, &normalization, &device);
         load_weights(&mut model, &files.best())?;

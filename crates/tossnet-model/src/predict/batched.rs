@@ -34,7 +34,7 @@ impl TrainedRun {
         let config = TrainConfig::read(&files.config())?;
         if config.model.variant == crate::nn::model::Variant::PhysTossNet {
             return Err(ModelError::Run(format!(
-                "{}: a phys-tossnet run (load it with runs::Run or phys::train::PhysRun)",
+                "{}: a phys-tossnet run (load it with predict::run::Run or phys::train::PhysRun)",
                 files.config().display()
             )));
         }

@@ -492,6 +492,21 @@ enum Decoder {
 }
 
 impl RealtimePredictor {
+    /// A predictor for any run directory's model: a TossNet variant or phys-TossNet (the
+    /// baselines of Sec. IV-B have no streaming form; score them with `report::evaluate`).
+    pub fn for_run(run: &crate::predict::run::Run) -> Result<Self, crate::ModelError> {
+        use crate::predict::run::Run;
+        match run {
+            Run::TossNet(r) => Self::new(r),
+            Run::Phys(r) => Self::from_phys(r),
+            Run::Baseline(b) => Err(crate::ModelError::Run(format!(
+                "the {} baseline has no streaming predictor; the streaming predictor runs \
+                 TossNet variants",
+                b.config.baseline.name()
+            ))),
+        }
+    }
+
     /// Copy a trained run into a predictor (allocates every buffer once).
     pub fn new(run: &TrainedRun) -> Result<Self, crate::ModelError> {
         Self::of_tossnet(run).map_err(crate::ModelError::Run)

@@ -5,6 +5,7 @@
 use crate::baseline::run::BaselineRun;
 use crate::baseline::Trajectory;
 use crate::metrics::TossErrors;
+use crate::nn::model::Variant;
 use crate::phys::train::PhysRun;
 use crate::predict::batched::TrainedRun;
 use crate::train::RunDir;
@@ -72,5 +73,5 @@ pub fn is_phys(config: &Path) -> bool {
     std::fs::read_to_string(config)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v["model"]["variant"] == "phys-tossnet")
+        .is_some_and(|v| v["model"]["variant"] == Variant::PhysTossNet.name())
 }

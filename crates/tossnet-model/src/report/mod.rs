@@ -16,13 +16,16 @@ pub mod eval;
 
 pub use eval::{evaluate, Evaluation, Predictor};
 
+use crate::baseline::run::BaselineKind;
 use crate::metrics::{summarize, ErrorSummary, TossErrors};
+use crate::nn::model::Variant;
 use crate::predict::run::Run;
-use crate::train::RunDir;
+use crate::train::{ModelKind, RunDir};
 use crate::ModelError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
+use tossnet_data::Preset;
 
 type Result<T> = std::result::Result<T, ModelError>;
 
@@ -167,23 +170,24 @@ pub fn metric_table(m: &TossErrors, s: &TossErrors) -> String {
     )
 }
 
-const VARIANTS: [(&str, &str); 5] = [
-    ("r-tossnet", "r-TossNet"),
-    ("ft-tossnet", "ft-TossNet"),
-    ("tossnet", "TossNet"),
-    ("syn-tossnet", "syn-TossNet"),
-    (
-        "phys-tossnet",
-        "phys-TossNet (ours: identification + exact flight)",
-    ),
+/// The ablations of Tables V–VIII, as (model, row label); runs are `{set}-{model name}`.
+const VARIANTS: [(ModelKind, &str); 5] = [
+    (ModelKind::Net(Variant::RTossNet), "r-TossNet"),
+    (ModelKind::Net(Variant::FtTossNet), "ft-TossNet"),
+    (ModelKind::Net(Variant::TossNet), "TossNet"),
+    (ModelKind::Net(Variant::SynTossNet), "syn-TossNet"),
+    (ModelKind::Net(Variant::PhysTossNet), PHYS_LABEL),
 ];
 
+/// phys-TossNet's row label.
+const PHYS_LABEL: &str = "phys-TossNet (ours: identification + exact flight)";
+
 /// Columns of the paper's tables: (column title, training set, evaluated set, subset).
-const COLUMNS: [(&str, &str, &str, Subset); 4] = [
-    ("M_s", "M_s", "M_s", Subset::Test),
-    ("G_s", "G_s", "G_s", Subset::Test),
-    ("O_s", "O_s", "O_s", Subset::Test),
-    ("unseen objects", "O_s", "unseen", Subset::All),
+const COLUMNS: [(&str, Preset, Preset, Subset); 4] = [
+    ("M_s", Preset::Ms, Preset::Ms, Subset::Test),
+    ("G_s", Preset::Gs, Preset::Gs, Subset::Test),
+    ("O_s", Preset::Os, Preset::Os, Subset::Test),
+    ("unseen objects", Preset::Os, Preset::Unseen, Subset::All),
 ];
 
 fn cell(m: f64, s: f64) -> String {
@@ -268,18 +272,15 @@ fn table(title: &str, cols: &[&str], rows: &[(String, Vec<Option<Score>>)], pick
 
 /// The baselines of Tables I–IV, as (run-name suffix, row label), in the paper's row order;
 /// Analytical (first row) is computed without a run.
-const BASELINES: [(&str, &str); 8] = [
-    ("mlp", "MLP"),
-    ("e-mlp", "e-MLP"),
-    ("e-gpr", "e-GPR"),
-    ("conv-s2s", "ConvS2S"),
-    ("atten-s2s", "AttenS2S"),
-    ("tossnet", "TossNet"),
-    ("analy-tossnet", "Analy-TossNet"),
-    (
-        "phys-tossnet",
-        "phys-TossNet (ours: identification + exact flight)",
-    ),
+const BASELINES: [(ModelKind, &str); 8] = [
+    (ModelKind::Baseline(BaselineKind::Mlp), "MLP"),
+    (ModelKind::Baseline(BaselineKind::EMlp), "e-MLP"),
+    (ModelKind::Baseline(BaselineKind::EGpr), "e-GPR"),
+    (ModelKind::Baseline(BaselineKind::ConvS2S), "ConvS2S"),
+    (ModelKind::Baseline(BaselineKind::AttenS2S), "AttenS2S"),
+    (ModelKind::Net(Variant::TossNet), "TossNet"),
+    (ModelKind::Net(Variant::AnalyTossNet), "Analy-TossNet"),
+    (ModelKind::Net(Variant::PhysTossNet), PHYS_LABEL),
 ];
 
 type Row = (String, Vec<Option<Score>>);
@@ -288,18 +289,19 @@ type Row = (String, Vec<Option<Score>>);
 /// column however many tables show it.
 struct Scorer<'a> {
     runs: &'a Path,
-    cols: Vec<(&'static str, &'static str, PathBuf, Subset)>,
+    cols: Vec<(&'static str, Preset, PathBuf, Subset)>,
     cache: std::collections::HashMap<(PathBuf, PathBuf), Score>,
     missing: std::collections::BTreeSet<PathBuf>,
 }
 
 impl Scorer<'_> {
-    fn rows(&mut self, models: &[(&str, &str)]) -> Result<Vec<Row>> {
+    fn rows(&mut self, models: &[(ModelKind, &str)]) -> Result<Vec<Row>> {
         let mut rows = Vec::new();
-        for (suffix, label) in models {
+        for (model, label) in models {
+            let suffix = model.name();
             let mut scores = Vec::new();
             for (_, train_set, data, subset) in &self.cols {
-                let run = self.runs.join(format!("{train_set}-{suffix}"));
+                let run = self.runs.join(format!("{}-{suffix}", train_set.name()));
                 if !has_run(&run) {
                     self.missing.insert(run);
                     scores.push(None);
@@ -377,7 +379,7 @@ pub fn tables(runs: &Path, data_root: &Path) -> Result<String> {
         .map(|l| (l.to_string(), Vec::new()))
         .collect();
     for (title, train_set, eval_set, subset) in COLUMNS {
-        let data = data_root.join(eval_set);
+        let data = data_root.join(eval_set.name());
         if !data.join("manifest.json").exists() {
             let _ = writeln!(
                 md,
@@ -442,19 +444,27 @@ pub fn tables(runs: &Path, data_root: &Path) -> Result<String> {
     let mut win_rows = Vec::new();
     let mut win_cols = Vec::new();
     for (title, eval_set, subset) in [
-        ("O_s", "O_s", Subset::Test),
-        ("unseen objects", "unseen", Subset::All),
+        ("O_s", Preset::Os, Subset::Test),
+        ("unseen objects", Preset::Unseen, Subset::All),
     ] {
-        if data_root.join(eval_set).join("manifest.json").exists() {
+        if data_root
+            .join(eval_set.name())
+            .join("manifest.json")
+            .exists()
+        {
             win_cols.push((title, eval_set, subset));
         }
     }
     for (w, suffix) in [("0.1 s", "-w0.1"), ("0.5 s", "-w0.5"), ("1.0 s", "")] {
-        let run = runs.join(format!("O_s-tossnet{suffix}"));
+        let run = runs.join(format!(
+            "{}-{}{suffix}",
+            Preset::Os.name(),
+            Variant::TossNet.name()
+        ));
         let mut scores = Vec::new();
         for (_, eval_set, subset) in &win_cols {
             scores.push(if has_run(&run) {
-                Some(score(&run, &data_root.join(eval_set), *subset)?)
+                Some(score(&run, &data_root.join(eval_set.name()), *subset)?)
             } else {
                 None
             });

@@ -1,0 +1,67 @@
+"""The Python package end to end on a tiny dataset and a tiny model: the arrays equal the
+shard numpy itself reads, the streaming predictor fed sample by sample equals the batched
+prediction, and bad input is a one-line exception."""
+
+import json
+
+import numpy as np
+import pytest
+
+import tossnet
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    d = tmp_path_factory.mktemp("data") / "M_s"
+    tossnet.simulate("M_s", 24, d, seed=2, shard_size=24)
+    return d
+
+
+def test_load_dataset_matches_the_shard(data):
+    arrays = tossnet.load_dataset(data, split="all")
+    shard = np.load(data / "shard_00000.npz")
+    assert arrays["robot_pose"].shape == (24, 501, 7)
+    assert arrays["ft_wrench"].dtype == np.float32
+    np.testing.assert_array_equal(arrays["robot_pose"], shard["robot_pose"])
+    np.testing.assert_allclose(arrays["traj_pos"], shard["traj_pos"].astype(np.float32))
+    np.testing.assert_array_equal(arrays["toss_index"], np.arange(24))
+    test = tossnet.load_dataset(data, split="test")
+    assert 0 < len(test["toss_index"]) < 24
+    np.testing.assert_array_equal(arrays["robot_pose"][test["toss_index"]], test["robot_pose"])
+
+
+def test_streaming_equals_batched(data, tmp_path):
+    config = tossnet.default_config("tossnet")
+    config["model"].update(encoder_hidden=8, embedding=8, decoder_hidden=8)
+    config["window_s"] = 0.1
+    config["optimizer"].update(batch_size=8, epochs=2, patience=2)
+    cfg = tmp_path / "config.json"
+    cfg.write_text(json.dumps(config))
+    run = tmp_path / "run"
+    loss = tossnet.train(data, run, model="tossnet", config=cfg)
+    assert np.isfinite(loss)
+    batched = tossnet.predict_dataset(run, data, split="test")
+    test = tossnet.load_dataset(data, split="test")
+    assert batched.shape == (len(test["toss_index"]), 60, 6)
+    p = tossnet.Predictor(run)
+    for i in range(len(test["toss_index"])):
+        p.reset()
+        for t, pose, twist in zip(test["robot_t_s"][i], test["robot_pose"][i], test["robot_twist"][i]):
+            p.push_pose(t, pose)
+            p.push_twist(t, twist)
+        for t, w in zip(test["ft_t_s"][i], test["ft_wrench"][i]):
+            p.push_ft(t, w)
+        np.testing.assert_allclose(p.release(), batched[i], atol=1e-5)
+    assert p.waypoint_times().shape == (60,)
+
+
+def test_bad_input_is_a_one_line_error(data, tmp_path):
+    with pytest.raises(RuntimeError) as e:
+        tossnet.load_dataset(tmp_path / "nowhere")
+    assert "nowhere" in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="unknown preset 'X_s'"):
+        tossnet.simulate("X_s", 1, tmp_path / "x")
+    with pytest.raises(ValueError, match="unknown split"):
+        tossnet.load_dataset(data, split="nope")
+    with pytest.raises(RuntimeError):
+        tossnet.Predictor(tmp_path / "no-run")

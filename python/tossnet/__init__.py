@@ -1,0 +1,90 @@
+"""tossnet from Python: simulate and load datasets as numpy arrays, train, predict, and stream
+samples into the real-time predictor (Algorithm 1).
+
+>>> import tossnet
+>>> tossnet.simulate("M_s", 40, "data/demo")
+>>> d = tossnet.load_dataset("data/demo", split="all")
+>>> d["robot_pose"].shape          # (tosses, robot samples, 7)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Dict, Optional
+
+import numpy as np
+
+from . import _native
+
+__all__ = ["simulate", "load_dataset", "default_config", "train", "predict_dataset", "Predictor"]
+
+
+def _array(pair, dtype) -> np.ndarray:
+    data, shape = pair
+    return np.frombuffer(data, dtype=dtype).reshape(shape)
+
+
+def simulate(preset: str, n: int, out: os.PathLike | str, seed: int = 0, shard_size: int = 500) -> None:
+    """Simulate `n` tosses of `preset` ("M_s", "G_s", "O_s" or "unseen") into directory `out`."""
+    _native.simulate(preset, n, os.fspath(out), seed, shard_size)
+
+
+def load_dataset(path: os.PathLike | str, split: str = "all") -> Dict[str, np.ndarray]:
+    """The arrays the models read (float32, toss axis first; docs/dataset.md), for one split
+    ("all", "train", "val" or "test"), plus `sync_t_s`, `traj_t_s` and `toss_index`."""
+    raw = _native.load_dataset(os.fspath(path), split)
+    out = {k: _array(v, "<f4") for k, v in raw.items() if k != "toss_index"}
+    out["toss_index"] = _array(raw["toss_index"], "<f8").astype(np.int64)
+    return out
+
+
+def default_config(model: str = "tossnet") -> dict:
+    """The default training configuration of `model` (a TossNet variant or a baseline), as a
+    dict: change it, write it as JSON and pass the file to `train(config=...)`."""
+    return json.loads(_native.default_config(model))
+
+
+def train(data: os.PathLike | str, out: os.PathLike | str, model: str = "tossnet",
+          config: Optional[os.PathLike | str] = None, epochs: Optional[int] = None,
+          window_s: Optional[float] = None) -> float:
+    """Train (or resume) `model` on `data` into run directory `out`; the best validation loss.
+    `config` is a JSON file as a run writes it (RUN/config.json)."""
+    cfg = None if config is None else os.fspath(config)
+    return _native.train(os.fspath(data), os.fspath(out), model, cfg, epochs, window_s)
+
+
+def predict_dataset(run: os.PathLike | str, data: os.PathLike | str, split: str = "test") -> np.ndarray:
+    """A run's predictions for a split: [tosses, waypoints, 6] (CoM x, y, z [m]; mock-frame
+    rotation vector [rad])."""
+    return _array(_native.predict_dataset(os.fspath(run), os.fspath(data), split), "<f8")
+
+
+class Predictor:
+    """The streaming predictor of a trained run: push samples as they arrive (time stamps in
+    seconds relative to the release, <= 0), then `release()`; `reset()` before the next toss."""
+
+    def __init__(self, run_dir: os.PathLike | str):
+        self._p = _native.Predictor(os.fspath(run_dir))
+
+    def reset(self) -> None:
+        self._p.reset()
+
+    def set_grasp_width(self, width_m: float) -> None:
+        self._p.set_grasp_width(float(width_m))
+
+    def push_pose(self, t_s: float, pose) -> None:
+        self._p.push_pose(float(t_s), [float(x) for x in pose])
+
+    def push_twist(self, t_s: float, twist) -> None:
+        self._p.push_twist(float(t_s), [float(x) for x in twist])
+
+    def push_ft(self, t_s: float, wrench) -> None:
+        self._p.push_ft(float(t_s), [float(x) for x in wrench])
+
+    def release(self) -> np.ndarray:
+        """[waypoints, 6]: CoM position [m] and mock-frame rotation vector [rad]."""
+        return np.asarray(self._p.release(), dtype=np.float64)
+
+    def waypoint_times(self) -> np.ndarray:
+        return np.asarray(self._p.waypoint_times(), dtype=np.float32)
