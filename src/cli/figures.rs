@@ -6,10 +6,13 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
+use tossnet_data::Preset;
 use tossnet_model::baseline::{ballistic, truth, Trajectory};
+use tossnet_model::nn::model::Variant;
 use tossnet_model::predict::realtime::Waypoint;
 use tossnet_model::predict::run::Run;
-use tossnet_model::train::TrainState;
+use tossnet_model::report;
+use tossnet_model::train::{ModelKind, RunDir};
 
 /// The bundled font (DejaVu Sans Mono, license in assets/fonts), so PNG text needs no system
 /// fonts.
@@ -54,36 +57,6 @@ fn both(
 
 fn e<E: std::fmt::Debug>(err: E) -> anyhow::Error {
     anyhow!("drawing failed: {err:?}")
-}
-
-/// Validation-loss history per epoch of a run: one series, or one per fold.
-fn histories(run: &Path) -> Result<Vec<Vec<(f64, f64)>>> {
-    let mut dirs = tossnet_model::report::fold_dirs(run);
-    if dirs.is_empty() {
-        dirs.push(run.to_path_buf());
-    }
-    dirs.iter()
-        .map(|d| {
-            let p = d.join("state.json");
-            let text = std::fs::read_to_string(&p).map_err(|e| anyhow!("{}: {e}", p.display()))?;
-            let s: TrainState =
-                serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", p.display()))?;
-            Ok(s.log.iter().map(|l| (l.epoch as f64, l.val_loss)).collect())
-        })
-        .collect()
-}
-
-/// Mean and std across folds per epoch (epochs all folds reached).
-fn mean_std(h: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64)> {
-    let n = h.iter().map(Vec::len).min().unwrap_or(0);
-    (0..n)
-        .map(|k| {
-            let v: Vec<f64> = h.iter().map(|s| s[k].1).collect();
-            let m = v.iter().sum::<f64>() / v.len() as f64;
-            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
-            (h[0][k].0, m, sd)
-        })
-        .collect()
 }
 
 /// A learning curve: variant name, colour index, (epoch, mean, std) points.
@@ -284,8 +257,8 @@ pub struct Args {
     #[arg(long)]
     data: PathBuf,
     /// Dataset name in the run names ({set}-tossnet, …).
-    #[arg(long, default_value = "O_s")]
-    set: String,
+    #[arg(long, default_value = "O_s", value_parser = crate::cli::named::<Preset>())]
+    set: Preset,
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
@@ -297,24 +270,18 @@ pub struct Args {
 /// Run `tossnet figures`: Fig. 14 (learning curves of the variants) and Fig. 13 (predicted vs
 /// true trajectory of one test toss) as PNG and SVG.
 pub fn run(a: Args) -> Result<()> {
-    let (runs, data, set, out, toss) = (&a.runs, &a.data, a.set.as_str(), &a.out, a.toss);
+    let (runs, data, out, toss) = (&a.runs, &a.data, &a.out, a.toss);
+    let set = a.set.name();
     register_font()?;
     std::fs::create_dir_all(out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
     let mut written = Vec::new();
     // Fig. 14: learning curves of whichever variants ran.
     let mut series = Vec::new();
-    for (k, (dir, name)) in [
-        ("r-tossnet", "r-TossNet"),
-        ("ft-tossnet", "ft-TossNet"),
-        ("tossnet", "TossNet"),
-        ("syn-tossnet", "syn-TossNet"),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        let run = runs.join(format!("{set}-{dir}"));
-        if run.join("state.json").exists() || !tossnet_model::report::fold_dirs(&run).is_empty() {
-            series.push((name.to_string(), k, mean_std(&histories(&run)?)));
+    // The four variants of Fig. 14 (phys-TossNet, the last ablation row, is not in the paper).
+    for (k, (model, name)) in report::VARIANTS[..4].iter().enumerate() {
+        let run = report::run_dir(runs, a.set, *model);
+        if RunDir::new(&run).state().exists() || !report::fold_dirs(&run).is_empty() {
+            series.push((name.to_string(), k, report::learning_curve(&run)?));
         }
     }
     if series.is_empty() {
@@ -348,15 +315,15 @@ pub fn run(a: Args) -> Result<()> {
         &d.traj_t_s,
     );
     let mut preds = Vec::new();
-    for (dir, name, c) in [
-        ("tossnet", "TossNet", COLORS[2]),
-        ("syn-tossnet", "syn-TossNet", COLORS[3]),
+    for (variant, name, c) in [
+        (Variant::TossNet, "TossNet", COLORS[2]),
+        (Variant::SynTossNet, "syn-TossNet", COLORS[3]),
     ] {
-        let mut run = runs.join(format!("{set}-{dir}"));
-        if let Some(f) = tossnet_model::report::fold_dirs(&run).first() {
+        let mut run = report::run_dir(runs, a.set, ModelKind::Net(variant));
+        if let Some(f) = report::fold_dirs(&run).first() {
             run = f.clone();
         }
-        if run.join("config.json").exists() {
+        if RunDir::new(&run).config().exists() {
             let p = Run::load(&run)?.predict(&d)?;
             preds.push((
                 name,

@@ -41,7 +41,7 @@ fn print_objects(lib: &ObjectLibrary) {
         println!(
             "{:<18} {:<7} {:>5} {:>8.1}  {:>6.1} {:>6.1} {:>6.1}  {:>8.1} {:>8.1} {:>8.1}  {}",
             o.name,
-            format!("{:?}", o.set).to_lowercase(),
+            o.set.name(),
             o.parts.len(),
             m.mass_kg * 1e3,
             c.x,

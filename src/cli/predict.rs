@@ -4,7 +4,7 @@ use anyhow::{bail, Result};
 use std::path::PathBuf;
 use std::time::Instant;
 use tossnet_model::predict::realtime::RealtimePredictor;
-use tossnet_model::predict::record::StreamRecord;
+use tossnet_model::predict::record::{PredictedFlight, StreamRecord};
 
 /// Flags of `tossnet predict`.
 #[derive(clap::Args)]
@@ -79,38 +79,18 @@ pub fn run(a: Args) -> Result<()> {
             );
         }
     }
+    let flight = PredictedFlight {
+        t_s,
+        waypoints: &traj,
+    };
     if let Some(truth) = &rec.truth_pos {
-        let err: Vec<f64> = truth
-            .iter()
-            .zip(&traj)
-            .map(|(t, (p, _))| {
-                ((p.x - t[0] as f64).powi(2)
-                    + (p.y - t[1] as f64).powi(2)
-                    + (p.z - t[2] as f64).powi(2))
-                .sqrt()
-            })
-            .collect();
-        println!(
-            "vs the recorded flight: mean position error {:.4} m, final {:.4} m",
-            err.iter().sum::<f64>() / err.len().max(1) as f64,
-            err.last().copied().unwrap_or(f64::NAN)
-        );
+        let (mean, last) = flight.position_error_m(truth);
+        println!("vs the recorded flight: mean position error {mean:.4} m, final {last:.4} m");
     }
     if let Some(path) = out {
         let bytes = match path.extension().and_then(|e| e.to_str()) {
-            Some("csv") => {
-                let mut s = String::from("t_s,x_m,y_m,z_m,rx_rad,ry_rad,rz_rad\n");
-                for (t, (p, o)) in t_s.iter().zip(&traj) {
-                    s += &format!("{t},{},{},{},{},{},{}\n", p.x, p.y, p.z, o.x, o.y, o.z);
-                }
-                s.into_bytes()
-            }
-            Some("json") => serde_json::to_vec_pretty(&serde_json::json!({
-                "run": run,
-                "t_s": t_s,
-                "com_position_world_m": traj.iter().map(|w| [w.0.x, w.0.y, w.0.z]).collect::<Vec<_>>(),
-                "mock_frame_rotvec_world_rad": traj.iter().map(|w| [w.1.x, w.1.y, w.1.z]).collect::<Vec<_>>(),
-            }))?,
+            Some("csv") => flight.csv().into_bytes(),
+            Some("json") => serde_json::to_vec_pretty(&flight.json(run))?,
             _ => bail!("--out: {}: expected a .json or .csv file", path.display()),
         };
         tossnet_data::dataset::write_atomic(path, &bytes)?;

@@ -1,12 +1,21 @@
 //! The crate's one error type.
 
 /// Errors of training, inference and evaluation; each displays as one line naming the file or
-/// the field.
+/// the field. The streaming paths keep their own small errors — the real-time predictor's
+/// [`PredictError`](crate::predict::realtime::PredictError) is `Copy`, so that a rejected
+/// sample allocates nothing, and [`IdentifyError`](crate::identify::IdentifyError) — which
+/// convert into this one with `?`.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     /// A dataset problem.
     #[error(transparent)]
     Data(#[from] tossnet_data::DataError),
+    /// The streaming predictor refused a sample or the release.
+    #[error(transparent)]
+    Predict(#[from] crate::predict::realtime::PredictError),
+    /// The payload identification refused a sample or found nothing observable.
+    #[error(transparent)]
+    Identify(#[from] crate::identify::IdentifyError),
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {

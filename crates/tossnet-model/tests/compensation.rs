@@ -72,11 +72,13 @@ fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
     let dir = std::env::temp_dir().join(format!("tossnet-comp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut sim = tossnet_sim::SimConfig::default();
-    let s = &mut sim.sensor;
-    (s.joint_position_noise_rad, s.joint_velocity_noise_rad_s) = (0.0, 0.0);
-    (s.ft_noise_force_n, s.ft_noise_torque_nm) = (0.0, 0.0);
-    (s.ft_resolution_force_n, s.ft_resolution_torque_nm) = (0.0, 0.0);
-    (s.ft_bias_force_n, s.ft_bias_torque_nm) = (0.0, 0.0);
+    // Ideal readings, the default clocks' jitter kept.
+    let d = tossnet_sim::config::SensorConfig::default();
+    sim.sensor = tossnet_sim::config::SensorConfig {
+        robot_jitter_s: d.robot_jitter_s,
+        ft_jitter_s: d.ft_jitter_s,
+        ..tossnet_sim::config::SensorConfig::ideal()
+    };
     let o = GenerateOptions::new(Preset::Os, 6, dir.clone())
         .with_seed(3)
         .with_shard_size(6)

@@ -7,9 +7,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_model::nn::model::{TossNetConfig, Variant};
+use tossnet_model::phys::train::PhysRun;
 use tossnet_model::predict::batched::TrainedRun;
 use tossnet_model::predict::realtime::RealtimePredictor;
 use tossnet_model::predict::record::StreamRecord;
+use tossnet_model::predict::run::Run;
 use tossnet_model::train::TrainConfig;
 
 /// `tossnet bench infer`: real-time predictor per-sample and release times, burn batch-1
@@ -25,30 +27,23 @@ pub fn run(
     if d.is_empty() {
         bail!("{}: the test split is empty", data.display());
     }
-    let phys_run = match run {
-        Some(r) if tossnet_model::predict::run::is_phys(&r.join("config.json")) => {
-            Some(tossnet_model::phys::train::PhysRun::load(r)?)
-        }
+    // Timing does not depend on the weights' values: without a run, the paper-size model,
+    // untrained.
+    let untrained = || TrainConfig::new(TossNetConfig::new(model)).with_window_s(window);
+    let run = match run {
+        Some(r) => Run::load(r)?,
         None if model == Variant::PhysTossNet => {
-            Some(tossnet_model::phys::train::PhysRun::untrained(
-                &d,
-                TrainConfig::new(TossNetConfig::new(model)).with_window_s(window),
-                0,
-            )?)
+            Run::Phys(Box::new(PhysRun::untrained(&d, untrained(), 0)?))
         }
-        _ => None,
+        None => Run::TossNet(Box::new(TrainedRun::untrained(&d, untrained(), 0)?)),
     };
-    if let Some(phys) = phys_run {
-        return bench_infer_phys(data, &d, &phys, tosses);
-    }
     let trained = match run {
-        Some(r) => TrainedRun::load(r)?,
-        // Timing does not depend on the weights' values: the paper-size model, untrained.
-        None => TrainedRun::untrained(
-            &d,
-            TrainConfig::new(TossNetConfig::new(model)).with_window_s(window),
-            0,
-        )?,
+        Run::Phys(phys) => return bench_infer_phys(data, &d, &phys, tosses),
+        Run::TossNet(t) => *t,
+        Run::Baseline(b) => bail!(
+            "--run: the {} baseline has no streaming predictor",
+            b.config.baseline.name()
+        ),
     };
     let cfg = &trained.config;
     println!(
@@ -162,12 +157,7 @@ fn replay(
 
 /// `tossnet bench infer` for a phys-TossNet run: the streaming predictor (identification on
 /// every sample, head and exact flight at release) and burn's batch-1 forward pass.
-fn bench_infer_phys(
-    data: &Path,
-    d: &TossData,
-    run: &tossnet_model::phys::train::PhysRun,
-    tosses: usize,
-) -> Result<()> {
+fn bench_infer_phys(data: &Path, d: &TossData, run: &PhysRun, tosses: usize) -> Result<()> {
     let cfg = &run.config;
     let n = tosses.min(d.len()).max(1);
     println!(

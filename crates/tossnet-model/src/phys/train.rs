@@ -98,9 +98,7 @@ pub fn train(
     drop((train_data, val_data));
     let train_p = prepared(ftr, cfg, &norm);
     let val_p = prepared(fva, cfg, &norm);
-    cfg.save(files.config())
-        .map_err(|e| ModelError::file(&files.config(), e))?;
-    write_json(&files.normalization(), &norm)?;
+    crate::train::checkpoint::save_run(&files, cfg, &norm)?;
     write_json(&files.identification(), &setup)?;
     let device = crate::backend::device().autodiff();
     device.seed(cfg.optimizer.seed);
@@ -135,9 +133,7 @@ impl PhysRun {
     /// Load `RUN/config.json`, `RUN/normalization.json` and the best checkpoint.
     pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
         let files = RunDir::new(run_dir);
-        let config = TrainConfig::read(&files.config())?;
-        let normalization: Normalization =
-            crate::train::checkpoint::read_json(&files.normalization())?;
+        let (config, normalization) = crate::train::checkpoint::read_run(&files)?;
         let mods = config.model.variant.modalities();
         if normalization.inputs.len() != mods.len()
             || normalization

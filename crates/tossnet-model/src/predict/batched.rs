@@ -31,17 +31,13 @@ impl TrainedRun {
     /// Load `RUN/config.json`, `RUN/normalization.json` and the best checkpoint.
     pub fn load(run_dir: &Path) -> Result<Self, ModelError> {
         let files = RunDir::new(run_dir);
-        let config = TrainConfig::read(&files.config())?;
+        let (config, normalization) = crate::train::checkpoint::read_run(&files)?;
         if config.model.variant == crate::nn::model::Variant::PhysTossNet {
             return Err(ModelError::Run(format!(
                 "{}: a phys-tossnet run (load it with predict::run::Run or phys::train::PhysRun)",
                 files.config().display()
             )));
         }
-        let text = std::fs::read_to_string(files.normalization())
-            .map_err(|e| ModelError::file(&files.normalization(), e))?;
-        let normalization: Normalization =
-            serde_json::from_str(&text).map_err(|e| ModelError::file(&files.normalization(), e))?;
         let mods = config.model.variant.modalities();
         if normalization.inputs.len() != mods.len()
             || normalization

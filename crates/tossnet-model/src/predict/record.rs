@@ -224,3 +224,44 @@ impl StreamRecord {
         rejected
     }
 }
+
+/// A predicted trajectory with its waypoint times: the file formats `tossnet predict --out`
+/// writes, and its error against a recorded flight.
+pub struct PredictedFlight<'a> {
+    /// Waypoint times after release [s].
+    pub t_s: &'a [f32],
+    /// (CoM position [m], mock-frame rotation vector [rad]) per waypoint, robot frame.
+    pub waypoints: &'a [crate::predict::realtime::Waypoint],
+}
+
+impl PredictedFlight<'_> {
+    /// CSV: `t_s,x_m,y_m,z_m,rx_rad,ry_rad,rz_rad`, one row per waypoint.
+    pub fn csv(&self) -> String {
+        let mut s = String::from("t_s,x_m,y_m,z_m,rx_rad,ry_rad,rz_rad\n");
+        for (t, (p, o)) in self.t_s.iter().zip(self.waypoints) {
+            s += &format!("{t},{},{},{},{},{},{}\n", p.x, p.y, p.z, o.x, o.y, o.z);
+        }
+        s
+    }
+    /// JSON: the run, `t_s`, `com_position_world_m` and `mock_frame_rotvec_world_rad`.
+    pub fn json(&self, run: &Path) -> serde_json::Value {
+        serde_json::json!({
+            "run": run,
+            "t_s": self.t_s,
+            "com_position_world_m": self.waypoints.iter().map(|w| [w.0.x, w.0.y, w.0.z]).collect::<Vec<_>>(),
+            "mock_frame_rotvec_world_rad": self.waypoints.iter().map(|w| [w.1.x, w.1.y, w.1.z]).collect::<Vec<_>>(),
+        })
+    }
+    /// Mean and final CoM position error [m] against a recorded flight (`truth_pos`).
+    pub fn position_error_m(&self, truth: &[[f32; 3]]) -> (f64, f64) {
+        let err: Vec<f64> = truth
+            .iter()
+            .zip(self.waypoints)
+            .map(|(t, (p, _))| (p - nalgebra::Vector3::new(t[0], t[1], t[2]).cast::<f64>()).norm())
+            .collect();
+        (
+            err.iter().sum::<f64>() / err.len().max(1) as f64,
+            err.last().copied().unwrap_or(f64::NAN),
+        )
+    }
+}

@@ -170,8 +170,39 @@ pub fn metric_table(m: &TossErrors, s: &TossErrors) -> String {
     )
 }
 
+/// The run directory of `model` trained on `set` under `runs`, by the naming convention of
+/// the module docs: `{set}-{model}`, e.g. `O_s-tossnet`.
+pub fn run_dir(runs: &Path, set: Preset, model: ModelKind) -> PathBuf {
+    runs.join(format!("{}-{}", set.name(), model.name()))
+}
+
+/// A run's validation loss per epoch: (epoch, mean, std) across its folds (std 0 for a single
+/// run), over the epochs every fold reached.
+pub fn learning_curve(run: &Path) -> Result<Vec<(f64, f64, f64)>> {
+    let mut dirs = RunDir::new(run).folds();
+    if dirs.is_empty() {
+        dirs.push(RunDir::new(run));
+    }
+    let h: Vec<Vec<(f64, f64)>> = dirs
+        .iter()
+        .map(|d| {
+            let s: crate::train::TrainState = crate::train::checkpoint::read_json(&d.state())?;
+            Ok(s.log.iter().map(|l| (l.epoch as f64, l.val_loss)).collect())
+        })
+        .collect::<Result<_>>()?;
+    let n = h.iter().map(Vec::len).min().unwrap_or(0);
+    Ok((0..n)
+        .map(|k| {
+            let v: Vec<f64> = h.iter().map(|s| s[k].1).collect();
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+            (h[0][k].0, m, sd)
+        })
+        .collect())
+}
+
 /// The ablations of Tables V–VIII, as (model, row label); runs are `{set}-{model name}`.
-const VARIANTS: [(ModelKind, &str); 5] = [
+pub const VARIANTS: [(ModelKind, &str); 5] = [
     (ModelKind::Net(Variant::RTossNet), "r-TossNet"),
     (ModelKind::Net(Variant::FtTossNet), "ft-TossNet"),
     (ModelKind::Net(Variant::TossNet), "TossNet"),
@@ -298,10 +329,9 @@ impl Scorer<'_> {
     fn rows(&mut self, models: &[(ModelKind, &str)]) -> Result<Vec<Row>> {
         let mut rows = Vec::new();
         for (model, label) in models {
-            let suffix = model.name();
             let mut scores = Vec::new();
             for (_, train_set, data, subset) in &self.cols {
-                let run = self.runs.join(format!("{}-{suffix}", train_set.name()));
+                let run = run_dir(self.runs, *train_set, *model);
                 if !has_run(&run) {
                     self.missing.insert(run);
                     scores.push(None);

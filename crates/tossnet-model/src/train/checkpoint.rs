@@ -192,3 +192,30 @@ pub fn load_weights<M: Module>(model: &mut M, path: &Path) -> Result<(), ModelEr
     }
     Ok(())
 }
+
+/// Save a TossNet-like run's configuration and normalization (`RUN/config.json`,
+/// `RUN/normalization.json`).
+pub fn save_run(
+    files: &RunDir,
+    cfg: &super::TrainConfig,
+    norm: &crate::data::normalization::Normalization,
+) -> Result<(), ModelError> {
+    write_json(&files.config(), cfg)?;
+    write_json(&files.normalization(), norm)
+}
+
+/// Read back what [`save_run`] wrote (old configurations migrate).
+pub fn read_run(
+    files: &RunDir,
+) -> Result<
+    (
+        super::TrainConfig,
+        crate::data::normalization::Normalization,
+    ),
+    ModelError,
+> {
+    Ok((
+        super::TrainConfig::read(&files.config())?,
+        read_json(&files.normalization())?,
+    ))
+}

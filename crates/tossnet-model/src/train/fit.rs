@@ -191,9 +191,7 @@ pub fn train(
     norm.release = win.release;
     let train_p = prepare(ftr, &model_cfg, &norm);
     let val_p = prepare(fva, &model_cfg, &norm);
-    cfg.save(files.config())
-        .map_err(ModelError::io(&files.config()))?;
-    write_json(&files.normalization(), &norm)?;
+    super::checkpoint::save_run(&files, cfg, &norm)?;
 
     let device = crate::backend::device().autodiff();
     device.seed(cfg.optimizer.seed);

@@ -11,7 +11,6 @@
 mod mass;
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fmt;
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -35,22 +34,14 @@ pub const MAX_GRASP_WIDTH_M: f64 = 0.080;
 /// Penetration between two parts tolerated as "touching" (m); more is an overlap error.
 pub const OVERLAP_TOLERANCE_M: f64 = 1e-4;
 
-/// Whether an object belongs to the training ("seen") or evaluation-only ("unseen") set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ObjectSet {
-    /// Objects whose tosses may be used for training (paper: O_s, O_r).
-    Seen,
-    /// Objects kept out of training, for independent evaluation (paper: unseen set).
-    Unseen,
-}
-
-impl fmt::Display for ObjectSet {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            ObjectSet::Seen => "seen",
-            ObjectSet::Unseen => "unseen",
-        })
+crate::named! {
+    /// Whether an object belongs to the training ("seen") or evaluation-only ("unseen") set.
+    #[derive(PartialOrd, Ord)]
+    pub enum ObjectSet as "object set" {
+        /// Objects whose tosses may be used for training (paper: O_s, O_r).
+        Seen = "seen",
+        /// Objects kept out of training, for independent evaluation (paper: unseen set).
+        Unseen = "unseen",
     }
 }
 
@@ -513,16 +504,12 @@ fn parse_object(
             ),
         ));
     }
-    let set = match raw.set.as_str() {
-        "seen" => ObjectSet::Seen,
-        "unseen" => ObjectSet::Unseen,
-        other => {
-            return Err(ctx.err(
-                "set",
-                format!("`{other}` is neither \"seen\" nor \"unseen\""),
-            ))
-        }
-    };
+    let set = ObjectSet::parse(&raw.set).map_err(|_| {
+        ctx.err(
+            "set",
+            format!("`{}` is neither \"seen\" nor \"unseen\"", raw.set),
+        )
+    })?;
     if raw.parts.is_empty() {
         return Err(ctx.err("parts", "an object needs at least one part"));
     }
