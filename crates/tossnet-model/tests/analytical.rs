@@ -1,6 +1,8 @@
 //! The Analytical baseline (Sec. IV-B): its flight from the recorded release state reproduces the
 //! simulator's trajectory, and from the nominal grasp it errs by about the in-hand slip.
 
+mod common;
+
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::baseline::{
@@ -10,10 +12,8 @@ use tossnet_model::metrics::summarize;
 
 #[test]
 fn analytical_flight_reproduces_the_simulator_and_errs_by_the_slip() {
-    let dir = std::env::temp_dir().join(format!("tossnet-analytical-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut sim = tossnet_sim::SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let dir = common::tmp("analytical");
+    let mut sim = common::sim3();
     // The instant release: the flight starts from the recorded release state at t = 0. (With
     // the opening gripper it starts at the separation, after the latency, which the Analytical
     // baseline does not know: that is one of the dynamic uncertainties it misses.)
@@ -65,8 +65,7 @@ fn release_grasp_errors(dt_s: f64, seed: u64) -> Vec<[f64; 4]> {
         std::process::id()
     ));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut sim = tossnet_sim::SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let mut sim = common::sim3();
     sim.grasp.dt_s = dt_s;
     let o = GenerateOptions::new(Preset::Os, 16, dir.clone())
         .with_seed(seed)
@@ -132,10 +131,8 @@ fn with_the_grasp_at_release_the_analytical_state_is_the_simulated_one() {
 /// to the object (the pads leaving change its velocity by ~10 mm/s: a few mm of ADE).
 #[test]
 fn carrying_through_the_gripper_latency_recovers_the_opening_release() {
-    let dir = std::env::temp_dir().join(format!("tossnet-analytical-open-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut sim = tossnet_sim::SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let dir = common::tmp("analytical-open");
+    let mut sim = common::sim3();
     sim.grasp.release = tossnet_sim::config::Release::Open;
     let o = GenerateOptions::new(Preset::Ms, 8, dir.clone())
         .with_seed(4)

@@ -2,7 +2,9 @@
 //! beats predicting the mean trajectory (the training mean of the targets at every waypoint),
 //! reloads to the same predictions, and bad runs give one-line errors.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::baseline::gpr::GpConfig;
@@ -15,13 +17,6 @@ use tossnet_model::metrics::{summarize, toss_errors};
 use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::predict::run::Run;
 use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
-use tossnet_sim::SimConfig;
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tossnet-baselines-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 const WINDOW_S: f64 = 0.2;
 
@@ -94,9 +89,8 @@ fn test_ade(run: &Path, data: &Path) -> (f64, tossnet_model::data::features::Tra
 
 #[test]
 fn every_learned_baseline_beats_the_mean_trajectory() {
-    let data = tmp("data");
-    let mut sim = SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let data = common::tmp("data");
+    let sim = common::sim3();
     generate(
         &GenerateOptions::new(Preset::Gs, 160, data.clone())
             .with_seed(8)
@@ -122,7 +116,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
                 .with_learning_rate(5e-3),
         )
     };
-    let emb = tmp("run-tossnet");
+    let emb = common::tmp("run-tossnet");
     train(
         &data,
         &emb,
@@ -132,7 +126,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
     )
     .unwrap();
     let mut scores = vec![("tossnet".to_string(), test_ade(&emb, &data).0)];
-    let analy = tmp("run-analy");
+    let analy = common::tmp("run-analy");
     train(
         &data,
         &analy,
@@ -149,7 +143,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
         (BaselineKind::AttenS2S, 25),
         (BaselineKind::ConvS2S, 25),
     ] {
-        let run = tmp(&format!("run-{}", kind.name()));
+        let run = common::tmp(&format!("run-{}", kind.name()));
         let mut cfg = base(kind, epochs);
         if kind == BaselineKind::ConvS2S {
             cfg.optimizer.learning_rate = 1e-3;
@@ -176,7 +170,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
     }
 
     // Analytical: `train` only writes the run directory; `eval` is the physics baseline.
-    let run = tmp("run-analytical");
+    let run = common::tmp("run-analytical");
     let st = train_baseline(
         &data,
         &run,
@@ -194,7 +188,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
     // e-MLP needs an embedding run trained on the same split.
     let e = train_baseline(
         &data,
-        &tmp("run-no-embedding"),
+        &common::tmp("run-no-embedding"),
         &base(BaselineKind::EMlp, 1),
         &mut |_, _, _| {},
         &mut |_| {},
@@ -207,7 +201,7 @@ fn every_learned_baseline_beats_the_mean_trajectory() {
     other.embedding_run = Some(emb.display().to_string());
     let e = train_baseline(
         &data,
-        &tmp("run-fold"),
+        &common::tmp("run-fold"),
         &other,
         &mut |_, _, _| {},
         &mut |_| {},

@@ -2,6 +2,8 @@
 //! on ideal sensors the compensated window is the held object's own wrench (its weight, and
 //! a torque that puts its CoM where the grasp put it).
 
+mod common;
+
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
@@ -69,8 +71,7 @@ fn gripper_reading_equals_the_simulators_newton_euler_reading() {
 
 #[test]
 fn compensated_ft_is_the_held_objects_wrench_on_ideal_sensors() {
-    let dir = std::env::temp_dir().join(format!("tossnet-comp-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::tmp("comp");
     let mut sim = tossnet_sim::SimConfig::default();
     // Ideal readings, the default clocks' jitter kept.
     let d = tossnet_sim::config::SensorConfig::default();

@@ -1,5 +1,7 @@
 //! Features and targets built from a real (tiny) dataset invert back to the paper's trajectory.
 
+mod common;
+
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
@@ -8,14 +10,11 @@ use tossnet_model::data::features::{
     build, residual_to_frame, targets_to_frame, to_trajectory, to_trajectory_in, InputWindow,
     ResidualFrame, OUT_DIM,
 };
-use tossnet_sim::SimConfig;
 
 #[test]
 fn targets_invert_to_the_true_trajectory_and_windows_truncate() {
-    let dir = std::env::temp_dir().join(format!("tossnet-feat-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut sim = SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let dir = common::tmp("feat");
+    let mut sim = common::sim3();
     // The instant release, so that the CoM flies ballistically from the rigid carry at t = 0
     // (the opening gripper carries it on through its latency first).
     sim.grasp.release = tossnet_sim::config::Release::Instant;

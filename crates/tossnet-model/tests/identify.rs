@@ -2,6 +2,8 @@
 //! CoM come back from the raw F/T and robot streams; the inertia of such short tosses is
 //! reported unobserved rather than invented.
 
+mod common;
+
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::identify::dataset::{errors, evaluate, identifier, identify_row, truth_row};
@@ -9,10 +11,8 @@ use tossnet_model::identify::IdentifyConfig;
 
 #[test]
 fn ideal_sensor_tosses_give_back_mass_and_com() {
-    let dir = std::env::temp_dir().join(format!("tossnet-identify-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut sim = tossnet_sim::SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let dir = common::tmp("identify");
+    let mut sim = common::sim3();
     sim.sensor = tossnet_sim::config::SensorConfig::ideal();
     let o = GenerateOptions::new(Preset::Os, 6, dir.clone())
         .with_seed(3)

@@ -3,6 +3,8 @@
 //! to identical predictions, and the streaming predictor equals the batched one without
 //! allocating.
 
+mod common;
+
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
 use tossnet_data::loader::{Subset, TossData};
@@ -69,16 +71,9 @@ fn feed(p: &mut RealtimePredictor, data: &TossData, i: usize) {
     }
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tossnet-phys-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
 fn dataset(name: &str, n: usize, release: Release) -> PathBuf {
-    let dir = tmp(name);
-    let mut sim = tossnet_sim::SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let dir = common::tmp(name);
+    let mut sim = common::sim3();
     sim.grasp.release = release;
     let o = GenerateOptions::new(Preset::Os, n, dir.clone())
         .with_seed(5)
@@ -195,7 +190,7 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
     // f32 inputs and outputs, RK4 at 2.5 ms against 0.1 ms (1.6e-7 measured).
     assert!(worst.0 < 1e-6 && worst.1 < 1e-6, "{worst:?}");
 
-    let run = tmp("run");
+    let run = common::tmp("run");
     let state = train(&data_dir, &run, &tiny(12), &mut |_, _, _| {}, &mut |_| {}).unwrap();
     let (first, last) = (
         state.log.first().unwrap().train_loss,

@@ -7,6 +7,8 @@
 //! After an intended change of the model or the data, re-bless with
 //! `TOSSNET_BLESS=1 cargo nextest run -p tossnet-model --test pinned` and say why in the commit.
 
+mod common;
+
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tossnet_data::loader::{Subset, TossData};
@@ -15,16 +17,9 @@ use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::phys::train::PhysRun;
 use tossnet_model::predict::batched::TrainedRun;
 use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
-use tossnet_sim::SimConfig;
 
 const FIXTURE: &str = "tests/fixtures/training-curve.txt";
 const REL_TOL: f64 = 1e-4;
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tossnet-pinned-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 fn config(variant: Variant) -> TrainConfig {
     TrainConfig::new(
@@ -44,7 +39,7 @@ fn config(variant: Variant) -> TrainConfig {
 
 /// Loss per epoch, then the first test toss's first and last predicted waypoints.
 fn curve(variant: Variant, data: &Path, out: &mut String) {
-    let run = tmp(variant.name());
+    let run = common::tmp(variant.name());
     let state = train(data, &run, &config(variant), &mut |_, _, _| {}, &mut |_| {}).unwrap();
     for l in &state.log {
         writeln!(
@@ -97,9 +92,8 @@ fn split(line: &str) -> (Vec<&str>, Vec<f64>) {
 
 #[test]
 fn a_seed_gives_the_pinned_training() {
-    let data = tmp("data");
-    let mut sim = SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let data = common::tmp("data");
+    let sim = common::sim3();
     let o = GenerateOptions::new(Preset::Ms, 40, data.clone())
         .with_seed(11)
         .with_shard_size(40)

@@ -1,6 +1,8 @@
 //! The streaming predictor (Algorithm 1) equals the batched forward pass, never allocates after
 //! construction, and handles bad samples by its documented rules.
 
+mod common;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use tossnet_data::loader::{Subset, TossData};
@@ -41,8 +43,7 @@ fn allocs() -> usize {
 fn dataset(name: &str) -> TossData {
     let dir = std::env::temp_dir().join(format!("tossnet-rt-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut sim = tossnet_sim::SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let sim = common::sim3();
     let o = GenerateOptions::new(Preset::Gs, 6, dir.clone())
         .with_seed(11)
         .with_shard_size(6)

@@ -2,6 +2,8 @@
 //! model beats the ballistic guess on held-out tosses, runs reload to identical predictions, and
 //! broken runs give clear errors.
 
+mod common;
+
 use std::path::PathBuf;
 use tossnet_data::loader::{Subset, TossData};
 use tossnet_data::{generate, GenerateOptions, Preset};
@@ -11,13 +13,6 @@ use tossnet_model::metrics::summarize;
 use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::predict::batched::TrainedRun;
 use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
-use tossnet_sim::SimConfig;
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tossnet-train-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 fn tiny(variant: Variant, epochs: usize) -> TrainConfig {
     TrainConfig::new(
@@ -38,15 +33,14 @@ fn tiny(variant: Variant, epochs: usize) -> TrainConfig {
 
 #[test]
 fn train_beats_ballistic_and_reloads_identically() {
-    let data = tmp("data");
-    let mut sim = SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let data = common::tmp("data");
+    let sim = common::sim3();
     let o = GenerateOptions::new(Preset::Ms, 160, data.clone())
         .with_seed(3)
         .with_shard_size(80)
         .with_sim(sim);
     generate(&o, &|| {}).unwrap();
-    let run = tmp("run");
+    let run = common::tmp("run");
     let cfg = tiny(Variant::TossNet, 40);
     let state = train(&data, &run, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
     let first = state.log.first().unwrap().train_loss;
@@ -79,7 +73,7 @@ fn train_beats_ballistic_and_reloads_identically() {
     // Residuals in the world frame (the default is the carried gripper frame): recorded with the run,
     // decoded with it, also learnable.
     assert_eq!(trained.normalization.residual_frame, ResidualFrame::Carried);
-    let grip = tmp("run-world");
+    let grip = common::tmp("run-world");
     let gcfg = tiny(Variant::TossNet, 40).with_residual_frame(ResidualFrame::World);
     train(&data, &grip, &gcfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
     let g = TrainedRun::load(&grip).unwrap();
@@ -106,7 +100,7 @@ fn train_beats_ballistic_and_reloads_identically() {
         let mean = d.iter().sum::<nalgebra::Vector3<f64>>() / d.len() as f64;
         d.iter().map(|x| (x - mean).norm_squared()).sum::<f64>() / d.len() as f64
     };
-    let decayed = tmp("run-wd");
+    let decayed = common::tmp("run-wd");
     train(
         &data,
         &decayed,
@@ -130,7 +124,7 @@ fn train_beats_ballistic_and_reloads_identically() {
     // Dropout on the encoder finals: the same seed gives the same bytes, the masks change the
     // weights, and evaluation (no masks) still beats the ballistic guess.
     let dropped = |name: &str| {
-        let d = tmp(name);
+        let d = common::tmp(name);
         let mut c = tiny(Variant::TossNet, 40);
         c.model.dropout = 0.3;
         train(&data, &d, &c, &mut |_, _, _| {}, &mut |_| {}).unwrap();
@@ -207,9 +201,8 @@ fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
 /// they were checkpointed) the resumed weights differ — the state is what makes the match.
 #[test]
 fn resumed_training_ends_with_the_uninterrupted_weights() {
-    let data = tmp("resume-data");
-    let mut sim = SimConfig::default();
-    sim.grasp.grasps_per_object = 3;
+    let data = common::tmp("resume-data");
+    let sim = common::sim3();
     let o = GenerateOptions::new(Preset::Ms, 48, data.clone())
         .with_seed(8)
         .with_shard_size(48)
@@ -228,18 +221,18 @@ fn resumed_training_ends_with_the_uninterrupted_weights() {
             .with_epochs(3)
             .with_patience(3),
     );
-    let full = tmp("resume-full");
+    let full = common::tmp("resume-full");
     train(&data, &full, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
     // The same run, its directory copied as it stood when epoch 2 ended (its files then hold
     // epoch 1: what a kill during epoch 2 leaves).
-    let (killed, other) = (tmp("resume-killed"), tmp("resume-other"));
+    let (killed, other) = (common::tmp("resume-killed"), common::tmp("resume-other"));
     train(&data, &other, &cfg, &mut |_, _, _| {}, &mut |log| {
         if log.epoch == 2 {
             copy_dir(&other, &killed);
         }
     })
     .unwrap();
-    let stale = tmp("resume-no-optim");
+    let stale = common::tmp("resume-no-optim");
     copy_dir(&killed, &stale);
     std::fs::remove_file(stale.join("last.optim.bpk")).unwrap();
     for dir in [&killed, &stale] {
