@@ -261,6 +261,23 @@ fn append(
     rows: &[usize],
 ) -> Result<(), DataError> {
     let name = spec.name;
+    // The contract: dtype, rank and the fixed axes (the toss axis is checked below, the sample
+    // counts across shards).
+    let fixed_ok = spec
+        .dims
+        .iter()
+        .zip(&a.shape)
+        .all(|(d, &n)| !matches!(d, crate::schema::Dim::Fixed(k) if *k != n));
+    if a.dtype_name() != spec.dtype.name() || a.shape.len() != spec.dims.len() || !fixed_ok {
+        return Err(DataError::Invalid(format!(
+            "{}: array '{name}' is {} {:?}, the dataset contract says {} {}",
+            path.display(),
+            a.dtype_name(),
+            a.shape,
+            spec.dtype.name(),
+            spec.shape_symbol()
+        )));
+    }
     if a.shape.first() != Some(&shard.count) {
         return Err(DataError::Invalid(format!(
             "{}: array '{name}' has {:?} rows, manifest says {}",

@@ -356,3 +356,53 @@ fn bad_requests_give_clear_errors() {
         "no partial output on bad input"
     );
 }
+
+/// A shard whose array breaks the contract (another dtype, another fixed axis) is refused
+/// with the file and the array named, before any model sees it.
+#[test]
+fn a_shard_breaking_the_contract_is_refused() {
+    use tossnet_data::loader::{Subset, TossData};
+    use tossnet_data::npz::{NpyData, NpzWriter};
+    let d = tmp("contract");
+    run(&opts(&d, Preset::Ms, 3), 1);
+    let shard = d.join("shard_00000.npz");
+    let arrays = read_npz(&shard).unwrap();
+    for (bad_name, bad) in [
+        // robot_pose with 6 columns instead of 7
+        ("robot_pose", NpyData::F32(vec![0.0; 3 * 501 * 6])),
+        // mass_kg as float32 instead of float64
+        ("mass_kg", NpyData::F32(vec![0.1; 3])),
+    ] {
+        let mut w = NpzWriter::new();
+        for (name, a) in &arrays {
+            let (shape, data) = if name == bad_name {
+                let shape = if name == "robot_pose" {
+                    vec![3, 501, 6]
+                } else {
+                    vec![3]
+                };
+                (shape, &bad)
+            } else {
+                (a.shape.clone(), &a.data)
+            };
+            match data {
+                NpyData::F32(v) => w.add_f32(name, &shape, v),
+                NpyData::F64(v) => w.add_f64(name, &shape, v),
+                NpyData::I32(v) => w.add_i32(name, &shape, v),
+                NpyData::I64(v) => w.add_i64(name, &shape, v),
+                NpyData::U8(v) => w.add_u8(name, &shape, v),
+                NpyData::Bool(v) => w.add_bool(name, &shape, v),
+            }
+            .unwrap();
+        }
+        w.write_atomic(&shard).unwrap();
+        let e = TossData::load(&d, Subset::All).unwrap_err().to_string();
+        assert!(
+            e.contains("shard_00000.npz")
+                && e.contains(&format!("array '{bad_name}'"))
+                && e.contains("the dataset contract says")
+                && !e.contains('\n'),
+            "{e}"
+        );
+    }
+}
