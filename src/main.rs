@@ -60,6 +60,9 @@ enum Cmd {
     Identify(cli::identify::Args),
     /// Score a trained run or a physics baseline on a dataset split: rooted ADE and FDE.
     Eval(cli::eval::Args),
+    /// Export a dataset to a LeRobot-style layout (parquet episodes, meta/info.json), one
+    /// episode per toss.
+    ExportLerobot(cli::export::Args),
 }
 
 fn main() {
@@ -95,6 +98,7 @@ fn main() {
         Cmd::Predict(a) => cli::predict::run(a),
         Cmd::Identify(a) => cli::identify::run(a),
         Cmd::Eval(a) => cli::eval::run(a),
+        Cmd::ExportLerobot(a) => cli::export::run(a),
     };
     if let Err(e) = done {
         eprintln!("error: {e:#}");

@@ -65,3 +65,19 @@ def test_bad_input_is_a_one_line_error(data, tmp_path):
         tossnet.load_dataset(data, split="nope")
     with pytest.raises(RuntimeError):
         tossnet.Predictor(tmp_path / "no-run")
+
+
+def test_lerobot_export_reads_back_with_pyarrow(data, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    out = tmp_path / "lerobot"
+    episodes, frames, fps = tossnet.export_lerobot(data, out)
+    assert (episodes, fps) == (24, 100.0)
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["total_frames"] == frames and info["codebase_version"] == "v2.1"
+    arrays = tossnet.load_dataset(data)
+    t = pq.read_table(out / "data" / "chunk-000" / "episode_000005.parquet").to_pydict()
+    state = np.asarray(t["observation.state"], dtype=np.float32)
+    np.testing.assert_array_equal(state, arrays["sync"][5][:, :13])
+    np.testing.assert_array_equal(np.asarray(t["observation.wrench"], dtype=np.float32),
+                                  arrays["sync"][5][:, 13:])
+    assert t["episode_index"] == [5] * len(t["timestamp"])

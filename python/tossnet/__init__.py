@@ -17,7 +17,8 @@ import numpy as np
 
 from . import _native
 
-__all__ = ["simulate", "load_dataset", "default_config", "train", "predict_dataset", "Predictor"]
+__all__ = ["simulate", "load_dataset", "export_lerobot", "default_config", "train",
+           "predict_dataset", "Predictor"]
 
 
 def _array(pair, dtype) -> np.ndarray:
@@ -37,6 +38,12 @@ def load_dataset(path: os.PathLike | str, split: str = "all") -> Dict[str, np.nd
     out = {k: _array(v, "<f4") for k, v in raw.items() if k != "toss_index"}
     out["toss_index"] = _array(raw["toss_index"], "<f8").astype(np.int64)
     return out
+
+
+def export_lerobot(data: os.PathLike | str, out: os.PathLike | str) -> tuple:
+    """Export a dataset to a LeRobot-style layout (parquet episodes, meta/info.json) in `out`,
+    which must not exist; (episodes, frames, fps)."""
+    return tuple(_native.export_lerobot(os.fspath(data), os.fspath(out)))
 
 
 def default_config(model: str = "tossnet") -> dict:

@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod dataset;
+pub mod lerobot;
 pub mod loader;
 pub mod npz;
 pub mod schema;

@@ -132,6 +132,16 @@ fn default_config(model: &str) -> PyResult<String> {
     json.map_err(err)
 }
 
+/// Export the dataset in `data` to a LeRobot-style layout in `out` (must not exist); returns
+/// (episodes, frames, fps).
+#[pyfunction]
+fn export_lerobot(py: Python<'_>, data: PathBuf, out: PathBuf) -> PyResult<(usize, usize, f64)> {
+    let e = py
+        .allow_threads(|| tossnet_data::lerobot::export(&data, &out))
+        .map_err(err)?;
+    Ok((e.episodes, e.frames, e.fps))
+}
+
 /// A run's predicted trajectories for `split` of `data`: (float64 bytes, [tosses, n, 6]) of
 /// CoM position [m] and mock-frame rotation vector [rad] per waypoint.
 #[pyfunction]
@@ -222,6 +232,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_dataset, m)?)?;
     m.add_function(wrap_pyfunction!(train, m)?)?;
     m.add_function(wrap_pyfunction!(default_config, m)?)?;
+    m.add_function(wrap_pyfunction!(export_lerobot, m)?)?;
     m.add_function(wrap_pyfunction!(predict_dataset, m)?)?;
     m.add_class::<Predictor>()?;
     Ok(())
