@@ -72,11 +72,6 @@ pub fn run(a: Args) -> Result<()> {
             embedding_run: a.embedding_run.clone(),
         },
     };
-    if a.embedding_run.is_some()
-        && !matches!(a.model, ModelKind::Baseline(b) if b.needs_embedding())
-    {
-        bail!("--embedding-run: only e-mlp and e-gpr take an embedding run");
-    }
     match a.folds {
         None => {
             if let Some(f) = a.fold.filter(|&f| f >= tossnet_data::splits::FOLDS) {

@@ -121,11 +121,6 @@ impl ArraySpec {
             })
             .collect()
     }
-
-    /// Whether the leading axis is the toss axis (false for the shared clocks).
-    pub fn per_toss(&self) -> bool {
-        self.dims.first() == Some(&Dim::Tosses)
-    }
 }
 
 macro_rules! schema {
@@ -247,9 +242,4 @@ pub fn markdown_table() -> String {
         );
     }
     s
-}
-
-/// Look an array up by name (for tools that take names from users).
-pub fn find(name: &str) -> Option<&'static ArraySpec> {
-    SCHEMA.iter().find(|a| a.name == name)
 }

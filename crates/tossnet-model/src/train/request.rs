@@ -121,6 +121,11 @@ impl TrainRequest {
         }
         let dir = RunDir::new(out);
         match self.model {
+            ModelKind::Baseline(kind) if v.embedding_run.is_some() && !kind.needs_embedding() => {
+                Err(ModelError::Run(
+                    "only e-mlp and e-gpr take an embedding run".into(),
+                ))
+            }
             ModelKind::Baseline(kind) => {
                 let mut cfg = match &self.config {
                     Some(p) => BaselineConfig::read(p)?,
