@@ -213,6 +213,44 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// The manifest of tosses of `objects` (in object_id order, with their verified grasp
+    /// sets) made with `sim`: no shards yet, seed 0, "incomplete". [`generate`] fills in the
+    /// rest; the applications describe their in-memory tosses with it.
+    pub fn describe(
+        preset: Preset,
+        sim: &SimConfig,
+        objects: &[&ObjectSpec],
+        grasp_sets: Vec<GraspSet>,
+    ) -> Result<Self, DataError> {
+        let arrays: serde_json::Map<String, serde_json::Value> = SCHEMA
+            .iter()
+            .map(|a| {
+                let spec = serde_json::json!([a.shape_symbol(), a.dtype.name(), a.unit, a.meaning]);
+                (a.name.to_string(), spec)
+            })
+            .collect();
+        Ok(Manifest {
+            schema_version: SCHEMA_VERSION,
+            generator: format!(
+                "tossnet-data {}, physics revision {}",
+                env!("CARGO_PKG_VERSION"),
+                tossnet_sim::PHYSICS_REVISION
+            ),
+            preset,
+            seed: 0,
+            n_tosses: 0,
+            shard_size: 1,
+            status: "incomplete".into(),
+            sim_config: sim.clone(),
+            objects: serde_json::to_value(objects)
+                .map_err(|e| DataError::Invalid(e.to_string()))?,
+            grasp_sets,
+            fixed_grip_force_n: None,
+            arrays: serde_json::Value::Object(arrays),
+            shards: Vec::new(),
+        })
+    }
+
     /// The object names, by `object_id` ("?" where the manifest has none).
     pub fn object_names(&self) -> Vec<String> {
         self.objects
@@ -311,32 +349,12 @@ pub fn generate(
             count: opts.shard_size.min(opts.n - s * opts.shard_size),
         })
         .collect();
-    let arrays: serde_json::Map<String, serde_json::Value> = SCHEMA
-        .iter()
-        .map(|a| {
-            let spec = serde_json::json!([a.shape_symbol(), a.dtype.name(), a.unit, a.meaning]);
-            (a.name.to_string(), spec)
-        })
-        .collect();
-    let manifest = Manifest {
-        schema_version: SCHEMA_VERSION,
-        generator: format!(
-            "tossnet-data {}, physics revision {}",
-            env!("CARGO_PKG_VERSION"),
-            tossnet_sim::PHYSICS_REVISION
-        ),
-        preset: opts.preset,
-        seed: opts.seed,
-        n_tosses: opts.n,
-        shard_size: opts.shard_size,
-        status: "incomplete".into(),
-        sim_config: opts.sim.clone(),
-        objects: serde_json::to_value(&objects).map_err(|e| DataError::Invalid(e.to_string()))?,
-        grasp_sets: grasps,
-        fixed_grip_force_n: fixed_force,
-        arrays: serde_json::Value::Object(arrays),
-        shards: shards.clone(),
-    };
+    let mut manifest = Manifest::describe(opts.preset, &opts.sim, &objects, grasps)?;
+    manifest.seed = opts.seed;
+    manifest.n_tosses = opts.n;
+    manifest.shard_size = opts.shard_size;
+    manifest.fixed_grip_force_n = fixed_force;
+    manifest.shards = shards.clone();
     let manifest_path = opts.out.join("manifest.json");
     if manifest_path.exists() {
         // Resume only a run with identical parameters; anything else would mix datasets.

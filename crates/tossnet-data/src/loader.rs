@@ -179,33 +179,7 @@ impl TossData {
             }
             let first_shard = order.is_empty();
             let rows = &want[lo..hi];
-            for spec in LOADED.iter().copied() {
-                append(
-                    arrays.required_mut(spec),
-                    spec,
-                    get(spec)?,
-                    &path,
-                    shard,
-                    rows,
-                )?;
-            }
-            // An optional array: present in every loaded shard or in none.
-            for spec in OPTIONAL.iter().copied() {
-                let slot = arrays.optional_mut(spec);
-                if let Some(a) = file
-                    .get(spec.name)
-                    .filter(|_| first_shard || slot.is_some())
-                {
-                    append(
-                        slot.get_or_insert_with(Column::default),
-                        spec,
-                        a,
-                        &path,
-                        shard,
-                        rows,
-                    )?;
-                }
-            }
+            add_shard(&mut arrays, &file, &path, shard, rows, first_shard)?;
             order.extend_from_slice(rows);
         }
         for spec in OPTIONAL.iter().copied() {
@@ -239,6 +213,53 @@ impl TossData {
         })
     }
 
+    /// Tosses simulated in memory (the applications' mocked and executed throws) as a dataset
+    /// shard of them would load: the same arrays, through the same contract checks, without
+    /// files. `manifest` says how they were made ([`Manifest::describe`]); its toss count and
+    /// shard list are set here.
+    pub fn from_records(
+        mut manifest: Manifest,
+        records: &[(
+            crate::shard::TossMeta,
+            tossnet_sim::toss::TossRecord,
+            tossnet_sim::object::MassProperties,
+        )],
+    ) -> Result<Self, DataError> {
+        if records.is_empty() {
+            return Err(DataError::Invalid("no tosses to load".into()));
+        }
+        let label = "(in-memory tosses)";
+        let bytes = crate::shard::shard_arrays(records)?.to_bytes()?;
+        let file = crate::npz::read_npz_bytes(&bytes, label)?;
+        let n = records.len();
+        let shard = crate::dataset::ShardInfo {
+            file: label.into(),
+            first_toss: 0,
+            count: n,
+        };
+        manifest.n_tosses = n;
+        manifest.shard_size = n;
+        manifest.shards = vec![shard.clone()];
+        manifest.status = "complete".into();
+        let rows: Vec<usize> = (0..n).collect();
+        let mut arrays = Columns::default();
+        let path = Path::new(label);
+        add_shard(&mut arrays, &file, path, &shard, &rows, true)?;
+        let t = |spec: &ArraySpec| {
+            file.get(spec.name).map(NpyArray::to_f32).ok_or_else(|| {
+                DataError::Invalid(format!("{label}: missing array '{}'", spec.name))
+            })
+        };
+        Ok(Self {
+            dir: PathBuf::from(label),
+            manifest,
+            indices: rows,
+            sync_t_s: t(&array::sync_t_s)?,
+            traj_t_s: t(&array::traj_t_s)?,
+            arrays,
+        })
+    }
+
     /// Number of tosses.
     pub fn len(&self) -> usize {
         self.indices.len()
@@ -252,6 +273,50 @@ impl TossData {
 
 /// Append the rows `rows` (global indices inside `shard`) of array `a` to `col`, checking its
 /// row count, its per-toss shape against the other shards, and that it holds no NaN or Inf.
+/// Append rows `rows` (global indices) of one shard's arrays, checked against the contract.
+fn add_shard(
+    arrays: &mut Columns,
+    file: &std::collections::BTreeMap<String, NpyArray>,
+    path: &Path,
+    shard: &crate::dataset::ShardInfo,
+    rows: &[usize],
+    first_shard: bool,
+) -> Result<(), DataError> {
+    let get = |spec: &ArraySpec| -> Result<&NpyArray, DataError> {
+        file.get(spec.name).ok_or_else(|| {
+            DataError::Invalid(format!("{}: missing array '{}'", path.display(), spec.name))
+        })
+    };
+    for spec in LOADED.iter().copied() {
+        append(
+            arrays.required_mut(spec),
+            spec,
+            get(spec)?,
+            path,
+            shard,
+            rows,
+        )?;
+    }
+    // An optional array: present in every loaded shard or in none.
+    for spec in OPTIONAL.iter().copied() {
+        let slot = arrays.optional_mut(spec);
+        if let Some(a) = file
+            .get(spec.name)
+            .filter(|_| first_shard || slot.is_some())
+        {
+            append(
+                slot.get_or_insert_with(Column::default),
+                spec,
+                a,
+                path,
+                shard,
+                rows,
+            )?;
+        }
+    }
+    Ok(())
+}
+
 fn append(
     col: &mut Column,
     spec: &ArraySpec,

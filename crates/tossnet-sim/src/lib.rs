@@ -8,7 +8,9 @@
 
 #![warn(missing_docs)]
 
+pub mod catch;
 pub mod config;
+pub mod cup;
 mod error;
 pub mod flight;
 pub mod grasp;

@@ -193,6 +193,42 @@ pub fn simulate_toss(
     ))
 }
 
+/// Simulate one toss along a given plan (the applications' aimed tosses): nothing is
+/// resampled, so a plan the arm cannot track, or a toss that drops the object, is an error.
+/// With the same plan and `rng` state it is the toss [`simulate_toss`] would record.
+pub fn simulate_planned_toss(
+    cfg: &SimConfig,
+    object: &ObjectSpec,
+    grasp: &Grasp,
+    grip_force_n: f64,
+    mut plan: TossPlan,
+    rng: &mut Rng,
+) -> Result<TossRecord, TossError> {
+    let tool = ToolStack::from_config(&cfg.robot);
+    let ur5 = tool.ur5();
+    let dt = cfg.grasp.dt_s;
+    plan.duration_s = (plan.duration_s / dt).round() * dt;
+    let motion = realize(&plan, &ur5, &cfg.robot, dt, cfg.grasp.settle_s).map_err(|r| {
+        TossError::Unreachable {
+            attempts: 1,
+            last_reason: r.reason,
+        }
+    })?;
+    let run = run_in_hand_until_drop(cfg, object, grasp, grip_force_n, motion)
+        .ok_or(TossError::Dropped { drops: 1 })?;
+    Ok(record(
+        cfg,
+        &tool,
+        object,
+        grasp,
+        grip_force_n,
+        plan,
+        1,
+        run,
+        rng,
+    ))
+}
+
 /// Run rapier along the realised arm motion; the object state is read at every tick. Panics
 /// only if an opening hand still touches the object [`MAX_OPENING_S`] after the command (use
 /// [`run_in_hand_until_drop`] where that must be an outcome, as `simulate_toss` does).

@@ -153,23 +153,7 @@ impl InHandSim {
         cfg: &GraspConfig,
         gripper_pose_world: &Isometry3<f64>,
     ) -> Self {
-        let mut world = PhysicsWorld {
-            gravity: Vector::new(0.0, 0.0, -crate::math::G_M_S2 as f32),
-            ..Default::default()
-        };
-        let ip = &mut world.integration_parameters;
-        ip.dt = cfg.dt_s as f32;
-        ip.num_solver_iterations = cfg.solver_iterations;
-        ip.friction_model = FrictionModel::Coulomb;
-        ip.contact_recycling = false;
-        ip.warmstart_joints = true;
-        // Objects are centimetres in size: scale tolerances (allowed penetration etc.) to them.
-        ip.length_unit = 0.05;
-        // Rapier's contacts are springs whose stiffness scales with the effective mass (k = m ω²):
-        // at the default 30 Hz a 20 g finger pressing with 40 N sinks ~5 cm into the object.
-        // A stiff (2 kHz), critically damped contact keeps penetration to ~0.1 mm.
-        ip.contact_softness = SpringCoefficients::new(cfg.contact_frequency_hz as f32, 1.0);
-        ip.static_contact_softness = ip.contact_softness;
+        let mut world = contact_world(cfg);
 
         let half_w = 0.5 * grasp.width_m as f32;
         let (px, pz, pt) = (
@@ -183,20 +167,7 @@ impl InHandSim {
                 .can_sleep(false),
         );
         let groups = |g: Group, f: Group| InteractionGroups::new(g, f, InteractionTestMode::And);
-        // The pad's faces stay where a sharp cuboid's would be; only the edges are rounded.
-        let edge = (cfg.pad_edge_radius_m as f32).min(px.min(pt).min(pz));
-        let pad = || {
-            let shape = if edge > 0.0 {
-                ColliderBuilder::round_cuboid(px - edge, pt - edge, pz - edge, edge)
-            } else {
-                ColliderBuilder::cuboid(px, pt, pz)
-            };
-            shape
-                .friction(1.0)
-                .friction_combine_rule(CoefficientCombineRule::Multiply)
-                .density(0.0)
-                .collision_groups(groups(PADS, OBJECT))
-        };
+        let pad = || pad_collider(cfg).collision_groups(groups(PADS, OBJECT));
         let pad_a = world.insert_collider(
             pad().translation(Vector::new(0.0, -half_w - pt, 0.0)),
             Some(gripper),
@@ -225,54 +196,14 @@ impl InHandSim {
             .limits([-2.0 * half_w - 0.005, cfg.stroke_m as f32]);
         let finger_joint = world.insert_impulse_joint(gripper, finger, joint);
 
-        // The object: one collider per part with its own friction, mass properties from ours
-        // (exact, f64) rather than rapier's, so simulation and ground truth agree.
-        let mp = &object.mass;
-        let eig = mp.principal_axes_in_object;
-        let rot = UnitQuaternion::from_matrix(&eig);
-        let q = rot.quaternion();
-        let com = mp.com_in_object_m;
-        let mprops = MassProperties::with_principal_inertia_frame(
-            Vector::new(com.x as f32, com.y as f32, com.z as f32),
-            mp.mass_kg as f32,
-            Vector::new(
-                mp.principal_moments_kg_m2.x as f32,
-                mp.principal_moments_kg_m2.y as f32,
-                mp.principal_moments_kg_m2.z as f32,
-            ),
-            Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
-        );
         let object_pose = gripper_pose_world * grasp.object_in_gripper;
-        let obj = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .pose(to_rapier_pose(&object_pose))
-                .can_sleep(false)
-                .gyroscopic_forces_enabled(true)
-                .additional_mass_properties(mprops),
+        let obj = insert_object(
+            &mut world,
+            object,
+            RigidBodyBuilder::dynamic().pose(to_rapier_pose(&object_pose)),
+            groups(OBJECT, PADS),
         );
-        for (pose, shape, friction) in object.part_shapes() {
-            world.insert_collider(
-                ColliderBuilder::new(shape)
-                    .position(pose)
-                    .density(0.0)
-                    .friction(friction as f32)
-                    .friction_combine_rule(CoefficientCombineRule::Multiply)
-                    .collision_groups(groups(OBJECT, PADS)),
-                Some(obj),
-            );
-        }
-        // Two disc patches of radius a, pressed by the grip force F with uniform pressure, each
-        // resist spin with at most (2/3)·μ·F·a; μ = pad (1.0) × the least slippery-part bound.
-        let mu = object
-            .parts
-            .iter()
-            .map(|p| p.friction)
-            .fold(f64::INFINITY, f64::min);
-        let spin_torque_max_nm = if mu.is_finite() {
-            2.0 * (2.0 / 3.0) * mu * grip_force_n * cfg.pad_patch_radius_m
-        } else {
-            0.0
-        };
+        let spin_torque_max_nm = patch_torque_max_nm(object, grip_force_n, cfg.pad_patch_radius_m);
         Self {
             world,
             gripper,
@@ -356,23 +287,16 @@ impl InHandSim {
     /// that makes the object spin with the gripper over the coming step, limited by Coulomb's
     /// bound (sliding beyond it). rapier's point contacts resist no spin about their normal.
     fn torsional_friction(&mut self, next_gripper_pose_world: &Isometry3<f64>) {
-        let dt = self.dt_s as f64;
         let now = from_pose(self.world.bodies[self.gripper].position());
-        let omega_gripper =
-            (next_gripper_pose_world.rotation * now.rotation.inverse()).scaled_axis() / dt;
-        let axis = next_gripper_pose_world.rotation * Vector3::y();
-        let b = &mut self.world.bodies[self.object];
-        let r = from_pose(b.position()).rotation.to_rotation_matrix();
-        let inertia = r.matrix() * self.inertia_com_object_kg_m2 * r.matrix().transpose();
-        let Some(inv) = inertia.try_inverse() else {
-            return;
-        };
-        let spin = (v3(b.angvel()) - omega_gripper).dot(&axis);
-        // Impulse j about the axis changes the spin by (aᵀ I⁻¹ a)·j.
-        let j_stick = -spin / axis.dot(&(inv * axis));
-        let j_max = self.spin_torque_max_nm * dt;
-        let j = (axis * j_stick.clamp(-j_max, j_max)).cast::<f32>();
-        b.apply_torque_impulse(Vector::new(j.x, j.y, j.z), true);
+        patch_torsion(
+            &mut self.world,
+            self.object,
+            &self.inertia_com_object_kg_m2,
+            &now,
+            next_gripper_pose_world,
+            self.dt_s as f64,
+            self.spin_torque_max_nm,
+        );
     }
 
     /// Current object state (carried by the hand's exact twist after [`Self::step_with_twist`]).
@@ -470,18 +394,7 @@ impl InHandSim {
     /// Whether either pad pushed on the object in the last step: a solver contact with a
     /// normal impulse (rapier also keeps speculative contacts across gaps up to ~1 mm).
     pub fn in_contact(&self) -> bool {
-        self.pads.iter().any(|&h| {
-            self.world.narrow_phase.contact_pairs_with(h).any(|pair| {
-                pair.solver_manifolds().iter().any(|m| {
-                    m.data.solver_contacts.iter().any(|c| {
-                        m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize]
-                            .data
-                            .impulse
-                            > 0.0
-                    })
-                })
-            })
-        })
+        self.pads.iter().any(|&h| pushes(&self.world, h))
     }
 
     /// Release: remove the finger contacts.
@@ -489,6 +402,157 @@ impl InHandSim {
         for h in self.pads {
             self.world.colliders[h].set_enabled(false);
         }
+    }
+}
+
+/// A rapier world with the contact settings of the in-hand phase (module docs): Coulomb
+/// friction, no contact recycling, warm-started joints, stiff critically damped contacts, and
+/// tolerances scaled to centimetre objects. The catching hand and the cup use it too.
+pub(crate) fn contact_world(cfg: &GraspConfig) -> PhysicsWorld {
+    let mut world = PhysicsWorld {
+        gravity: Vector::new(0.0, 0.0, -crate::math::G_M_S2 as f32),
+        ..Default::default()
+    };
+    let ip = &mut world.integration_parameters;
+    ip.dt = cfg.dt_s as f32;
+    ip.num_solver_iterations = cfg.solver_iterations;
+    ip.friction_model = FrictionModel::Coulomb;
+    ip.contact_recycling = false;
+    ip.warmstart_joints = true;
+    // Objects are centimetres in size: scale tolerances (allowed penetration etc.) to them.
+    ip.length_unit = 0.05;
+    // Rapier's contacts are springs whose stiffness scales with the effective mass (k = m ω²):
+    // at the default 30 Hz a 20 g finger pressing with 40 N sinks ~5 cm into the object.
+    // A stiff (2 kHz), critically damped contact keeps penetration to ~0.1 mm.
+    ip.contact_softness = SpringCoefficients::new(cfg.contact_frequency_hz as f32, 1.0);
+    ip.static_contact_softness = ip.contact_softness;
+    world
+}
+
+/// One 2F-85 pad: a massless rubber cuboid (friction 1.0, combined by product), its edges
+/// rounded by `pad_edge_radius_m` while the faces stay where a sharp cuboid's would be.
+pub(crate) fn pad_collider(cfg: &GraspConfig) -> ColliderBuilder {
+    let (px, pz, pt) = (
+        0.5 * cfg.pad_width_m as f32,
+        0.5 * cfg.pad_length_m as f32,
+        0.5 * cfg.pad_thickness_m as f32,
+    );
+    let edge = (cfg.pad_edge_radius_m as f32).min(px.min(pt).min(pz));
+    let shape = if edge > 0.0 {
+        ColliderBuilder::round_cuboid(px - edge, pt - edge, pz - edge, edge)
+    } else {
+        ColliderBuilder::cuboid(px, pt, pz)
+    };
+    shape
+        .friction(1.0)
+        .friction_combine_rule(CoefficientCombineRule::Multiply)
+        .density(0.0)
+}
+
+/// Insert `object` as the dynamic body `body` (pose and velocities set by the caller): one
+/// collider per part with its own friction, mass properties from ours (exact, f64) rather
+/// than rapier's, so simulation and ground truth agree.
+pub(crate) fn insert_object(
+    world: &mut PhysicsWorld,
+    object: &ObjectSpec,
+    body: RigidBodyBuilder,
+    groups: InteractionGroups,
+) -> RigidBodyHandle {
+    let mp = &object.mass;
+    let eig = mp.principal_axes_in_object;
+    let rot = UnitQuaternion::from_matrix(&eig);
+    let q = rot.quaternion();
+    let com = mp.com_in_object_m;
+    let mprops = MassProperties::with_principal_inertia_frame(
+        Vector::new(com.x as f32, com.y as f32, com.z as f32),
+        mp.mass_kg as f32,
+        Vector::new(
+            mp.principal_moments_kg_m2.x as f32,
+            mp.principal_moments_kg_m2.y as f32,
+            mp.principal_moments_kg_m2.z as f32,
+        ),
+        Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
+    );
+    let obj = world.insert_body(
+        body.can_sleep(false)
+            .gyroscopic_forces_enabled(true)
+            .additional_mass_properties(mprops),
+    );
+    for (pose, shape, friction) in object.part_shapes() {
+        world.insert_collider(
+            ColliderBuilder::new(shape)
+                .position(pose)
+                .density(0.0)
+                .friction(friction as f32)
+                .friction_combine_rule(CoefficientCombineRule::Multiply)
+                .collision_groups(groups),
+            Some(obj),
+        );
+    }
+    obj
+}
+
+/// Whether collider `h` pushed on anything in the last step: a solver contact with a normal
+/// impulse (rapier also keeps speculative contacts across gaps up to ~1 mm).
+pub(crate) fn pushes(world: &PhysicsWorld, h: ColliderHandle) -> bool {
+    world.narrow_phase.contact_pairs_with(h).any(|pair| {
+        pair.solver_manifolds().iter().any(|m| {
+            m.data.solver_contacts.iter().any(|c| {
+                m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize]
+                    .data
+                    .impulse
+                    > 0.0
+            })
+        })
+    })
+}
+
+/// Torsional friction of two pads' contact patches on `object`: a torque impulse about the
+/// closing axis (the hand's y) that makes the object spin with the hand, moving from `now` to
+/// `next` in `dt_s`, over the coming step, limited by Coulomb's bound `max_nm` (sliding beyond
+/// it). rapier's point contacts resist no spin about their normal.
+pub(crate) fn patch_torsion(
+    world: &mut PhysicsWorld,
+    object: RigidBodyHandle,
+    inertia_com_object_kg_m2: &Matrix3<f64>,
+    now: &Isometry3<f64>,
+    next: &Isometry3<f64>,
+    dt_s: f64,
+    max_nm: f64,
+) {
+    let omega_hand = (next.rotation * now.rotation.inverse()).scaled_axis() / dt_s;
+    let axis = next.rotation * Vector3::y();
+    let b = &mut world.bodies[object];
+    let r = from_pose(b.position()).rotation.to_rotation_matrix();
+    let inertia = r.matrix() * inertia_com_object_kg_m2 * r.matrix().transpose();
+    let Some(inv) = inertia.try_inverse() else {
+        return;
+    };
+    let spin = (v3(b.angvel()) - omega_hand).dot(&axis);
+    // Impulse j about the axis changes the spin by (aᵀ I⁻¹ a)·j.
+    let j_stick = -spin / axis.dot(&(inv * axis));
+    let j_max = max_nm * dt_s;
+    let j = (axis * j_stick.clamp(-j_max, j_max)).cast::<f32>();
+    b.apply_torque_impulse(Vector::new(j.x, j.y, j.z), true);
+}
+
+/// The bound of [`patch_torsion`] for `object` pressed by `grip_force_n`: two disc patches of
+/// radius a, pressed with uniform pressure, each resist spin with at most (2/3)·μ·F·a; μ = pad
+/// (1.0) × the least slippery part's.
+pub(crate) fn patch_torque_max_nm(
+    object: &ObjectSpec,
+    grip_force_n: f64,
+    patch_radius_m: f64,
+) -> f64 {
+    let mu = object
+        .parts
+        .iter()
+        .map(|p| p.friction)
+        .fold(f64::INFINITY, f64::min);
+    if mu.is_finite() {
+        2.0 * (2.0 / 3.0) * mu * grip_force_n * patch_radius_m
+    } else {
+        0.0
     }
 }
 

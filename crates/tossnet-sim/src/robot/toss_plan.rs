@@ -126,6 +126,57 @@ impl TossPlan {
         }
     }
 
+    /// The same toss turned by `yaw_rad` about the robot base's z axis and with its release
+    /// twist scaled by `speed_scale` (the applications' aiming parameters).
+    ///
+    /// Turning about the base z axis is the UR5's first joint: every configuration along the
+    /// turned motion is the original one with q₁ + yaw, so joint speeds and the tracker's
+    /// workspace checks (heights, distance from the base axis) are unchanged. Scaling the
+    /// release twist scales the throw's joint speeds alike; the wind-up displacement and
+    /// rotation keep their fractions of speed × throw duration, so the throw's accelerations
+    /// scale with it (the tracker still decides feasibility).
+    pub fn aimed(&self, yaw_rad: f64, speed_scale: f64) -> Self {
+        let turn = Isometry3::from_parts(
+            nalgebra::Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad),
+        );
+        let p = self.release_pose_world.translation.vector;
+        let windup_shift = self.windup_pose_world.translation.vector - p;
+        let start_offset =
+            self.start_pose_world.translation.vector - self.windup_pose_world.translation.vector;
+        // Orientations relative to the release orientation, in the world frame.
+        let r = self.release_pose_world.rotation;
+        let windup_rel = self.windup_pose_world.rotation * r.inverse();
+        let start_rel = self.start_pose_world.rotation * self.windup_pose_world.rotation.inverse();
+        let w = self.release_angular_velocity_world;
+        let ws = w.norm();
+        // The wind-up turn about the release spin axis, its angle scaled with the spin.
+        let windup_rel = if ws > 1e-12 {
+            UnitQuaternion::from_axis_angle(
+                &Unit::new_normalize(w),
+                -self.rotation_angle_rad * speed_scale,
+            )
+        } else {
+            windup_rel
+        };
+        let windup = crate::math::iso(p + windup_shift * speed_scale, windup_rel * r);
+        let start = crate::math::iso(
+            windup.translation.vector + start_offset,
+            start_rel * windup.rotation,
+        );
+        let release = self.release_pose_world;
+        Self {
+            release_pose_world: turn * release,
+            release_velocity_world: turn.rotation * (self.release_velocity_world * speed_scale),
+            release_angular_velocity_world: turn.rotation * (w * speed_scale),
+            duration_s: self.duration_s,
+            throw_duration_s: self.throw_duration_s,
+            start_pose_world: turn * start,
+            windup_pose_world: turn * windup,
+            rotation_angle_rad: self.rotation_angle_rad * speed_scale,
+        }
+    }
+
     /// Plan state at time `t_s` relative to release (clamped to the start before −duration).
     pub fn state(&self, t_s: f64) -> PlanState {
         let d2 = self.throw_duration_s;
@@ -249,5 +300,43 @@ mod tests {
                 assert!((al_fd - b.angular_acceleration).norm() < 1e-5);
             }
         }
+    }
+
+    #[test]
+    fn aiming_turns_about_the_base_axis_and_scales_the_twist() {
+        let cfg = TossConfig::default();
+        let ur5 = Ur5::default();
+        let mut rng = Rng::new(5);
+        let plan = TossPlan::sample(&cfg, &ur5, &mut rng);
+        // The identity aim is the plan itself at every instant.
+        let same = plan.aimed(0.0, 1.0);
+        for t in [-plan.duration_s, -0.5, -0.2, -0.01, 0.0] {
+            let (a, b) = (plan.state(t), same.state(t));
+            assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-12);
+            assert!(a.pose.rotation.angle_to(&b.pose.rotation) < 1e-12);
+        }
+        // A turn about z moves every pose on its circle about the base axis (height and radius
+        // kept), and the release twist is the turned and scaled one.
+        let (yaw, s) = (0.4, 1.15);
+        let aimed = plan.aimed(yaw, s);
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+        let r = aimed.state(0.0);
+        assert!((r.velocity - turn * plan.release_velocity_world * s).norm() < 1e-12);
+        assert!(
+            (r.angular_velocity - turn * plan.release_angular_velocity_world * s).norm() < 1e-12
+        );
+        assert!(
+            (r.pose.translation.vector - turn * plan.release_pose_world.translation.vector).norm()
+                < 1e-12
+        );
+        for t in [-plan.duration_s, -0.6, -plan.throw_duration_s, -0.1, 0.0] {
+            let (a, b) = (plan.state(t), plan.aimed(yaw, 1.0).state(t));
+            let (pa, pb) = (a.pose.translation.vector, b.pose.translation.vector);
+            assert!((pa.z - pb.z).abs() < 1e-12 && (pa.xy().norm() - pb.xy().norm()).abs() < 1e-12);
+            assert!((turn * pa - pb).norm() < 1e-12);
+        }
+        // The scaled throw still starts and ends its segments at rest / at the release twist.
+        let w = aimed.state(-aimed.throw_duration_s);
+        assert!(w.velocity.norm() < 1e-12 && w.angular_velocity.norm() < 1e-12);
     }
 }
