@@ -60,6 +60,12 @@ enum Cmd {
     Identify(cli::identify::Args),
     /// Score a trained run or a physics baseline on a dataset split: rooted ADE and FDE.
     Eval(cli::eval::Args),
+    /// Blind juggling in simulation (paper Fig. 15): toss, predict at release, catch with a
+    /// second hand in rapier; success rates per predictor and intercept time.
+    Juggle(cli::juggle::Args),
+    /// Precise pitching into a 7 cm cup in simulation (paper Fig. 16): search the release on
+    /// mocked throws, execute it (open and closed loop), land it in rapier.
+    Pitch(cli::pitch::Args),
     /// Export a dataset to a LeRobot-style layout (parquet episodes, meta/info.json), one
     /// episode per toss.
     ExportLerobot(cli::export::Args),
@@ -99,6 +105,8 @@ fn main() {
         Cmd::Identify(a) => cli::identify::run(a),
         Cmd::Eval(a) => cli::eval::run(a),
         Cmd::ExportLerobot(a) => cli::export::run(a),
+        Cmd::Juggle(a) => cli::juggle::run(&ctx, a),
+        Cmd::Pitch(a) => cli::pitch::run(&ctx, a),
     };
     if let Err(e) = done {
         eprintln!("error: {e:#}");

@@ -18,12 +18,12 @@ use tossnet_model::train::{ModelKind, RunDir};
 /// fonts.
 const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
 
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| anyhow!("assets/fonts/DejaVuSansMono.ttf: not a usable font"))
 }
 
-const COLORS: [RGBColor; 4] = [
+pub(crate) const COLORS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),  // r-TossNet: blue, as in the paper
     RGBColor(255, 127, 14),  // ft-TossNet: orange
     RGBColor(227, 119, 194), // TossNet: pink
@@ -32,7 +32,7 @@ const COLORS: [RGBColor; 4] = [
 
 /// Draw with `draw` into `stem.png` and `stem.svg` (each written to a temporary file, then
 /// renamed, so a failure leaves no partial figure).
-fn both(
+pub(crate) fn both(
     stem: &Path,
     size: (u32, u32),
     draw: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>,
@@ -55,7 +55,7 @@ fn both(
     Ok(vec![png, svg])
 }
 
-fn e<E: std::fmt::Debug>(err: E) -> anyhow::Error {
+pub(crate) fn e<E: std::fmt::Debug>(err: E) -> anyhow::Error {
     anyhow!("drawing failed: {err:?}")
 }
 

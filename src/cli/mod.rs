@@ -3,6 +3,7 @@
 //! configuration files, the worker pool, and value parsers that take their names from the
 //! library's enums (each name written once, in the library).
 
+pub mod apps;
 pub mod bench;
 pub mod config;
 pub mod demo;
@@ -10,8 +11,10 @@ pub mod eval;
 pub mod export;
 pub mod figures;
 pub mod identify;
+pub mod juggle;
 pub mod merge;
 pub mod objects;
+pub mod pitch;
 pub mod predict;
 pub mod report;
 pub mod simulate;

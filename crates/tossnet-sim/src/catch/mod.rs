@@ -22,7 +22,9 @@
 //! **The catch** is simulated in rapier with the object's true state from the exact flight a
 //! little before t_i, the hand kinematic, each finger on a prismatic joint whose velocity motor
 //! closes it at the finger speed and saturates at the grip force (as the 2F-85's force
-//! setting); once both pads press, their patches' torsional friction acts as in the in-hand
+//! setting); once both pads press, the +y finger stops where it is (the 2F-85's fingers are
+//! linked, so the gripped object cannot float along the closing axis) while the other keeps
+//! pressing with the grip force, and the patches' torsional friction acts as in the in-hand
 //! phase. Success: [`CatcherConfig::hold_s`] after the hand came to rest the object is still
 //! between both pads and still (speed and spin below the thresholds). The fingers' links and
 //! the palm have no colliders.
@@ -30,7 +32,8 @@
 use crate::config::GraspConfig;
 use crate::flight::FlightInit;
 use crate::grasp::in_hand::{
-    contact_world, insert_object, pad_collider, patch_torque_max_nm, patch_torsion, pushes,
+    contact_world, from_pose, insert_object, pad_collider, patch_torque_max_nm, patch_torsion,
+    pushes,
 };
 use crate::math::gravity_world;
 use crate::object::{to_rapier_pose, ObjectSpec};
@@ -83,10 +86,10 @@ impl Default for CatcherConfig {
     fn default() -> Self {
         Self {
             home_position_m: [0.75, 0.0, 0.35],
-            reach_center_m: [1.15, 0.0, 0.1],
+            reach_center_m: [1.15, 0.0, 0.0],
             reach_radius_m: 0.85,
-            max_speed_m_s: 3.0,
-            max_accel_m_s2: 30.0,
+            max_speed_m_s: 5.0,
+            max_accel_m_s2: 50.0,
             max_angular_speed_rad_s: 10.0,
             max_angular_accel_rad_s2: 150.0,
             grip_force_n: 40.0,
@@ -94,7 +97,7 @@ impl Default for CatcherConfig {
             clearance_m: 0.012,
             max_gap_m: 0.085,
             lead_s: 0.03,
-            follow_s: 0.05,
+            follow_s: 0.03,
             hold_s: 0.3,
             still_speed_m_s: 0.02,
             still_spin_rad_s: 0.3,
@@ -446,7 +449,12 @@ pub fn simulate_catch(
             .local_anchor1(Vector::new(0.0, y as f32, 0.0))
             .local_anchor2(Vector::ZERO)
             .limits([0.0, 0.0]);
-        joints.push((side, world.insert_impulse_joint(palm, finger, joint)));
+        joints.push((
+            side,
+            world.insert_impulse_joint(palm, finger, joint),
+            finger,
+            y,
+        ));
     }
     let obj_rot = object_state.orientation_world;
     let obj_origin = object_state.com_world - obj_rot * object.mass.com_in_object_m;
@@ -465,6 +473,7 @@ pub fn simulate_catch(
     let t_check = motion.rest_s() + cfg.hold_s;
     let steps = ((t_check - t_start_s) / dt).ceil().max(1.0) as usize;
     let mut closing = false;
+    let mut locked = false;
     let read = |world: &PhysicsWorld, t: f64, reason: String| -> CatchOutcome {
         let hand = motion.state(t);
         let b = &world.bodies[obj];
@@ -488,7 +497,7 @@ pub fn simulate_catch(
         if !closing && t > motion.intercept.t_s {
             closing = true;
             let travel = (half_gap + 0.002) as f32;
-            for (side, h) in &joints {
+            for (side, h, _, _) in &joints {
                 if let Some(j) = world.impulse_joints.get_mut(*h, true) {
                     // The finger at +y moves toward −y, the one at −y toward +y.
                     let (lo, hi, vel) = if *side > 0.0 {
@@ -506,7 +515,25 @@ pub fn simulate_catch(
         let next = motion.state(t).pose;
         world.bodies[palm].set_next_kinematic_position(to_rapier_pose(&next));
         // Once both pads press, their patches resist spin about the closing axis.
-        if closing && pads.iter().all(|&h| pushes(&world, h)) {
+        let gripping = closing && pads.iter().all(|&h| pushes(&world, h));
+        if gripping && !locked {
+            // The 2F-85's fingers are linked: it does not let the gripped object float along
+            // the closing axis between two force-limited fingers. The +y finger stops where
+            // it is; the other keeps pressing with the grip force.
+            locked = true;
+            let (_, h, finger, y0) = joints[0];
+            let palm_pose = from_pose(world.bodies[palm].position());
+            let d = ((palm_pose.inverse() * from_pose(world.bodies[finger].position()))
+                .translation
+                .y
+                - y0) as f32;
+            if let Some(j) = world.impulse_joints.get_mut(h, true) {
+                j.data
+                    .set_limits(JointAxis::LinX, [d, d])
+                    .set_motor_max_force(JointAxis::LinX, 0.0);
+            }
+        }
+        if gripping {
             let now = motion.state(t - dt).pose;
             patch_torsion(
                 &mut world,

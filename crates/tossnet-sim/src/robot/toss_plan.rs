@@ -177,6 +177,40 @@ impl TossPlan {
         }
     }
 
+    /// The same motion with the release moved to `t_s` (earlier when negative, later when
+    /// positive; within the throw): up to the new release the arm moves exactly as before,
+    /// since the throw's cubics are the only cubics from rest at the wind-up pose to the state
+    /// they reach at `t_s`; after 0 the same polynomials continue. The closed-loop release
+    /// picks among these.
+    pub fn released_at(&self, t_s: f64) -> Self {
+        let d = self.throw_duration_s + t_s;
+        assert!(d > 0.0, "a release within the throw");
+        let s = self.state(t_s);
+        // The throw's angle about its fixed axis at the new release.
+        let ws = self.release_angular_velocity_world.norm();
+        let angle = if ws < 1e-12 {
+            0.0
+        } else {
+            let (d0, big) = (self.throw_duration_s, self.rotation_angle_rad);
+            let a2 = (3.0 * big - ws * d0) / (d0 * d0);
+            let a3 = (ws * d0 - 2.0 * big) / (d0 * d0 * d0);
+            let th = a2 * d * d + a3 * d * d * d;
+            let thd = 2.0 * a2 * d + 3.0 * a3 * d * d;
+            // The axis follows the rate's sign.
+            th * thd.signum()
+        };
+        Self {
+            release_pose_world: s.pose,
+            release_velocity_world: s.velocity,
+            release_angular_velocity_world: s.angular_velocity,
+            duration_s: self.duration_s + t_s,
+            throw_duration_s: d,
+            start_pose_world: self.start_pose_world,
+            windup_pose_world: self.windup_pose_world,
+            rotation_angle_rad: angle,
+        }
+    }
+
     /// Plan state at time `t_s` relative to release (clamped to the start before −duration).
     pub fn state(&self, t_s: f64) -> PlanState {
         let d2 = self.throw_duration_s;
@@ -338,5 +372,37 @@ mod tests {
         // The scaled throw still starts and ends its segments at rest / at the release twist.
         let w = aimed.state(-aimed.throw_duration_s);
         assert!(w.velocity.norm() < 1e-12 && w.angular_velocity.norm() < 1e-12);
+    }
+
+    #[test]
+    fn an_earlier_or_later_release_keeps_the_motion_before_it() {
+        let cfg = TossConfig::default();
+        let ur5 = Ur5::default();
+        let mut rng = Rng::new(9);
+        for _ in 0..10 {
+            let plan = TossPlan::sample(&cfg, &ur5, &mut rng);
+            for t_r in [-0.03, -0.01, 0.02] {
+                let moved = plan.released_at(t_r);
+                for t in [
+                    -plan.duration_s,
+                    -plan.throw_duration_s - 0.01,
+                    -0.2,
+                    -0.05,
+                    t_r,
+                ] {
+                    let (a, b) = (plan.state(t), moved.state(t - t_r));
+                    assert!(
+                        (a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-12,
+                        "{t_r} {t}"
+                    );
+                    assert!(
+                        a.pose.rotation.angle_to(&b.pose.rotation) < 1e-9,
+                        "{t_r} {t}"
+                    );
+                    assert!((a.velocity - b.velocity).norm() < 1e-9);
+                    assert!((a.angular_velocity - b.angular_velocity).norm() < 1e-9);
+                }
+            }
+        }
     }
 }

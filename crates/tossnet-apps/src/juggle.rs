@@ -1,0 +1,344 @@
+//! Blind juggling (paper Sec. IV-D, Fig. 15): toss, predict once at release, catch blind.
+//!
+//! Each trial tosses one object with a random verified grasp and grip force and a random toss
+//! action of the datasets' distribution (a lob: [`JuggleConfig::release_speed_m_s`],
+//! [`JuggleConfig::elevation_rad`]), turned about the base axis so that the TCP's free flight
+//! at [`JuggleConfig::aim_s`] points at the catcher; a toss whose TCP flight is not
+//! [`REACH_MARGIN_M`] inside the catcher's reach at every intercept time is redrawn (the choice
+//! uses the robot's plan only, not the object or any predictor). Every predictor then predicts the flight from the same toss, and
+//! for every intercept time the catcher plans a direct catch at the predicted pose
+//! ([`tossnet_sim::catch`]): unreachable within its limits is a failure, otherwise rapier
+//! simulates the catch of the real object from its true state.
+
+use crate::predictor::{Predicted, Predictor};
+use crate::scene::{tcp_ballistic, yaw_between, Scene};
+use crate::AppError;
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+use serde::Serialize;
+use tossnet_sim::catch::{simulate_catch, CatchMotion, CatcherConfig, Intercept};
+use tossnet_sim::config::Range;
+use tossnet_sim::flight::FlightInit;
+use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::toss_plan::TossPlan;
+use tossnet_sim::robot::ToolStack;
+use tossnet_sim::toss::{simulate_planned_toss, TossRecord};
+
+/// A drawn toss is kept when the TCP's free flight is this far inside the catcher's reach
+/// sphere at every intercept time (room to brake) [m].
+pub const REACH_MARGIN_M: f64 = 0.2;
+
+/// A juggling experiment.
+#[derive(Clone, Debug, Serialize)]
+pub struct JuggleConfig {
+    /// Trials (tosses).
+    pub trials: usize,
+    /// Intercept times after release [s] (waypoint times of the prediction).
+    pub intercept_s: Vec<f64>,
+    /// Seed of the trials.
+    pub seed: u64,
+    /// The catching hand and arm.
+    pub catcher: CatcherConfig,
+    /// The toss is aimed so that the TCP's free flight is at the catcher then [s].
+    pub aim_s: f64,
+    /// Toss draws per trial before it is given up.
+    pub max_draws: usize,
+    /// Release speed of the drawn tosses [m/s] (lobs: the catcher must match the flight).
+    pub release_speed_m_s: Range,
+    /// Release elevation of the drawn tosses [rad].
+    pub elevation_rad: Range,
+}
+
+impl Default for JuggleConfig {
+    fn default() -> Self {
+        Self {
+            trials: 200,
+            intercept_s: vec![0.3, 0.4, 0.5, 0.6],
+            seed: 0,
+            catcher: CatcherConfig::default(),
+            aim_s: 0.45,
+            max_draws: 100,
+            release_speed_m_s: Range::new(1.0, 2.5),
+            elevation_rad: Range::new(0.7, 1.3),
+        }
+    }
+}
+
+/// One catch: a predictor's attempt at one toss and intercept time.
+#[derive(Clone, Debug, Serialize)]
+pub struct Catch {
+    /// Trial.
+    pub trial: usize,
+    /// Object name.
+    pub object: String,
+    /// Predictor name.
+    pub predictor: String,
+    /// Intercept time [s].
+    pub intercept_s: f64,
+    /// Predicted CoM's distance from the true one at the intercept [m].
+    pub miss_m: f64,
+    /// Angle between predicted and true b′ at the intercept [rad].
+    pub miss_rad: f64,
+    /// The catcher could plan the catch within its limits.
+    pub reachable: bool,
+    /// Held still in the hand at the check.
+    pub caught: bool,
+    /// Why not.
+    pub reason: String,
+}
+
+/// Success of one predictor at one intercept time.
+#[derive(Clone, Debug, Serialize)]
+pub struct Rate {
+    /// Predictor name.
+    pub predictor: String,
+    /// Intercept time [s].
+    pub intercept_s: f64,
+    /// Catches tried.
+    pub trials: usize,
+    /// Catches that held.
+    pub caught: usize,
+    /// caught / trials.
+    pub success: f64,
+    /// Catches the arm could not reach in time.
+    pub unreachable: usize,
+    /// Median miss distance [m].
+    pub median_miss_m: f64,
+}
+
+/// The results of [`juggle`].
+#[derive(Clone, Debug, Serialize)]
+pub struct JuggleReport {
+    /// The experiment.
+    pub config: JuggleConfig,
+    /// Predictor labels, in order.
+    pub predictors: Vec<String>,
+    /// Every catch.
+    pub catches: Vec<Catch>,
+    /// Per predictor and intercept time.
+    pub rates: Vec<Rate>,
+    /// Median wall time of a trial [s] (its toss, every prediction and catch; one thread).
+    pub wall_s_per_trial: f64,
+}
+
+/// One accepted toss of a trial.
+pub struct Toss {
+    /// Object id in the scene.
+    pub object_id: usize,
+    /// Grasp id.
+    pub grasp_id: usize,
+    /// The simulated toss.
+    pub record: TossRecord,
+}
+
+/// Draw and simulate the toss of trial `trial` (module docs).
+pub fn draw_toss(scene: &Scene, cfg: &JuggleConfig, trial: usize) -> Result<Toss, AppError> {
+    let mut toss = scene.sim.toss.clone();
+    toss.release_speed_m_s = cfg.release_speed_m_s;
+    toss.release_elevation_rad = cfg.elevation_rad;
+    let sim = &scene.sim;
+    let ur5 = ToolStack::from_config(&sim.robot).ur5();
+    let mut rng = Rng::derive(cfg.seed, trial as u64);
+    let object_id = trial % scene.objects.len();
+    let center = Vector3::from(cfg.catcher.reach_center_m);
+    let mut reason = String::from("no draws");
+    for _ in 0..cfg.max_draws {
+        let set = &scene.grasps[object_id];
+        let grasp_id = rng.below(set.grasps.len());
+        let force = sim.grasp.grip_force_n.sample(&mut rng);
+        let template = TossPlan::sample(&toss, &ur5, &mut rng);
+        let yaw = yaw_between(&tcp_ballistic(&template, cfg.aim_s), &center);
+        let plan = template.aimed(yaw, 1.0);
+        let inside = |t: &f64| {
+            (tcp_ballistic(&plan, *t) - center).norm()
+                <= cfg.catcher.reach_radius_m - REACH_MARGIN_M
+        };
+        if !cfg.intercept_s.iter().all(inside) {
+            reason = "the TCP's flight does not pass through the catcher's reach".into();
+            continue;
+        }
+        match simulate_planned_toss(
+            sim,
+            &scene.objects[object_id],
+            &set.grasps[grasp_id],
+            force,
+            plan,
+            &mut rng,
+        ) {
+            Ok(record) => {
+                return Ok(Toss {
+                    object_id,
+                    grasp_id,
+                    record,
+                })
+            }
+            Err(e) => reason = e.to_string(),
+        }
+    }
+    Err(AppError::NoToss { trial, reason })
+}
+
+/// The catch of `toss` at intercept time `t_s` planned on `predicted`: (miss [m], miss [rad],
+/// outcome or why it was unreachable).
+pub fn catch_at(
+    scene: &Scene,
+    cfg: &CatcherConfig,
+    toss: &Toss,
+    predicted: &Predicted,
+    t_s: f64,
+) -> Result<(f64, f64, Result<tossnet_sim::catch::CatchOutcome, String>), AppError> {
+    let rec = &toss.record;
+    let j = predicted.index_at(t_s).ok_or_else(|| {
+        AppError::Config(format!("intercept time {t_s} s is not a waypoint time"))
+    })?;
+    let p = predicted.state(j);
+    let truth_com = rec.flight.com_world[j];
+    let truth_frame = UnitQuaternion::from_scaled_axis(rec.mock.rotvec[j]);
+    let miss_m = (p.com_world - truth_com).norm();
+    let miss_rad = p.frame_world.angle_to(&truth_frame);
+    let gap = (rec.gripper_width_m + 2.0 * cfg.clearance_m).min(cfg.max_gap_m);
+    let intercept = Intercept {
+        t_s: p.t_s,
+        pose_world: tossnet_sim::math::iso(p.com_world, p.frame_world),
+        velocity_world: p.velocity_world,
+        angular_velocity_world: p.angular_velocity_world,
+        gap_m: gap,
+    };
+    // The catcher waits at its home, oriented as the tossing hand will be at release (the
+    // plan says so before the toss).
+    let home = Isometry3::from_parts(
+        Vector3::from(cfg.home_position_m).into(),
+        rec.plan.release_pose_world.rotation,
+    );
+    let motion = match CatchMotion::plan(cfg, &home, intercept) {
+        Ok(m) => m,
+        Err(e) => return Ok((miss_m, miss_rad, Err(e.0))),
+    };
+    // The rapier phase starts at the waypoint `lead_s` before the intercept, from the true
+    // state there (after the object has left the tossing hand).
+    let f = &rec.flight;
+    let lead = ((cfg.lead_s / (f.t_s[1] - f.t_s[0])).ceil() as usize).max(1);
+    let k = j.saturating_sub(lead);
+    if f.t_s[k] <= rec.separation_t_s || !f.valid[j] {
+        return Err(AppError::Config(format!(
+            "intercept at {t_s} s: the object is not in free flight then"
+        )));
+    }
+    let state = FlightInit {
+        com_world: f.com_world[k],
+        com_velocity_world: f.com_velocity_world[k],
+        orientation_world: f.orientation_world[k],
+        angular_velocity_world: f.angular_velocity_world[k],
+    };
+    let outcome = simulate_catch(
+        &scene.sim.grasp,
+        cfg,
+        &scene.objects[toss.object_id],
+        &motion,
+        &state,
+        f.t_s[k],
+    );
+    Ok((miss_m, miss_rad, Ok(outcome)))
+}
+
+/// Run the experiment: every predictor on the same tosses; `on_trial` after each trial.
+pub fn juggle(
+    scene: &Scene,
+    predictors: &[Predictor],
+    cfg: &JuggleConfig,
+    on_trial: &(dyn Fn() + Sync),
+) -> Result<JuggleReport, AppError> {
+    cfg.catcher.validate().map_err(AppError::Config)?;
+    if cfg.trials == 0 || cfg.intercept_s.is_empty() || predictors.is_empty() {
+        return Err(AppError::Config(
+            "juggling needs at least one trial, intercept time and predictor".into(),
+        ));
+    }
+    let per_trial: Result<Vec<(Vec<Catch>, f64)>, AppError> = (0..cfg.trials)
+        .into_par_iter()
+        .map(|trial| {
+            let start = std::time::Instant::now();
+            let toss = draw_toss(scene, cfg, trial)?;
+            let data = scene.toss_data(toss.object_id, toss.grasp_id, &toss.record)?;
+            let object = scene.objects[toss.object_id].name.clone();
+            let mut out = Vec::new();
+            for p in predictors {
+                let predicted = p.predict(&data)?.remove(0);
+                for &t in &cfg.intercept_s {
+                    let (miss_m, miss_rad, outcome) =
+                        catch_at(scene, &cfg.catcher, &toss, &predicted, t)?;
+                    let (reachable, caught, reason) = match outcome {
+                        Ok(o) => (true, o.caught, o.reason),
+                        Err(why) => (false, false, format!("unreachable: {why}")),
+                    };
+                    out.push(Catch {
+                        trial,
+                        object: object.clone(),
+                        predictor: p.name(),
+                        intercept_s: t,
+                        miss_m,
+                        miss_rad,
+                        reachable,
+                        caught,
+                        reason,
+                    });
+                }
+            }
+            on_trial();
+            Ok((out, start.elapsed().as_secs_f64()))
+        })
+        .collect();
+    let (catches, mut walls): (Vec<Vec<Catch>>, Vec<f64>) = per_trial?.into_iter().unzip();
+    let catches: Vec<Catch> = catches.into_iter().flatten().collect();
+    walls.sort_by(f64::total_cmp);
+    let mut rates = Vec::new();
+    for p in predictors {
+        for &t in &cfg.intercept_s {
+            let rows: Vec<&Catch> = catches
+                .iter()
+                .filter(|c| c.predictor == p.name() && c.intercept_s == t)
+                .collect();
+            let caught = rows.iter().filter(|c| c.caught).count();
+            let mut misses: Vec<f64> = rows.iter().map(|c| c.miss_m).collect();
+            misses.sort_by(f64::total_cmp);
+            rates.push(Rate {
+                predictor: p.name(),
+                intercept_s: t,
+                trials: rows.len(),
+                caught,
+                success: caught as f64 / rows.len().max(1) as f64,
+                unreachable: rows.iter().filter(|c| !c.reachable).count(),
+                median_miss_m: misses.get(misses.len() / 2).copied().unwrap_or(f64::NAN),
+            });
+        }
+    }
+    Ok(JuggleReport {
+        config: cfg.clone(),
+        predictors: predictors.iter().map(Predictor::label).collect(),
+        catches,
+        rates,
+        wall_s_per_trial: walls[walls.len() / 2],
+    })
+}
+
+impl JuggleReport {
+    /// The success table (markdown).
+    pub fn markdown(&self) -> String {
+        let mut s = String::from(
+            "| predictor | intercept [s] | caught / trials | success | unreachable | median miss [m] |\n|---|---|---|---|---|---|\n",
+        );
+        for r in &self.rates {
+            s += &format!(
+                "| {} | {:.2} | {} / {} | {:.1} % | {} | {:.2e} |\n",
+                r.predictor,
+                r.intercept_s,
+                r.caught,
+                r.trials,
+                100.0 * r.success,
+                r.unreachable,
+                r.median_miss_m
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,800 @@
+//! Precise pitching into a small cup (paper Sec. IV-D, Fig. 16), open and closed loop.
+//!
+//! **A trial.** An object, a random verified grasp and grip force, and a toss action of the
+//! datasets' distribution with a steep release (elevation in [`PitchConfig::elevation_rad`]:
+//! a 4–6 cm object only clears a 7 cm rim when it comes down steeply) are drawn; the cup stands
+//! where that toss's TCP would pass down through the rim height at a random time in
+//! [`PitchConfig::entry_s`], moved by a random turn about the base axis and a random change of
+//! range, so that the search has a heading and a speed to find.
+//!
+//! **The search** moves the throw by two parameters, a turn ψ about the base axis and a scale
+//! s of the release twist ([`TossPlan::aimed`]). Each candidate is a *mocked* throw: the arm
+//! motion and in-hand phase simulated (not released), its streams given to the predictor,
+//! which says where the CoM comes down through the rim plane. [`Search::Bisection`] is the
+//! paper's: bisection on s, the heading set geometrically from the TCP's own free flight;
+//! [`Search::NelderMead`] minimizes the predicted miss over (s, ψ) and so also corrects the
+//! sideways miss of a CoM away from the TCP and of the spin.
+//!
+//! **Execution.** The chosen throw runs with the opening gripper, with an execution error of
+//! the arm's speed (the release twist scaled by 1 + ε, ε ~ N(0, [`PitchConfig::exec_speed_sigma`])),
+//! flies exactly and lands in rapier ([`tossnet_sim::cup`]). **Closed loop**: during that
+//! executed throw the predictor re-predicts from the streams so far at every 10 ms within
+//! ±[`PitchConfig::window_s`] of the planned release, and the hand opens at the instant whose
+//! prediction lands best ([`TossPlan::released_at`]); open and closed loop see the same ε.
+
+use crate::predictor::Predictor;
+use crate::scene::{tcp_ballistic, yaw_between, Scene};
+use crate::AppError;
+use nalgebra::{Vector2, Vector3};
+use rayon::prelude::*;
+use serde::Serialize;
+use tossnet_sim::config::{Range, Release};
+use tossnet_sim::cup::{simulate_landing, Cup, CupConfig, LandingOutcome};
+use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::toss_plan::TossPlan;
+use tossnet_sim::robot::ToolStack;
+use tossnet_sim::toss::{simulate_planned_toss, TossRecord};
+use tossnet_sim::SimConfig;
+
+tossnet_sim::named! {
+    /// How the release is searched.
+    pub enum Search as "search" {
+        /// The paper's: bisection on the release speed, heading from the TCP's flight.
+        Bisection = "bisection",
+        /// Nelder–Mead over speed and heading, on the predicted miss.
+        NelderMead = "nelder-mead",
+    }
+}
+
+/// A pitching experiment.
+#[derive(Clone, Debug, Serialize)]
+pub struct PitchConfig {
+    /// Trials per object.
+    pub trials_per_object: usize,
+    /// Seed.
+    pub seed: u64,
+    /// The cup.
+    pub cup: CupConfig,
+    /// Searches to run on every trial (each executes its own result).
+    pub searches: Vec<Search>,
+    /// Release elevation of the drawn tosses [rad].
+    pub elevation_rad: Range,
+    /// Time after release at which the drawn toss's TCP passes the rim height [s].
+    pub entry_s: Range,
+    /// Largest random turn of the cup about the base axis from that point [rad].
+    pub cup_turn_rad: f64,
+    /// Largest random relative change of the cup's distance from the base axis.
+    pub cup_range_change: f64,
+    /// A search stops when the predicted miss is below this [m].
+    pub tolerance_m: f64,
+    /// Most mocked throws per search.
+    pub max_mocked: usize,
+    /// Relative standard deviation of the executed release speed.
+    pub exec_speed_sigma: f64,
+    /// Closed loop: release instants within ± this of the planned one [s] (0: open loop only).
+    pub window_s: f64,
+    /// Trials whose predicted and executed CoM paths are kept for plots (per object).
+    pub traces: usize,
+    /// Toss draws per trial before it is given up.
+    pub max_draws: usize,
+}
+
+impl Default for PitchConfig {
+    fn default() -> Self {
+        Self {
+            trials_per_object: 20,
+            seed: 0,
+            cup: CupConfig::default(),
+            searches: vec![Search::Bisection, Search::NelderMead],
+            elevation_rad: Range::new(0.9, 1.25),
+            entry_s: Range::new(0.35, 0.5),
+            cup_turn_rad: 0.15,
+            cup_range_change: 0.1,
+            tolerance_m: 0.003,
+            max_mocked: 30,
+            exec_speed_sigma: 0.01,
+            window_s: 0.03,
+            traces: 2,
+            max_draws: 50,
+        }
+    }
+}
+
+/// An executed throw's landing.
+#[derive(Clone, Debug, Serialize)]
+pub struct Landed {
+    /// Release instant relative to the planned one [s].
+    pub release_s: f64,
+    /// The predicted miss of the release chosen [m].
+    pub predicted_miss_m: f64,
+    /// At rest inside the cup.
+    pub inside: bool,
+    /// The true CoM's distance from the cup axis at the rim plane [m].
+    pub entry_offset_m: Option<f64>,
+    /// What happened.
+    pub reason: String,
+}
+
+/// One search and its executions.
+#[derive(Clone, Debug, Serialize)]
+pub struct Pitch {
+    /// Object name.
+    pub object: String,
+    /// Trial (per object).
+    pub trial: usize,
+    /// Predictor name.
+    pub predictor: String,
+    /// Search.
+    pub search: String,
+    /// Mocked throws the search ran.
+    pub mocked_throws: usize,
+    /// The search reached the tolerance.
+    pub converged: bool,
+    /// Execution speed error ε.
+    pub exec_speed_error: f64,
+    /// Open loop (released as planned).
+    pub open: Landed,
+    /// Closed loop, if run.
+    pub closed: Option<Landed>,
+    /// Wall time of the search and executions [s].
+    pub wall_s: f64,
+    /// Predicted (chosen mocked throw) and executed CoM paths, for plots.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace: Option<Trace>,
+}
+
+/// CoM paths of one pitch [m].
+#[derive(Clone, Debug, Serialize)]
+pub struct Trace {
+    /// Cup base centre.
+    pub cup_base: [f64; 3],
+    /// Predicted CoM per waypoint.
+    pub predicted: Vec<[f64; 3]>,
+    /// True CoM of the executed throw per waypoint (until it lands in rapier).
+    pub executed: Vec<[f64; 3]>,
+}
+
+/// Success per object, predictor and search.
+#[derive(Clone, Debug, Serialize)]
+pub struct PitchRate {
+    /// Object name ("all" for the mean over objects).
+    pub object: String,
+    /// Predictor.
+    pub predictor: String,
+    /// Search.
+    pub search: String,
+    /// Trials.
+    pub trials: usize,
+    /// Open-loop successes.
+    pub open_inside: usize,
+    /// Closed-loop successes.
+    pub closed_inside: Option<usize>,
+    /// Mocked throws per open-loop success (all the searches' throws / successes).
+    pub mocked_per_success: f64,
+    /// Mean mocked throws per search.
+    pub mocked_per_search: f64,
+}
+
+/// The results of [`pitch`].
+#[derive(Clone, Debug, Serialize)]
+pub struct PitchReport {
+    /// The experiment.
+    pub config: PitchConfig,
+    /// Predictor labels.
+    pub predictors: Vec<String>,
+    /// Every pitch.
+    pub pitches: Vec<Pitch>,
+    /// Per object, predictor and search, and over all objects.
+    pub rates: Vec<PitchRate>,
+}
+
+/// One drawn trial: the template toss and the cup.
+pub struct Setup {
+    /// Object id.
+    pub object_id: usize,
+    /// Grasp id.
+    pub grasp_id: usize,
+    /// Grip force [N].
+    pub force_n: f64,
+    /// The toss the search moves.
+    pub template: TossPlan,
+    /// The cup.
+    pub cup: Cup,
+}
+
+/// The simulator for mocked throws (instant release unless the predictor reads the flight)
+/// and for executions (opening gripper, a flight long enough to reach any cup).
+fn sims(scene: &Scene, predictor: &Predictor) -> (SimConfig, SimConfig) {
+    let mut mock = scene.sim.clone();
+    if !predictor.needs_release() {
+        mock.grasp.release = Release::Instant;
+    }
+    let mut exec = scene.sim.clone();
+    exec.grasp.release = Release::Open;
+    exec.flight.horizon_s = exec.flight.horizon_s.max(1.5);
+    (mock, exec)
+}
+
+/// Draw trial `trial` of object `object_id` (module docs).
+pub fn draw(
+    scene: &Scene,
+    cfg: &PitchConfig,
+    object_id: usize,
+    trial: usize,
+) -> Result<Setup, AppError> {
+    let mut sim = scene.sim.clone();
+    sim.toss.release_elevation_rad = cfg.elevation_rad;
+    let ur5 = ToolStack::from_config(&sim.robot).ur5();
+    let mut rng = Rng::derive(cfg.seed, (object_id * 1_000_000 + trial) as u64);
+    let set = &scene.grasps[object_id];
+    let mut reason = String::from("no draws");
+    for _ in 0..cfg.max_draws {
+        let grasp_id = rng.below(set.grasps.len());
+        let force_n = sim.grasp.grip_force_n.sample(&mut rng);
+        let template = TossPlan::sample(&sim.toss, &ur5, &mut rng);
+        let t_e = cfg.entry_s.sample(&mut rng);
+        let p = tcp_ballistic(&template, t_e);
+        if template.release_velocity_world.z - tossnet_sim::math::G_M_S2 * t_e > 0.0 {
+            reason = "the TCP's flight is still rising at the entry time".into();
+            continue;
+        }
+        let turn = nalgebra::UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            rng.range(-cfg.cup_turn_rad, cfg.cup_turn_rad),
+        );
+        let scale = 1.0 + rng.range(-cfg.cup_range_change, cfg.cup_range_change);
+        let rim = turn * Vector3::new(p.x * scale, p.y * scale, p.z);
+        let cup = Cup {
+            base_world: rim - Vector3::z() * cfg.cup.height_m,
+        };
+        // The template itself must be a toss the arm can make with this grasp.
+        let mut probe = scene.sim.clone();
+        probe.grasp.release = Release::Instant;
+        match simulate_planned_toss(
+            &probe,
+            &scene.objects[object_id],
+            &set.grasps[grasp_id],
+            force_n,
+            template.clone(),
+            &mut rng.clone(),
+        ) {
+            Ok(_) => {
+                return Ok(Setup {
+                    object_id,
+                    grasp_id,
+                    force_n,
+                    template,
+                    cup,
+                })
+            }
+            Err(e) => reason = e.to_string(),
+        }
+    }
+    Err(AppError::NoToss { trial, reason })
+}
+
+/// A predictor's view of one candidate throw.
+struct Evaluator<'a> {
+    scene: &'a Scene,
+    predictor: &'a Predictor,
+    setup: &'a Setup,
+    mock: SimConfig,
+    rim: Vector3<f64>,
+    seed: u64,
+    count: usize,
+}
+
+/// The predicted outcome of a mocked throw.
+#[derive(Clone, Debug)]
+struct Predicted {
+    /// Horizontal miss of the CoM from the cup axis at the rim plane [m].
+    miss: Vector2<f64>,
+    /// Predicted CoM path.
+    path: Vec<[f64; 3]>,
+}
+
+impl Evaluator<'_> {
+    /// Mock `plan` and predict where it crosses the rim plane (None: the arm cannot make it,
+    /// the grasp drops, or the prediction never comes down through the rim).
+    fn eval(&mut self, plan: &TossPlan) -> Result<Option<Predicted>, AppError> {
+        self.count += 1;
+        let mut rng = Rng::derive(self.seed, self.count as u64);
+        let rec = match simulate_planned_toss(
+            &self.mock,
+            &self.scene.objects[self.setup.object_id],
+            &self.scene.grasps[self.setup.object_id].grasps[self.setup.grasp_id],
+            self.setup.force_n,
+            plan.clone(),
+            &mut rng,
+        ) {
+            Ok(r) => r,
+            Err(_) => return Ok(None),
+        };
+        self.predict(&rec)
+    }
+
+    fn predict(&self, rec: &TossRecord) -> Result<Option<Predicted>, AppError> {
+        let data = self
+            .scene
+            .toss_data(self.setup.object_id, self.setup.grasp_id, rec)?;
+        let p = self.predictor.predict(&data)?.remove(0);
+        Ok(p.crossing(self.rim.z).map(|(_, c)| Predicted {
+            miss: (c - self.rim).xy(),
+            path: p.com_world.iter().map(|v| [v.x, v.y, v.z]).collect(),
+        }))
+    }
+
+    /// The heading that puts the TCP's own free flight over the cup for speed scale `s`.
+    fn geometric_yaw(&self, s: f64) -> f64 {
+        let plan = self.setup.template.aimed(0.0, s);
+        let (z0, vz) = (
+            plan.release_pose_world.translation.vector.z,
+            plan.release_velocity_world.z,
+        );
+        let g = tossnet_sim::math::G_M_S2;
+        let disc = (vz * vz + 2.0 * g * (z0 - self.rim.z)).max(0.0);
+        let t = (vz + disc.sqrt()) / g;
+        yaw_between(&tcp_ballistic(&plan, t), &self.rim)
+    }
+}
+
+/// What a search found: the best throw it mocked.
+#[derive(Clone, Debug)]
+pub struct Found {
+    /// The throw.
+    pub plan: TossPlan,
+    /// Its predicted miss at the rim plane [m].
+    pub miss_m: f64,
+    /// Its predicted CoM path [m].
+    pub path: Vec<[f64; 3]>,
+    /// The miss is within the tolerance.
+    pub converged: bool,
+}
+
+/// Run `search` on the trial `setup` with `predictor`: the best throw found (None: no
+/// candidate was both throwable and predicted to reach the rim) and the mocked throws it took.
+pub fn search(
+    scene: &Scene,
+    predictor: &Predictor,
+    cfg: &PitchConfig,
+    setup: &Setup,
+    search: Search,
+    seed: u64,
+) -> Result<(Option<Found>, usize), AppError> {
+    let (mock, _) = sims(scene, predictor);
+    let mut ev = Evaluator {
+        scene,
+        predictor,
+        setup,
+        mock,
+        rim: setup.cup.rim_center(&cfg.cup),
+        seed,
+        count: 0,
+    };
+    let found = match search {
+        Search::Bisection => bisection(&mut ev, cfg)?,
+        Search::NelderMead => nelder_mead(&mut ev, cfg)?,
+    };
+    Ok((found, ev.count))
+}
+
+/// Execute `plan` as planned (opening gripper, exact flight, rapier landing in the cup).
+pub fn execute_plan(
+    scene: &Scene,
+    setup: &Setup,
+    cfg: &PitchConfig,
+    plan: &TossPlan,
+    seed: u64,
+) -> Result<LandingOutcome, String> {
+    let (_, exec) = sims(scene, &Predictor::Truth);
+    execute(scene, setup, &exec, cfg, plan, seed).map(|r| r.0)
+}
+
+const INFEASIBLE_M: f64 = 10.0;
+
+fn bisection(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
+    // Signed range error along the horizontal from the release to the cup.
+    let along = |ev: &Evaluator, s: f64, miss: &Vector2<f64>| {
+        let plan = ev.setup.template.aimed(ev.geometric_yaw(s), s);
+        let from = plan.release_pose_world.translation.vector;
+        let u = (ev.rim - from).xy().normalize();
+        u.dot(miss)
+    };
+    let mut best: Option<Found> = None;
+    let consider = |best: &mut Option<Found>, plan: TossPlan, p: &Predicted, tol: f64| {
+        let m = p.miss.norm();
+        if best.as_ref().is_none_or(|b| m < b.miss_m) {
+            *best = Some(Found {
+                plan,
+                miss_m: m,
+                path: p.path.clone(),
+                converged: m < tol,
+            });
+        }
+    };
+    let (mut lo, mut hi) = (0.75, 1.35);
+    let eval_at = |ev: &mut Evaluator, best: &mut Option<Found>, s: f64| {
+        let plan = ev.setup.template.aimed(ev.geometric_yaw(s), s);
+        let r = ev.eval(&plan)?;
+        Ok::<_, AppError>(r.map(|p| {
+            let a = along(ev, s, &p.miss);
+            consider(best, plan, &p, cfg.tolerance_m);
+            a
+        }))
+    };
+    // Bracket the speed: widen an end that lands on the same side, pull in an end the arm
+    // cannot throw (or that never comes down through the rim), a few times each.
+    let mut f_lo = eval_at(ev, &mut best, lo)?;
+    let mut f_hi = eval_at(ev, &mut best, hi)?;
+    for _ in 0..4 {
+        match (f_lo, f_hi) {
+            (Some(a), Some(b)) if a.signum() != b.signum() => break,
+            (None, _) => {
+                lo = 0.5 * (lo + 1.0);
+                f_lo = eval_at(ev, &mut best, lo)?;
+            }
+            (_, None) => {
+                hi = 0.5 * (hi + 1.0);
+                f_hi = eval_at(ev, &mut best, hi)?;
+            }
+            (Some(a), Some(_)) if a > 0.0 => {
+                // Both long: slower.
+                hi = lo;
+                f_hi = f_lo;
+                lo *= 0.85;
+                f_lo = eval_at(ev, &mut best, lo)?;
+            }
+            _ => {
+                // Both short: faster.
+                lo = hi;
+                f_lo = f_hi;
+                hi *= 1.15;
+                f_hi = eval_at(ev, &mut best, hi)?;
+            }
+        }
+    }
+    let (Some(f_lo), Some(f_hi)) = (f_lo, f_hi) else {
+        return Ok(best);
+    };
+    if f_lo.signum() == f_hi.signum() {
+        return Ok(best);
+    }
+    let mut f_lo = f_lo;
+    while ev.count < cfg.max_mocked && !best.as_ref().is_some_and(|b| b.converged) {
+        let mid = 0.5 * (lo + hi);
+        let Some(f) = eval_at(ev, &mut best, mid)? else {
+            break;
+        };
+        if f.signum() == f_lo.signum() {
+            lo = mid;
+            f_lo = f;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(best)
+}
+
+fn nelder_mead(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
+    let mut best: Option<Found> = None;
+    let f = |ev: &mut Evaluator, best: &mut Option<Found>, x: [f64; 2]| {
+        let plan = ev.setup.template.aimed(x[1], x[0]);
+        Ok::<f64, AppError>(match ev.eval(&plan)? {
+            Some(p) => {
+                let m = p.miss.norm();
+                if best.as_ref().is_none_or(|b| m < b.miss_m) {
+                    *best = Some(Found {
+                        plan,
+                        miss_m: m,
+                        path: p.path,
+                        converged: m < cfg.tolerance_m,
+                    });
+                }
+                m
+            }
+            None => INFEASIBLE_M,
+        })
+    };
+    let y0 = ev.geometric_yaw(1.0);
+    let mut simplex: Vec<([f64; 2], f64)> = Vec::new();
+    for x in [[1.0, y0], [1.06, y0], [1.0, y0 + 0.04]] {
+        let v = f(ev, &mut best, x)?;
+        simplex.push((x, v));
+    }
+    let done = |best: &Option<Found>| best.as_ref().is_some_and(|b| b.converged);
+    while ev.count < cfg.max_mocked && !done(&best) {
+        simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let (b, g, w) = (simplex[0], simplex[1], simplex[2]);
+        let c = [0.5 * (b.0[0] + g.0[0]), 0.5 * (b.0[1] + g.0[1])];
+        let at = |t: f64| [c[0] + t * (w.0[0] - c[0]), c[1] + t * (w.0[1] - c[1])];
+        let xr = at(-1.0);
+        let fr = f(ev, &mut best, xr)?;
+        if fr < b.1 {
+            let xe = at(-2.0);
+            let fe = f(ev, &mut best, xe)?;
+            simplex[2] = if fe < fr { (xe, fe) } else { (xr, fr) };
+        } else if fr < g.1 {
+            simplex[2] = (xr, fr);
+        } else {
+            let xc = if fr < w.1 { at(-0.5) } else { at(0.5) };
+            let fc = f(ev, &mut best, xc)?;
+            if fc < fr.min(w.1) {
+                simplex[2] = (xc, fc);
+            } else {
+                // Shrink toward the best.
+                for vertex in simplex.iter_mut().skip(1) {
+                    let x = [
+                        b.0[0] + 0.5 * (vertex.0[0] - b.0[0]),
+                        b.0[1] + 0.5 * (vertex.0[1] - b.0[1]),
+                    ];
+                    let v = f(ev, &mut best, x)?;
+                    *vertex = (x, v);
+                }
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// Execute `plan` (opening gripper, exact flight, rapier landing); with the CoM path.
+fn execute(
+    scene: &Scene,
+    setup: &Setup,
+    exec: &SimConfig,
+    cfg: &PitchConfig,
+    plan: &TossPlan,
+    seed: u64,
+) -> Result<(LandingOutcome, Vec<[f64; 3]>), String> {
+    let mut rng = Rng::derive(seed, 0);
+    let object = &scene.objects[setup.object_id];
+    let rec = simulate_planned_toss(
+        exec,
+        object,
+        &scene.grasps[setup.object_id].grasps[setup.grasp_id],
+        setup.force_n,
+        plan.clone(),
+        &mut rng,
+    )
+    .map_err(|e| e.to_string())?;
+    let out = simulate_landing(&exec.grasp, &cfg.cup, &setup.cup, object, &rec.flight);
+    let path = rec
+        .flight
+        .com_world
+        .iter()
+        .zip(&rec.flight.t_s)
+        .take_while(|(p, _)| p.z > setup.cup.base_world.z - 0.05)
+        .map(|(p, _)| [p.x, p.y, p.z])
+        .collect();
+    Ok((out, path))
+}
+
+fn landed(
+    release_s: f64,
+    predicted_miss_m: f64,
+    r: &Result<(LandingOutcome, Vec<[f64; 3]>), String>,
+) -> Landed {
+    match r {
+        Ok((o, _)) => Landed {
+            release_s,
+            predicted_miss_m,
+            inside: o.inside,
+            entry_offset_m: o.entry_offset_m,
+            reason: o.reason.clone(),
+        },
+        Err(e) => Landed {
+            release_s,
+            predicted_miss_m,
+            inside: false,
+            entry_offset_m: None,
+            reason: format!("the executed throw failed: {e}"),
+        },
+    }
+}
+
+/// One trial for one predictor: every configured search, executed open (and closed) loop.
+pub fn pitch_trial(
+    scene: &Scene,
+    predictor: &Predictor,
+    cfg: &PitchConfig,
+    setup: &Setup,
+    trial: usize,
+) -> Result<Vec<Pitch>, AppError> {
+    let (mock, exec) = sims(scene, predictor);
+    let rim = setup.cup.rim_center(&cfg.cup);
+    let trial_seed = cfg.seed ^ ((setup.object_id as u64) << 40) ^ ((trial as u64) << 20);
+    let eps = Rng::derive(trial_seed, 7).normal() * cfg.exec_speed_sigma;
+    let mut out = Vec::new();
+    for (k, search) in cfg.searches.iter().enumerate() {
+        let start = std::time::Instant::now();
+        let (found, mocked) = self::search(
+            scene,
+            predictor,
+            cfg,
+            setup,
+            *search,
+            trial_seed ^ (k as u64 + 1),
+        )?;
+        let Some(found) = found else {
+            let none = Landed {
+                release_s: 0.0,
+                predicted_miss_m: f64::NAN,
+                inside: false,
+                entry_offset_m: None,
+                reason: "no candidate throw the arm can make was predicted to reach the rim".into(),
+            };
+            out.push(Pitch {
+                object: scene.objects[setup.object_id].name.clone(),
+                trial,
+                predictor: predictor.name(),
+                search: search.name().into(),
+                mocked_throws: mocked,
+                converged: false,
+                exec_speed_error: eps,
+                open: none.clone(),
+                closed: (cfg.window_s > 0.0).then_some(none),
+                wall_s: start.elapsed().as_secs_f64(),
+                trace: None,
+            });
+            continue;
+        };
+        let executed = found.plan.aimed(0.0, 1.0 + eps);
+        let exec_seed = trial_seed ^ 0xE8EC;
+        let open_run = execute(scene, setup, &exec, cfg, &executed, exec_seed);
+        let open = landed(0.0, found.miss_m, &open_run);
+        let closed = if cfg.window_s > 0.0 {
+            // Re-predict from the executed throw's streams at every 10 ms in the window.
+            let n = (cfg.window_s / 0.01).round() as i64;
+            let mut best: Option<(f64, f64)> = None;
+            let mut seen = Evaluator {
+                scene,
+                predictor,
+                setup,
+                mock: mock.clone(),
+                rim,
+                seed: exec_seed,
+                count: 0,
+            };
+            for i in -n..=n {
+                let t_r = i as f64 * 0.01;
+                let Some(p) = seen.eval(&executed.released_at(t_r))? else {
+                    continue;
+                };
+                let m = p.miss.norm();
+                if best.is_none_or(|b| m < b.1) {
+                    best = Some((t_r, m));
+                }
+            }
+            Some(match best {
+                Some((t_r, m)) => {
+                    let r = execute(
+                        scene,
+                        setup,
+                        &exec,
+                        cfg,
+                        &executed.released_at(t_r),
+                        exec_seed,
+                    );
+                    landed(t_r, m, &r)
+                }
+                None => open.clone(),
+            })
+        } else {
+            None
+        };
+        let trace = (trial < cfg.traces).then(|| Trace {
+            cup_base: setup.cup.base_world.into(),
+            predicted: found.path.clone(),
+            executed: open_run.as_ref().map(|r| r.1.clone()).unwrap_or_default(),
+        });
+        out.push(Pitch {
+            object: scene.objects[setup.object_id].name.clone(),
+            trial,
+            predictor: predictor.name(),
+            search: search.name().into(),
+            mocked_throws: mocked,
+            converged: found.converged,
+            exec_speed_error: eps,
+            open,
+            closed,
+            wall_s: start.elapsed().as_secs_f64(),
+            trace,
+        });
+    }
+    Ok(out)
+}
+
+/// Run the experiment on every object of `scene` with every predictor (same trials for all).
+pub fn pitch(
+    scene: &Scene,
+    predictors: &[Predictor],
+    cfg: &PitchConfig,
+    on_trial: &(dyn Fn() + Sync),
+) -> Result<PitchReport, AppError> {
+    cfg.cup.validate().map_err(AppError::Config)?;
+    if cfg.trials_per_object == 0 || predictors.is_empty() || cfg.searches.is_empty() {
+        return Err(AppError::Config(
+            "pitching needs at least one trial, predictor and search".into(),
+        ));
+    }
+    let jobs: Vec<(usize, usize)> = (0..scene.objects.len())
+        .flat_map(|o| (0..cfg.trials_per_object).map(move |t| (o, t)))
+        .collect();
+    let rows: Result<Vec<Vec<Pitch>>, AppError> = jobs
+        .par_iter()
+        .map(|&(o, t)| {
+            let setup = draw(scene, cfg, o, t)?;
+            let mut rows = Vec::new();
+            for p in predictors {
+                rows.extend(pitch_trial(scene, p, cfg, &setup, t)?);
+            }
+            on_trial();
+            Ok(rows)
+        })
+        .collect();
+    let pitches: Vec<Pitch> = rows?.into_iter().flatten().collect();
+    let mut rates = Vec::new();
+    let mut objects: Vec<String> = scene.objects.iter().map(|o| o.name.clone()).collect();
+    objects.push("all".into());
+    for p in predictors {
+        for s in &cfg.searches {
+            for o in &objects {
+                let rows: Vec<&Pitch> = pitches
+                    .iter()
+                    .filter(|r| r.predictor == p.name() && r.search == s.name())
+                    .filter(|r| o == "all" || &r.object == o)
+                    .collect();
+                let open_inside = rows.iter().filter(|r| r.open.inside).count();
+                let mocked: usize = rows.iter().map(|r| r.mocked_throws).sum();
+                rates.push(PitchRate {
+                    object: o.clone(),
+                    predictor: p.name(),
+                    search: s.name().into(),
+                    trials: rows.len(),
+                    open_inside,
+                    closed_inside: (cfg.window_s > 0.0).then(|| {
+                        rows.iter()
+                            .filter(|r| r.closed.as_ref().is_some_and(|c| c.inside))
+                            .count()
+                    }),
+                    mocked_per_success: mocked as f64 / open_inside as f64,
+                    mocked_per_search: mocked as f64 / rows.len().max(1) as f64,
+                });
+            }
+        }
+    }
+    Ok(PitchReport {
+        config: cfg.clone(),
+        predictors: predictors.iter().map(Predictor::label).collect(),
+        pitches,
+        rates,
+    })
+}
+
+impl PitchReport {
+    /// The success table (markdown).
+    pub fn markdown(&self) -> String {
+        let mut s = String::from(
+            "| object | predictor | search | open loop | closed loop | mocked throws / search | / success |\n|---|---|---|---|---|---|---|\n",
+        );
+        for r in &self.rates {
+            let pct = |k: usize| {
+                format!(
+                    "{k}/{} ({:.0} %)",
+                    r.trials,
+                    100.0 * k as f64 / r.trials.max(1) as f64
+                )
+            };
+            s += &format!(
+                "| {} | {} | {} | {} | {} | {:.1} | {:.1} |\n",
+                r.object,
+                r.predictor,
+                r.search,
+                pct(r.open_inside),
+                r.closed_inside.map(pct).unwrap_or_else(|| "–".into()),
+                r.mocked_per_search,
+                r.mocked_per_success
+            );
+        }
+        s
+    }
+}

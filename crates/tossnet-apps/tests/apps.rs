@@ -1,0 +1,212 @@
+//! The applications end to end on tiny data, and the physics that scores them: a catch
+//! planned on the true flight holds and one 5 cm off does not; the throw a search finds on the
+//! true flight lands in the cup and the same throw 20 % slower does not; juggling and pitching
+//! run with a tiny trained TossNet.
+
+use nalgebra::Vector3;
+use std::path::PathBuf;
+use tossnet_apps::juggle::{catch_at, draw_toss, juggle, JuggleConfig};
+use tossnet_apps::pitch::{draw, execute_plan, pitch, search, PitchConfig, Search};
+use tossnet_apps::predictor::Predictor;
+use tossnet_apps::scene::Scene;
+use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_model::nn::model::{TossNetConfig, Variant};
+use tossnet_model::report::eval::PhysicsBaseline;
+use tossnet_model::train::{train, OptimizerConfig, TrainConfig};
+use tossnet_sim::object::ObjectLibrary;
+use tossnet_sim::SimConfig;
+
+fn sim3() -> SimConfig {
+    let mut sim = SimConfig::default();
+    sim.grasp.grasps_per_object = 3;
+    sim
+}
+
+fn scene(names: &[&str], preset: Preset) -> Scene {
+    let lib = ObjectLibrary::builtin();
+    let objects = names.iter().map(|n| lib.get(n).unwrap().clone()).collect();
+    Scene::new(sim3(), objects, preset, 1).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tossnet-apps-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn a_catch_on_the_true_flight_holds_and_one_5_cm_off_misses() {
+    // Compact objects: a long bottle grabbed 5 cm from its CoM along its length is caught
+    // all the same (and should be).
+    let scene = scene(&["cube_wood", "ball_oak"], Preset::Os);
+    let cfg = JuggleConfig::default();
+    let mut held = 0;
+    for trial in 0..4 {
+        let toss = draw_toss(&scene, &cfg, trial).unwrap();
+        let data = scene
+            .toss_data(toss.object_id, toss.grasp_id, &toss.record)
+            .unwrap();
+        let truth = Predictor::Truth.predict(&data).unwrap().remove(0);
+        let (miss, _, outcome) = catch_at(&scene, &cfg.catcher, &toss, &truth, 0.4).unwrap();
+        assert!(miss < 1e-6, "the truth is the recorded flight: {miss}");
+        let Ok(o) = outcome else { continue };
+        assert!(o.caught, "trial {trial}: {o:?}");
+        held += 1;
+        // The same catch 5 cm off along the pads' face (the hand's x): the pads close on air.
+        let mut off = truth.clone();
+        for (p, r) in off.com_world.iter_mut().zip(&off.frame_world) {
+            *p += r * Vector3::new(0.05, 0.0, 0.0);
+        }
+        let (miss, _, outcome) = catch_at(&scene, &cfg.catcher, &toss, &off, 0.4).unwrap();
+        assert!((miss - 0.05).abs() < 1e-6);
+        if let Ok(o) = outcome {
+            assert!(!o.caught, "trial {trial}: caught 5 cm off: {o:?}");
+        }
+    }
+    assert!(held >= 2, "only {held} of 4 true catches were reachable");
+}
+
+#[test]
+fn the_true_solution_lands_in_the_cup_and_20_percent_slower_does_not() {
+    let scene = scene(&["ball_oak"], Preset::Unseen);
+    let cfg = PitchConfig {
+        exec_speed_sigma: 0.0,
+        max_mocked: 25,
+        ..PitchConfig::default()
+    };
+    let mut checked = 0;
+    for trial in 0..4 {
+        let setup = draw(&scene, &cfg, 0, trial).unwrap();
+        let (found, mocked) = search(
+            &scene,
+            &Predictor::Truth,
+            &cfg,
+            &setup,
+            Search::NelderMead,
+            5,
+        )
+        .unwrap();
+        assert!(mocked <= cfg.max_mocked + 2);
+        let Some(found) = found.filter(|f| f.converged) else {
+            continue;
+        };
+        let good = execute_plan(&scene, &setup, &cfg, &found.plan, 9).unwrap();
+        // The truth of a mocked throw is the executed throw's flight: same entry point.
+        assert!(
+            good.entry_offset_m.unwrap() < cfg.tolerance_m + 1e-6,
+            "{good:?}"
+        );
+        assert!(good.inside, "trial {trial}: {good:?}");
+        let slow = execute_plan(&scene, &setup, &cfg, &found.plan.aimed(0.0, 0.8), 9).unwrap();
+        assert!(
+            !slow.inside,
+            "trial {trial}: 20 % slower still went in: {slow:?}"
+        );
+        checked += 1;
+    }
+    assert!(
+        checked >= 2,
+        "the search converged on only {checked} of 4 trials"
+    );
+}
+
+fn tiny_run() -> PathBuf {
+    let data = tmp("os");
+    let o = GenerateOptions::new(Preset::Os, 120, data.clone())
+        .with_seed(4)
+        .with_shard_size(60)
+        .with_sim(sim3());
+    generate(&o, &|| {}).unwrap();
+    let run = tmp("run");
+    let cfg = TrainConfig::new(
+        TossNetConfig::new(Variant::TossNet)
+            .with_encoder_hidden(16)
+            .with_embedding(16)
+            .with_decoder_hidden(16),
+    )
+    .with_window_s(0.2)
+    .with_optimizer(
+        OptimizerConfig::new()
+            .with_batch_size(16)
+            .with_epochs(3)
+            .with_patience(3)
+            .with_learning_rate(5e-3),
+    );
+    train(&data, &run, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
+    run
+}
+
+#[test]
+fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet() {
+    let run = tiny_run();
+    let predictors = vec![
+        Predictor::run(&run).unwrap(),
+        Predictor::Baseline(PhysicsBaseline::Ballistic),
+        Predictor::Truth,
+    ];
+    let j = juggle(
+        &scene(&["bottle"], Preset::Os),
+        &predictors,
+        &JuggleConfig {
+            trials: 3,
+            intercept_s: vec![0.3, 0.4],
+            ..JuggleConfig::default()
+        },
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(j.catches.len(), 3 * 2 * 3);
+    assert_eq!(j.rates.len(), 3 * 2);
+    // The reference catches every reachable toss; its misses are the recorded flight's.
+    for c in j.catches.iter().filter(|c| c.predictor == "truth") {
+        assert!(c.miss_m < 1e-6);
+        assert!(c.caught || !c.reachable, "{c:?}");
+    }
+    let p = pitch(
+        &scene(&["ball_oak"], Preset::Unseen),
+        &predictors[..2],
+        &PitchConfig {
+            trials_per_object: 1,
+            max_mocked: 6,
+            window_s: 0.01,
+            ..PitchConfig::default()
+        },
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(p.pitches.len(), 2 * 2);
+    for r in &p.pitches {
+        assert!(r.mocked_throws >= 1 && r.mocked_throws <= 8, "{r:?}");
+        assert!(r.closed.is_some());
+    }
+    // Same seed, same results.
+    let again = pitch(
+        &scene(&["ball_oak"], Preset::Unseen),
+        &predictors[..2],
+        &PitchConfig {
+            trials_per_object: 1,
+            max_mocked: 6,
+            window_s: 0.01,
+            ..PitchConfig::default()
+        },
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(
+        serde_json::to_string(
+            &p.pitches
+                .iter()
+                .map(|r| (&r.open.reason, r.mocked_throws))
+                .collect::<Vec<_>>()
+        )
+        .unwrap(),
+        serde_json::to_string(
+            &again
+                .pitches
+                .iter()
+                .map(|r| (&r.open.reason, r.mocked_throws))
+                .collect::<Vec<_>>()
+        )
+        .unwrap()
+    );
+}

@@ -1,0 +1,178 @@
+//! `tossnet juggle`: blind juggling in simulation (paper Fig. 15), scored by rapier catches.
+
+use super::apps::{fresh_out, line_chart, write_all, Predictors};
+use super::Ctx;
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use tossnet_apps::juggle::{juggle, JuggleConfig};
+use tossnet_apps::scene::Scene;
+use tossnet_data::Preset;
+use tossnet_sim::catch::CatcherConfig;
+
+/// Flags of `tossnet juggle`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    predictors: Predictors,
+    /// Object to toss; repeat for several (trials cycle through them). Default: bottle (the
+    /// paper's).
+    #[arg(long = "object", id = "object")]
+    object_names: Vec<String>,
+    /// Tosses.
+    #[arg(long, default_value_t = 200)]
+    trials: usize,
+    /// Intercept times after release [s], comma-separated (waypoint times, 0.01 s apart).
+    #[arg(long, value_delimiter = ',', default_value = "0.3,0.4,0.5,0.6")]
+    intercept_s: Vec<f64>,
+    /// Seed of the tosses and grasps.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Simulator configuration (TOML; missing fields take defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The catching hand and arm (TOML, the fields of `CatcherConfig`; missing fields take
+    /// defaults: docs/applications.md).
+    #[arg(long)]
+    catcher: Option<PathBuf>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output directory (must not exist or be empty): report.json, catches.csv, summary.md,
+    /// success.png/svg, miss.png/svg.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Run `tossnet juggle`.
+pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
+    fresh_out(&a.out)?;
+    let lib = ctx.library()?;
+    let names = if a.object_names.is_empty() {
+        vec!["bottle".to_string()]
+    } else {
+        a.object_names.clone()
+    };
+    let objects = names
+        .iter()
+        .map(|n| lib.get(n).cloned())
+        .collect::<Result<Vec<_>, _>>()?;
+    let catcher: CatcherConfig = match &a.catcher {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?;
+            toml::from_str(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.message()))?
+        }
+        None => CatcherConfig::default(),
+    };
+    catcher.validate().map_err(anyhow::Error::msg)?;
+    for t in &a.intercept_s {
+        if !(t.is_finite() && *t > 0.0) {
+            anyhow::bail!("--intercept-s: {t} is not a time after release");
+        }
+    }
+    let predictors = a.predictors.load()?;
+    let scene = Scene::new(super::sim_config(&a.config)?, objects, Preset::Os, a.seed)?;
+    let cfg = JuggleConfig {
+        trials: a.trials,
+        intercept_s: a.intercept_s.clone(),
+        seed: a.seed,
+        catcher,
+        ..JuggleConfig::default()
+    };
+    let bar = ProgressBar::new(a.trials as u64);
+    bar.set_style(ProgressStyle::with_template(
+        "juggling [{bar:40}] {pos}/{len} trials eta {eta}",
+    )?);
+    let report =
+        super::pool(a.threads)?.install(|| juggle(&scene, &predictors, &cfg, &|| bar.inc(1)))?;
+    bar.finish_and_clear();
+    let table = report.markdown();
+    print!("{table}");
+    println!(
+        "median wall time per trial: {:.2} s (one thread)",
+        report.wall_s_per_trial
+    );
+    let mut csv = String::from(
+        "trial,object,predictor,intercept_s,miss_m,miss_rad,reachable,caught,reason\n",
+    );
+    for c in &report.catches {
+        csv += &format!(
+            "{},{},{},{},{:.6e},{:.6e},{},{},\"{}\"\n",
+            c.trial,
+            c.object,
+            c.predictor,
+            c.intercept_s,
+            c.miss_m,
+            c.miss_rad,
+            c.reachable,
+            c.caught,
+            c.reason.replace('"', "'")
+        );
+    }
+    // Plots into a scratch directory first; everything moves into --out at the end.
+    let scratch = super::apps::scratch_dir()?;
+    super::figures::register_font()?;
+    let names: Vec<String> = predictors.iter().map(|p| p.name()).collect();
+    let success: Vec<(String, Vec<(f64, f64)>)> = names
+        .iter()
+        .map(|n| {
+            let pts = report
+                .rates
+                .iter()
+                .filter(|r| &r.predictor == n)
+                .map(|r| (r.intercept_s, 100.0 * r.success))
+                .collect();
+            (n.clone(), pts)
+        })
+        .collect();
+    line_chart(
+        &scratch.join("success"),
+        "Blind juggling: catches held 0.3 s after the hand stopped",
+        "intercept time after release [s]",
+        "success [%]",
+        &success,
+        Some((0.0, 100.0)),
+    )?;
+    let miss: Vec<(String, Vec<(f64, f64)>)> = names
+        .iter()
+        .map(|n| {
+            let mut m: Vec<f64> = report
+                .catches
+                .iter()
+                .filter(|c| &c.predictor == n)
+                .map(|c| c.miss_m * 1e3)
+                .collect();
+            m.sort_by(f64::total_cmp);
+            let k = m.len().max(1) as f64;
+            (
+                n.clone(),
+                m.iter()
+                    .enumerate()
+                    .map(|(i, &v)| (v.max(1e-3).log10(), 100.0 * (i + 1) as f64 / k))
+                    .collect(),
+            )
+        })
+        .collect();
+    line_chart(
+        &scratch.join("miss"),
+        "Miss distance at the intercept (all intercept times)",
+        "log10 miss distance [mm]",
+        "cumulative share [%]",
+        &miss,
+        Some((0.0, 100.0)),
+    )?;
+    let mut files: Vec<(&str, Vec<u8>)> = vec![
+        ("report.json", serde_json::to_vec_pretty(&report)?),
+        ("catches.csv", csv.into_bytes()),
+        ("summary.md", table.into_bytes()),
+    ];
+    let plots = ["success.png", "success.svg", "miss.png", "miss.svg"];
+    for p in plots {
+        files.push((p, std::fs::read(scratch.join(p))?));
+    }
+    std::fs::remove_dir_all(&scratch).ok();
+    write_all(&a.out, &files)?;
+    println!("wrote {}", a.out.display());
+    Ok(())
+}

@@ -1,0 +1,228 @@
+//! `tossnet pitch`: precise pitching into a 7 cm cup in simulation (paper Fig. 16), open and
+//! closed loop, scored by rapier landings.
+
+use super::apps::{bar_chart, fresh_out, scratch_dir, side_views, write_all, Predictors, SideView};
+use super::{named, Ctx};
+use anyhow::Result;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use tossnet_apps::pitch::{pitch, PitchConfig, Search};
+use tossnet_apps::scene::Scene;
+use tossnet_data::Preset;
+
+/// The unseen objects closest to Fig. 16's five: (a) a mechanical assembly, (b) a bottle,
+/// (c) a spray bottle, (d) a 7 cm ball, (e) a toy brick.
+pub const FIG16_OBJECTS: [&str; 5] = [
+    "u_bracket_aluminium",
+    "flask",
+    "cylinder_rubber",
+    "ball_oak",
+    "cuboid_aluminium",
+];
+
+/// Flags of `tossnet pitch`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    predictors: Predictors,
+    /// Object to pitch; repeat for several. Default: the unseen objects standing in for
+    /// Fig. 16's five (u_bracket_aluminium, flask, cylinder_rubber, ball_oak, cuboid_aluminium).
+    #[arg(long = "object", id = "object")]
+    object_names: Vec<String>,
+    /// Trials per object.
+    #[arg(long, default_value_t = 20)]
+    trials: usize,
+    /// Search; repeat for several (each executes its own result). Default: both.
+    #[arg(long = "search", value_parser = named::<Search>())]
+    searches: Vec<Search>,
+    /// Most mocked throws per search.
+    #[arg(long, default_value_t = 30)]
+    max_mocked: usize,
+    /// Closed loop: release instants within ± this of the planned one [s]; 0 turns it off.
+    #[arg(long, default_value_t = 0.03)]
+    window_s: f64,
+    /// Relative standard deviation of the executed release speed (the arm's tracking error).
+    #[arg(long, default_value_t = 0.01)]
+    exec_speed_sigma: f64,
+    /// Inner diameter of the cup [m].
+    #[arg(long, default_value_t = 0.07)]
+    cup_diameter_m: f64,
+    /// Height of the cup [m].
+    #[arg(long, default_value_t = 0.08)]
+    cup_height_m: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Simulator configuration (TOML; missing fields take defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output directory (must not exist or be empty): report.json, pitches.csv, summary.md,
+    /// success.png/svg, trajectories.png/svg.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Run `tossnet pitch`.
+pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
+    fresh_out(&a.out)?;
+    let lib = ctx.library()?;
+    let names: Vec<String> = if a.object_names.is_empty() {
+        FIG16_OBJECTS.iter().map(|s| s.to_string()).collect()
+    } else {
+        a.object_names.clone()
+    };
+    let objects = names
+        .iter()
+        .map(|n| lib.get(n).cloned())
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut cfg = PitchConfig {
+        trials_per_object: a.trials,
+        seed: a.seed,
+        max_mocked: a.max_mocked,
+        window_s: a.window_s,
+        exec_speed_sigma: a.exec_speed_sigma,
+        ..PitchConfig::default()
+    };
+    if !a.searches.is_empty() {
+        cfg.searches = a.searches.clone();
+    }
+    cfg.cup.inner_diameter_m = a.cup_diameter_m;
+    cfg.cup.height_m = a.cup_height_m;
+    cfg.cup.validate().map_err(anyhow::Error::msg)?;
+    for (name, v) in [
+        ("--window-s", a.window_s),
+        ("--exec-speed-sigma", a.exec_speed_sigma),
+    ] {
+        if !(v.is_finite() && (0.0..0.5).contains(&v)) {
+            anyhow::bail!("{name}: {v} is not in [0, 0.5)");
+        }
+    }
+    let predictors = a.predictors.load()?;
+    let scene = Scene::new(
+        super::sim_config(&a.config)?,
+        objects,
+        Preset::Unseen,
+        a.seed,
+    )?;
+    let bar = ProgressBar::new((a.trials * names.len()) as u64);
+    bar.set_style(ProgressStyle::with_template(
+        "pitching [{bar:40}] {pos}/{len} trials eta {eta}",
+    )?);
+    let report =
+        super::pool(a.threads)?.install(|| pitch(&scene, &predictors, &cfg, &|| bar.inc(1)))?;
+    bar.finish_and_clear();
+    let table = report.markdown();
+    print!("{table}");
+    let mut walls: Vec<f64> = report.pitches.iter().map(|p| p.wall_s).collect();
+    walls.sort_by(f64::total_cmp);
+    println!(
+        "median wall time per search and its executions: {:.2} s (one thread)",
+        walls.get(walls.len() / 2).copied().unwrap_or(f64::NAN)
+    );
+    let mut csv = String::from(
+        "object,trial,predictor,search,mocked_throws,converged,exec_speed_error,open_predicted_miss_m,open_inside,open_entry_offset_m,closed_release_s,closed_inside,closed_entry_offset_m,open_reason\n",
+    );
+    let f = |v: Option<f64>| v.map(|x| format!("{x:.6e}")).unwrap_or_default();
+    for p in &report.pitches {
+        csv += &format!(
+            "{},{},{},{},{},{},{:.5},{:.6e},{},{},{},{},{},\"{}\"\n",
+            p.object,
+            p.trial,
+            p.predictor,
+            p.search,
+            p.mocked_throws,
+            p.converged,
+            p.exec_speed_error,
+            p.open.predicted_miss_m,
+            p.open.inside,
+            f(p.open.entry_offset_m),
+            p.closed
+                .as_ref()
+                .map(|c| format!("{:.3}", c.release_s))
+                .unwrap_or_default(),
+            p.closed
+                .as_ref()
+                .map(|c| c.inside.to_string())
+                .unwrap_or_default(),
+            f(p.closed.as_ref().and_then(|c| c.entry_offset_m)),
+            p.open.reason.replace('"', "'"),
+        );
+    }
+    let scratch = scratch_dir()?;
+    super::figures::register_font()?;
+    // Success by object: the last search (the better one by default), open loop.
+    let search = cfg.searches.last().expect("at least one").name();
+    let series: Vec<(String, Vec<f64>)> = predictors
+        .iter()
+        .map(|p| {
+            let v = names
+                .iter()
+                .map(|o| {
+                    report
+                        .rates
+                        .iter()
+                        .find(|r| r.predictor == p.name() && r.search == search && &r.object == o)
+                        .map(|r| 100.0 * r.open_inside as f64 / r.trials.max(1) as f64)
+                        .unwrap_or(0.0)
+                })
+                .collect();
+            (p.name(), v)
+        })
+        .collect();
+    bar_chart(
+        &scratch.join("success"),
+        &format!(
+            "Pitching into a {:.1} cm cup, open loop ({search})",
+            100.0 * a.cup_diameter_m
+        ),
+        &names,
+        &series,
+    )?;
+    let views: Vec<SideView> = report
+        .pitches
+        .iter()
+        .filter_map(|p| {
+            let t = p.trace.as_ref()?;
+            Some((
+                format!(
+                    "{} #{} {} {}: {}",
+                    p.object,
+                    p.trial,
+                    p.predictor,
+                    p.search,
+                    if p.open.inside { "in" } else { "out" }
+                ),
+                t.cup_base,
+                t.predicted.clone(),
+                t.executed.clone(),
+            ))
+        })
+        .take(4)
+        .collect();
+    side_views(
+        &scratch.join("trajectories"),
+        &views,
+        cfg.cup.inner_radius_m(),
+        cfg.cup.height_m,
+    )?;
+    let mut files: Vec<(&str, Vec<u8>)> = vec![
+        ("report.json", serde_json::to_vec_pretty(&report)?),
+        ("pitches.csv", csv.into_bytes()),
+        ("summary.md", table.into_bytes()),
+    ];
+    for p in [
+        "success.png",
+        "success.svg",
+        "trajectories.png",
+        "trajectories.svg",
+    ] {
+        files.push((p, std::fs::read(scratch.join(p))?));
+    }
+    std::fs::remove_dir_all(&scratch).ok();
+    write_all(&a.out, &files)?;
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
