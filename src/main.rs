@@ -60,6 +60,9 @@ enum Cmd {
     Identify(cli::identify::Args),
     /// Score a trained run or a physics baseline on a dataset split: rooted ADE and FDE.
     Eval(cli::eval::Args),
+    /// A deep ensemble of trained runs: its σ scale fitted on the validation split, its
+    /// 1σ/2σ coverage on the test split; writes the ensemble.json `juggle`/`pitch` take.
+    Ensemble(cli::ensemble::Args),
     /// Blind juggling in simulation (paper Fig. 15): toss, predict at release, catch with a
     /// second hand in rapier; success rates per predictor and intercept time.
     Juggle(cli::juggle::Args),
@@ -105,6 +108,7 @@ fn main() {
         Cmd::Identify(a) => cli::identify::run(a),
         Cmd::Eval(a) => cli::eval::run(a),
         Cmd::ExportLerobot(a) => cli::export::run(a),
+        Cmd::Ensemble(a) => cli::ensemble::run(a),
         Cmd::Juggle(a) => cli::juggle::run(&ctx, a),
         Cmd::Pitch(a) => cli::pitch::run(&ctx, a),
     };

@@ -22,6 +22,10 @@ pub struct Predictors {
     /// physics); repeat for several.
     #[arg(long = "predictor", value_parser = predictor_names())]
     pub predictors: Vec<String>,
+    /// A calibrated deep ensemble (the ensemble.json `tossnet ensemble` writes): its mean
+    /// flight, with its σ; repeat for several.
+    #[arg(long = "ensemble")]
+    pub ensembles: Vec<PathBuf>,
 }
 
 fn predictor_names() -> PossibleValuesParser {
@@ -45,8 +49,13 @@ impl Predictors {
                 ),
             });
         }
+        for f in &self.ensembles {
+            out.push(Predictor::Ensemble(
+                tossnet_apps::uncertainty::Ensemble::from_file(f)?,
+            ));
+        }
         if out.is_empty() {
-            bail!("--run / --predictor: name at least one predictor");
+            bail!("--run / --predictor / --ensemble: name at least one predictor");
         }
         Ok(out)
     }

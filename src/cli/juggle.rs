@@ -120,7 +120,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             let pts = report
                 .rates
                 .iter()
-                .filter(|r| &r.predictor == n)
+                .filter(|r| &r.predictor == n && r.policy == "fixed")
                 .map(|r| (r.intercept_s, 100.0 * r.success))
                 .collect();
             (n.clone(), pts)
@@ -140,7 +140,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             let mut m: Vec<f64> = report
                 .catches
                 .iter()
-                .filter(|c| &c.predictor == n)
+                .filter(|c| &c.predictor == n && c.policy == "fixed")
                 .map(|c| c.miss_m * 1e3)
                 .collect();
             m.sort_by(f64::total_cmp);

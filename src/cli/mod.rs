@@ -7,6 +7,7 @@ pub mod apps;
 pub mod bench;
 pub mod config;
 pub mod demo;
+pub mod ensemble;
 pub mod eval;
 pub mod export;
 pub mod figures;

@@ -50,6 +50,10 @@ pub struct Args {
     /// Height of the cup [m].
     #[arg(long, default_value_t = 0.08)]
     cup_height_m: f64,
+    /// Reject candidates whose predicted 2σ disc at the rim leaves the cup (ensembles only);
+    /// a trial with none left is declined.
+    #[arg(long)]
+    sigma_reject: bool,
     /// Seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -84,6 +88,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         max_mocked: a.max_mocked,
         window_s: a.window_s,
         exec_speed_sigma: a.exec_speed_sigma,
+        sigma_reject: a.sigma_reject,
         ..PitchConfig::default()
     };
     if !a.searches.is_empty() {

@@ -75,6 +75,12 @@ pub struct Catch {
     pub predictor: String,
     /// Intercept time [s].
     pub intercept_s: f64,
+    /// How the intercept time was chosen: "fixed" (each of the sweep), or "min-sigma" (the
+    /// reachable one of the sweep with the smallest predicted σ; predictors with an
+    /// uncertainty only).
+    pub policy: String,
+    /// Predicted σ at the intercept [m], if the predictor has one.
+    pub sigma_m: Option<f64>,
     /// Predicted CoM's distance from the true one at the intercept [m].
     pub miss_m: f64,
     /// Angle between predicted and true b′ at the intercept [rad].
@@ -92,8 +98,10 @@ pub struct Catch {
 pub struct Rate {
     /// Predictor name.
     pub predictor: String,
-    /// Intercept time [s].
+    /// Intercept time [s] (NaN for the min-sigma policy, whose time varies).
     pub intercept_s: f64,
+    /// "fixed" or "min-sigma".
+    pub policy: String,
     /// Catches tried.
     pub trials: usize,
     /// Catches that held.
@@ -264,6 +272,7 @@ pub fn juggle(
             let mut out = Vec::new();
             for p in predictors {
                 let predicted = p.predict(&data)?.remove(0);
+                let mut tried = Vec::new();
                 for &t in &cfg.intercept_s {
                     let (miss_m, miss_rad, outcome) =
                         catch_at(scene, &cfg.catcher, &toss, &predicted, t)?;
@@ -271,11 +280,13 @@ pub fn juggle(
                         Ok(o) => (true, o.caught, o.reason),
                         Err(why) => (false, false, format!("unreachable: {why}")),
                     };
-                    out.push(Catch {
+                    tried.push(Catch {
                         trial,
                         object: object.clone(),
                         predictor: p.name(),
                         intercept_s: t,
+                        policy: "fixed".into(),
+                        sigma_m: predicted.sigma_at(t),
                         miss_m,
                         miss_rad,
                         reachable,
@@ -283,6 +294,25 @@ pub fn juggle(
                         reason,
                     });
                 }
+                // With an uncertainty: the reachable intercept the predictor is surest of (the
+                // catcher knows reachability from its plan, not from the outcome).
+                if predicted.sigma_m.is_some() {
+                    let chosen = tried
+                        .iter()
+                        .filter(|c| c.reachable)
+                        .min_by(|a, b| {
+                            a.sigma_m
+                                .unwrap_or(0.0)
+                                .total_cmp(&b.sigma_m.unwrap_or(0.0))
+                        })
+                        .or_else(|| tried.first())
+                        .cloned();
+                    if let Some(mut c) = chosen {
+                        c.policy = "min-sigma".into();
+                        tried.push(c);
+                    }
+                }
+                out.extend(tried);
             }
             on_trial();
             Ok((out, start.elapsed().as_secs_f64()))
@@ -292,25 +322,37 @@ pub fn juggle(
     let catches: Vec<Catch> = catches.into_iter().flatten().collect();
     walls.sort_by(f64::total_cmp);
     let mut rates = Vec::new();
+    let mut groups: Vec<(String, f64, String)> = Vec::new();
     for p in predictors {
         for &t in &cfg.intercept_s {
-            let rows: Vec<&Catch> = catches
-                .iter()
-                .filter(|c| c.predictor == p.name() && c.intercept_s == t)
-                .collect();
-            let caught = rows.iter().filter(|c| c.caught).count();
-            let mut misses: Vec<f64> = rows.iter().map(|c| c.miss_m).collect();
-            misses.sort_by(f64::total_cmp);
-            rates.push(Rate {
-                predictor: p.name(),
-                intercept_s: t,
-                trials: rows.len(),
-                caught,
-                success: caught as f64 / rows.len().max(1) as f64,
-                unreachable: rows.iter().filter(|c| !c.reachable).count(),
-                median_miss_m: misses.get(misses.len() / 2).copied().unwrap_or(f64::NAN),
-            });
+            groups.push((p.name(), t, "fixed".into()));
         }
+        if catches
+            .iter()
+            .any(|c| c.predictor == p.name() && c.policy == "min-sigma")
+        {
+            groups.push((p.name(), f64::NAN, "min-sigma".into()));
+        }
+    }
+    for (name, t, policy) in groups {
+        let rows: Vec<&Catch> = catches
+            .iter()
+            .filter(|c| c.predictor == name && c.policy == policy)
+            .filter(|c| t.is_nan() || c.intercept_s == t)
+            .collect();
+        let caught = rows.iter().filter(|c| c.caught).count();
+        let mut misses: Vec<f64> = rows.iter().map(|c| c.miss_m).collect();
+        misses.sort_by(f64::total_cmp);
+        rates.push(Rate {
+            predictor: name,
+            intercept_s: t,
+            policy,
+            trials: rows.len(),
+            caught,
+            success: caught as f64 / rows.len().max(1) as f64,
+            unreachable: rows.iter().filter(|c| !c.reachable).count(),
+            median_miss_m: misses.get(misses.len() / 2).copied().unwrap_or(f64::NAN),
+        });
     }
     Ok(JuggleReport {
         config: cfg.clone(),
@@ -328,10 +370,15 @@ impl JuggleReport {
             "| predictor | intercept [s] | caught / trials | success | unreachable | median miss [m] |\n|---|---|---|---|---|---|\n",
         );
         for r in &self.rates {
+            let t = if r.policy == "min-sigma" {
+                "least σ".to_string()
+            } else {
+                format!("{:.2}", r.intercept_s)
+            };
             s += &format!(
-                "| {} | {:.2} | {} / {} | {:.1} % | {} | {:.2e} |\n",
+                "| {} | {} | {} / {} | {:.1} % | {} | {:.2e} |\n",
                 r.predictor,
-                r.intercept_s,
+                t,
                 r.caught,
                 r.trials,
                 100.0 * r.success,

@@ -21,6 +21,7 @@ pub mod juggle;
 pub mod pitch;
 pub mod predictor;
 pub mod scene;
+pub mod uncertainty;
 
 /// Errors of the applications.
 #[derive(Debug, thiserror::Error)]

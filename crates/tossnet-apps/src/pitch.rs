@@ -77,6 +77,9 @@ pub struct PitchConfig {
     pub traces: usize,
     /// Toss draws per trial before it is given up.
     pub max_draws: usize,
+    /// Reject candidates whose predicted 2σ disc at the rim leaves the cup (predictors with
+    /// an uncertainty only); a trial with no candidate left is declined, not thrown.
+    pub sigma_reject: bool,
 }
 
 impl Default for PitchConfig {
@@ -96,6 +99,7 @@ impl Default for PitchConfig {
             window_s: 0.03,
             traces: 2,
             max_draws: 50,
+            sigma_reject: false,
         }
     }
 }
@@ -282,6 +286,8 @@ struct Evaluator<'a> {
     rim: Vector3<f64>,
     seed: u64,
     count: usize,
+    /// With the uncertainty rule: the radius the 2σ disc must stay inside [m].
+    reject_outside_m: Option<f64>,
 }
 
 /// The predicted outcome of a mocked throw.
@@ -291,6 +297,8 @@ struct Predicted {
     miss: Vector2<f64>,
     /// Predicted CoM path.
     path: Vec<[f64; 3]>,
+    /// Not rejected by the uncertainty rule (always true without it).
+    safe: bool,
 }
 
 impl Evaluator<'_> {
@@ -318,9 +326,18 @@ impl Evaluator<'_> {
             .scene
             .toss_data(self.setup.object_id, self.setup.grasp_id, rec)?;
         let p = self.predictor.predict(&data)?.remove(0);
-        Ok(p.crossing(self.rim.z).map(|(_, c)| Predicted {
-            miss: (c - self.rim).xy(),
-            path: p.com_world.iter().map(|v| [v.x, v.y, v.z]).collect(),
+        Ok(p.crossing(self.rim.z).map(|(t, c)| {
+            let miss = (c - self.rim).xy();
+            // The 2σ disc around the predicted entry must lie inside the cup's opening.
+            let safe = match (self.reject_outside_m, p.sigma_at(t)) {
+                (Some(r), Some(sigma)) => miss.norm() + 2.0 * sigma <= r,
+                _ => true,
+            };
+            Predicted {
+                miss,
+                path: p.com_world.iter().map(|v| [v.x, v.y, v.z]).collect(),
+                safe,
+            }
         }))
     }
 
@@ -370,6 +387,7 @@ pub fn search(
         rim: setup.cup.rim_center(&cfg.cup),
         seed,
         count: 0,
+        reject_outside_m: cfg.sigma_reject.then(|| cfg.cup.inner_radius_m()),
     };
     let found = match search {
         Search::Bisection => bisection(&mut ev, cfg)?,
@@ -403,7 +421,7 @@ fn bisection(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, App
     let mut best: Option<Found> = None;
     let consider = |best: &mut Option<Found>, plan: TossPlan, p: &Predicted, tol: f64| {
         let m = p.miss.norm();
-        if best.as_ref().is_none_or(|b| m < b.miss_m) {
+        if p.safe && best.as_ref().is_none_or(|b| m < b.miss_m) {
             *best = Some(Found {
                 plan,
                 miss_m: m,
@@ -482,7 +500,7 @@ fn nelder_mead(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, A
         Ok::<f64, AppError>(match ev.eval(&plan)? {
             Some(p) => {
                 let m = p.miss.norm();
-                if best.as_ref().is_none_or(|b| m < b.miss_m) {
+                if p.safe && best.as_ref().is_none_or(|b| m < b.miss_m) {
                     *best = Some(Found {
                         plan,
                         miss_m: m,
@@ -490,7 +508,12 @@ fn nelder_mead(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, A
                         converged: m < cfg.tolerance_m,
                     });
                 }
-                m
+                // A rejected candidate counts as a miss at the cup's wall at least.
+                if p.safe {
+                    m
+                } else {
+                    m.max(cfg.cup.inner_radius_m())
+                }
             }
             None => INFEASIBLE_M,
         })
@@ -620,7 +643,12 @@ pub fn pitch_trial(
                 predicted_miss_m: f64::NAN,
                 inside: false,
                 entry_offset_m: None,
-                reason: "no candidate throw the arm can make was predicted to reach the rim".into(),
+                reason: if cfg.sigma_reject {
+                    "declined: no throwable candidate reached the rim with its 2σ disc inside the cup"
+                        .into()
+                } else {
+                    "no candidate throw the arm can make was predicted to reach the rim".into()
+                },
             };
             out.push(Pitch {
                 object: scene.objects[setup.object_id].name.clone(),
@@ -653,6 +681,7 @@ pub fn pitch_trial(
                 rim,
                 seed: exec_seed,
                 count: 0,
+                reject_outside_m: None,
             };
             for i in -n..=n {
                 let t_r = i as f64 * 0.01;

@@ -24,6 +24,9 @@ pub enum Predictor {
     Baseline(PhysicsBaseline),
     /// The recorded flight itself.
     Truth,
+    /// A deep ensemble: the members' mean flight, with their spread as the predictive
+    /// uncertainty ([`crate::uncertainty`]).
+    Ensemble(crate::uncertainty::Ensemble),
 }
 
 impl Predictor {
@@ -42,6 +45,7 @@ impl Predictor {
             Self::Run { run, .. } => run.name().to_string(),
             Self::Baseline(b) => b.name().to_string(),
             Self::Truth => "truth".into(),
+            Self::Ensemble(e) => format!("ensemble-{}", e.name()),
         }
     }
 
@@ -51,6 +55,7 @@ impl Predictor {
             Self::Run { label, .. } => label.clone(),
             Self::Baseline(b) => format!("{} baseline", b.name()),
             Self::Truth => "the recorded flight (reference)".into(),
+            Self::Ensemble(e) => e.label(),
         }
     }
 
@@ -64,6 +69,7 @@ impl Predictor {
     /// The predicted flight of every toss of `data`.
     pub fn predict(&self, data: &TossData) -> Result<Vec<Predicted>, AppError> {
         let trajectories: Vec<Trajectory> = match self {
+            Self::Ensemble(e) => return e.predict(data),
             Self::Run { run, .. } => run.predict(data)?,
             Self::Baseline(b) => (0..data.len())
                 .map(|i| baseline_flight(*b, data, i))
@@ -104,6 +110,8 @@ pub struct Predicted {
     pub com_world: Vec<Vector3<f64>>,
     /// Orientation of b′ in the robot base frame.
     pub frame_world: Vec<UnitQuaternion<f64>>,
+    /// Predictive standard deviation of the CoM per axis [m], per waypoint (ensembles).
+    pub sigma_m: Option<Vec<f64>>,
 }
 
 /// The state of a predicted flight at one waypoint, velocities from the waypoints.
@@ -131,7 +139,19 @@ impl Predicted {
                 .iter()
                 .map(|p| UnitQuaternion::from_scaled_axis(p.1))
                 .collect(),
+            sigma_m: None,
         }
+    }
+
+    /// The predictive σ at time `t_s` (the nearest waypoint's; the last one's beyond).
+    pub fn sigma_at(&self, t_s: f64) -> Option<f64> {
+        let s = self.sigma_m.as_ref()?;
+        let j = self
+            .t_s
+            .iter()
+            .position(|&t| t >= t_s - 1e-9)
+            .unwrap_or(self.t_s.len() - 1);
+        s.get(j).copied()
     }
 
     /// The state at waypoint `j` (j ≥ 1): the velocity from the step into it, exact for a

@@ -9,6 +9,7 @@ use tossnet_apps::juggle::{catch_at, draw_toss, juggle, JuggleConfig};
 use tossnet_apps::pitch::{draw, execute_plan, pitch, search, PitchConfig, Search};
 use tossnet_apps::predictor::Predictor;
 use tossnet_apps::scene::Scene;
+use tossnet_apps::uncertainty::{calibrate, Ensemble, NOMINAL_2SIGMA};
 use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::nn::model::{TossNetConfig, Variant};
 use tossnet_model::report::eval::PhysicsBaseline;
@@ -110,14 +111,18 @@ fn the_true_solution_lands_in_the_cup_and_20_percent_slower_does_not() {
     );
 }
 
-fn tiny_run() -> PathBuf {
+fn tiny_data() -> PathBuf {
     let data = tmp("os");
     let o = GenerateOptions::new(Preset::Os, 120, data.clone())
         .with_seed(4)
         .with_shard_size(60)
         .with_sim(sim3());
     generate(&o, &|| {}).unwrap();
-    let run = tmp("run");
+    data
+}
+
+fn tiny_run(data: &std::path::Path, seed: u64) -> PathBuf {
+    let run = tmp(&format!("run{seed}"));
     let cfg = TrainConfig::new(
         TossNetConfig::new(Variant::TossNet)
             .with_encoder_hidden(16)
@@ -130,19 +135,34 @@ fn tiny_run() -> PathBuf {
             .with_batch_size(16)
             .with_epochs(3)
             .with_patience(3)
-            .with_learning_rate(5e-3),
+            .with_learning_rate(5e-3)
+            .with_seed(seed),
     );
-    train(&data, &run, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
+    train(data, &run, &cfg, &mut |_, _, _| {}, &mut |_| {}).unwrap();
     run
 }
 
 #[test]
-fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet() {
-    let run = tiny_run();
+fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble() {
+    let data = tiny_data();
+    let runs = [tiny_run(&data, 0), tiny_run(&data, 1)];
+    // The ensemble's scale brings the validation split's 2σ coverage to the Gaussian's.
+    let file = calibrate(&runs, &data).unwrap();
+    let c = &file.calibration;
+    assert!(file.scale > 0.0 && file.scale.is_finite());
+    assert!(
+        (c.validation.two_sigma - NOMINAL_2SIGMA).abs() < 0.02,
+        "{c:?}"
+    );
+    assert!(c.validation.one_sigma < c.validation.two_sigma);
+    for v in [&c.test, &c.validation_raw] {
+        assert!((0.0..=1.0).contains(&v.one_sigma) && v.one_sigma <= v.two_sigma);
+    }
     let predictors = vec![
-        Predictor::run(&run).unwrap(),
+        Predictor::run(&runs[0]).unwrap(),
         Predictor::Baseline(PhysicsBaseline::Ballistic),
         Predictor::Truth,
+        Predictor::Ensemble(Ensemble::load(&file.members, file.scale).unwrap()),
     ];
     let j = juggle(
         &scene(&["bottle"], Preset::Os),
@@ -155,8 +175,22 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet() {
         &|| {},
     )
     .unwrap();
-    assert_eq!(j.catches.len(), 3 * 2 * 3);
-    assert_eq!(j.rates.len(), 3 * 2);
+    // Every predictor at both times; the ensemble also at the time of its least σ.
+    assert_eq!(j.catches.len(), 3 * 2 * 4 + 3);
+    assert_eq!(j.rates.len(), 4 * 2 + 1);
+    for c in j.catches.iter().filter(|c| c.policy == "min-sigma") {
+        let sigmas: Vec<f64> = j
+            .catches
+            .iter()
+            .filter(|d| d.trial == c.trial && d.policy == "fixed" && d.predictor == c.predictor)
+            .filter(|d| d.reachable)
+            .map(|d| d.sigma_m.unwrap())
+            .collect();
+        assert!(
+            sigmas.iter().all(|&s| c.sigma_m.unwrap() <= s),
+            "{c:?} {sigmas:?}"
+        );
+    }
     // The reference catches every reachable toss; its misses are the recorded flight's.
     for c in j.catches.iter().filter(|c| c.predictor == "truth") {
         assert!(c.miss_m < 1e-6);
@@ -179,6 +213,22 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet() {
         assert!(r.mocked_throws >= 1 && r.mocked_throws <= 8, "{r:?}");
         assert!(r.closed.is_some());
     }
+    // The ensemble with the uncertainty rule: every pitch either converged on a safe
+    // candidate, or was thrown anyway with its best safe one, or was declined.
+    let safe = pitch(
+        &scene(&["ball_oak"], Preset::Unseen),
+        &predictors[3..],
+        &PitchConfig {
+            trials_per_object: 1,
+            max_mocked: 6,
+            window_s: 0.0,
+            sigma_reject: true,
+            ..PitchConfig::default()
+        },
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(safe.pitches.len(), 2);
     // Same seed, same results.
     let again = pitch(
         &scene(&["ball_oak"], Preset::Unseen),
