@@ -94,15 +94,17 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         report.wall_s_per_trial
     );
     let mut csv = String::from(
-        "trial,object,predictor,intercept_s,miss_m,miss_rad,reachable,caught,reason\n",
+        "trial,object,predictor,policy,intercept_s,sigma_m,miss_m,miss_rad,reachable,caught,reason\n",
     );
     for c in &report.catches {
         csv += &format!(
-            "{},{},{},{},{:.6e},{:.6e},{},{},\"{}\"\n",
+            "{},{},{},{},{},{},{:.6e},{:.6e},{},{},\"{}\"\n",
             c.trial,
             c.object,
             c.predictor,
+            c.policy,
             c.intercept_s,
+            c.sigma_m.map(|s| format!("{s:.6e}")).unwrap_or_default(),
             c.miss_m,
             c.miss_rad,
             c.reachable,

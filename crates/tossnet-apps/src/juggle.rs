@@ -205,9 +205,21 @@ pub fn catch_at(
     let miss_m = (p.com_world - truth_com).norm();
     let miss_rad = p.frame_world.angle_to(&truth_frame);
     let gap = (rec.gripper_width_m + 2.0 * cfg.clearance_m).min(cfg.max_gap_m);
+    // Where the CoM sat in the tossing hand, from the robot's own state and the prediction:
+    // at the first waypoint the hand has followed through at its release twist, and b′ has
+    // the hand's axes.
+    let t1 = predicted.t_s[0];
+    let hand_t1 =
+        tossnet_sim::toss::follow_through(&rec.tcp_pose_release, &rec.tcp_twist_release, t1);
+    let com_in_hand =
+        predicted.frame_world[0].inverse() * (predicted.com_world[0] - hand_t1.translation.vector);
     let intercept = Intercept {
         t_s: p.t_s,
-        pose_world: tossnet_sim::math::iso(p.com_world, p.frame_world),
+        pose_world: tossnet_sim::math::iso(
+            p.com_world - p.frame_world * com_in_hand,
+            p.frame_world,
+        ),
+        com_in_hand_m: com_in_hand,
         velocity_world: p.velocity_world,
         angular_velocity_world: p.angular_velocity_world,
         gap_m: gap,
@@ -261,6 +273,17 @@ pub fn juggle(
         return Err(AppError::Config(
             "juggling needs at least one trial, intercept time and predictor".into(),
         ));
+    }
+    let f = &scene.sim.flight;
+    for &t in &cfg.intercept_s {
+        let k = t * f.waypoint_rate_hz;
+        if !(t > 0.0 && t <= f.horizon_s + 1e-9 && (k - k.round()).abs() < 1e-6) {
+            return Err(AppError::Config(format!(
+                "intercept time {t} s: must be a waypoint time (a multiple of {} s) within the {} s horizon",
+                1.0 / f.waypoint_rate_hz,
+                f.horizon_s
+            )));
+        }
     }
     let per_trial: Result<Vec<(Vec<Catch>, f64)>, AppError> = (0..cfg.trials)
         .into_par_iter()

@@ -8,14 +8,15 @@
 //!
 //! **Direct catching** as the paper's: at the release the catcher knows only the predicted
 //! flight. It plans to be at the predicted pose of the object at the intercept time t_i, moving
-//! with it — the hand's TCP on the predicted CoM, its axes the predicted mock body frame b′
+//! with it — its axes the predicted mock body frame b′
 //! (Sec. III-B: the tossing gripper's axes carried by the object), so it closes along the axis
 //! the tossing gripper held the object across, pre-opened to the width the tossing gripper
 //! reported plus a clearance per side. The motion has four phases:
 //! - approach, t ∈ [0, t_i]: a cubic from rest at the home pose to the predicted pose with the
 //!   predicted velocity and spin (p(τ) = p₀ + c₂τ² + c₃τ³; the rotation vector likewise);
-//! - follow, t ∈ [t_i, t_b]: the predicted state extrapolated as free flight
-//!   (p = pᵢ + vᵢ s + ½ g s², R = exp(ωᵢ s) Rᵢ) while the fingers close at the command t_i;
+//! - follow, t ∈ [t_i, t_b]: the predicted state extrapolated as free flight (CoM
+//!   c = cᵢ + vᵢ s + ½ g s², R = exp(ωᵢ s) Rᵢ, the TCP at c − R·c_hand) while the fingers
+//!   close at the command t_i;
 //! - brake: constant deceleration to rest within the limits;
 //! - hold: at rest.
 //!
@@ -78,7 +79,8 @@ pub struct CatcherConfig {
     pub still_speed_m_s: f64,
     /// Largest object spin for "held still" [rad/s].
     pub still_spin_rad_s: f64,
-    /// Largest CoM distance from the TCP for "in the hand" [m].
+    /// Largest CoM displacement in the hand (from where it sat in the tossing hand) for "in
+    /// the hand" [m].
     pub held_distance_m: f64,
 }
 
@@ -148,8 +150,11 @@ impl CatcherConfig {
 pub struct Intercept {
     /// Intercept time after the release command [s].
     pub t_s: f64,
-    /// Hand pose there (TCP on the predicted CoM, axes the predicted b′).
+    /// Hand pose there (axes the predicted b′, the TCP where the tossing hand held the
+    /// object: the predicted CoM less the CoM's offset in the hand).
     pub pose_world: Isometry3<f64>,
+    /// The object's CoM in the hand frame [m] (where it sat in the tossing hand).
+    pub com_in_hand_m: Vector3<f64>,
     /// Predicted CoM velocity [m/s].
     pub velocity_world: Vector3<f64>,
     /// Predicted angular velocity [rad/s].
@@ -229,21 +234,19 @@ impl CatchMotion {
         // The fingers meet an object as wide as the reported width after the clearance.
         let closing_s = (0.5 * intercept.gap_m).min(cfg.clearance_m) / cfg.close_speed_m_s;
         let brake_start_s = t_i + closing_s + cfg.follow_s;
-        let s = brake_start_s - t_i;
-        let v_b = intercept.velocity_world + gravity_world() * s;
-        let w = intercept.angular_velocity_world;
-        let brake_s = (v_b.norm() / cfg.max_accel_m_s2)
-            .max(w.norm() / cfg.max_angular_accel_rad_s2)
-            .max(1e-3);
         let phi_end = (intercept.pose_world.rotation * home.rotation.inverse()).scaled_axis();
-        let motion = Self {
+        let mut motion = Self {
             home: *home,
             intercept,
             phi_end,
             brake_start_s,
-            brake_s,
+            brake_s: 1.0,
             closed_s: t_i + closing_s,
         };
+        let b = motion.follow(brake_start_s - t_i);
+        motion.brake_s = (b.velocity.norm() / cfg.max_accel_m_s2)
+            .max(b.angular_velocity.norm() / cfg.max_angular_accel_rad_s2)
+            .max(1e-3);
         motion.check(cfg)?;
         Ok(motion)
     }
@@ -301,10 +304,13 @@ impl CatchMotion {
         let t_i = ic.t_s;
         if t_s <= t_i {
             let tau = t_s.max(0.0);
+            let hand_velocity = ic.velocity_world
+                - ic.angular_velocity_world
+                    .cross(&(ic.pose_world.rotation * ic.com_in_hand_m));
             let [p, v, a] = cubic(
                 self.home.translation.vector,
                 ic.pose_world.translation.vector,
-                ic.velocity_world,
+                hand_velocity,
                 t_i,
                 tau,
             );
@@ -326,20 +332,7 @@ impl CatchMotion {
                 angular_acceleration: al,
             };
         }
-        let g = gravity_world();
-        let follow = |s: f64| -> HandState {
-            HandState {
-                pose: crate::math::iso(
-                    ic.pose_world.translation.vector + ic.velocity_world * s + 0.5 * g * s * s,
-                    UnitQuaternion::from_scaled_axis(ic.angular_velocity_world * s)
-                        * ic.pose_world.rotation,
-                ),
-                velocity: ic.velocity_world + g * s,
-                angular_velocity: ic.angular_velocity_world,
-                acceleration: g,
-                angular_acceleration: Vector3::zeros(),
-            }
-        };
+        let follow = |s: f64| self.follow(s);
         if t_s <= self.brake_start_s {
             return follow(t_s - t_i);
         }
@@ -369,6 +362,25 @@ impl CatchMotion {
         }
     }
 
+    /// Following, `s` after the intercept: the CoM on its free flight, the hand turning with
+    /// the predicted spin and holding the CoM where it sat in the tossing hand.
+    fn follow(&self, s: f64) -> HandState {
+        let ic = &self.intercept;
+        let g = gravity_world();
+        let w = ic.angular_velocity_world;
+        let rot = UnitQuaternion::from_scaled_axis(w * s) * ic.pose_world.rotation;
+        let com0 = ic.pose_world * nalgebra::Point3::from(ic.com_in_hand_m);
+        let com = com0.coords + ic.velocity_world * s + 0.5 * g * s * s;
+        let arm = rot * ic.com_in_hand_m;
+        HandState {
+            pose: crate::math::iso(com - arm, rot),
+            velocity: ic.velocity_world + g * s - w.cross(&arm),
+            angular_velocity: w,
+            acceleration: g - w.cross(&w.cross(&arm)),
+            angular_acceleration: Vector3::zeros(),
+        }
+    }
+
     /// When the hand comes to rest [s].
     pub fn rest_s(&self) -> f64 {
         self.brake_start_s + self.brake_s
@@ -384,7 +396,7 @@ pub struct CatchOutcome {
     pub reason: String,
     /// Time of the check (or of an early miss) after the release command [s].
     pub t_s: f64,
-    /// Object CoM distance from the TCP then [m].
+    /// Object CoM's distance then from where it sat in the tossing hand (in the hand frame) [m].
     pub com_from_tcp_m: f64,
     /// Object speed relative to the hand then [m/s].
     pub speed_m_s: f64,
@@ -480,7 +492,10 @@ pub fn simulate_catch(
         let com = v3(b.center_of_mass());
         let rel_v = v3(b.linvel()) - hand.velocity;
         let touching = [0, 1].map(|i| pushes(world, pads[i]));
-        let d = (com - hand.pose.translation.vector).norm();
+        // How far the CoM moved from where it should sit in the hand.
+        let d = (hand.pose.inverse() * nalgebra::Point3::from(com)
+            - nalgebra::Point3::from(motion.intercept.com_in_hand_m))
+        .norm();
         let spin = (v3(b.angvel()) - hand.angular_velocity).norm();
         CatchOutcome {
             caught: false,
@@ -548,7 +563,7 @@ pub fn simulate_catch(
         world.step();
         // An object far from the hand is a miss already.
         let com = v3(world.bodies[obj].center_of_mass());
-        if (com - next.translation.vector).norm() > 0.2 {
+        if (com - next.translation.vector).norm() > 0.2 + motion.intercept.com_in_hand_m.norm() {
             return read(&world, t, "the object passed the hand".into());
         }
     }

@@ -34,6 +34,8 @@ fn intercept_at(
     Intercept {
         t_s: flight.t_s[j],
         pose_world: crate::math::iso(flight.com_world[j] + rot * offset_in_hand_m, rot),
+        // The grasp across the object's x faces is centred on its CoM (symmetric objects).
+        com_in_hand_m: -offset_in_hand_m,
         velocity_world: flight.com_velocity_world[j],
         angular_velocity_world: flight.angular_velocity_world[j],
         gap_m: grasp.width_m + 2.0 * cfg.clearance_m,
@@ -95,6 +97,7 @@ fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
             Vector3::new(1.0, 0.1, 0.2),
             UnitQuaternion::from_euler_angles(0.3, 0.0, 0.2),
         ),
+        com_in_hand_m: Vector3::new(0.0, 0.01, 0.03),
         velocity_world: Vector3::new(1.5, 0.0, -1.0),
         angular_velocity_world: Vector3::new(0.0, 2.0, 0.0),
         gap_m: 0.07,
@@ -106,7 +109,11 @@ fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
     let si = m.state(ic.t_s);
     assert!((si.pose.translation.vector - ic.pose_world.translation.vector).norm() < 1e-12);
     assert!(si.pose.rotation.angle_to(&ic.pose_world.rotation) < 1e-9);
-    assert!((si.velocity - ic.velocity_world).norm() < 1e-12);
+    // The hand point moves with the object: v_com − ω × (R c).
+    let arm = ic.pose_world.rotation * ic.com_in_hand_m;
+    assert!(
+        (si.velocity - (ic.velocity_world - ic.angular_velocity_world.cross(&arm))).norm() < 1e-12
+    );
     // Continuous into the follow and brake phases, at rest at the end.
     for t in [ic.t_s, m.brake_start_s, m.rest_s()] {
         let (a, b) = (m.state(t - 1e-9), m.state(t + 1e-9));
@@ -115,12 +122,21 @@ fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
     }
     let end = m.state(m.rest_s() + 0.1);
     assert!(end.velocity.norm() < 1e-12 && end.angular_velocity.norm() < 1e-12);
-    // Following: the free-flight extrapolation of the intercept state.
+    // Following: the CoM where the hand holds it is on the free flight of the intercept state,
     let s = 0.05;
     let f = m.state(ic.t_s + s);
-    let expect =
-        ic.pose_world.translation.vector + ic.velocity_world * s + 0.5 * gravity_world() * s * s;
-    assert!((f.pose.translation.vector - expect).norm() < 1e-12);
+    let expect = ic.pose_world.translation.vector
+        + arm
+        + ic.velocity_world * s
+        + 0.5 * gravity_world() * s * s;
+    let held = f.pose * nalgebra::Point3::from(ic.com_in_hand_m);
+    assert!((held.coords - expect).norm() < 1e-12);
+    // and the hand's velocity is the derivative of its pose.
+    let h = 1e-6;
+    let fd = (m.state(ic.t_s + s + h).pose.translation.vector
+        - m.state(ic.t_s + s - h).pose.translation.vector)
+        / (2.0 * h);
+    assert!((fd - f.velocity).norm() < 1e-6);
     // Too far too soon: refused with the limit it breaks.
     let far = Intercept { t_s: 0.1, ..ic };
     let err = CatchMotion::plan(&cfg, &Isometry3::translation(0.3, 0.5, 0.3), far).unwrap_err();
