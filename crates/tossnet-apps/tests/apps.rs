@@ -53,10 +53,13 @@ fn a_catch_on_the_true_flight_holds_and_one_5_cm_off_misses() {
         let Ok(o) = outcome else { continue };
         assert!(o.caught, "trial {trial}: {o:?}");
         held += 1;
-        // The same catch 5 cm off along the pads' face (the hand's x): the pads close on air.
+        // The same catch 5 cm off along the closing axis (the hand's y): a pad strikes the
+        // object instead of closing on it. (Along the pads' faces a grasp off the object's
+        // centre can still land on a 6 cm cube. The first waypoint, from which the catcher
+        // reads where the tossing hand held the object, stays.)
         let mut off = truth.clone();
-        for (p, r) in off.com_world.iter_mut().zip(&off.frame_world) {
-            *p += r * Vector3::new(0.05, 0.0, 0.0);
+        for (p, r) in off.com_world.iter_mut().zip(&off.frame_world).skip(1) {
+            *p += r * Vector3::new(0.0, 0.05, 0.0);
         }
         let (miss, _, outcome) = catch_at(&scene, &cfg.catcher, &toss, &off, 0.4).unwrap();
         assert!((miss - 0.05).abs() < 1e-6);

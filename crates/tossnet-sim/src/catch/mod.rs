@@ -12,9 +12,12 @@
 //! (Sec. III-B: the tossing gripper's axes carried by the object), so it closes along the axis
 //! the tossing gripper held the object across, pre-opened to the width the tossing gripper
 //! reported plus a clearance per side. The motion has four phases:
-//! - approach, t ∈ [0, t_i]: a cubic from rest at the home pose to the predicted pose with the
-//!   predicted velocity and spin (p(τ) = p₀ + c₂τ² + c₃τ³; the rotation vector likewise);
-//! - follow, t ∈ [t_i, t_b]: the predicted state extrapolated as free flight (CoM
+//! - approach, t ∈ [0, t_i − lead]: a cubic from rest at the home pose to the predicted pose
+//!   with the predicted velocity and spin (p(τ) = p₀ + c₂τ² + c₃τ³; the rotation vector
+//!   likewise), ending [`CatcherConfig::lead_s`] before the intercept so that the open
+//!   fingers already move with the object around it (an approach that swept a pad through the
+//!   object would strike it; the approach path itself is not checked for collisions);
+//! - follow, t ∈ [t_i − lead, t_b]: the predicted state extrapolated as free flight (CoM
 //!   c = cᵢ + vᵢ s + ½ g s², R = exp(ωᵢ s) Rᵢ, the TCP at c − R·c_hand) while the fingers
 //!   close at the command t_i;
 //! - brake: constant deceleration to rest within the limits;
@@ -68,7 +71,7 @@ pub struct CatcherConfig {
     pub clearance_m: f64,
     /// Widest opening [m] (the 2F-85's stroke).
     pub max_gap_m: f64,
-    /// The rapier phase starts this long before the intercept [s].
+    /// The approach ends, and the rapier phase starts, this long before the intercept [s].
     pub lead_s: f64,
     /// The hand keeps following the prediction this long after the fingers should have
     /// closed [s].
@@ -79,8 +82,8 @@ pub struct CatcherConfig {
     pub still_speed_m_s: f64,
     /// Largest object spin for "held still" [rad/s].
     pub still_spin_rad_s: f64,
-    /// Largest CoM displacement in the hand (from where it sat in the tossing hand) for "in
-    /// the hand" [m].
+    /// Largest CoM distance from the TCP for "in the hand" [m] (a long object gripped off its
+    /// CoM may swing about the closing axis while the hand brakes, and is held all the same).
     pub held_distance_m: f64,
 }
 
@@ -103,7 +106,7 @@ impl Default for CatcherConfig {
             hold_s: 0.3,
             still_speed_m_s: 0.02,
             still_spin_rad_s: 0.3,
-            held_distance_m: 0.04,
+            held_distance_m: 0.15,
         }
     }
 }
@@ -177,6 +180,8 @@ pub struct CatchMotion {
     pub brake_s: f64,
     /// Time the fingers should have closed [s].
     pub closed_s: f64,
+    /// End of the approach: from here on the hand moves with the predicted object [s].
+    pub matched_s: f64,
 }
 
 /// A point of the hand's motion.
@@ -242,7 +247,11 @@ impl CatchMotion {
             brake_start_s,
             brake_s: 1.0,
             closed_s: t_i + closing_s,
+            matched_s: (t_i - cfg.lead_s).max(0.5 * t_i),
         };
+        motion.phi_end = (motion.follow(motion.matched_s - t_i).pose.rotation
+            * home.rotation.inverse())
+        .scaled_axis();
         let b = motion.follow(brake_start_s - t_i);
         motion.brake_s = (b.velocity.norm() / cfg.max_accel_m_s2)
             .max(b.angular_velocity.norm() / cfg.max_angular_accel_rad_s2)
@@ -302,23 +311,22 @@ impl CatchMotion {
     pub fn state(&self, t_s: f64) -> HandState {
         let ic = &self.intercept;
         let t_i = ic.t_s;
-        if t_s <= t_i {
+        if t_s <= self.matched_s {
+            // The approach ends moving with the predicted object, fingers open around it.
             let tau = t_s.max(0.0);
-            let hand_velocity = ic.velocity_world
-                - ic.angular_velocity_world
-                    .cross(&(ic.pose_world.rotation * ic.com_in_hand_m));
+            let m = self.follow(self.matched_s - t_i);
             let [p, v, a] = cubic(
                 self.home.translation.vector,
-                ic.pose_world.translation.vector,
-                hand_velocity,
-                t_i,
+                m.pose.translation.vector,
+                m.velocity,
+                self.matched_s,
                 tau,
             );
             let [phi, w, al] = cubic(
                 Vector3::zeros(),
                 self.phi_end,
                 ic.angular_velocity_world,
-                t_i,
+                self.matched_s,
                 tau,
             );
             return HandState {
@@ -396,7 +404,7 @@ pub struct CatchOutcome {
     pub reason: String,
     /// Time of the check (or of an early miss) after the release command [s].
     pub t_s: f64,
-    /// Object CoM's distance then from where it sat in the tossing hand (in the hand frame) [m].
+    /// Object CoM's distance from the TCP then [m].
     pub com_from_tcp_m: f64,
     /// Object speed relative to the hand then [m/s].
     pub speed_m_s: f64,
@@ -441,8 +449,11 @@ pub fn simulate_catch(
     for side in [1.0_f64, -1.0] {
         let y = side * (half_gap + pt);
         let pose = hand0 * Translation3::new(0.0, y, 0.0);
+        // Carried open by the hand (kinematic) until the close command makes it a finger on
+        // its motor-driven joint (a locked joint let a light finger drift under the hand's
+        // accelerations).
         let finger = world.insert_body(
-            RigidBodyBuilder::dynamic()
+            RigidBodyBuilder::kinematic_position_based()
                 .pose(to_rapier_pose(&pose))
                 .gravity_scale(0.0)
                 .can_sleep(false)
@@ -456,11 +467,10 @@ pub fn simulate_catch(
             pad_collider(grasp).collision_groups(groups(PADS, OBJECT)),
             Some(finger),
         ));
-        // Locked open (limits [0, 0]) until the close command.
         let joint = PrismaticJointBuilder::new(Vector::Y)
             .local_anchor1(Vector::new(0.0, y as f32, 0.0))
             .local_anchor2(Vector::ZERO)
-            .limits([0.0, 0.0]);
+            .limits([-1.0e-4, 1.0e-4]);
         joints.push((
             side,
             world.insert_impulse_joint(palm, finger, joint),
@@ -492,10 +502,7 @@ pub fn simulate_catch(
         let com = v3(b.center_of_mass());
         let rel_v = v3(b.linvel()) - hand.velocity;
         let touching = [0, 1].map(|i| pushes(world, pads[i]));
-        // How far the CoM moved from where it should sit in the hand.
-        let d = (hand.pose.inverse() * nalgebra::Point3::from(com)
-            - nalgebra::Point3::from(motion.intercept.com_in_hand_m))
-        .norm();
+        let d = (com - hand.pose.translation.vector).norm();
         let spin = (v3(b.angvel()) - hand.angular_velocity).norm();
         CatchOutcome {
             caught: false,
@@ -512,6 +519,16 @@ pub fn simulate_catch(
         if !closing && t > motion.intercept.t_s {
             closing = true;
             let travel = (half_gap + 0.002) as f32;
+            let hs = motion.state(t - dt);
+            for (_, _, f, _) in &joints {
+                let b = &mut world.bodies[*f];
+                let r = from_pose(b.position()).translation.vector - hs.pose.translation.vector;
+                let v = (hs.velocity + hs.angular_velocity.cross(&r)).cast::<f32>();
+                let w = hs.angular_velocity.cast::<f32>();
+                b.set_body_type(RigidBodyType::Dynamic, true);
+                b.set_linvel(Vector::new(v.x, v.y, v.z), true);
+                b.set_angvel(Vector::new(w.x, w.y, w.z), true);
+            }
             for (side, h, _, _) in &joints {
                 if let Some(j) = world.impulse_joints.get_mut(*h, true) {
                     // The finger at +y moves toward −y, the one at −y toward +y.
@@ -529,6 +546,12 @@ pub fn simulate_catch(
         }
         let next = motion.state(t).pose;
         world.bodies[palm].set_next_kinematic_position(to_rapier_pose(&next));
+        if !closing {
+            for (_, _, f, y) in &joints {
+                let at = next * Translation3::new(0.0, *y, 0.0);
+                world.bodies[*f].set_next_kinematic_position(to_rapier_pose(&at));
+            }
+        }
         // Once both pads press, their patches resist spin about the closing axis.
         let gripping = closing && pads.iter().all(|&h| pushes(&world, h));
         if gripping && !locked {

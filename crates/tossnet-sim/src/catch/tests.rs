@@ -115,7 +115,7 @@ fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
         (si.velocity - (ic.velocity_world - ic.angular_velocity_world.cross(&arm))).norm() < 1e-12
     );
     // Continuous into the follow and brake phases, at rest at the end.
-    for t in [ic.t_s, m.brake_start_s, m.rest_s()] {
+    for t in [m.matched_s, ic.t_s, m.brake_start_s, m.rest_s()] {
         let (a, b) = (m.state(t - 1e-9), m.state(t + 1e-9));
         assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-8);
         assert!((a.velocity - b.velocity).norm() < 1e-6, "{t}");
