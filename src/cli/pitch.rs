@@ -11,10 +11,11 @@ use tossnet_apps::scene::Scene;
 use tossnet_data::Preset;
 
 /// The unseen objects closest to Fig. 16's five: (a) a mechanical assembly, (b) a bottle,
-/// (c) a spray bottle, (d) a 7 cm ball, (e) a toy brick.
+/// (c) a spray bottle, (d) a 7 cm ball, (e) a toy brick. (The flask, 60 × 40 mm across, has a
+/// 72 mm diagonal: it cannot pass a 70 mm rim at all.)
 pub const FIG16_OBJECTS: [&str; 5] = [
     "u_bracket_aluminium",
-    "flask",
+    "capsule_aluminium",
     "cylinder_rubber",
     "ball_oak",
     "cuboid_aluminium",
@@ -26,7 +27,8 @@ pub struct Args {
     #[command(flatten)]
     predictors: Predictors,
     /// Object to pitch; repeat for several. Default: the unseen objects standing in for
-    /// Fig. 16's five (u_bracket_aluminium, flask, cylinder_rubber, ball_oak, cuboid_aluminium).
+    /// Fig. 16's five (u_bracket_aluminium, capsule_aluminium, cylinder_rubber, ball_oak,
+    /// cuboid_aluminium).
     #[arg(long = "object", id = "object")]
     object_names: Vec<String>,
     /// Trials per object.
