@@ -2,7 +2,7 @@
 //! the objects, the output directory (written whole at the end, so a failure leaves none) and
 //! their plots.
 
-use super::figures::{both, e, COLORS};
+use super::figures::{both, e};
 use anyhow::{bail, Result};
 use clap::builder::PossibleValuesParser;
 use plotters::coord::Shift;
@@ -11,6 +11,18 @@ use std::path::{Path, PathBuf};
 use tossnet_apps::predictor::Predictor;
 use tossnet_model::report::eval::PhysicsBaseline;
 use tossnet_sim::names::Named;
+
+/// Series colours (tab10).
+const COLORS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
 
 /// Who predicts (`--run` and `--predictor`, any number of each).
 #[derive(clap::Args)]
@@ -329,6 +341,7 @@ fn draw_side_views<DB: DrawingBackend>(
             .map_err(e)?;
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
