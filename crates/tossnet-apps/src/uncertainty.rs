@@ -171,30 +171,41 @@ impl Ensemble {
 
     /// Coverage of the kσ balls on `data` (valid waypoints only).
     pub fn coverage(&self, data: &TossData) -> Result<Coverage, AppError> {
-        let pred = self.predict(data)?;
-        let mut inside = [0usize; 2];
-        let mut sigmas = Vec::new();
+        Ok(Residuals::of(self, data)?.coverage(1.0))
+    }
+}
+
+/// Per waypoint of a split: the ensemble mean's error and its σ [m] (valid waypoints only).
+struct Residuals(Vec<(f64, f64)>);
+
+impl Residuals {
+    fn of(e: &Ensemble, data: &TossData) -> Result<Self, AppError> {
+        let pred = e.predict(data)?;
+        let mut out = Vec::new();
         for (i, p) in pred.iter().enumerate() {
             let (truth, valid) = baseline::truth(data, i);
             let s = p.sigma_m.as_ref().expect("ensembles have σ");
             for j in 0..truth.len() {
-                if !valid[j] {
-                    continue;
+                if valid[j] {
+                    out.push(((p.com_world[j] - truth[j].0).norm(), s[j]));
                 }
-                let e = (p.com_world[j] - truth[j].0).norm();
-                inside[0] += usize::from(e <= s[j]);
-                inside[1] += usize::from(e <= 2.0 * s[j]);
-                sigmas.push(s[j]);
             }
         }
-        let n = sigmas.len().max(1);
-        sigmas.sort_by(f64::total_cmp);
-        Ok(Coverage {
-            one_sigma: inside[0] as f64 / n as f64,
-            two_sigma: inside[1] as f64 / n as f64,
-            median_sigma_m: sigmas.get(sigmas.len() / 2).copied().unwrap_or(f64::NAN),
-            waypoints: sigmas.len(),
-        })
+        Ok(Self(out))
+    }
+
+    /// Coverage with the σ scaled by `scale`.
+    fn coverage(&self, scale: f64) -> Coverage {
+        let n = self.0.len().max(1) as f64;
+        let inside = |k: f64| self.0.iter().filter(|(e, s)| *e <= k * scale * s).count() as f64 / n;
+        let mut sig: Vec<f64> = self.0.iter().map(|(_, s)| s * scale).collect();
+        sig.sort_by(f64::total_cmp);
+        Coverage {
+            one_sigma: inside(1.0),
+            two_sigma: inside(2.0),
+            median_sigma_m: sig.get(sig.len() / 2).copied().unwrap_or(f64::NAN),
+            waypoints: self.0.len(),
+        }
     }
 }
 
@@ -205,13 +216,14 @@ pub fn calibrate(members: &[PathBuf], data: &Path) -> Result<EnsembleFile, AppEr
     let val = TossData::load(data, Subset::Val(None))?;
     let test = TossData::load(data, Subset::Test)?;
     let mut e = Ensemble::load(members, 1.0)?;
-    let raw = e.coverage(&val)?;
+    // Each split is predicted once; the scale only multiplies the σ.
+    let (val, test) = (Residuals::of(&e, &val)?, Residuals::of(&e, &test)?);
+    let raw = val.coverage(1.0);
     // The 2σ coverage grows with the scale: bisection in log scale.
     let (mut lo, mut hi) = (1e-2_f64.ln(), 1e3_f64.ln());
-    for _ in 0..30 {
+    for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        e.scale = mid.exp();
-        if e.coverage(&val)?.two_sigma < NOMINAL_2SIGMA {
+        if val.coverage(mid.exp()).two_sigma < NOMINAL_2SIGMA {
             lo = mid;
         } else {
             hi = mid;
@@ -221,8 +233,8 @@ pub fn calibrate(members: &[PathBuf], data: &Path) -> Result<EnsembleFile, AppEr
     let calibration = Calibration {
         data: data.to_path_buf(),
         validation_raw: raw,
-        validation: e.coverage(&val)?,
-        test: e.coverage(&test)?,
+        validation: val.coverage(e.scale),
+        test: test.coverage(e.scale),
         nominal: [NOMINAL_1SIGMA, NOMINAL_2SIGMA],
     };
     Ok(EnsembleFile {
