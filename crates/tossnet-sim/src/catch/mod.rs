@@ -11,7 +11,10 @@
 //! with it — its axes the predicted mock body frame b′
 //! (Sec. III-B: the tossing gripper's axes carried by the object), so it closes along the axis
 //! the tossing gripper held the object across, pre-opened to the width the tossing gripper
-//! reported plus a clearance per side. The motion has four phases:
+//! reported plus a clearance per side. Its TCP is where the tossing hand held the object: the
+//! predicted CoM less the CoM's offset in the tossing hand ([`Intercept::com_in_hand_m`]),
+//! where the object is as wide as the reported width (at its CoM a bottle held by its base is
+//! wider). The motion has four phases:
 //! - approach, t ∈ [0, t_i − lead]: a cubic from rest at the home pose to the predicted pose
 //!   with the predicted velocity and spin (p(τ) = p₀ + c₂τ² + c₃τ³; the rotation vector
 //!   likewise), ending [`CatcherConfig::lead_s`] before the intercept so that the open
@@ -24,14 +27,16 @@
 //! - hold: at rest.
 //!
 //! **The catch** is simulated in rapier with the object's true state from the exact flight a
-//! little before t_i, the hand kinematic, each finger on a prismatic joint whose velocity motor
+//! little before t_i, the hand kinematic, carrying the fingers open (kinematic too) until the
+//! close command; from then on each finger is on a prismatic joint whose velocity motor
 //! closes it at the finger speed and saturates at the grip force (as the 2F-85's force
 //! setting); once both pads press, the +y finger stops where it is (the 2F-85's fingers are
 //! linked, so the gripped object cannot float along the closing axis) while the other keeps
 //! pressing with the grip force, and the patches' torsional friction acts as in the in-hand
 //! phase. Success: [`CatcherConfig::hold_s`] after the hand came to rest the object is still
-//! between both pads and still (speed and spin below the thresholds). The fingers' links and
-//! the palm have no colliders.
+//! between both pads and still (speed and spin below the thresholds), its CoM within
+//! [`CatcherConfig::held_distance_m`] of the TCP. The fingers' links and the palm have no
+//! colliders.
 
 use crate::config::GraspConfig;
 use crate::flight::FlightInit;
