@@ -199,18 +199,21 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
         assert!(c.miss_m < 1e-6);
         assert!(c.caught || !c.reachable, "{c:?}");
     }
-    let p = pitch(
-        &scene(&["ball_oak"], Preset::Unseen),
-        &predictors[..2],
-        &PitchConfig {
-            trials_per_object: 1,
-            max_mocked: 6,
-            window_s: 0.01,
-            ..PitchConfig::default()
-        },
-        &|| {},
-    )
-    .unwrap();
+    let tiny_pitch = || {
+        pitch(
+            &scene(&["ball_oak"], Preset::Unseen),
+            &predictors[..2],
+            &PitchConfig {
+                trials_per_object: 1,
+                max_mocked: 6,
+                window_s: 0.01,
+                ..PitchConfig::default()
+            },
+            &|| {},
+        )
+        .unwrap()
+    };
+    let p = tiny_pitch();
     assert_eq!(p.pitches.len(), 2 * 2);
     for r in &p.pitches {
         assert!(r.mocked_throws >= 1 && r.mocked_throws <= 8, "{r:?}");
@@ -233,18 +236,7 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
     .unwrap();
     assert_eq!(safe.pitches.len(), 2);
     // Same seed, same results.
-    let again = pitch(
-        &scene(&["ball_oak"], Preset::Unseen),
-        &predictors[..2],
-        &PitchConfig {
-            trials_per_object: 1,
-            max_mocked: 6,
-            window_s: 0.01,
-            ..PitchConfig::default()
-        },
-        &|| {},
-    )
-    .unwrap();
+    let again = tiny_pitch();
     assert_eq!(
         serde_json::to_string(
             &p.pitches
