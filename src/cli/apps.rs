@@ -73,6 +73,40 @@ impl Predictors {
     }
 }
 
+/// The trials' seed, the simulator and the worker pool (`juggle` and `pitch`).
+#[derive(clap::Args)]
+pub struct Trials {
+    /// Seed of the tosses and grasps.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Simulator configuration (TOML; missing fields take defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// The objects named by `--object` (or `default` when none is), from the library: their names
+/// and specs.
+pub fn objects(
+    ctx: &super::Ctx,
+    names: &[String],
+    default: &[&str],
+) -> Result<(Vec<String>, Vec<tossnet_sim::object::ObjectSpec>)> {
+    let names: Vec<String> = if names.is_empty() {
+        default.iter().map(|s| s.to_string()).collect()
+    } else {
+        names.to_vec()
+    };
+    let lib = ctx.library()?;
+    let specs = names
+        .iter()
+        .map(|n| lib.get(n).cloned())
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((names, specs))
+}
+
 /// The output directory: refused if it holds files already (a run is written whole).
 pub fn fresh_out(out: &Path) -> Result<()> {
     if out.exists() && std::fs::read_dir(out)?.next().is_some() {

@@ -1,6 +1,6 @@
 //! `tossnet juggle`: blind juggling in simulation (paper Fig. 15), scored by rapier catches.
 
-use super::apps::{fresh_out, line_chart, write_all, Predictors};
+use super::apps::{fresh_out, line_chart, objects, write_all, Predictors, Trials};
 use super::Ctx;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -25,19 +25,12 @@ pub struct Args {
     /// Intercept times after release [s], comma-separated (waypoint times, 0.01 s apart).
     #[arg(long, value_delimiter = ',', default_value = "0.3,0.4,0.5,0.6")]
     intercept_s: Vec<f64>,
-    /// Seed of the tosses and grasps.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Simulator configuration (TOML; missing fields take defaults).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    trials_of: Trials,
     /// The catching hand and arm (TOML, the fields of `CatcherConfig`; missing fields take
     /// defaults: docs/applications.md).
     #[arg(long)]
     catcher: Option<PathBuf>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
     /// Output directory (must not exist or be empty): report.json, catches.csv, summary.md,
     /// success.png/svg, miss.png/svg.
     #[arg(long)]
@@ -47,16 +40,7 @@ pub struct Args {
 /// Run `tossnet juggle`.
 pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     fresh_out(&a.out)?;
-    let lib = ctx.library()?;
-    let names = if a.object_names.is_empty() {
-        vec!["bottle".to_string()]
-    } else {
-        a.object_names.clone()
-    };
-    let objects = names
-        .iter()
-        .map(|n| lib.get(n).cloned())
-        .collect::<Result<Vec<_>, _>>()?;
+    let (_, objects) = objects(ctx, &a.object_names, &["bottle"])?;
     let catcher: CatcherConfig = match &a.catcher {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?;
@@ -72,11 +56,16 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         }
     }
     let predictors = a.predictors.load()?;
-    let scene = Scene::new(super::sim_config(&a.config)?, objects, Preset::Os, a.seed)?;
+    let scene = Scene::new(
+        super::sim_config(&a.trials_of.config)?,
+        objects,
+        Preset::Os,
+        a.trials_of.seed,
+    )?;
     let cfg = JuggleConfig {
         trials: a.trials,
         intercept_s: a.intercept_s.clone(),
-        seed: a.seed,
+        seed: a.trials_of.seed,
         catcher,
         ..JuggleConfig::default()
     };
@@ -84,8 +73,8 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     bar.set_style(ProgressStyle::with_template(
         "juggling [{bar:40}] {pos}/{len} trials eta {eta}",
     )?);
-    let report =
-        super::pool(a.threads)?.install(|| juggle(&scene, &predictors, &cfg, &|| bar.inc(1)))?;
+    let report = super::pool(a.trials_of.threads)?
+        .install(|| juggle(&scene, &predictors, &cfg, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let table = report.markdown();
     print!("{table}");

@@ -1,7 +1,9 @@
 //! `tossnet pitch`: precise pitching into a 7 cm cup in simulation (paper Fig. 16), open and
 //! closed loop, scored by rapier landings.
 
-use super::apps::{bar_chart, fresh_out, scratch_dir, side_views, write_all, Predictors, SideView};
+use super::apps::{
+    bar_chart, fresh_out, objects, scratch_dir, side_views, write_all, Predictors, SideView, Trials,
+};
 use super::{named, Ctx};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -56,15 +58,8 @@ pub struct Args {
     /// a trial with none left is declined.
     #[arg(long)]
     sigma_reject: bool,
-    /// Seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Simulator configuration (TOML; missing fields take defaults).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
+    #[command(flatten)]
+    trials_of: Trials,
     /// Output directory (must not exist or be empty): report.json, pitches.csv, summary.md,
     /// success.png/svg, trajectories.png/svg.
     #[arg(long)]
@@ -74,19 +69,10 @@ pub struct Args {
 /// Run `tossnet pitch`.
 pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     fresh_out(&a.out)?;
-    let lib = ctx.library()?;
-    let names: Vec<String> = if a.object_names.is_empty() {
-        FIG16_OBJECTS.iter().map(|s| s.to_string()).collect()
-    } else {
-        a.object_names.clone()
-    };
-    let objects = names
-        .iter()
-        .map(|n| lib.get(n).cloned())
-        .collect::<Result<Vec<_>, _>>()?;
+    let (names, objects) = objects(ctx, &a.object_names, &FIG16_OBJECTS)?;
     let mut cfg = PitchConfig {
         trials_per_object: a.trials,
-        seed: a.seed,
+        seed: a.trials_of.seed,
         max_mocked: a.max_mocked,
         window_s: a.window_s,
         exec_speed_sigma: a.exec_speed_sigma,
@@ -109,17 +95,17 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     }
     let predictors = a.predictors.load()?;
     let scene = Scene::new(
-        super::sim_config(&a.config)?,
+        super::sim_config(&a.trials_of.config)?,
         objects,
         Preset::Unseen,
-        a.seed,
+        a.trials_of.seed,
     )?;
     let bar = ProgressBar::new((a.trials * names.len()) as u64);
     bar.set_style(ProgressStyle::with_template(
         "pitching [{bar:40}] {pos}/{len} trials eta {eta}",
     )?);
-    let report =
-        super::pool(a.threads)?.install(|| pitch(&scene, &predictors, &cfg, &|| bar.inc(1)))?;
+    let report = super::pool(a.trials_of.threads)?
+        .install(|| pitch(&scene, &predictors, &cfg, &|| bar.inc(1)))?;
     bar.finish_and_clear();
     let table = report.markdown();
     print!("{table}");

@@ -410,33 +410,33 @@ pub fn execute_plan(
 
 const INFEASIBLE_M: f64 = 10.0;
 
+/// Keep `plan` as the search's best when it is safe and predicted closer than the best so far.
+fn keep_best(best: &mut Option<Found>, plan: &TossPlan, p: &Predicted, tolerance_m: f64) {
+    let m = p.miss.norm();
+    if p.safe && best.as_ref().is_none_or(|b| m < b.miss_m) {
+        *best = Some(Found {
+            plan: plan.clone(),
+            miss_m: m,
+            path: p.path.clone(),
+            converged: m < tolerance_m,
+        });
+    }
+}
+
 fn bisection(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
     // Signed range error along the horizontal from the release to the cup.
-    let along = |ev: &Evaluator, s: f64, miss: &Vector2<f64>| {
-        let plan = ev.setup.template.aimed(ev.geometric_yaw(s), s);
+    let along = |ev: &Evaluator, plan: &TossPlan, miss: &Vector2<f64>| {
         let from = plan.release_pose_world.translation.vector;
-        let u = (ev.rim - from).xy().normalize();
-        u.dot(miss)
+        (ev.rim - from).xy().normalize().dot(miss)
     };
     let mut best: Option<Found> = None;
-    let consider = |best: &mut Option<Found>, plan: TossPlan, p: &Predicted, tol: f64| {
-        let m = p.miss.norm();
-        if p.safe && best.as_ref().is_none_or(|b| m < b.miss_m) {
-            *best = Some(Found {
-                plan,
-                miss_m: m,
-                path: p.path.clone(),
-                converged: m < tol,
-            });
-        }
-    };
     let (mut lo, mut hi) = (0.75, 1.35);
     let eval_at = |ev: &mut Evaluator, best: &mut Option<Found>, s: f64| {
         let plan = ev.setup.template.aimed(ev.geometric_yaw(s), s);
         let r = ev.eval(&plan)?;
         Ok::<_, AppError>(r.map(|p| {
-            let a = along(ev, s, &p.miss);
-            consider(best, plan, &p, cfg.tolerance_m);
+            let a = along(ev, &plan, &p.miss);
+            keep_best(best, &plan, &p, cfg.tolerance_m);
             a
         }))
     };
@@ -500,14 +500,7 @@ fn nelder_mead(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, A
         Ok::<f64, AppError>(match ev.eval(&plan)? {
             Some(p) => {
                 let m = p.miss.norm();
-                if p.safe && best.as_ref().is_none_or(|b| m < b.miss_m) {
-                    *best = Some(Found {
-                        plan,
-                        miss_m: m,
-                        path: p.path,
-                        converged: m < cfg.tolerance_m,
-                    });
-                }
+                keep_best(best, &plan, &p, cfg.tolerance_m);
                 // A rejected candidate counts as a miss at the cup's wall at least.
                 if p.safe {
                     m

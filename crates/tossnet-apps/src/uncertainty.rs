@@ -168,11 +168,6 @@ impl Ensemble {
             })
             .collect())
     }
-
-    /// Coverage of the kσ balls on `data` (valid waypoints only).
-    pub fn coverage(&self, data: &TossData) -> Result<Coverage, AppError> {
-        Ok(Residuals::of(self, data)?.coverage(1.0))
-    }
 }
 
 /// Per waypoint of a split: the ensemble mean's error and its σ [m] (valid waypoints only).

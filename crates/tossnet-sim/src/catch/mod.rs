@@ -183,8 +183,6 @@ pub struct CatchMotion {
     pub brake_start_s: f64,
     /// Brake duration [s].
     pub brake_s: f64,
-    /// Time the fingers should have closed [s].
-    pub closed_s: f64,
     /// End of the approach: from here on the hand moves with the predicted object [s].
     pub matched_s: f64,
 }
@@ -251,7 +249,6 @@ impl CatchMotion {
             phi_end,
             brake_start_s,
             brake_s: 1.0,
-            closed_s: t_i + closing_s,
             matched_s: (t_i - cfg.lead_s).max(0.5 * t_i),
         };
         motion.phi_end = (motion.follow(motion.matched_s - t_i).pose.rotation
