@@ -72,6 +72,12 @@ enum Cmd {
     /// Export a dataset to a LeRobot-style layout (parquet episodes, meta/info.json), one
     /// episode per toss.
     ExportLerobot(cli::export::Args),
+    /// Import a real recording session (UR RTDE CSV, ATI Net F/T log, OptiTrack Motive CSV,
+    /// Robotiq status log) as a dataset, cut into tosses at the gripper's open commands.
+    Import(cli::import::Args),
+    /// Write a simulated dataset's tosses as the recording session a real set-up would log
+    /// (the formats `import` reads, with clock offsets, drops, repeats and occlusions).
+    ExportRecording(cli::import::ExportArgs),
 }
 
 fn main() {
@@ -108,6 +114,8 @@ fn main() {
         Cmd::Identify(a) => cli::identify::run(a),
         Cmd::Eval(a) => cli::eval::run(a),
         Cmd::ExportLerobot(a) => cli::export::run(a),
+        Cmd::Import(a) => cli::import::run(&ctx, a),
+        Cmd::ExportRecording(a) => cli::import::run_export(&ctx, a),
         Cmd::Ensemble(a) => cli::ensemble::run(a),
         Cmd::Juggle(a) => cli::juggle::run(&ctx, a),
         Cmd::Pitch(a) => cli::pitch::run(&ctx, a),

@@ -436,3 +436,70 @@ fn bad_shard_ranges_and_merges_are_one_line_errors_without_output() {
     assert!(!merged.exists());
     let _ = std::fs::remove_dir_all(&empty);
 }
+
+#[test]
+fn recording_round_trip_and_a_broken_log_through_the_command_line() {
+    let d = tmp("recording");
+    let (data, session, imported) = (d.join("data"), d.join("session"), d.join("imported"));
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let (code, _, err) = tossnet(&[
+        "simulate",
+        "--preset",
+        "unseen",
+        "--n",
+        "3",
+        "--out",
+        &s(&data),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = tossnet(&[
+        "export-recording",
+        "--data",
+        &s(&data),
+        "--out",
+        &s(&session),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("3 tosses"), "{out}");
+    let f = |n: &str| s(&session.join(n));
+    let args = |out: &std::path::Path| {
+        vec![
+            "import".to_string(),
+            "--robot".into(),
+            f("robot.csv"),
+            "--ft".into(),
+            f("ft.csv"),
+            "--mocap".into(),
+            f("mocap.csv"),
+            "--gripper".into(),
+            f("gripper.csv"),
+            "--config".into(),
+            f("import.toml"),
+            "--out".into(),
+            s(out),
+        ]
+    };
+    let run = |a: Vec<String>| tossnet(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let (code, out, err) = run(args(&imported));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("3 tosses written"), "{out}");
+    let (code, out, err) = tossnet(&["eval", "--data", &s(&imported), "--split", "all"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("position"), "{out}");
+    // Motive's header without its length unit: one line naming the file and the line.
+    let mocap = std::fs::read_to_string(session.join("mocap.csv")).unwrap();
+    std::fs::write(
+        session.join("mocap.csv"),
+        mocap.replace(",Length Units,Millimeters", ""),
+    )
+    .unwrap();
+    let again = d.join("again");
+    let (code, _, err) = run(args(&again));
+    assert_ne!(code, 0);
+    assert_one_line_error(
+        &err,
+        "mocap.csv:1: 'Length Units' missing from the header line",
+    );
+    assert!(!again.exists());
+    let _ = std::fs::remove_dir_all(&d);
+}

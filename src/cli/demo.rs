@@ -1,7 +1,7 @@
 //! `tossnet demo`: simulate a small dataset, train a small TossNet on it and score it against
 //! the ballistic baseline (the main job on defaults).
 
-use super::{generate_with_progress, named, Ctx};
+use super::{generate_with_progress, Ctx};
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long, default_value_t = 300)]
     n: usize,
     /// Preset to simulate (M_s: one cuboid, one grasp: learnable from a few hundred tosses).
-    #[arg(long, default_value = "M_s", value_parser = named::<Preset>())]
+    #[arg(long, default_value = "M_s", value_parser = super::simulated_preset())]
     preset: Preset,
     /// Worker threads (default: all cores).
     #[arg(long)]

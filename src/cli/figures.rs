@@ -257,7 +257,7 @@ pub struct Args {
     #[arg(long)]
     data: PathBuf,
     /// Dataset name in the run names ({set}-tossnet, …).
-    #[arg(long, default_value = "O_s", value_parser = crate::cli::named::<Preset>())]
+    #[arg(long, default_value = "O_s", value_parser = crate::cli::simulated_preset())]
     set: Preset,
     /// Output directory.
     #[arg(long)]

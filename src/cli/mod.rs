@@ -12,6 +12,7 @@ pub mod eval;
 pub mod export;
 pub mod figures;
 pub mod identify;
+pub mod import;
 pub mod juggle;
 pub mod merge;
 pub mod objects;
@@ -52,6 +53,18 @@ impl Ctx {
 pub fn named<T: Named + Send + Sync>() -> impl TypedValueParser<Value = T> {
     PossibleValuesParser::new(T::ALL.iter().map(|v| v.name()))
         .map(|s| T::parse(&s).expect("a possible value"))
+}
+
+/// A value parser for the presets `simulate` can make (not `recording`: those are imported).
+pub fn simulated_preset() -> impl TypedValueParser<Value = tossnet_data::Preset> {
+    use tossnet_data::Preset;
+    PossibleValuesParser::new(
+        Preset::ALL
+            .iter()
+            .filter(|p| **p != Preset::Recording)
+            .map(|v| v.name()),
+    )
+    .map(|s| Preset::parse(&s).expect("a possible value"))
 }
 
 /// A dataset and one of its splits (`--data DIR [--split test]`).

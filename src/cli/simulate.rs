@@ -1,6 +1,6 @@
 //! `tossnet simulate`: generate a dataset (paper Sec. IV-A).
 
-use super::{generate_with_progress, named, sim_config, Ctx};
+use super::{generate_with_progress, sim_config, Ctx};
 use anyhow::Result;
 use std::path::PathBuf;
 use tossnet_data::{GenerateOptions, Preset};
@@ -9,7 +9,7 @@ use tossnet_data::{GenerateOptions, Preset};
 #[derive(clap::Args)]
 pub struct Args {
     /// Preset.
-    #[arg(long, value_parser = named::<Preset>())]
+    #[arg(long, value_parser = super::simulated_preset())]
     preset: Preset,
     /// Tosses (default: the paper's count for the preset).
     #[arg(long)]

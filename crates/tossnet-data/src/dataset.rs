@@ -15,10 +15,12 @@ use tossnet_sim::SimConfig;
 
 /// Version of the file layout; bump on any change of arrays or manifest fields.
 /// - 1: until 2026-12-15.
+/// - 4: the manifest's `absent` list and the `recording` preset (tosses imported from a real
+///   robot's recordings, [`crate::recording`]); simulated datasets are unchanged.
 /// - 3: `gripper_width_m` (the finger opening the gripper reports); version 2 files lack it.
 /// - 2: the `separation_*` arrays and `recontact` (the opening gripper); version 1 files
 ///   still load (they have none of these; their release was instant).
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 
 /// The oldest layout this build reads.
 pub const OLDEST_SCHEMA_VERSION: u32 = 1;
@@ -34,6 +36,8 @@ tossnet_sim::named! {
         Os = "O_s",
         /// The 11 unseen objects (400), for evaluation only.
         Unseen = "unseen",
+        /// Tosses imported from a real robot's recordings (`tossnet import`), not simulated.
+        Recording = "recording",
     }
 }
 
@@ -44,6 +48,7 @@ impl Preset {
             Self::Ms => 10_000,
             Self::Gs | Self::Os => 20_000,
             Self::Unseen => 400,
+            Self::Recording => 0,
         }
     }
     /// The objects this preset tosses.
@@ -52,6 +57,10 @@ impl Preset {
             Self::Ms | Self::Gs => vec![lib.get("cuboid").map_err(tossnet_sim::SimError::from)?],
             Self::Os => lib.by_set(ObjectSet::Seen),
             Self::Unseen => lib.by_set(ObjectSet::Unseen),
+            Self::Recording => return Err(DataError::Invalid(
+                "preset recording: recorded tosses are imported (`tossnet import`), not simulated"
+                    .into(),
+            )),
         };
         if objs.is_empty() {
             return Err(DataError::Invalid(format!(
@@ -210,6 +219,11 @@ pub struct Manifest {
     pub arrays: serde_json::Value,
     /// Shards.
     pub shards: Vec<ShardInfo>,
+    /// Arrays of the contract this dataset does not have: a recording has no simulator-only
+    /// quantity (the plan, the residual F/T bias, the separation state, …); empty for
+    /// simulated datasets (and then not written).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub absent: Vec<String>,
 }
 
 impl Manifest {
@@ -248,6 +262,7 @@ impl Manifest {
             fixed_grip_force_n: None,
             arrays: serde_json::Value::Object(arrays),
             shards: Vec::new(),
+            absent: Vec::new(),
         })
     }
 

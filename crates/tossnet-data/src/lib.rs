@@ -7,6 +7,7 @@ pub mod dataset;
 pub mod lerobot;
 pub mod loader;
 pub mod npz;
+pub mod recording;
 pub mod schema;
 pub mod shard;
 pub mod splits;

@@ -81,6 +81,21 @@ impl ShardWriter {
         Ok(())
     }
 
+    /// Leave out the next array of the contract (a quantity this kind of dataset does not
+    /// have; the manifest lists it in `absent`).
+    pub fn skip(&mut self, spec: &ArraySpec) -> Result<(), NpzError> {
+        match SCHEMA.get(self.next) {
+            Some(s) if s == spec => {
+                self.next += 1;
+                Ok(())
+            }
+            _ => Err(NpzError::Invalid {
+                entry: Some(spec.name.to_string()),
+                msg: "skipped out of the contract's order".into(),
+            }),
+        }
+    }
+
     /// The finished archive; an error if an array of the contract is missing.
     pub fn finish(self) -> Result<NpzWriter, NpzError> {
         match SCHEMA.get(self.next) {

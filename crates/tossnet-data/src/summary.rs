@@ -166,17 +166,22 @@ pub fn summarize(dir: &Path) -> Result<DatasetSummary, DataError> {
             .extend_from_slice(f64s(&a, &path, &array::slip_translation_m)?);
         s.slip_rotation_rad
             .extend_from_slice(f64s(&a, &path, &array::slip_rotation_rad)?);
-        let landing = f64s(&a, &path, &array::landing_t_s)?;
-        s.landed += landing.iter().filter(|t| **t >= 0.0).count();
-        s.flight_s
-            .extend(landing.iter().map(|&t| if t >= 0.0 { t } else { horizon }));
+        // A recording has no touchdown time or attempt count (manifest `absent`).
+        if has(&array::landing_t_s) {
+            let landing = f64s(&a, &path, &array::landing_t_s)?;
+            s.landed += landing.iter().filter(|t| **t >= 0.0).count();
+            s.flight_s
+                .extend(landing.iter().map(|&t| if t >= 0.0 { t } else { horizon }));
+        }
         let v = f64s(&a, &path, &array::release_com_velocity_world)?;
         s.release_speed_m_s.extend(
             v.chunks_exact(3)
                 .map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()),
         );
-        if let Some(att) = get(&a, &path, &array::attempts)?.as_i32() {
-            s.attempts.extend(att.iter().map(|&x| x as f64));
+        if has(&array::attempts) {
+            if let Some(att) = get(&a, &path, &array::attempts)?.as_i32() {
+                s.attempts.extend(att.iter().map(|&x| x as f64));
+            }
         }
         s.tosses += ids.len();
     }

@@ -342,7 +342,7 @@ fn bad_requests_give_clear_errors() {
     let e = Preset::parse("X_s").unwrap_err().to_string();
     assert_eq!(
         e,
-        "unknown preset 'X_s': expected one of M_s, G_s, O_s, unseen"
+        "unknown preset 'X_s': expected one of M_s, G_s, O_s, unseen, recording"
     );
     assert_eq!(Preset::parse("O_s").unwrap(), Preset::Os);
     // One spelling per name, in files and on the command line alike.

@@ -1,0 +1,519 @@
+//! `tossnet import`: a recording session (robot, F/T, motion capture, gripper) cut into tosses
+//! at the gripper's open commands and written as a dataset.
+//!
+//! Per release event at robot time T (the open command, t = 0 of the toss):
+//! 1. **Robot**: the last `window_s·robot_rate_hz + 1` states at or before T; a gap over 2.5
+//!    periods rejects the toss. Quaternions: the first with w ≥ 0, then sign-continuous, as
+//!    the simulator writes them.
+//! 2. **F/T**: stamps mapped to the robot clock ([`Clock::to_robot`]); a gap in the RDT
+//!    sequence (dropped UDP packets) is filled by linear interpolation in stamp and reading,
+//!    up to `ft.max_filled_run` records; a non-zero status word or a reading beyond the
+//!    sensor's range (the robot description's `sensor.ft_range_*`) rejects the toss — such a
+//!    value is flagged, not used. Then the last `window_s·ft_rate_hz + 1` samples.
+//! 3. **Synchronized stream**: the simulator's resampling ([`synchronize`]) of the two.
+//! 4. **Motion capture**: frames mapped to the robot clock and base frame
+//!    (`mocap.base_from_mocap`), the rigid body to the object frame, then to the CoM with the
+//!    objects file's mass properties; the state at t = 0 gives the release state and, with
+//!    the TCP pose there (the last robot state carried to T by its twist), the object's pose
+//!    in the hand; the waypoints are resampled ([`crate::resample`]); waypoints in a gap of the
+//!    track are invalid; the mock frame as the simulator defines it
+//!    ([`mock_frame_trajectory`]).
+//!
+//! Every toss gets a line in the quality report: sample counts, filled records, occluded
+//! frames, invalid waypoints, or why it was rejected.
+
+use crate::config::{pose, Clock, ImportConfig};
+use crate::error::RealError;
+use crate::formats::{gripper, motive, netft, rtde};
+use crate::resample::{com_frames, sample, sample_before, Frame};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use tossnet_data::recording::{write_recorded_dataset, Clocks, RecordedToss};
+use tossnet_data::{Manifest, Preset};
+use tossnet_sim::flight::Flight;
+use tossnet_sim::math::{iso, quat_continuous};
+use tossnet_sim::object::{ObjectLibrary, ObjectSpec};
+use tossnet_sim::sensor::streams::{sync_times, synchronize, RobotStream};
+use tossnet_sim::trajectory::mock_frame_trajectory;
+use tossnet_sim::SimConfig;
+
+/// The session's files.
+#[derive(Clone, Debug)]
+pub struct SessionFiles {
+    /// RTDE recording.
+    pub robot: PathBuf,
+    /// Net F/T log.
+    pub ft: PathBuf,
+    /// Motive CSV.
+    pub mocap: PathBuf,
+    /// Robotiq status log.
+    pub gripper: PathBuf,
+}
+
+/// One toss's line of the quality report.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TossQuality {
+    /// Index of the release event in the session.
+    pub event: usize,
+    /// The open command's robot time [s] and its line in the gripper log.
+    pub release_t_s: f64,
+    /// Line of the open command in the gripper log.
+    pub gripper_line: usize,
+    /// The object.
+    pub object: String,
+    /// Index in the written dataset (None: rejected).
+    pub toss_index: Option<usize>,
+    /// Why it was rejected.
+    pub rejected: Option<String>,
+    /// F/T records filled across dropped packets inside the window.
+    pub ft_filled: usize,
+    /// Window positions of the filled F/T samples.
+    pub ft_filled_at: Vec<usize>,
+    /// Motion-capture frames from the window's start to the horizon, and of them occluded.
+    pub mocap_frames: usize,
+    /// Occluded frames among them.
+    pub mocap_occluded: usize,
+    /// Waypoints without motion capture around them (marked invalid).
+    pub waypoints_invalid: usize,
+}
+
+/// What an import did.
+#[derive(Clone, Debug, Serialize)]
+pub struct ImportReport {
+    /// Release events found in the gripper log.
+    pub events: usize,
+    /// Tosses written.
+    pub written: usize,
+    /// Robot rows dropped as repeats of the previous timestamp.
+    pub robot_duplicates_removed: usize,
+    /// One line per event.
+    pub tosses: Vec<TossQuality>,
+}
+
+struct Streams {
+    robot: rtde::RobotLog,
+    ft: netft::FtLog,
+    cal: netft::Calibration,
+    /// Motion-capture frames on the robot clock: (t, object frame pose in base) or occluded.
+    mocap: Vec<(f64, Option<Isometry3<f64>>)>,
+}
+
+/// Import a session into the dataset `out` (which must not exist); the quality report is
+/// returned, and written as `out/quality.json`.
+pub fn import(
+    files: &SessionFiles,
+    cfg: &ImportConfig,
+    config_path: &Path,
+    library: &ObjectLibrary,
+    out: &Path,
+) -> Result<ImportReport, RealError> {
+    let sim = cfg.sim()?;
+    let robot = rtde::read(&files.robot)?;
+    let ft = netft::read(&files.ft)?;
+    let cal = match (ft.calibration, cfg.ft.counts_per_force, cfg.ft.counts_per_torque) {
+        (Some(c), _, _) => c,
+        (None, Some(f), Some(t)) => netft::Calibration {
+            counts_per_force: f,
+            counts_per_torque: t,
+        },
+        _ => {
+            return Err(RealError::file(
+                &files.ft,
+                format!(
+                    "counts per force and torque: not in the header rows, and {} sets no ft.counts_per_force / ft.counts_per_torque",
+                    config_path.display()
+                ),
+            ))
+        }
+    };
+    let track = motive::read(&files.mocap, cfg.mocap.body.as_deref())?;
+    let base_from_mocap = cfg.mocap.base_from_mocap.ok_or_else(|| {
+        RealError::file(
+            config_path,
+            "mocap.base_from_mocap missing: the motion-capture world in the robot base frame (docs/real-robots.md: calibration)",
+        )
+    })?;
+    let base_from_mocap = pose(&base_from_mocap).map_err(RealError::Invalid)?;
+    let body_in_object = pose(&cfg.mocap.body_in_object).map_err(RealError::Invalid)?;
+    let object_from_body = body_in_object;
+    let mocap = track
+        .t_s
+        .iter()
+        .zip(&track.pose)
+        .map(|(&t, p)| {
+            let pose = p.map(|p| {
+                base_from_mocap * iso(p.position_m, p.orientation) * object_from_body.inverse()
+            });
+            (cfg.mocap.clock.to_robot(t), pose)
+        })
+        .collect();
+    let (_, releases) = gripper::read(&files.gripper)?;
+    if releases.is_empty() {
+        return Err(RealError::file(
+            &files.gripper,
+            "no open command (gPR → 0 while holding, gOBJ = 2): no toss to cut",
+        ));
+    }
+    // The objects, in order of first appearance.
+    let mut names: Vec<String> = Vec::new();
+    for r in &releases {
+        let name = r.object.clone().or(cfg.object.clone()).ok_or_else(|| {
+            RealError::file(
+                &files.gripper,
+                format!(
+                    "line {}: no object named (the log has no 'object' column and {} sets no object)",
+                    r.line,
+                    config_path.display()
+                ),
+            )
+        })?;
+        if !names.contains(&name) {
+            names.push(name);
+        }
+    }
+    let objects: Vec<&ObjectSpec> = names
+        .iter()
+        .map(|n| library.get(n))
+        .collect::<Result<_, _>>()
+        .map_err(|e| RealError::file(&files.gripper, e.to_string()))?;
+    let streams = Streams {
+        robot,
+        ft,
+        cal,
+        mocap,
+    };
+    let mut tosses: Vec<RecordedToss> = Vec::new();
+    let mut report = ImportReport {
+        events: releases.len(),
+        written: 0,
+        robot_duplicates_removed: streams.robot.duplicates_removed,
+        tosses: Vec::new(),
+    };
+    for (e, r) in releases.iter().enumerate() {
+        let name = r.object.clone().or(cfg.object.clone()).unwrap_or_default();
+        let id = names.iter().position(|n| *n == name).unwrap_or(0);
+        let mut q = TossQuality {
+            event: e,
+            release_t_s: r.t_s,
+            gripper_line: r.line,
+            object: name,
+            toss_index: None,
+            rejected: None,
+            ft_filled: 0,
+            ft_filled_at: Vec::new(),
+            mocap_frames: 0,
+            mocap_occluded: 0,
+            waypoints_invalid: 0,
+        };
+        match cut_toss(&streams, &sim, cfg, objects[id], r, &mut q) {
+            Ok(mut t) => {
+                t.toss_index = tosses.len() as u64;
+                t.object_id = id;
+                q.toss_index = Some(tosses.len());
+                tosses.push(t);
+            }
+            Err(why) => q.rejected = Some(why),
+        }
+        report.tosses.push(q);
+    }
+    report.written = tosses.len();
+    let mut manifest = Manifest::describe(Preset::Recording, &sim, &objects, Vec::new())?;
+    manifest.seed = cfg.seed;
+    manifest.generator = format!(
+        "tossnet-real {} (tossnet import of {}, {}, {}, {})",
+        env!("CARGO_PKG_VERSION"),
+        files.robot.display(),
+        files.ft.display(),
+        files.mocap.display(),
+        files.gripper.display()
+    );
+    let clocks = Clocks {
+        sync_t_s: sync_times(sim.sensor.window_s, sim.sensor.sync_rate_hz)
+            .into_iter()
+            .map(|t| t as f32)
+            .collect(),
+        traj_t_s: waypoint_times(&sim),
+    };
+    write_recorded_dataset(out, manifest, &tosses, &clocks, cfg.shard_size)?;
+    let json = serde_json::to_vec_pretty(&report).map_err(|e| RealError::Invalid(e.to_string()))?;
+    tossnet_data::dataset::write_atomic(&out.join("quality.json"), &json)?;
+    Ok(report)
+}
+
+fn waypoint_times(sim: &SimConfig) -> Vec<f64> {
+    let n = (sim.flight.horizon_s * sim.flight.waypoint_rate_hz).round() as usize;
+    (1..=n)
+        .map(|j| j as f64 / sim.flight.waypoint_rate_hz)
+        .collect()
+}
+
+/// Samples a stream of `rate_hz` holds over `window_s` (the simulator's count).
+fn samples(window_s: f64, rate_hz: f64) -> usize {
+    (window_s * rate_hz).round() as usize + 1
+}
+
+/// Cut one toss; Err is the reason it is rejected.
+fn cut_toss(
+    s: &Streams,
+    sim: &SimConfig,
+    cfg: &ImportConfig,
+    object: &ObjectSpec,
+    release: &gripper::Release,
+    q: &mut TossQuality,
+) -> Result<RecordedToss, String> {
+    let sc = &sim.sensor;
+    let t0 = release.t_s;
+    const AT_RELEASE_S: f64 = 1e-9;
+
+    // 1. Robot.
+    let m1 = samples(sc.window_s, sc.robot_rate_hz);
+    let states = &s.robot.states;
+    let end = states.partition_point(|st| st.t_s - t0 <= AT_RELEASE_S);
+    if end < m1 {
+        return Err(format!(
+            "robot: {end} states before the open command, the window needs {m1}"
+        ));
+    }
+    let win = &states[end - m1..end];
+    let period = 1.0 / sc.robot_rate_hz;
+    if let Some(w) = win.windows(2).find(|w| w[1].t_s - w[0].t_s > 2.5 * period) {
+        return Err(format!(
+            "robot: a {:.1} ms gap at t = {:.4} s in the window (rate {} Hz)",
+            1e3 * (w[1].t_s - w[0].t_s),
+            w[0].t_s,
+            sc.robot_rate_hz
+        ));
+    }
+    let mut robot_t_s = Vec::with_capacity(m1);
+    let mut robot_pose = Vec::with_capacity(m1);
+    let mut robot_twist = Vec::with_capacity(m1);
+    let mut prev = UnitQuaternion::identity();
+    for (i, st) in win.iter().enumerate() {
+        let mut r = st.orientation;
+        if i > 0 {
+            r = quat_continuous(&r, &prev);
+        } else if r.w < 0.0 {
+            r = UnitQuaternion::new_unchecked(-r.into_inner());
+        }
+        prev = r;
+        let p = st.position_m;
+        let qq = r.quaternion();
+        robot_t_s.push((st.t_s - t0) as f32);
+        robot_pose.push([p.x, p.y, p.z, qq.w, qq.i, qq.j, qq.k].map(|x| x as f32));
+        robot_twist.push(st.twist.map(|x| x as f32));
+    }
+
+    // 2. F/T.
+    let m3 = samples(sc.window_s, sc.ft_rate_hz);
+    let recs = &s.ft.records;
+    let clock: Clock = cfg.ft.clock;
+    let rel = |r: &netft::RdtRecord| clock.to_robot(r.t_s) - t0;
+    let ft_end = recs.partition_point(|r| rel(r) <= AT_RELEASE_S);
+    let earliest = -sc.window_s - 10.0 / sc.ft_rate_hz;
+    let ft_start = recs[..ft_end].partition_point(|r| rel(r) < earliest);
+    let picked = &recs[ft_start..ft_end];
+    let max_run = cfg.ft.max_filled_run.unwrap_or(5);
+    let mut ft_t: Vec<f64> = Vec::with_capacity(m3 + 8);
+    let mut ft_w: Vec<[f64; 6]> = Vec::with_capacity(m3 + 8);
+    let mut filled: Vec<usize> = Vec::new();
+    let range = [
+        sc.ft_range_fxy_n,
+        sc.ft_range_fxy_n,
+        sc.ft_range_fz_n,
+        sc.ft_range_torque_nm,
+        sc.ft_range_torque_nm,
+        sc.ft_range_torque_nm,
+    ];
+    const AXES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
+    for (k, r) in picked.iter().enumerate() {
+        if r.status != 0 {
+            return Err(format!(
+                "F/T: status 0x{:08X} (a sensor error) at line {}",
+                r.status, r.line
+            ));
+        }
+        let w: [f64; 6] = std::array::from_fn(|a| {
+            let cpu = if a < 3 {
+                s.cal.counts_per_force
+            } else {
+                s.cal.counts_per_torque
+            };
+            r.counts[a] as f64 / cpu
+        });
+        if let Some(a) = (0..6).find(|&a| w[a].abs() > range[a]) {
+            return Err(format!(
+                "F/T: {} = {} beyond the sensor's ±{} range at line {} (flagged, not used)",
+                AXES[a], w[a], range[a], r.line
+            ));
+        }
+        if k > 0 {
+            let p = &picked[k - 1];
+            let missing = (r.rdt_sequence - p.rdt_sequence - 1) as usize;
+            if missing > max_run {
+                return Err(format!(
+                    "F/T: {missing} records dropped before line {} (at most {max_run} are filled)",
+                    r.line
+                ));
+            }
+            let (ta, tb) = (*ft_t.last().unwrap_or(&0.0), rel(r));
+            let wa = *ft_w.last().unwrap_or(&w);
+            for m in 1..=missing {
+                let f = m as f64 / (missing + 1) as f64;
+                filled.push(ft_t.len());
+                ft_t.push(ta + f * (tb - ta));
+                ft_w.push(std::array::from_fn(|a| wa[a] + f * (w[a] - wa[a])));
+            }
+        }
+        ft_t.push(rel(r));
+        ft_w.push(w);
+    }
+    if ft_t.len() < m3 {
+        return Err(format!(
+            "F/T: {} samples in the window before the open command, {m3} needed",
+            ft_t.len()
+        ));
+    }
+    let cut = ft_t.len() - m3;
+    let ft_t = ft_t.split_off(cut);
+    let ft_w = ft_w.split_off(cut);
+    q.ft_filled_at = filled
+        .into_iter()
+        .filter(|&i| i >= cut)
+        .map(|i| i - cut)
+        .collect();
+    q.ft_filled = q.ft_filled_at.len();
+    let ft_t_s: Vec<f32> = ft_t.iter().map(|&t| t as f32).collect();
+    let ft_wrench: Vec<[f32; 6]> = ft_w.iter().map(|w| w.map(|x| x as f32)).collect();
+
+    // 3. The synchronized stream from the stored (float32) streams, as a predictor sees them.
+    let stream = RobotStream {
+        t_s: robot_t_s.iter().map(|&t| t as f64).collect(),
+        pose: robot_pose.iter().map(|p| p.map(|x| x as f64)).collect(),
+        twist: robot_twist.iter().map(|p| p.map(|x| x as f64)).collect(),
+    };
+    let ft64: Vec<f64> = ft_t_s.iter().map(|&t| t as f64).collect();
+    let ftw64: Vec<[f64; 6]> = ft_wrench.iter().map(|w| w.map(|x| x as f64)).collect();
+    let sync = synchronize(
+        &stream,
+        &ft64,
+        &ftw64,
+        &sync_times(sc.window_s, sc.sync_rate_hz),
+    )
+    .into_iter()
+    .map(|r| r.map(|x| x as f32))
+    .collect();
+
+    // 4. Motion capture.
+    let horizon = sim.flight.horizon_s;
+    let first_t = stream.t_s[0];
+    let span = |t: f64| t >= first_t - 0.1 && t <= horizon + 0.1;
+    let in_span: Vec<&(f64, Option<Isometry3<f64>>)> =
+        s.mocap.iter().filter(|(t, _)| span(t - t0)).collect();
+    q.mocap_frames = in_span.len();
+    q.mocap_occluded = in_span.iter().filter(|(_, p)| p.is_none()).count();
+    let (ts, poses): (Vec<f64>, Vec<Isometry3<f64>>) = in_span
+        .iter()
+        .filter_map(|(t, p)| p.map(|p| (t - t0, p)))
+        .unzip();
+    let com = object.mass.com_in_object_m;
+    let frames: Vec<Frame> = com_frames(&ts, &poses, &com);
+    let gap = cfg.mocap.max_gap_s;
+    // The release state from the frames up to the open command: the object still in the hand.
+    let at0 = sample_before(&frames, 0.0, gap)
+        .ok_or("motion capture: no frames just before the open command")?;
+    let last = win.len() - 1;
+    let tcp_at = |i: usize| -> Isometry3<f64> {
+        let p = stream.pose[i];
+        iso(
+            Vector3::new(p[0], p[1], p[2]),
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(p[3], p[4], p[5], p[6])),
+        )
+    };
+    // The TCP at the open command: the last state carried to t = 0 by its twist, the twist
+    // extrapolated linearly from the last two states (the arm still accelerates there).
+    let dt = -stream.t_s[last];
+    let (tw_a, tw_b) = (stream.twist[last - 1], stream.twist[last]);
+    let h = stream.t_s[last] - stream.t_s[last - 1];
+    let tw: [f64; 6] = std::array::from_fn(|c| tw_b[c] + (tw_b[c] - tw_a[c]) / h * dt);
+    let mean: [f64; 6] = std::array::from_fn(|c| 0.5 * (tw_b[c] + tw[c]));
+    let tcp_last = tcp_at(last);
+    let tcp0 = iso(
+        tcp_last.translation.vector + Vector3::new(mean[0], mean[1], mean[2]) * dt,
+        UnitQuaternion::from_scaled_axis(Vector3::new(mean[3], mean[4], mean[5]) * dt)
+            * tcp_last.rotation,
+    );
+    let object_pose =
+        |smp: &crate::resample::Sample| iso(smp.com_m - smp.orientation * com, smp.orientation);
+    let start = sample(&frames, first_t, gap)
+        .ok_or("motion capture: no frames around the window's start (the object in the hand)")?;
+    let object_in_gripper_start = tcp_at(0).inverse() * object_pose(&start);
+    let object_in_gripper_release = tcp0.inverse() * object_pose(&at0);
+    let t_wp = waypoint_times(sim);
+    let mut flight = Flight {
+        t_s: t_wp.clone(),
+        com_world: Vec::with_capacity(t_wp.len()),
+        orientation_world: Vec::with_capacity(t_wp.len()),
+        com_velocity_world: Vec::with_capacity(t_wp.len()),
+        angular_velocity_world: Vec::with_capacity(t_wp.len()),
+        valid: Vec::with_capacity(t_wp.len()),
+        landing: None,
+    };
+    let mut held = at0;
+    for &t in &t_wp {
+        let smp = sample(&frames, t, gap);
+        if let Some(x) = smp {
+            held = x;
+        }
+        flight.valid.push(smp.is_some());
+        flight.com_world.push(held.com_m);
+        flight.orientation_world.push(held.orientation);
+        flight.com_velocity_world.push(held.velocity_m_s);
+        flight
+            .angular_velocity_world
+            .push(held.angular_velocity_rad_s);
+    }
+    q.waypoints_invalid = flight.valid.iter().filter(|v| !**v).count();
+    if q.waypoints_invalid == flight.valid.len() {
+        return Err("motion capture: no waypoint of the flight was seen".into());
+    }
+    let mock = mock_frame_trajectory(&flight, &at0.orientation, &tcp0.rotation);
+    let mut prev = at0.orientation;
+    let traj_object_quat = flight
+        .orientation_world
+        .iter()
+        .map(|o| {
+            let c = quat_continuous(o, &prev);
+            prev = c;
+            [c.w, c.i, c.j, c.k]
+        })
+        .collect();
+    let v3 = |v: &Vector3<f64>| [v.x, v.y, v.z];
+    Ok(RecordedToss {
+        toss_index: 0,
+        object_id: 0,
+        mass: object.mass.clone(),
+        gripper_width_m: (255 - release.position as i64) as f64 * sc.gripper_position_resolution_m,
+        object_in_gripper_start,
+        object_in_gripper_release,
+        release_tcp_pose: tcp0,
+        release_tcp_twist: tw,
+        release_com_world: at0.com_m,
+        release_object_quat_world: at0.orientation,
+        release_com_velocity_world: at0.velocity_m_s,
+        release_angular_velocity_world: at0.angular_velocity_rad_s,
+        robot_t_s,
+        robot_pose,
+        robot_twist,
+        ft_t_s,
+        ft_wrench,
+        sync,
+        traj_pos: flight.com_world.iter().map(v3).collect(),
+        traj_rotvec: mock.rotvec.iter().map(v3).collect(),
+        traj_delta_rotvec: mock.delta_rotvec.iter().map(v3).collect(),
+        traj_object_quat,
+        traj_com_velocity: flight.com_velocity_world.iter().map(v3).collect(),
+        traj_angular_velocity: flight.angular_velocity_world.iter().map(v3).collect(),
+        traj_valid: flight.valid,
+    })
+}

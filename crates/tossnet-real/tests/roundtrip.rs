@@ -1,0 +1,385 @@
+//! simulate → export-recording → import: the imported dataset holds the simulated streams and
+//! flight back (to float32, and to the interpolation's error where motion capture's frames
+//! do not fall on the waypoints), the physics baselines score the same on both, and every
+//! malformed log is an error naming its file, line and column, with nothing written.
+
+use std::path::{Path, PathBuf};
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_data::{generate, GenerateOptions, Preset};
+use tossnet_model::report::eval::PhysicsBaseline;
+use tossnet_model::report::{evaluate, Predictor};
+use tossnet_real::config::ImportConfig;
+use tossnet_real::export::{export_recording, ExportOptions};
+use tossnet_real::formats::rtde::RtdeDialect;
+use tossnet_real::import::{import, ImportReport, SessionFiles};
+use tossnet_sim::object::ObjectLibrary;
+
+fn dataset(dir: &Path, n: usize) -> PathBuf {
+    let data = dir.join("data");
+    generate(
+        &GenerateOptions::new(Preset::Os, n, data.clone()).with_seed(3),
+        &|| {},
+    )
+    .unwrap();
+    data
+}
+
+fn files(session: &Path) -> SessionFiles {
+    SessionFiles {
+        robot: session.join("robot.csv"),
+        ft: session.join("ft.csv"),
+        mocap: session.join("mocap.csv"),
+        gripper: session.join("gripper.csv"),
+    }
+}
+
+fn import_session(session: &Path, out: &Path) -> Result<ImportReport, tossnet_real::RealError> {
+    let cfg_path = session.join("import.toml");
+    let cfg = ImportConfig::load(&cfg_path)?;
+    import(
+        &files(session),
+        &cfg,
+        &cfg_path,
+        &ObjectLibrary::builtin(),
+        out,
+    )
+}
+
+fn max_abs(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}
+
+fn ade(data: &Path, kind: PhysicsBaseline) -> (f64, f64) {
+    let e = evaluate(data, "all", Subset::All, &Predictor::Baseline(kind)).unwrap();
+    (e.summary.mean.ade_pos_m, e.summary.mean.ade_geodesic_rad)
+}
+
+#[test]
+fn exact_session_reads_back_the_simulated_tosses() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 8);
+    let session = dir.path().join("session");
+    let o = ExportOptions {
+        robot_dialect: RtdeDialect::RecordPy,
+        mocap_rate_hz: 100.0,
+        mocap_units: "Meters".into(),
+        ft_drop_rate: 0.0,
+        robot_repeat_rate: 0.0,
+        mocap_occlusion_rate: 0.0,
+        mocap_occlusion_bursts: false,
+        ..ExportOptions::default()
+    };
+    export_recording(&data, &session, &ObjectLibrary::builtin(), &o).unwrap();
+    let out = dir.path().join("imported");
+    let r = import_session(&session, &out).unwrap();
+    assert_eq!((r.events, r.written), (8, 8));
+    let (a, b) = (
+        TossData::load(&data, Subset::All).unwrap(),
+        TossData::load(&out, Subset::All).unwrap(),
+    );
+    // The streams, to float32 (the pose through a rotation vector and back).
+    assert_eq!(a.robot_t_s().data, b.robot_t_s().data);
+    assert_eq!(a.robot_twist().data, b.robot_twist().data);
+    assert!(max_abs(&a.robot_pose().data, &b.robot_pose().data) < 2e-7);
+    assert_eq!(a.ft_t_s().data, b.ft_t_s().data);
+    // Counts of 1e-6 N and N·m: the box's resolution.
+    assert!(max_abs(&a.ft_wrench().data, &b.ft_wrench().data) <= 5.1e-7);
+    assert!(max_abs(&a.sync().data, &b.sync().data) < 2e-5);
+    // Frames on the waypoints: the flight itself.
+    assert!(max_abs(&a.traj_pos().data, &b.traj_pos().data) < 1e-6);
+    assert!(max_abs(&a.traj_rotvec().data, &b.traj_rotvec().data) < 1e-6);
+    assert_eq!(a.traj_valid().data, b.traj_valid().data);
+    assert_eq!(a.mass_kg().data, b.mass_kg().data);
+    // What only motion capture and the robot's stream give: the grasp at release to the
+    // measured TCP's precision.
+    assert!(
+        max_abs(
+            &a.object_in_gripper_release().data,
+            &b.object_in_gripper_release().data
+        ) < 1e-3
+    );
+    // The same scores: ballistic from the streams exactly; Analytical also reads the release
+    // TCP state (the stream carried to t = 0) and the grasp (measured at the window's start).
+    let (pa, oa) = ade(&data, PhysicsBaseline::Ballistic);
+    let (pb, ob) = ade(&out, PhysicsBaseline::Ballistic);
+    assert!(
+        (pa - pb).abs() < 1e-6 * pa && (oa - ob).abs() < 1e-6 * oa,
+        "{pa} {pb} {oa} {ob}"
+    );
+    let (pa, _) = ade(&data, PhysicsBaseline::AnalyticalLatency);
+    let (pb, _) = ade(&out, PhysicsBaseline::AnalyticalLatency);
+    assert!((pa - pb).abs() < 0.1 * pa, "{pa} {pb}");
+    // The manifest says what a recording lacks.
+    let m = tossnet_data::Manifest::load(&out).unwrap();
+    assert_eq!(m.preset, Preset::Recording);
+    assert!(m.absent.iter().any(|a| a == "ft_bias") && m.absent.iter().any(|a| a == "landing_t_s"));
+}
+
+#[test]
+fn realistic_session_repairs_what_it_can_and_reports_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 10);
+    let session = dir.path().join("session");
+    let o = ExportOptions {
+        ft_drop_rate: 0.005,
+        robot_repeat_rate: 0.02,
+        ..ExportOptions::default()
+    };
+    let ex = export_recording(&data, &session, &ObjectLibrary::builtin(), &o).unwrap();
+    assert!(ex.ft_dropped > 0 && ex.robot_repeated > 0 && ex.mocap_occluded > 0);
+    let out = dir.path().join("imported");
+    let r = import_session(&session, &out).unwrap();
+    assert_eq!(r.written, 10);
+    assert_eq!(r.robot_duplicates_removed, ex.robot_repeated);
+    let filled: usize = r.tosses.iter().map(|q| q.ft_filled).sum();
+    assert_eq!(filled, ex.ft_dropped);
+    let (a, b) = (
+        TossData::load(&data, Subset::All).unwrap(),
+        TossData::load(&out, Subset::All).unwrap(),
+    );
+    assert_eq!(a.robot_t_s().data, b.robot_t_s().data);
+    // F/T: every sample that was not dropped is back; the filled ones lie between neighbours.
+    let m3 = a.ft_t_s().row_len();
+    for (i, q) in r.tosses.iter().enumerate() {
+        for k in 0..m3 {
+            let (ta, tb) = (a.ft_t_s().row(i)[k], b.ft_t_s().row(i)[k]);
+            if q.ft_filled_at.contains(&k) {
+                assert!((ta - tb).abs() < 2e-3, "toss {i} sample {k}: {ta} vs {tb}");
+            } else {
+                assert!((ta - tb).abs() < 1e-7, "toss {i} sample {k}: {ta} vs {tb}");
+            }
+        }
+    }
+    // Motion capture at 240 Hz: exact on the parabola once the object has left the hand;
+    // waypoints in the 60 ms occlusion of every fifth flight are invalid, no others.
+    let t = &a.traj_t_s;
+    let shard = tossnet_data::npz::read_npz(&data.join("shard_00000.npz")).unwrap();
+    let sep = shard["separation_t_s"].as_f64().unwrap().to_vec();
+    for (i, &sep_i) in sep.iter().enumerate() {
+        let (pa, pb) = (a.traj_pos().row(i), b.traj_pos().row(i));
+        let (va, vb) = (a.traj_valid().row(i), b.traj_valid().row(i));
+        for j in 0..t.len() {
+            // Three frames (8.3 ms) past the last pad contact: the flight's parabola.
+            if vb[j] > 0.5 && t[j] as f64 > sep_i + 0.0125 {
+                let d = (0..3)
+                    .map(|c| (pa[3 * j + c] - pb[3 * j + c]).abs())
+                    .fold(0.0, f32::max);
+                assert!(
+                    d < 1e-6,
+                    "toss {i} waypoint {j} ({} s after separation): {d}",
+                    t[j] as f64 - sep_i
+                );
+            }
+            let in_burst = i % 5 == 1 && t[j] > 0.14 && t[j] < 0.22;
+            if va[j] > 0.5 && vb[j] < 0.5 {
+                assert!(
+                    in_burst,
+                    "toss {i} waypoint {j} lost outside the long occlusion"
+                );
+            }
+        }
+        assert_eq!(
+            r.tosses[i].waypoints_invalid > 0,
+            i % 5 == 1 && va.iter().skip(14).take(8).any(|v| *v > 0.5)
+        );
+    }
+    let (pa, _) = ade(&data, PhysicsBaseline::Ballistic);
+    let (pb, _) = ade(&out, PhysicsBaseline::Ballistic);
+    assert!((pa - pb).abs() < 0.05 * pa, "{pa} {pb}");
+}
+
+/// A copy of `session` with `file` edited by `edit` (its lines).
+fn broken(
+    dir: &Path,
+    session: &Path,
+    name: &str,
+    file: &str,
+    edit: impl Fn(&mut Vec<String>),
+) -> PathBuf {
+    let d = dir.join(name);
+    std::fs::create_dir_all(&d).unwrap();
+    for f in tossnet_real::export::FILES {
+        std::fs::copy(session.join(f), d.join(f)).unwrap();
+    }
+    let text = std::fs::read_to_string(d.join(file)).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    edit(&mut lines);
+    std::fs::write(d.join(file), lines.join("\n") + "\n").unwrap();
+    d
+}
+
+#[test]
+fn malformed_logs_name_file_line_and_column_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 3);
+    let session = dir.path().join("session");
+    export_recording(
+        &data,
+        &session,
+        &ObjectLibrary::builtin(),
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    let replace_cell = |line: usize, col: usize, v: &'static str| {
+        move |l: &mut Vec<String>| {
+            let mut c: Vec<String> = l[line].split(',').map(str::to_string).collect();
+            c[col] = v.into();
+            l[line] = c.join(",");
+        }
+    };
+    type Edit = Box<dyn Fn(&mut Vec<String>)>;
+    let cases: Vec<(&str, &str, Edit, &str)> = vec![
+        (
+            "robot.csv",
+            "missing",
+            Box::new(|l| l[0] = l[0].replace("actual_TCP_speed_2", "speed")),
+            "robot.csv:1: missing column 'actual_TCP_speed_2'",
+        ),
+        (
+            "robot.csv",
+            "text",
+            Box::new(replace_cell(5, 2, "abc")),
+            "robot.csv:6: column 3 (actual_TCP_pose_1): 'abc' is not a number",
+        ),
+        (
+            "robot.csv",
+            "nan",
+            Box::new(replace_cell(9, 8, "NaN")),
+            "robot.csv:10: column 9 (actual_TCP_speed_1): 'NaN' is not finite",
+        ),
+        (
+            "robot.csv",
+            "order",
+            Box::new(|l| l.swap(20, 30)),
+            "robot.csv:22: column 1 (timestamp): time goes backwards",
+        ),
+        (
+            "robot.csv",
+            "short",
+            Box::new(|l| {
+                let s = l[7].rsplit_once(',').unwrap().0.to_string();
+                l[7] = s;
+            }),
+            "robot.csv:8: 12 cells, the header has 13",
+        ),
+        (
+            "ft.csv",
+            "header",
+            Box::new(|l| l[6] = l[6].replace("Fz", "F_z")),
+            "ft.csv:7: missing column 'Fz'",
+        ),
+        (
+            "ft.csv",
+            "units",
+            Box::new(|l| {
+                l[1] = "x,y".into();
+                l[2] = "x,y".into();
+            }),
+            "counts per force and torque: not in the header rows",
+        ),
+        (
+            "ft.csv",
+            "force-unit",
+            Box::new(|l| l[3] = "Force Units,lbf".into()),
+            "ft.csv:4: Force Units 'lbf' not supported",
+        ),
+        (
+            "ft.csv",
+            "status",
+            Box::new(replace_cell(20, 0, "0xZZ")),
+            "ft.csv:21: column 1 (Status (hex)): '0xZZ' is not a hexadecimal integer",
+        ),
+        (
+            "ft.csv",
+            "sequence",
+            Box::new(replace_cell(30, 1, "1")),
+            "ft.csv:31: column 2 (RDT Sequence): RDT sequence 1 after",
+        ),
+        (
+            "mocap.csv",
+            "units",
+            Box::new(|l| l[0] = l[0].replace(",Length Units,Millimeters", "")),
+            "mocap.csv:1: 'Length Units' missing from the header line",
+        ),
+        (
+            "mocap.csv",
+            "rotation",
+            Box::new(|l| l[0] = l[0].replace("Rotation Type,Quaternion", "Rotation Type,XYZ")),
+            "mocap.csv:1: Rotation Type 'XYZ' not supported",
+        ),
+        (
+            "mocap.csv",
+            "body",
+            Box::new(|l| l[3] = l[3].replace("tossed_object", "other")),
+            "mocap.csv:4: no rigid body 'tossed_object'",
+        ),
+        (
+            "mocap.csv",
+            "time",
+            Box::new(|l| {
+                let c: Vec<String> = l[40].split(',').map(str::to_string).collect();
+                let mut c = c;
+                c[1] = "0".into();
+                l[40] = c.join(",");
+            }),
+            "mocap.csv:41: column 2 (Time (Seconds)): time 0 after",
+        ),
+        (
+            "gripper.csv",
+            "register",
+            Box::new(replace_cell(1, 2, "300")),
+            "gripper.csv:2: column 3 (gPO): 300 outside 0..=255",
+        ),
+        (
+            "gripper.csv",
+            "missing",
+            Box::new(|l| l[0] = l[0].replace("gOBJ", "obj")),
+            "gripper.csv:1: missing column 'gOBJ'",
+        ),
+    ];
+    for (file, name, edit, want) in cases {
+        let d = broken(dir.path(), &session, &format!("{file}-{name}"), file, edit);
+        let out = dir.path().join(format!("out-{file}-{name}"));
+        let e = import_session(&d, &out).expect_err(name).to_string();
+        assert!(e.contains(want), "{file} {name}: got '{e}', want '{want}'");
+        assert!(!e.contains('\n'), "{e}");
+        assert!(!out.exists(), "{file} {name}: partial output");
+    }
+}
+
+#[test]
+fn out_of_range_reading_is_flagged_and_its_toss_not_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 3);
+    let session = dir.path().join("session");
+    export_recording(
+        &data,
+        &session,
+        &ObjectLibrary::builtin(),
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    // A 1e6 N Fz in the second toss's window (records of toss k have sequence 100 + 10000 k …).
+    let d = broken(dir.path(), &session, "saturated", "ft.csv", |l| {
+        let i = l
+            .iter()
+            .position(|s| s.split(',').nth(1) == Some("10500"))
+            .unwrap();
+        let mut c: Vec<String> = l[i].split(',').map(str::to_string).collect();
+        c[5] = "1000000000000".into();
+        l[i] = c.join(",");
+    });
+    let out = dir.path().join("imported");
+    let r = import_session(&d, &out).unwrap();
+    assert_eq!(r.written, 2);
+    let why = r.tosses[1].rejected.as_deref().unwrap();
+    assert!(
+        why.contains("Fz = 1000000") && why.contains("flagged, not used"),
+        "{why}"
+    );
+    assert!(r.tosses[0].rejected.is_none() && r.tosses[2].rejected.is_none());
+}
