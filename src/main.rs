@@ -78,6 +78,9 @@ enum Cmd {
     /// Write a simulated dataset's tosses as the recording session a real set-up would log
     /// (the formats `import` reads, with clock offsets, drops, repeats and occlusions).
     ExportRecording(cli::import::ExportArgs),
+    /// Predict from a live robot (UR RTDE) and a live ATI Net F/T box (RDT) at each open
+    /// command: the predicted trajectory and the latency.
+    Live(cli::live::Args),
 }
 
 fn main() {
@@ -116,6 +119,7 @@ fn main() {
         Cmd::ExportLerobot(a) => cli::export::run(a),
         Cmd::Import(a) => cli::import::run(&ctx, a),
         Cmd::ExportRecording(a) => cli::import::run_export(&ctx, a),
+        Cmd::Live(a) => cli::live::run(a),
         Cmd::Ensemble(a) => cli::ensemble::run(a),
         Cmd::Juggle(a) => cli::juggle::run(&ctx, a),
         Cmd::Pitch(a) => cli::pitch::run(&ctx, a),

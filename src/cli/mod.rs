@@ -14,6 +14,7 @@ pub mod figures;
 pub mod identify;
 pub mod import;
 pub mod juggle;
+pub mod live;
 pub mod merge;
 pub mod objects;
 pub mod pitch;

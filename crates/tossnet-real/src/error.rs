@@ -50,6 +50,9 @@ pub enum RealError {
     /// The simulator's objects or configuration.
     #[error(transparent)]
     Sim(#[from] tossnet_sim::SimError),
+    /// A live peer (robot controller, F/T box) that failed, went silent or hung up.
+    #[error("{0}")]
+    Peer(String),
     /// An invalid request.
     #[error("{0}")]
     Invalid(String),

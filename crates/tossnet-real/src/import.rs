@@ -26,6 +26,7 @@ use crate::config::{pose, Clock, ImportConfig};
 use crate::error::RealError;
 use crate::formats::{gripper, motive, netft, rtde};
 use crate::resample::{com_frames, sample, sample_before, Frame};
+use crate::window::{ft_window, robot_window};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -248,11 +249,6 @@ fn waypoint_times(sim: &SimConfig) -> Vec<f64> {
         .collect()
 }
 
-/// Samples a stream of `rate_hz` holds over `window_s` (the simulator's count).
-fn samples(window_s: f64, rate_hz: f64) -> usize {
-    (window_s * rate_hz).round() as usize + 1
-}
-
 /// Cut one toss; Err is the reason it is rejected.
 fn cut_toss(
     s: &Streams,
@@ -264,127 +260,24 @@ fn cut_toss(
 ) -> Result<RecordedToss, String> {
     let sc = &sim.sensor;
     let t0 = release.t_s;
-    const AT_RELEASE_S: f64 = 1e-9;
 
     // 1. Robot.
-    let m1 = samples(sc.window_s, sc.robot_rate_hz);
-    let states = &s.robot.states;
-    let end = states.partition_point(|st| st.t_s - t0 <= AT_RELEASE_S);
-    if end < m1 {
-        return Err(format!(
-            "robot: {end} states before the open command, the window needs {m1}"
-        ));
-    }
-    let win = &states[end - m1..end];
-    let period = 1.0 / sc.robot_rate_hz;
-    if let Some(w) = win.windows(2).find(|w| w[1].t_s - w[0].t_s > 2.5 * period) {
-        return Err(format!(
-            "robot: a {:.1} ms gap at t = {:.4} s in the window (rate {} Hz)",
-            1e3 * (w[1].t_s - w[0].t_s),
-            w[0].t_s,
-            sc.robot_rate_hz
-        ));
-    }
-    let mut robot_t_s = Vec::with_capacity(m1);
-    let mut robot_pose = Vec::with_capacity(m1);
-    let mut robot_twist = Vec::with_capacity(m1);
-    let mut prev = UnitQuaternion::identity();
-    for (i, st) in win.iter().enumerate() {
-        let mut r = st.orientation;
-        if i > 0 {
-            r = quat_continuous(&r, &prev);
-        } else if r.w < 0.0 {
-            r = UnitQuaternion::new_unchecked(-r.into_inner());
-        }
-        prev = r;
-        let p = st.position_m;
-        let qq = r.quaternion();
-        robot_t_s.push((st.t_s - t0) as f32);
-        robot_pose.push([p.x, p.y, p.z, qq.w, qq.i, qq.j, qq.k].map(|x| x as f32));
-        robot_twist.push(st.twist.map(|x| x as f32));
-    }
+    let win = robot_window(&s.robot.states, t0, sc)?;
+    let (robot_t_s, robot_pose, robot_twist) = (win.t_s, win.pose, win.twist);
 
     // 2. F/T.
-    let m3 = samples(sc.window_s, sc.ft_rate_hz);
-    let recs = &s.ft.records;
     let clock: Clock = cfg.ft.clock;
-    let rel = |r: &netft::RdtRecord| clock.to_robot(r.t_s) - t0;
-    let ft_end = recs.partition_point(|r| rel(r) <= AT_RELEASE_S);
-    let earliest = -sc.window_s - 10.0 / sc.ft_rate_hz;
-    let ft_start = recs[..ft_end].partition_point(|r| rel(r) < earliest);
-    let picked = &recs[ft_start..ft_end];
-    let max_run = cfg.ft.max_filled_run.unwrap_or(5);
-    let mut ft_t: Vec<f64> = Vec::with_capacity(m3 + 8);
-    let mut ft_w: Vec<[f64; 6]> = Vec::with_capacity(m3 + 8);
-    let mut filled: Vec<usize> = Vec::new();
-    let range = [
-        sc.ft_range_fxy_n,
-        sc.ft_range_fxy_n,
-        sc.ft_range_fz_n,
-        sc.ft_range_torque_nm,
-        sc.ft_range_torque_nm,
-        sc.ft_range_torque_nm,
-    ];
-    const AXES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
-    for (k, r) in picked.iter().enumerate() {
-        if r.status != 0 {
-            return Err(format!(
-                "F/T: status 0x{:08X} (a sensor error) at line {}",
-                r.status, r.line
-            ));
-        }
-        let w: [f64; 6] = std::array::from_fn(|a| {
-            let cpu = if a < 3 {
-                s.cal.counts_per_force
-            } else {
-                s.cal.counts_per_torque
-            };
-            r.counts[a] as f64 / cpu
-        });
-        if let Some(a) = (0..6).find(|&a| w[a].abs() > range[a]) {
-            return Err(format!(
-                "F/T: {} = {} beyond the sensor's ±{} range at line {} (flagged, not used)",
-                AXES[a], w[a], range[a], r.line
-            ));
-        }
-        if k > 0 {
-            let p = &picked[k - 1];
-            let missing = (r.rdt_sequence - p.rdt_sequence - 1) as usize;
-            if missing > max_run {
-                return Err(format!(
-                    "F/T: {missing} records dropped before line {} (at most {max_run} are filled)",
-                    r.line
-                ));
-            }
-            let (ta, tb) = (*ft_t.last().unwrap_or(&0.0), rel(r));
-            let wa = *ft_w.last().unwrap_or(&w);
-            for m in 1..=missing {
-                let f = m as f64 / (missing + 1) as f64;
-                filled.push(ft_t.len());
-                ft_t.push(ta + f * (tb - ta));
-                ft_w.push(std::array::from_fn(|a| wa[a] + f * (w[a] - wa[a])));
-            }
-        }
-        ft_t.push(rel(r));
-        ft_w.push(w);
-    }
-    if ft_t.len() < m3 {
-        return Err(format!(
-            "F/T: {} samples in the window before the open command, {m3} needed",
-            ft_t.len()
-        ));
-    }
-    let cut = ft_t.len() - m3;
-    let ft_t = ft_t.split_off(cut);
-    let ft_w = ft_w.split_off(cut);
-    q.ft_filled_at = filled
-        .into_iter()
-        .filter(|&i| i >= cut)
-        .map(|i| i - cut)
-        .collect();
+    let ftw = ft_window(
+        &s.ft.records,
+        |r| clock.to_robot(r.t_s) - t0,
+        |r| format!("line {}", r.line),
+        &s.cal,
+        sc,
+        cfg.ft.max_filled_run.unwrap_or(5),
+    )?;
+    q.ft_filled_at = ftw.filled_at;
     q.ft_filled = q.ft_filled_at.len();
-    let ft_t_s: Vec<f32> = ft_t.iter().map(|&t| t as f32).collect();
-    let ft_wrench: Vec<[f32; 6]> = ft_w.iter().map(|w| w.map(|x| x as f32)).collect();
+    let (ft_t_s, ft_wrench) = (ftw.t_s, ftw.wrench);
 
     // 3. The synchronized stream from the stored (float32) streams, as a predictor sees them.
     let stream = RobotStream {
@@ -422,7 +315,7 @@ fn cut_toss(
     // The release state from the frames up to the open command: the object still in the hand.
     let at0 = sample_before(&frames, 0.0, gap)
         .ok_or("motion capture: no frames just before the open command")?;
-    let last = win.len() - 1;
+    let last = stream.t_s.len() - 1;
     let tcp_at = |i: usize| -> Isometry3<f64> {
         let p = stream.pose[i];
         iso(

@@ -10,6 +10,8 @@ pub mod error;
 pub mod export;
 pub mod formats;
 pub mod import;
+pub mod live;
 pub mod resample;
+pub mod window;
 
 pub use error::RealError;

@@ -2,6 +2,7 @@
 //! the same run.
 
 pub mod infer;
+pub mod live;
 pub mod sim;
 pub mod train;
 
@@ -44,6 +45,19 @@ pub enum Cmd {
         #[arg(long, default_value = "tossnet", value_parser = named::<Variant>())]
         model: Variant,
     },
+    /// The live path's latency (last package → predicted trajectory) over loopback RTDE and
+    /// RDT peers replaying test tosses, beside the offline replay of the same tosses.
+    Live {
+        /// Dataset directory (its test split is replayed).
+        #[arg(long)]
+        data: PathBuf,
+        /// Trained run.
+        #[arg(long)]
+        run: PathBuf,
+        /// Tosses to replay.
+        #[arg(long, default_value_t = 20)]
+        tosses: usize,
+    },
     /// Training step time (batch 64, paper-size TossNet) beside the PyTorch peer in bench/.
     Train {
         /// Dataset directory (its test split supplies the batches).
@@ -72,6 +86,7 @@ pub fn run(ctx: &Ctx, cmd: Cmd) -> Result<()> {
             tosses,
             model,
         } => infer::run(&data, run.as_deref(), window, tosses, model),
+        Cmd::Live { data, run, tosses } => live::run(&data, &run, tosses),
         Cmd::Train {
             data,
             steps,
