@@ -78,6 +78,12 @@ enum Cmd {
     /// Write a simulated dataset's tosses as the recording session a real set-up would log
     /// (the formats `import` reads, with clock offsets, drops, repeats and occlusions).
     ExportRecording(cli::import::ExportArgs),
+    /// Identify the gripper's mass, CoM and inertia and the F/T zero offset from an excitation
+    /// motion without an object; writes the robot description the import and `live` use.
+    CalibrateTool(cli::calibrate::Args),
+    /// Write a simulated excitation session (joint trajectory, RTDE and Net F/T logs) of a
+    /// robot description's gripper.
+    ExportExcitation(cli::calibrate::ExportArgs),
     /// Predict from a live robot (UR RTDE) and a live ATI Net F/T box (RDT) at each open
     /// command: the predicted trajectory and the latency.
     Live(cli::live::Args),
@@ -120,6 +126,8 @@ fn main() {
         Cmd::Import(a) => cli::import::run(&ctx, a),
         Cmd::ExportRecording(a) => cli::import::run_export(&ctx, a),
         Cmd::Live(a) => cli::live::run(a),
+        Cmd::CalibrateTool(a) => cli::calibrate::run(a),
+        Cmd::ExportExcitation(a) => cli::calibrate::run_export(a),
         Cmd::Ensemble(a) => cli::ensemble::run(a),
         Cmd::Juggle(a) => cli::juggle::run(&ctx, a),
         Cmd::Pitch(a) => cli::pitch::run(&ctx, a),

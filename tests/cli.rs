@@ -503,3 +503,112 @@ fn recording_round_trip_and_a_broken_log_through_the_command_line() {
     assert!(!again.exists());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn simulate_on_a_urdf_arm_and_a_bad_urdf() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let irb = root.join("robots/abb_irb1100_4_058.urdf");
+    let cfg = root.join("experiments/irb1100.toml");
+    let out = tmp("irb1100");
+    let (code, _, err) = tossnet(&[
+        "simulate",
+        "--preset",
+        "O_s",
+        "--n",
+        "3",
+        "--robot",
+        irb.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // The dataset says which arm made it.
+    let manifest = std::fs::read_to_string(out.join("manifest.json")).unwrap();
+    assert!(
+        manifest.contains("abb_irb1100_4_058"),
+        "arm not in the manifest"
+    );
+    assert!(manifest.contains("joint_6"));
+    let _ = std::fs::remove_dir_all(&out);
+    // A URDF with a prismatic joint: one line naming the file and the joint, nothing written.
+    let bad = tmp("bad-urdf");
+    std::fs::create_dir_all(&bad).unwrap();
+    let urdf = bad.join("slider.urdf");
+    let text = std::fs::read_to_string(&irb).unwrap().replacen(
+        "type=\"revolute\"",
+        "type=\"prismatic\"",
+        3,
+    );
+    std::fs::write(&urdf, text).unwrap();
+    let out = bad.join("out");
+    let (code, _, err) = tossnet(&[
+        "simulate",
+        "--preset",
+        "O_s",
+        "--n",
+        "3",
+        "--robot",
+        urdf.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "slider.urdf: joint joint_1: type Prismatic");
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&bad);
+}
+
+#[test]
+fn calibrate_tool_through_the_command_line() {
+    let d = tmp("calibrate");
+    let session = d.join("session");
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let (code, _, err) = tossnet(&[
+        "export-excitation",
+        "--duration",
+        "12",
+        "--out",
+        &s(&session),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let out = d.join("cal");
+    let args = |ft: &str| {
+        vec![
+            "calibrate-tool".to_string(),
+            "--robot".into(),
+            s(&session.join("robot.csv")),
+            "--ft".into(),
+            ft.to_string(),
+            "--config".into(),
+            s(&session.join("import.toml")),
+            "--out".into(),
+            s(&out),
+        ]
+    };
+    let run = |a: Vec<String>| {
+        let refs: Vec<&str> = a.iter().map(|x| x.as_str()).collect();
+        tossnet(&refs)
+    };
+    let (code, stdout, err) = run(args(&s(&session.join("ft.csv"))));
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("gripper mass"), "{stdout}");
+    let cal: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("calibration.json")).unwrap())
+            .unwrap();
+    let m = cal["tool"]["mass_kg"].as_f64().unwrap();
+    assert!((m - 0.9).abs() < 2e-3, "mass {m}");
+    // A truncated F/T log: one line naming the file, nothing written.
+    let ft = std::fs::read_to_string(session.join("ft.csv")).unwrap();
+    let broken = d.join("broken.csv");
+    std::fs::write(&broken, &ft[..ft.len() / 2 + 7]).unwrap();
+    let out2 = d.join("cal2");
+    let mut a = args(&s(&broken));
+    *a.last_mut().unwrap() = s(&out2);
+    let (code, _, err) = run(a);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "broken.csv");
+    assert!(!out2.exists());
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -82,6 +82,9 @@ pub struct Trials {
     /// Simulator configuration (TOML; missing fields take defaults).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The tossing arm.
+    #[command(flatten)]
+    pub robot: super::RobotArgs,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,

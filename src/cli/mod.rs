@@ -5,6 +5,7 @@
 
 pub mod apps;
 pub mod bench;
+pub mod calibrate;
 pub mod config;
 pub mod demo;
 pub mod ensemble;
@@ -123,6 +124,39 @@ pub fn sim_config(path: &Option<PathBuf>) -> Result<SimConfig> {
         toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.message()))?;
     cfg.validate()
         .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    Ok(cfg)
+}
+
+/// The arm flags of `simulate`, `juggle` and `pitch`: a URDF in place of the built-in UR5.
+#[derive(clap::Args, Clone, Default)]
+pub struct RobotArgs {
+    /// The arm's URDF (six revolute joints base → flange; robots/ has the UR5 and the ABB IRB
+    /// 1100). Default: the built-in UR5 (DH table). Pick the toss posture with `--config`'s
+    /// `[toss] release_joint_center_rad`, which is also the IK branch's home.
+    #[arg(long = "robot")]
+    pub urdf: Option<PathBuf>,
+    /// The URDF link that is the robot base frame (default: the root link).
+    #[arg(long, requires = "urdf")]
+    pub base_link: Option<String>,
+    /// The URDF link that is the flange (default: tool0, else the chain's only leaf).
+    #[arg(long, requires = "urdf")]
+    pub flange_link: Option<String>,
+}
+
+/// [`sim_config`] with the arm of `--robot` read into `robot.arm`.
+pub fn sim_config_with_robot(path: &Option<PathBuf>, robot: &RobotArgs) -> Result<SimConfig> {
+    let mut cfg = sim_config(path)?;
+    if let Some(urdf) = &robot.urdf {
+        let arm = tossnet_sim::robot::chain::ArmDescription::from_urdf_file(
+            urdf,
+            robot.base_link.as_deref(),
+            robot.flange_link.as_deref(),
+            cfg.toss.release_joint_center_rad,
+        )?;
+        cfg.robot.arm = Some(arm);
+        cfg.validate()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", urdf.display()))?;
+    }
     Ok(cfg)
 }
 

@@ -95,7 +95,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     }
     let predictors = a.predictors.load()?;
     let scene = Scene::new(
-        super::sim_config(&a.trials_of.config)?,
+        super::sim_config_with_robot(&a.trials_of.config, &a.trials_of.robot)?,
         objects,
         Preset::Unseen,
         a.trials_of.seed,

@@ -1,6 +1,6 @@
 //! `tossnet simulate`: generate a dataset (paper Sec. IV-A).
 
-use super::{generate_with_progress, sim_config, Ctx};
+use super::{generate_with_progress, sim_config_with_robot, Ctx, RobotArgs};
 use anyhow::Result;
 use std::path::PathBuf;
 use tossnet_data::{GenerateOptions, Preset};
@@ -26,6 +26,8 @@ pub struct Args {
     /// Simulator configuration (TOML; missing fields take defaults).
     #[arg(long)]
     config: Option<PathBuf>,
+    #[command(flatten)]
+    robot: RobotArgs,
     /// Tosses per shard file.
     #[arg(long, default_value_t = 500)]
     shard_size: usize,
@@ -53,7 +55,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     let opts = GenerateOptions::new(a.preset, a.n.unwrap_or(a.preset.default_count()), &a.out)
         .with_seed(a.seed)
         .with_shard_size(a.shard_size)
-        .with_sim(sim_config(&a.config)?)
+        .with_sim(sim_config_with_robot(&a.config, &a.robot)?)
         .with_library(ctx.library()?)
         .with_shards(a.shards);
     let secs = generate_with_progress(&opts, a.threads, false)?;

@@ -20,8 +20,8 @@ use tossnet_sim::catch::{simulate_catch, CatchMotion, CatcherConfig, Intercept};
 use tossnet_sim::config::Range;
 use tossnet_sim::flight::FlightInit;
 use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::arm::Arm;
 use tossnet_sim::robot::toss_plan::TossPlan;
-use tossnet_sim::robot::ToolStack;
 use tossnet_sim::toss::{simulate_planned_toss, TossRecord};
 
 /// A drawn toss is kept when the TCP's free flight is this far inside the catcher's reach
@@ -145,7 +145,7 @@ pub fn draw_toss(scene: &Scene, cfg: &JuggleConfig, trial: usize) -> Result<Toss
     toss.release_speed_m_s = cfg.release_speed_m_s;
     toss.release_elevation_rad = cfg.elevation_rad;
     let sim = &scene.sim;
-    let ur5 = ToolStack::from_config(&sim.robot).ur5();
+    let arm = Arm::from_config(&sim.robot);
     let mut rng = Rng::derive(cfg.seed, trial as u64);
     let object_id = trial % scene.objects.len();
     let center = Vector3::from(cfg.catcher.reach_center_m);
@@ -154,7 +154,7 @@ pub fn draw_toss(scene: &Scene, cfg: &JuggleConfig, trial: usize) -> Result<Toss
         let set = &scene.grasps[object_id];
         let grasp_id = rng.below(set.grasps.len());
         let force = sim.grasp.grip_force_n.sample(&mut rng);
-        let template = TossPlan::sample(&toss, &ur5, &mut rng);
+        let template = TossPlan::sample(&toss, &arm, &mut rng);
         let yaw = yaw_between(&tcp_ballistic(&template, cfg.aim_s), &center);
         let plan = template.aimed(yaw, 1.0);
         let inside = |t: &f64| {

@@ -31,8 +31,8 @@ use serde::Serialize;
 use tossnet_sim::config::{Range, Release};
 use tossnet_sim::cup::{simulate_landing, Cup, CupConfig, LandingOutcome};
 use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::arm::Arm;
 use tossnet_sim::robot::toss_plan::TossPlan;
-use tossnet_sim::robot::ToolStack;
 use tossnet_sim::toss::{simulate_planned_toss, TossRecord};
 use tossnet_sim::SimConfig;
 
@@ -228,14 +228,14 @@ pub fn draw(
 ) -> Result<Setup, AppError> {
     let mut sim = scene.sim.clone();
     sim.toss.release_elevation_rad = cfg.elevation_rad;
-    let ur5 = ToolStack::from_config(&sim.robot).ur5();
+    let arm = Arm::from_config(&sim.robot);
     let mut rng = Rng::derive(cfg.seed, (object_id * 1_000_000 + trial) as u64);
     let set = &scene.grasps[object_id];
     let mut reason = String::from("no draws");
     for _ in 0..cfg.max_draws {
         let grasp_id = rng.below(set.grasps.len());
         let force_n = sim.grasp.grip_force_n.sample(&mut rng);
-        let template = TossPlan::sample(&sim.toss, &ur5, &mut rng);
+        let template = TossPlan::sample(&sim.toss, &arm, &mut rng);
         let t_e = cfg.entry_s.sample(&mut rng);
         let p = tcp_ballistic(&template, t_e);
         if template.release_velocity_world.z - tossnet_sim::math::G_M_S2 * t_e > 0.0 {

@@ -20,7 +20,7 @@ fn main() {
     let tool_phi = params(
         tool.mass_kg,
         &(v3(tool.com_in_tcp_m) - s),
-        &Matrix3::from_diagonal(&v3(tool.inertia_diag_kg_m2)),
+        &tool.inertia_com(),
     );
     let g = data.object_in_gripper_release().row(i);
     let f = |x: &[f32]| Vector3::new(x[0] as f64, x[1] as f64, x[2] as f64);

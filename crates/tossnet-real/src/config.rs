@@ -41,6 +41,10 @@ pub struct FtSettings {
     pub clock: Clock,
     /// Most consecutive dropped records filled by interpolation; a longer gap rejects the toss.
     pub max_filled_run: Option<usize>,
+    /// The sensor's zero offset subtracted from every reading (Fx, Fy, Fz [N], Tx, Ty, Tz
+    /// [N·m]): `tossnet calibrate-tool` identifies it with the gripper. Default zero (a
+    /// sensor biased unloaded, the simulator's convention).
+    pub bias: [f64; 6],
 }
 
 /// The motion capture's settings.
@@ -146,6 +150,9 @@ impl ImportConfig {
             if v.is_some_and(|x| !(x > 0.0 && x.is_finite())) {
                 return bad(name, "must be a positive number");
             }
+        }
+        if self.ft.bias.iter().any(|x| !x.is_finite()) {
+            return bad("ft.bias", "must be six finite numbers");
         }
         for (name, p) in [
             ("mocap.base_from_mocap", self.mocap.base_from_mocap),

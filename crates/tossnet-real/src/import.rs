@@ -274,6 +274,7 @@ fn cut_toss(
         &s.cal,
         sc,
         cfg.ft.max_filled_run.unwrap_or(5),
+        &cfg.ft.bias,
     )?;
     q.ft_filled_at = ftw.filled_at;
     q.ft_filled = q.ft_filled_at.len();

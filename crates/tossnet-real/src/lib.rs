@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod calibrate;
 pub mod config;
 pub mod error;
 pub mod export;

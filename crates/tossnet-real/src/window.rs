@@ -86,7 +86,9 @@ pub struct FtWindow {
 /// command (`rel`): a non-zero status or a reading beyond the sensor's range is an error (a
 /// flagged value is never used), dropped records (gaps in the RDT sequence) are filled by
 /// linear interpolation up to `max_run` in a row, then the last `window_s·ft_rate_hz + 1`
-/// samples at or before the command. `what(r)` names a record in messages ("line 12").
+/// samples at or before the command, with the sensor's zero offset `bias` (N, N·m; from
+/// `tossnet calibrate-tool`) subtracted — the range is the raw reading's. `what(r)` names a
+/// record in messages ("line 12").
 pub fn ft_window(
     records: &[RdtRecord],
     rel: impl Fn(&RdtRecord) -> f64,
@@ -94,20 +96,14 @@ pub fn ft_window(
     cal: &Calibration,
     sc: &SensorConfig,
     max_run: usize,
+    bias: &[f64; 6],
 ) -> Result<FtWindow, String> {
     let m3 = samples(sc.window_s, sc.ft_rate_hz);
     let end = records.partition_point(|r| rel(r) <= AT_RELEASE_S);
     let earliest = -sc.window_s - 10.0 / sc.ft_rate_hz;
     let start = records[..end].partition_point(|r| rel(r) < earliest);
     let picked = &records[start..end];
-    let range = [
-        sc.ft_range_fxy_n,
-        sc.ft_range_fxy_n,
-        sc.ft_range_fz_n,
-        sc.ft_range_torque_nm,
-        sc.ft_range_torque_nm,
-        sc.ft_range_torque_nm,
-    ];
+    let range = ft_range(sc);
     const AXES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
     let mut t: Vec<f64> = Vec::with_capacity(m3 + 8);
     let mut w: Vec<[f64; 6]> = Vec::with_capacity(m3 + 8);
@@ -155,7 +151,7 @@ pub fn ft_window(
             }
         }
         t.push(rel(r));
-        w.push(x);
+        w.push(std::array::from_fn(|a| x[a] - bias[a]));
     }
     if t.len() < m3 {
         return Err(format!(
@@ -173,4 +169,16 @@ pub fn ft_window(
             .map(|i| i - cut)
             .collect(),
     })
+}
+
+/// The sensor's range per axis (Fx Fy Fz [N], Tx Ty Tz [N·m]): a reading beyond it is flagged.
+pub fn ft_range(sc: &tossnet_sim::config::SensorConfig) -> [f64; 6] {
+    [
+        sc.ft_range_fxy_n,
+        sc.ft_range_fxy_n,
+        sc.ft_range_fz_n,
+        sc.ft_range_torque_nm,
+        sc.ft_range_torque_nm,
+        sc.ft_range_torque_nm,
+    ]
 }

@@ -5,9 +5,9 @@
 use tossnet_sim::grasp::{sample_grasps, InHandSim};
 use tossnet_sim::object::ObjectLibrary;
 use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::arm::Arm;
 use tossnet_sim::robot::toss_plan::TossPlan;
 use tossnet_sim::robot::tracking::realize;
-use tossnet_sim::robot::ToolStack;
 use tossnet_sim::SimConfig;
 
 fn main() {
@@ -20,10 +20,10 @@ fn main() {
     let cfg = SimConfig::default();
     let mut rng = Rng::new(seed);
     let set = sample_grasps(obj, &cfg.grasp, &mut rng).expect("grasps");
-    let ur5 = ToolStack::from_config(&cfg.robot).ur5();
+    let arm = Arm::from_config(&cfg.robot);
     let motion = loop {
-        let plan = TossPlan::sample(&cfg.toss, &ur5, &mut rng);
-        if let Ok(m) = realize(&plan, &ur5, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
+        let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
+        if let Ok(m) = realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
             break m;
         }
     };

@@ -3,9 +3,9 @@
 
 use std::collections::BTreeMap;
 use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::arm::Arm;
 use tossnet_sim::robot::toss_plan::TossPlan;
 use tossnet_sim::robot::tracking::realize;
-use tossnet_sim::robot::ToolStack;
 use tossnet_sim::SimConfig;
 
 fn main() {
@@ -14,14 +14,13 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1000);
     let cfg = SimConfig::default();
-    let tool = ToolStack::from_config(&cfg.robot);
-    let ur5 = tool.ur5();
+    let arm = Arm::from_config(&cfg.robot);
     let mut rng = Rng::new(1);
     let mut tally: BTreeMap<String, usize> = BTreeMap::new();
     let mut ok = 0;
     for _ in 0..n {
-        let plan = TossPlan::sample(&cfg.toss, &ur5, &mut rng);
-        match realize(&plan, &ur5, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
+        let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
+        match realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
             Ok(_) => ok += 1,
             Err(r) => {
                 if std::env::var("VERBOSE").is_ok() {

@@ -68,6 +68,33 @@ pub struct RobotConfig {
     pub min_tcp_height_m: f64,
     /// Smallest allowed TCP distance from the base z axis (keeps away from the shoulder singularity).
     pub min_tcp_radius_m: f64,
+    /// The gripper's inertial parameters as identified on the arm (`tossnet calibrate-tool`);
+    /// when given they replace `gripper_mass_kg`, `gripper_com_in_sensor_m` and the cylinder.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gripper_identified: Option<IdentifiedTool>,
+    /// The arm, as read from its URDF (`--robot FILE`); absent: the built-in UR5 (DH table).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arm: Option<crate::robot::chain::ArmDescription>,
+}
+
+/// A tool's inertial parameters in the F/T sensor frame (its axes are the TCP's).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IdentifiedTool {
+    /// Mass on the tool side of the sensor [kg].
+    pub mass_kg: f64,
+    /// CoM in the sensor frame [m].
+    pub com_in_sensor_m: [f64; 3],
+    /// Inertia about the CoM, sensor axes (xx, yy, zz, xy, xz, yz) [kg·m²].
+    pub inertia_com_kg_m2: [f64; 6],
+}
+
+impl IdentifiedTool {
+    /// The inertia about the CoM as a symmetric matrix.
+    pub fn inertia(&self) -> nalgebra::Matrix3<f64> {
+        let i = self.inertia_com_kg_m2;
+        nalgebra::Matrix3::new(i[0], i[3], i[4], i[3], i[1], i[5], i[4], i[5], i[2])
+    }
 }
 
 impl Default for RobotConfig {
@@ -84,6 +111,8 @@ impl Default for RobotConfig {
             position_gain_per_s: 30.0,
             min_tcp_height_m: 0.05,
             min_tcp_radius_m: 0.2,
+            gripper_identified: None,
+            arm: None,
         }
     }
 }
@@ -583,6 +612,11 @@ impl SimConfig {
         }
         if s.robot_rate_hz * g.dt_s > 1.0 || s.ft_rate_hz * g.dt_s > 1.0 {
             e.push("sensor: stream rates must not exceed the physics rate 1/grasp.dt_s".into());
+        }
+        if let Some(arm) = &self.robot.arm {
+            if let Err(m) = arm.validate() {
+                e.push(m);
+            }
         }
         if e.is_empty() {
             Ok(())

@@ -7,6 +7,7 @@ use crate::grasp::in_hand::{inertia_world, BodyState, Grasp, InHandSim};
 use crate::math::gravity_world;
 use crate::object::ObjectSpec;
 use crate::rng::Rng;
+use crate::robot::arm::Arm;
 use crate::robot::toss_plan::TossPlan;
 use crate::robot::tracking::{realize, RealizedMotion};
 use crate::robot::ToolStack;
@@ -144,7 +145,7 @@ pub fn simulate_toss(
     rng: &mut Rng,
 ) -> Result<TossRecord, TossError> {
     let tool = ToolStack::from_config(&cfg.robot);
-    let ur5 = tool.ur5();
+    let arm = Arm::from_config(&cfg.robot);
     let dt = cfg.grasp.dt_s;
     let mut last_reason = String::new();
     let mut found = None;
@@ -152,9 +153,9 @@ pub fn simulate_toss(
     let mut drops = 0;
     while attempts < cfg.toss.max_attempts {
         attempts += 1;
-        let mut plan = TossPlan::sample(&cfg.toss, &ur5, rng);
+        let mut plan = TossPlan::sample(&cfg.toss, &arm, rng);
         plan.duration_s = (plan.duration_s / dt).round() * dt;
-        let motion = match realize(&plan, &ur5, &cfg.robot, dt, cfg.grasp.settle_s) {
+        let motion = match realize(&plan, &arm, &cfg.robot, dt, cfg.grasp.settle_s) {
             Ok(m) => m,
             Err(r) => {
                 last_reason = r.reason;
@@ -205,10 +206,10 @@ pub fn simulate_planned_toss(
     rng: &mut Rng,
 ) -> Result<TossRecord, TossError> {
     let tool = ToolStack::from_config(&cfg.robot);
-    let ur5 = tool.ur5();
+    let arm = Arm::from_config(&cfg.robot);
     let dt = cfg.grasp.dt_s;
     plan.duration_s = (plan.duration_s / dt).round() * dt;
-    let motion = realize(&plan, &ur5, &cfg.robot, dt, cfg.grasp.settle_s).map_err(|r| {
+    let motion = realize(&plan, &arm, &cfg.robot, dt, cfg.grasp.settle_s).map_err(|r| {
         TossError::Unreachable {
             attempts: 1,
             last_reason: r.reason,
@@ -407,7 +408,7 @@ fn record(
     run: InHandRun,
     rng: &mut Rng,
 ) -> TossRecord {
-    let ur5 = tool.ur5();
+    let arm = Arm::from_config(&cfg.robot);
     let m = &run.motion;
     let n = m.len();
     let sc = &cfg.sensor;
@@ -417,7 +418,7 @@ fn record(
     let robot_t = sample_times(sc.window_s, sc.robot_rate_hz, sc.robot_jitter_s, rng);
     let robot = robot_stream(
         m,
-        &ur5,
+        &arm,
         &robot_t,
         sc.joint_position_noise_rad,
         sc.joint_velocity_noise_rad_s,

@@ -6,6 +6,7 @@ use tossnet_sim::grasp::in_hand::{inertia_world, Grasp, InHandSim};
 use tossnet_sim::math::{gravity_world, rotation_between};
 use tossnet_sim::object::{ObjectLibrary, ObjectSpec};
 use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::arm::Arm;
 use tossnet_sim::robot::toss_plan::TossPlan;
 use tossnet_sim::robot::tracking::{realize, RealizedMotion};
 use tossnet_sim::robot::ToolStack;
@@ -156,12 +157,12 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
     // gripper and the object moving rigidly with the hand, computed here from the arm motion only.
     let cfg = SimConfig::default();
     let tool = ToolStack::from_config(&cfg.robot);
-    let ur5 = tool.ur5();
+    let arm = Arm::from_config(&cfg.robot);
     let obj = block(3.0);
     let mut rng = Rng::new(5);
     let motion = loop {
-        let plan = TossPlan::sample(&cfg.toss, &ur5, &mut rng);
-        if let Ok(m) = realize(&plan, &ur5, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
+        let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
+        if let Ok(m) = realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
             break m;
         }
     };

@@ -10,9 +10,9 @@ use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_sim::grasp::Grasp;
 use tossnet_sim::object::{ObjectSpec, Shape};
 use tossnet_sim::rng::Rng;
+use tossnet_sim::robot::arm::Arm;
 use tossnet_sim::robot::toss_plan::TossPlan;
 use tossnet_sim::robot::tracking::{realize, RealizedMotion};
-use tossnet_sim::robot::ToolStack;
 use tossnet_sim::toss::run_in_hand;
 use tossnet_sim::SimConfig;
 
@@ -75,11 +75,11 @@ fn in_hand_beside_pybullet(
     let Some(Shape::Box { half_extents_m }) = obj.parts.first().map(|p| &p.shape) else {
         anyhow::bail!("bench sim: the library's 'cuboid' is not a single box");
     };
-    let ur5 = ToolStack::from_config(&sim.robot).ur5();
+    let arm = Arm::from_config(&sim.robot);
     let mut rng = Rng::new(7);
     let motion: RealizedMotion = loop {
-        let plan = TossPlan::sample(&sim.toss, &ur5, &mut rng);
-        if let Ok(m) = realize(&plan, &ur5, &sim.robot, sim.grasp.dt_s, sim.grasp.settle_s) {
+        let plan = TossPlan::sample(&sim.toss, &arm, &mut rng);
+        if let Ok(m) = realize(&plan, &arm, &sim.robot, sim.grasp.dt_s, sim.grasp.settle_s) {
             break m;
         }
     };

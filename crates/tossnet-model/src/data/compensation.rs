@@ -39,8 +39,12 @@ pub struct ToolModel {
     pub mass_kg: f64,
     /// Gripper CoM in the TCP frame [m].
     pub com_in_tcp_m: [f64; 3],
-    /// Principal moments of inertia about the CoM, TCP axes [kg·m²].
+    /// Diagonal of the inertia about the CoM, TCP axes [kg·m²].
     pub inertia_diag_kg_m2: [f64; 3],
+    /// Its products of inertia (xy, xz, yz) [kg·m²]: zero for the nominal cylinder, set for an
+    /// identified gripper (`tossnet calibrate-tool`).
+    #[serde(default)]
+    pub inertia_offdiag_kg_m2: [f64; 3],
     /// F/T sensor origin in the TCP frame [m] (the sensor axes are the TCP axes).
     pub sensor_in_tcp_m: [f64; 3],
 }
@@ -54,8 +58,18 @@ impl ToolModel {
             mass_kg: t.gripper_mass_kg,
             com_in_tcp_m: v(&t.gripper_com_in_tcp_m),
             inertia_diag_kg_m2: v(&t.gripper_inertia_tcp_kg_m2.diagonal()),
+            inertia_offdiag_kg_m2: {
+                let i = &t.gripper_inertia_tcp_kg_m2;
+                [i[(0, 1)], i[(0, 2)], i[(1, 2)]]
+            },
             sensor_in_tcp_m: v(&t.sensor_in_tcp().translation.vector),
         }
+    }
+
+    /// The inertia about the CoM, TCP axes [kg·m²].
+    pub fn inertia_com(&self) -> Matrix3<f64> {
+        let (d, o) = (self.inertia_diag_kg_m2, self.inertia_offdiag_kg_m2);
+        Matrix3::new(d[0], o[0], o[1], o[0], d[1], o[2], o[1], o[2], d[2])
     }
 
     /// This tool as a simulator tool stack (the flange side is not needed and left at zero).
@@ -66,7 +80,7 @@ impl ToolModel {
             tcp_in_sensor: Translation3::from(-v3(self.sensor_in_tcp_m)).into(),
             gripper_mass_kg: self.mass_kg,
             gripper_com_in_tcp_m: v3(self.com_in_tcp_m),
-            gripper_inertia_tcp_kg_m2: Matrix3::from_diagonal(&v3(self.inertia_diag_kg_m2)),
+            gripper_inertia_tcp_kg_m2: self.inertia_com(),
         }
     }
 

@@ -25,7 +25,7 @@ pub mod regressor;
 use crate::data::compensation::ToolModel;
 use estimator::{Estimator, EstimatorConfig, RawEstimate};
 use kinematics::Smoother;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use tossnet_sim::config::SensorConfig;
@@ -203,7 +203,7 @@ impl PayloadIdentifier {
         let tool_phi = regressor::params(
             tool.mass_kg,
             &(v3(tool.com_in_tcp_m) - s),
-            &Matrix3::from_diagonal(&v3(tool.inertia_diag_kg_m2)),
+            &tool.inertia_com(),
         );
         let delay_s = cfg.delay_s.unwrap_or(default_delay_s);
         let acceleration_lag_s = cfg.acceleration_lag_s.unwrap_or(acceleration_lag_s);
@@ -390,6 +390,7 @@ impl PayloadIdentifier {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Matrix3;
     use tossnet_sim::math::gravity_world;
 
     fn tool() -> ToolModel {
@@ -397,6 +398,7 @@ mod tests {
             mass_kg: 0.9,
             com_in_tcp_m: [0.0, 0.001, -0.06],
             inertia_diag_kg_m2: [1.5e-3, 1.5e-3, 8e-4],
+            inertia_offdiag_kg_m2: [0.0; 3],
             sensor_in_tcp_m: [0.0, 0.0, -0.15],
         }
     }

@@ -71,6 +71,9 @@ pub struct LiveConfig {
     pub max_filled_run: usize,
     /// The finger opening at the grasp [m] (phys-TossNet's input), if the caller knows it.
     pub grasp_width_m: Option<f64>,
+    /// The F/T zero offset subtracted from every reading (Fx, Fy, Fz [N], Tx, Ty, Tz [N·m]),
+    /// as `tossnet calibrate-tool` identified it.
+    pub ft_bias: [f64; 6],
 }
 
 impl Default for LiveConfig {
@@ -87,6 +90,7 @@ impl Default for LiveConfig {
             ft_settle_s: 0.2,
             max_filled_run: 5,
             grasp_width_m: None,
+            ft_bias: [0.0; 6],
         }
     }
 }
@@ -120,6 +124,9 @@ impl LiveConfig {
         }
         if c.release_output_bit > 63 {
             return Err(RealError::file(path, "release_output_bit: 0..=63"));
+        }
+        if c.ft_bias.iter().any(|x| !x.is_finite()) {
+            return Err(RealError::file(path, "ft_bias: must be six finite numbers"));
         }
         Ok(c)
     }
@@ -300,6 +307,7 @@ pub fn predict_next_toss(
         &cal,
         sc,
         cfg.max_filled_run,
+        &cfg.ft_bias,
     )
     .map_err(why)?;
     let rec = StreamRecord {

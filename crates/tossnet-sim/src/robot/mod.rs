@@ -1,6 +1,8 @@
-//! The robot: UR5 kinematics, the flange → F/T sensor → gripper tool stack, toss planning and
-//! velocity-control tracking.
+//! The robot: the arm (built-in UR5 or a URDF chain), the flange → F/T sensor → gripper tool
+//! stack, toss planning and velocity-control tracking.
 
+pub mod arm;
+pub mod chain;
 pub mod toss_plan;
 pub mod tracking;
 pub mod ur5;
@@ -27,21 +29,33 @@ pub struct ToolStack {
 }
 
 impl ToolStack {
-    /// Tool stack from the robot configuration (gripper inertia: solid cylinder along z).
+    /// Tool stack from the robot configuration: the identified gripper
+    /// (`gripper_identified`) if given, else a solid cylinder along z of the nominal mass.
     pub fn from_config(cfg: &RobotConfig) -> Self {
+        let sensor_in_flange = Translation3::new(0.0, 0.0, cfg.sensor_offset_m).into();
+        let tcp_in_sensor = Translation3::new(0.0, 0.0, cfg.tcp_in_sensor_m).into();
+        // The sensor's axes are the TCP's: a point's TCP coordinates are its sensor ones
+        // minus the TCP's offset along z.
+        let tcp_z = Vector3::new(0.0, 0.0, cfg.tcp_in_sensor_m);
+        if let Some(t) = &cfg.gripper_identified {
+            let c = t.com_in_sensor_m;
+            return Self {
+                sensor_in_flange,
+                tcp_in_sensor,
+                gripper_mass_kg: t.mass_kg,
+                gripper_com_in_tcp_m: Vector3::new(c[0], c[1], c[2]) - tcp_z,
+                gripper_inertia_tcp_kg_m2: t.inertia(),
+            };
+        }
         let m = cfg.gripper_mass_kg;
         let (r, l) = (cfg.gripper_radius_m, cfg.gripper_length_m);
         let ixx = m * (3.0 * r * r + l * l) / 12.0;
         let izz = 0.5 * m * r * r;
         Self {
-            sensor_in_flange: Translation3::new(0.0, 0.0, cfg.sensor_offset_m).into(),
-            tcp_in_sensor: Translation3::new(0.0, 0.0, cfg.tcp_in_sensor_m).into(),
+            sensor_in_flange,
+            tcp_in_sensor,
             gripper_mass_kg: m,
-            gripper_com_in_tcp_m: Vector3::new(
-                0.0,
-                0.0,
-                cfg.gripper_com_in_sensor_m - cfg.tcp_in_sensor_m,
-            ),
+            gripper_com_in_tcp_m: Vector3::new(0.0, 0.0, cfg.gripper_com_in_sensor_m) - tcp_z,
             gripper_inertia_tcp_kg_m2: Matrix3::from_diagonal(&Vector3::new(ixx, ixx, izz)),
         }
     }
@@ -76,9 +90,15 @@ impl ToolStack {
     pub fn sensor_in_tcp(&self) -> Isometry3<f64> {
         self.tcp_in_sensor.inverse()
     }
+}
 
-    /// The UR5 with this tool's TCP.
-    pub fn ur5(&self) -> ur5::Ur5 {
-        ur5::Ur5::with_tcp(self.tcp_in_flange())
+impl arm::Arm {
+    /// The configured arm (`robot.arm`, else the UR5) with the configured tool's TCP.
+    pub fn from_config(cfg: &RobotConfig) -> Self {
+        let tcp = ToolStack::from_config(cfg).tcp_in_flange();
+        match &cfg.arm {
+            None => Self::ur5(tcp),
+            Some(d) => Self::from_description(d, tcp),
+        }
     }
 }

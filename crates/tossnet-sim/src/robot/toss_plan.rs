@@ -8,7 +8,7 @@
 //! accelerations are therefore exact in closed form. A single cubic over the whole ≥ 1 s window
 //! would need ~0.5 m of travel at 2 m/s, more than the UR5 workspace in front of the robot allows.
 
-use super::ur5::Ur5;
+use super::arm::Arm;
 use crate::config::TossConfig;
 use crate::rng::Rng;
 use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
@@ -58,8 +58,8 @@ impl TossPlan {
     /// Jacobian; it is kept if the TCP speed, elevation and outward direction fall in the
     /// configured ranges. Cartesian release boxes would mostly ask for joint speeds the UR5
     /// cannot reach (a gripper translating at 2 m/s without turning needs a fast elbow).
-    pub fn sample(cfg: &TossConfig, ur5: &Ur5, rng: &mut Rng) -> Self {
-        let limit = ur5.joint_speed_limit_rad_s;
+    pub fn sample(cfg: &TossConfig, arm: &Arm, rng: &mut Rng) -> Self {
+        let limit = arm.speed_limit_rad_s;
         let (q, p, r, v, w) = loop {
             let mut q = [0.0; 6];
             let mut qd = [0.0; 6];
@@ -75,10 +75,10 @@ impl TossPlan {
                 continue;
             }
             for j in 0..6 {
-                qd[j] = dir[j] / m * frac * limit;
+                qd[j] = dir[j] / m * frac * limit[j];
             }
-            let pose = ur5.tcp_pose(&q);
-            let tw = ur5.tcp_twist(&q, &qd);
+            let pose = arm.tcp_pose(&q);
+            let tw = arm.tcp_twist(&q, &qd);
             let v = Vector3::new(tw[0], tw[1], tw[2]);
             let w = Vector3::new(tw[3], tw[4], tw[5]);
             let p = pose.translation.vector;
@@ -299,10 +299,10 @@ mod tests {
     #[test]
     fn boundary_conditions_and_derivatives() {
         let cfg = TossConfig::default();
-        let ur5 = Ur5::default();
+        let arm = Arm::ur5(nalgebra::Isometry3::identity());
         let mut rng = Rng::new(3);
         for _ in 0..20 {
-            let plan = TossPlan::sample(&cfg, &ur5, &mut rng);
+            let plan = TossPlan::sample(&cfg, &arm, &mut rng);
             let d = plan.duration_s;
             let s0 = plan.state(-d);
             let sw = plan.state(-plan.throw_duration_s);
@@ -339,9 +339,9 @@ mod tests {
     #[test]
     fn aiming_turns_about_the_base_axis_and_scales_the_twist() {
         let cfg = TossConfig::default();
-        let ur5 = Ur5::default();
+        let arm = Arm::ur5(nalgebra::Isometry3::identity());
         let mut rng = Rng::new(5);
-        let plan = TossPlan::sample(&cfg, &ur5, &mut rng);
+        let plan = TossPlan::sample(&cfg, &arm, &mut rng);
         // The identity aim is the plan itself at every instant.
         let same = plan.aimed(0.0, 1.0);
         for t in [-plan.duration_s, -0.5, -0.2, -0.01, 0.0] {
@@ -377,10 +377,10 @@ mod tests {
     #[test]
     fn an_earlier_or_later_release_keeps_the_motion_before_it() {
         let cfg = TossConfig::default();
-        let ur5 = Ur5::default();
+        let arm = Arm::ur5(nalgebra::Isometry3::identity());
         let mut rng = Rng::new(9);
         for _ in 0..10 {
-            let plan = TossPlan::sample(&cfg, &ur5, &mut rng);
+            let plan = TossPlan::sample(&cfg, &arm, &mut rng);
             for t_r in [-0.03, -0.01, 0.02] {
                 let moved = plan.released_at(t_r);
                 for t in [

@@ -4,8 +4,8 @@
 //! from a velocity-controlled joint model (feed-forward planned velocity plus position feedback,
 //! followed by a first-order velocity lag), so the arm lags the plan like a real UR5 does.
 
+use super::arm::Arm;
 use super::toss_plan::TossPlan;
-use super::ur5::Ur5;
 use crate::config::RobotConfig;
 use nalgebra::{Isometry3, Vector3, Vector6};
 
@@ -70,8 +70,9 @@ impl RealizedMotion {
     }
 }
 
-/// Nominal elbow-up, gripper-down configuration facing +x (with the UR5's DH table the arm
-/// points along −x at q1 = 0), used to pick the IK branch at the start of a toss.
+/// The UR5's nominal elbow-up, gripper-down configuration facing +x (with the UR5's DH table the
+/// arm points along −x at q1 = 0), used to pick the IK branch at the start of a toss (a URDF arm
+/// carries its own, [`Arm::home_q_rad`]).
 pub const HOME_Q: [f64; 6] = [
     std::f64::consts::PI,
     -std::f64::consts::FRAC_PI_2,
@@ -81,19 +82,19 @@ pub const HOME_Q: [f64; 6] = [
     0.0,
 ];
 
-/// Plan joint motion for `plan`, check UR5 limits, and simulate velocity-control tracking.
+/// Plan joint motion for `plan`, check the arm's limits, and simulate velocity-control tracking.
 ///
 /// The arm rests at the start pose for `settle_s` before the motion (the grasp settles then).
 pub fn realize(
     plan: &TossPlan,
-    ur5: &Ur5,
+    arm: &Arm,
     cfg: &RobotConfig,
     dt_s: f64,
     settle_s: f64,
 ) -> Result<RealizedMotion, Rejection> {
     let n = ((plan.duration_s + settle_s) / dt_s).round() as usize + 1;
     let t0 = -((n - 1) as f64) * dt_s;
-    let speed_limit = ur5.joint_speed_limit_rad_s * cfg.joint_speed_margin;
+    let speed_limit = arm.max_speed_limit_rad_s() * cfg.joint_speed_margin;
     let reject = |reason: String| Rejection { reason };
 
     // 1. Planned joint trajectory by IK at knots every PLAN_STRIDE ticks (branch chosen nearest
@@ -105,7 +106,7 @@ pub fn realize(
         .collect();
     let mut q_plan = Vec::with_capacity(knots.len());
     let mut qd_plan = Vec::with_capacity(knots.len());
-    let mut seed = HOME_Q;
+    let mut seed = arm.home_q_rad;
     for (i, &k) in knots.iter().enumerate() {
         let t = t0 + k as f64 * dt_s;
         let s = plan.state(t);
@@ -124,20 +125,10 @@ pub fn realize(
             )));
         }
         let q = if i == 0 {
-            let sols = ur5.ik_all(&s.pose);
-            let best = sols.iter().min_by(|a, b| {
-                joint_dist(a, &HOME_Q)
-                    .partial_cmp(&joint_dist(b, &HOME_Q))
-                    .unwrap()
-            });
-            match best {
-                Some(b) => ur5
-                    .ik_near(&s.pose, b)
-                    .map_err(|e| reject(format!("start pose: {e}")))?,
-                None => return Err(reject("start pose unreachable".into())),
-            }
+            arm.ik_from_home(&s.pose)
+                .map_err(|e| reject(format!("start pose: {e}")))?
         } else {
-            ur5.ik_near(&s.pose, &seed)
+            arm.ik_near(&s.pose, &seed)
                 .map_err(|e| reject(format!("t = {t:.3} s: {e}")))?
         };
         if i > 0 {
@@ -156,10 +147,10 @@ pub fn realize(
             s.angular_velocity.y,
             s.angular_velocity.z,
         );
-        let qd = ur5
+        let qd = arm
             .joint_velocity(&q, &twist)
             .map_err(|e| reject(format!("t = {t:.3} s: {e}")))?;
-        check_joint_limits(ur5, &q, &qd, speed_limit, t).map_err(reject)?;
+        check_joint_limits(arm, &q, &qd, cfg.joint_speed_margin, t).map_err(reject)?;
         q_plan.push(q);
         qd_plan.push(qd);
         seed = q;
@@ -199,8 +190,7 @@ pub fn realize(
             }
         }
         let t = t0 + (k + 1) as f64 * dt_s;
-        check_joint_limits(ur5, &q, &qd, ur5.joint_speed_limit_rad_s, t)
-            .map_err(|r| reject(format!("tracking: {r}")))?;
+        check_joint_limits(arm, &q, &qd, 1.0, t).map_err(|r| reject(format!("tracking: {r}")))?;
         q_real.push(q);
         qd_real.push(qd);
     }
@@ -208,11 +198,11 @@ pub fn realize(
     // 3. Realised TCP kinematics. Accelerations are backward differences of the twist: the mean
     // acceleration over the step ending at sample k, the same convention as the object's
     // Newton–Euler wrench from rapier's velocity updates, so the two are directly comparable.
-    let tcp_pose: Vec<_> = q_real.iter().map(|q| ur5.tcp_pose(q)).collect();
+    let tcp_pose: Vec<_> = q_real.iter().map(|q| arm.tcp_pose(q)).collect();
     let tcp_twist: Vec<_> = q_real
         .iter()
         .zip(&qd_real)
-        .map(|(q, qd)| ur5.tcp_twist(q, qd))
+        .map(|(q, qd)| arm.tcp_twist(q, qd))
         .collect();
     let mut acc = vec![Vector3::zeros(); n];
     let mut alpha = vec![Vector3::zeros(); n];
@@ -259,22 +249,29 @@ fn joint_dist(a: &[f64; 6], b: &[f64; 6]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Position limits, and speed limits times `speed_margin`.
 fn check_joint_limits(
-    ur5: &Ur5,
+    arm: &Arm,
     q: &[f64; 6],
     qd: &[f64; 6],
-    speed_limit: f64,
+    speed_margin: f64,
     t: f64,
 ) -> Result<(), String> {
     for j in 0..6 {
-        if q[j].abs() > ur5.joint_limit_rad {
+        let (lo, hi) = (arm.lower_rad[j], arm.upper_rad[j]);
+        if q[j] < lo || q[j] > hi || q[j].is_nan() {
+            let range = if lo == -hi {
+                format!("±{hi:.3} rad")
+            } else {
+                format!("[{lo:.3}, {hi:.3}] rad")
+            };
             return Err(format!(
-                "joint {} position {:.3} rad beyond ±{:.3} rad at t = {t:.3} s",
+                "joint {} position {:.3} rad beyond {range} at t = {t:.3} s",
                 j + 1,
-                q[j],
-                ur5.joint_limit_rad
+                q[j]
             ));
         }
+        let speed_limit = arm.speed_limit_rad_s[j] * speed_margin;
         if qd[j].abs() > speed_limit {
             return Err(format!(
                 "joint {} speed {:.3} rad/s exceeds {:.3} rad/s at t = {t:.3} s",

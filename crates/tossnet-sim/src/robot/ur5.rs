@@ -190,16 +190,7 @@ impl Ur5 {
         q: &[f64; 6],
         twist: &Vector6<f64>,
     ) -> Result<[f64; 6], KinematicsError> {
-        let svd = self.jacobian(q).svd(true, true);
-        let sigma_min = svd.singular_values.min();
-        // NaN-safe: a NaN Jacobian is reported as singular rather than silently solved.
-        if sigma_min.is_nan() || sigma_min < SINGULAR_SIGMA_MIN {
-            return Err(KinematicsError::Singular { sigma_min });
-        }
-        let qd = svd
-            .solve(twist, 0.0)
-            .map_err(|_| KinematicsError::Singular { sigma_min })?;
-        Ok([qd[0], qd[1], qd[2], qd[3], qd[4], qd[5]])
+        solve_joint_velocity(&self.jacobian(q), twist)
     }
 
     /// All analytic IK solutions (up to 8) for a TCP pose, each wrapped into (−π, π].
@@ -474,6 +465,23 @@ impl Ur5 {
         }
         Ok(n)
     }
+}
+
+/// Solve `J q̇ = twist` by SVD; Err(Singular) if σ_min(J) < [`SINGULAR_SIGMA_MIN`].
+pub fn solve_joint_velocity(
+    j: &Matrix6<f64>,
+    twist: &Vector6<f64>,
+) -> Result<[f64; 6], KinematicsError> {
+    let svd = j.svd(true, true);
+    let sigma_min = svd.singular_values.min();
+    // NaN-safe: a NaN Jacobian is reported as singular rather than silently solved.
+    if sigma_min.is_nan() || sigma_min < SINGULAR_SIGMA_MIN {
+        return Err(KinematicsError::Singular { sigma_min });
+    }
+    let qd = svd
+        .solve(twist, 0.0)
+        .map_err(|_| KinematicsError::Singular { sigma_min })?;
+    Ok([qd[0], qd[1], qd[2], qd[3], qd[4], qd[5]])
 }
 
 #[cfg(test)]

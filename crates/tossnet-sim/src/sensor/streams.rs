@@ -2,8 +2,8 @@
 
 use crate::math::{pose7, quat_continuous};
 use crate::rng::Rng;
+use crate::robot::arm::Arm;
 use crate::robot::tracking::RealizedMotion;
-use crate::robot::ur5::Ur5;
 use nalgebra::{Quaternion, UnitQuaternion};
 
 /// Sample times of a stream at `rate_hz` covering the last `window_s` before release.
@@ -37,7 +37,7 @@ pub struct RobotStream {
 /// Measure the robot state at `times`: realised joints + encoder noise, then forward kinematics.
 pub fn robot_stream(
     motion: &RealizedMotion,
-    ur5: &Ur5,
+    arm: &Arm,
     times: &[f64],
     q_noise_rad: f64,
     qd_noise_rad_s: f64,
@@ -51,7 +51,7 @@ pub fn robot_stream(
             q[j] += rng.gauss(q_noise_rad);
             qd[j] += rng.gauss(qd_noise_rad_s);
         }
-        let mut pose = ur5.tcp_pose(&q);
+        let mut pose = arm.tcp_pose(&q);
         // Keep quaternion signs continuous along the stream (q and −q are one rotation).
         if i > 0 {
             pose.rotation = quat_continuous(&pose.rotation, &prev_q);
@@ -59,7 +59,7 @@ pub fn robot_stream(
             pose.rotation = UnitQuaternion::new_unchecked(-pose.rotation.into_inner());
         }
         prev_q = pose.rotation;
-        let tw = ur5.tcp_twist(&q, &qd);
+        let tw = arm.tcp_twist(&q, &qd);
         out.t_s.push(t);
         out.pose.push(pose7(&pose));
         out.twist.push([tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]]);
