@@ -9,7 +9,8 @@ fn main() {
     let arm = Arm::from_description(&d, nalgebra::Isometry3::identity());
     assert!(!arm.has_analytic_ik());
     let chain = k::Chain::<f64>::from_urdf_file(urdf).unwrap();
-    let tip = chain.find("tool0").unwrap();
+    // k names its nodes by joint: tool0 hangs on the fixed joint flange-tool0.
+    let tip = chain.find("flange-tool0").unwrap();
     let serial = k::SerialChain::from_end(tip);
     let n = 20000;
     let qs: Vec<[f64; 6]> = (0..n)
