@@ -81,3 +81,27 @@ def test_lerobot_export_reads_back_with_pyarrow(data, tmp_path):
     np.testing.assert_array_equal(np.asarray(t["observation.wrench"], dtype=np.float32),
                                   arrays["sync"][5][:, 13:])
     assert t["episode_index"] == [5] * len(t["timestamp"])
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+def test_simulate_another_arm_from_its_urdf(tmp_path):
+    d = tmp_path / "irb"
+    tossnet.simulate(
+        "O_s",
+        2,
+        d,
+        shard_size=2,
+        config=ROOT / "experiments" / "irb1100.toml",
+        robot=ROOT / "robots" / "abb_irb1100_4_058.urdf",
+    )
+    m = json.loads((d / "manifest.json").read_text())
+    arm = m["sim_config"]["robot"]["arm"]
+    assert arm["name"] == "abb_irb1100_4_058" and len(arm["joints"]) == 6
+    assert tossnet.load_dataset(d)["traj_pos"].shape[0] == 2
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'/></robot>")
+    with pytest.raises(ValueError) as e:
+        tossnet.simulate("O_s", 1, tmp_path / "x", robot=bad)
+    assert "bad.urdf" in str(e.value) and "\n" not in str(e.value)

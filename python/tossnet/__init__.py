@@ -26,9 +26,24 @@ def _array(pair, dtype) -> np.ndarray:
     return np.frombuffer(data, dtype=dtype).reshape(shape)
 
 
-def simulate(preset: str, n: int, out: os.PathLike | str, seed: int = 0, shard_size: int = 500) -> None:
-    """Simulate `n` tosses of `preset` ("M_s", "G_s", "O_s" or "unseen") into directory `out`."""
-    _native.simulate(preset, n, os.fspath(out), seed, shard_size)
+def simulate(
+    preset: str,
+    n: int,
+    out: os.PathLike | str,
+    seed: int = 0,
+    shard_size: int = 500,
+    config: Optional[os.PathLike | str] = None,
+    robot: Optional[os.PathLike | str] = None,
+    base_link: Optional[str] = None,
+    flange_link: Optional[str] = None,
+) -> None:
+    """Simulate `n` tosses of `preset` ("M_s", "G_s", "O_s" or "unseen") into directory `out`.
+
+    `config`: a simulator configuration TOML (missing fields take defaults); `robot`: the arm's
+    URDF instead of the built-in UR5, with `base_link` / `flange_link` as `tossnet simulate
+    --robot` takes them (docs/robots.md)."""
+    fs = lambda p: None if p is None else os.fspath(p)
+    _native.simulate(preset, n, os.fspath(out), seed, shard_size, fs(config), fs(robot), base_link, flange_link)
 
 
 def load_dataset(path: os.PathLike | str, split: str = "all") -> Dict[str, np.ndarray]:

@@ -42,9 +42,12 @@ fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
     PyBytes::new(py, &b)
 }
 
-/// Simulate `n` tosses of `preset` into `out` (resumes an interrupted run).
+/// Simulate `n` tosses of `preset` into `out` (resumes an interrupted run), with the
+/// simulator configuration `config` (a TOML file, missing fields default) and the arm of the
+/// URDF `robot` (`base_link`, `flange_link` as `tossnet simulate --robot`; docs/robots.md).
 #[pyfunction]
-#[pyo3(signature = (preset, n, out, seed = 0, shard_size = 500))]
+#[pyo3(signature = (preset, n, out, seed = 0, shard_size = 500, config = None, robot = None, base_link = None, flange_link = None))]
+#[allow(clippy::too_many_arguments)]
 fn simulate(
     py: Python<'_>,
     preset: &str,
@@ -52,11 +55,37 @@ fn simulate(
     out: PathBuf,
     seed: u64,
     shard_size: usize,
+    config: Option<PathBuf>,
+    robot: Option<PathBuf>,
+    base_link: Option<String>,
+    flange_link: Option<String>,
 ) -> PyResult<()> {
     let preset = Preset::parse(preset).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let mut sim = match &config {
+        None => tossnet_sim::SimConfig::default(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| PyValueError::new_err(format!("{}: {e}", p.display())))?;
+            toml::from_str::<tossnet_sim::SimConfig>(&text)
+                .map_err(|e| PyValueError::new_err(format!("{}: {}", p.display(), e.message())))?
+        }
+    };
+    if let Some(urdf) = &robot {
+        let arm = tossnet_sim::robot::chain::ArmDescription::from_urdf_file(
+            urdf,
+            base_link.as_deref(),
+            flange_link.as_deref(),
+            sim.toss.release_joint_center_rad,
+        )
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        sim.robot.arm = Some(arm);
+    }
+    sim.validate()
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let opts = GenerateOptions::new(preset, n, out)
         .with_seed(seed)
-        .with_shard_size(shard_size);
+        .with_shard_size(shard_size)
+        .with_sim(sim);
     py.allow_threads(|| generate(&opts, &|| {}).map(|_| ()))
         .map_err(err)
 }
