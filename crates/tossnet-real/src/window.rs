@@ -116,14 +116,7 @@ pub fn ft_window(
                 what(r)
             ));
         }
-        let x: [f64; 6] = std::array::from_fn(|a| {
-            let cpu = if a < 3 {
-                cal.counts_per_force
-            } else {
-                cal.counts_per_torque
-            };
-            r.counts[a] as f64 / cpu
-        });
+        let x = cal.to_si(&r.counts);
         if let Some(a) = (0..6).find(|&a| x[a].abs() > range[a]) {
             return Err(format!(
                 "F/T: {} = {} beyond the sensor's ±{} range at {} (flagged, not used)",

@@ -375,14 +375,7 @@ pub fn ft_readings(
         if k > 0 {
             dropped += (r.rdt_sequence - records[k - 1].rdt_sequence).saturating_sub(1) as usize;
         }
-        let x: [f64; 6] = std::array::from_fn(|a| {
-            let cpu = if a < 3 {
-                cal.counts_per_force
-            } else {
-                cal.counts_per_torque
-            };
-            r.counts[a] as f64 / cpu
-        });
+        let x = cal.to_si(&r.counts);
         if r.status != 0 || (0..6).any(|a| x[a].abs() > range[a]) {
             flagged += 1;
             continue;

@@ -56,6 +56,20 @@ pub struct Calibration {
     pub counts_per_torque: f64,
 }
 
+impl Calibration {
+    /// A record's counts in N (Fx Fy Fz) and N·m (Tx Ty Tz).
+    pub fn to_si(&self, counts: &[i64; 6]) -> [f64; 6] {
+        std::array::from_fn(|a| {
+            let per_unit = if a < 3 {
+                self.counts_per_force
+            } else {
+                self.counts_per_torque
+            };
+            counts[a] as f64 / per_unit
+        })
+    }
+}
+
 /// A Net F/T log.
 #[derive(Clone, Debug)]
 pub struct FtLog {

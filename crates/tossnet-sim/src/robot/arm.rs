@@ -129,10 +129,7 @@ impl Arm {
         q: &[f64; 6],
         twist: &Vector6<f64>,
     ) -> Result<[f64; 6], KinematicsError> {
-        match &self.kinematics {
-            Kinematics::Ur5(u) => u.joint_velocity(q, twist),
-            Kinematics::Chain(_) => solve_joint_velocity(&self.jacobian(q), twist),
-        }
+        solve_joint_velocity(&self.jacobian(q), twist)
     }
 
     /// IK solution near `seed`, within the limits.
