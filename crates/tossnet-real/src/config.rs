@@ -29,6 +29,38 @@ impl Clock {
     }
 }
 
+/// What `tossnet import` estimates of a source's clock from the session itself
+/// (`[ft.fit]`, `[mocap.fit]`; docs/real-robots.md, "Clocks"). The `clock` beside it is then
+/// the prior: the offset is searched within ±`search_s` of it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClockFit {
+    /// Estimate the offset: the F/T's from each toss's reading against its motion (the
+    /// identification's fit, least residual), the motion capture's from the held object
+    /// riding the TCP rigidly.
+    pub offset: bool,
+    /// Estimate the drift: the F/T's from the RDT sequence counter (the box samples at its
+    /// configured rate), the motion capture's from the tosses' offsets over the session (at
+    /// least three tosses over 10 s).
+    pub drift: bool,
+    /// Half-width of the offset search around the prior [s].
+    pub search_s: f64,
+    /// A toss whose own offset departs from the session's clock by more is rejected [s]: its
+    /// streams do not agree with the others' (a collision, a wrong object, a clock jump).
+    pub max_residual_s: f64,
+}
+
+impl Default for ClockFit {
+    fn default() -> Self {
+        Self {
+            offset: true,
+            drift: true,
+            search_s: 0.05,
+            max_residual_s: 0.001,
+        }
+    }
+}
+
 /// The F/T log's settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -37,8 +69,17 @@ pub struct FtSettings {
     pub counts_per_force: Option<f64>,
     /// Counts per newton-metre, likewise.
     pub counts_per_torque: Option<f64>,
-    /// The logging computer's clock.
+    /// The logging computer's clock (the prior when `fit` estimates it).
     pub clock: Clock,
+    /// What is estimated of that clock from the session.
+    pub fit: ClockFit,
+    /// How much the reading lags the motion it measures, besides the clock [s]: the offset
+    /// fit aligns the stored F/T stream to lag the robot's by this. From the data alone a
+    /// clock offset and the sensor's own latency are indistinguishable. Default: the delay
+    /// of a first-order low-pass at the description's `sensor.ft_lowpass_hz`, 1/(2π f_c)
+    /// (0.80 ms at 200 Hz, as `tossnet calibrate-tool` assumes); set your box's filter delay
+    /// (and any transport latency the box's stamps do not include) here.
+    pub latency_s: Option<f64>,
     /// Most consecutive dropped records filled by interpolation; a longer gap rejects the toss.
     pub max_filled_run: Option<usize>,
     /// The sensor's zero offset subtracted from every reading (Fx, Fy, Fz [N], Tx, Ty, Tz
@@ -59,8 +100,10 @@ pub struct MocapSettings {
     /// The rigid body's frame in the object's frame (default: identity: the rigid body was
     /// defined with its pivot and axes on the object frame of the objects file).
     pub body_in_object: [f64; 7],
-    /// Motive's clock.
+    /// Motive's clock (the prior when `fit` estimates it).
     pub clock: Clock,
+    /// What is estimated of that clock from the session.
+    pub fit: ClockFit,
     /// Longest span between two valid frames a waypoint may be interpolated across [s];
     /// waypoints in a longer gap are marked invalid.
     pub max_gap_s: f64,
@@ -73,6 +116,7 @@ impl Default for MocapSettings {
             base_from_mocap: None,
             body_in_object: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
             clock: Clock::default(),
+            fit: ClockFit::default(),
             max_gap_s: 0.025,
         }
     }
@@ -142,6 +186,21 @@ impl ImportConfig {
             if !c.offset_s.is_finite() || !c.drift.is_finite() || c.drift.abs() > 1e-2 {
                 return bad(name, "offset_s must be finite and |drift| below 1e-2");
             }
+        }
+        for (name, f) in [("ft.fit", self.ft.fit), ("mocap.fit", self.mocap.fit)] {
+            if !(f.search_s >= 0.0 && f.search_s <= 10.0) {
+                return bad(name, "search_s must be between 0 and 10 s");
+            }
+            if !(f.max_residual_s > 0.0 && f.max_residual_s.is_finite()) {
+                return bad(name, "max_residual_s must be a positive number of seconds");
+            }
+        }
+        if self
+            .ft
+            .latency_s
+            .is_some_and(|l| !(l.is_finite() && l.abs() < 1.0))
+        {
+            return bad("ft.latency_s", "must be a finite number of seconds below 1");
         }
         for (name, v) in [
             ("ft.counts_per_force", self.ft.counts_per_force),

@@ -260,7 +260,11 @@ pub fn export_recording(
             // F/T.
             let ft = a.f32_row("ft_t_s", i)?;
             let fw = a.f32_row("ft_wrench", i)?;
-            let seq0 = 100 + 10_000 * k as u64;
+            // The box's counter: one per sample at its rate, on the robot's clock (the last
+            // sample the one at the release), so that the stamps against it show the
+            // logging clock's drift; between windows it runs on unlogged.
+            let seq0 = (100 + (t_rel * sim.sensor.ft_rate_hz).round() as i64 - ft.len() as i64 + 1)
+                .max(0) as u64;
             for m in 0..ft.len() {
                 let inner = m >= 3 && m + 3 < ft.len();
                 if inner && rng.uniform() < o.ft_drop_rate {

@@ -22,6 +22,7 @@
 //! Every toss gets a line in the quality report: sample counts, filled records, occluded
 //! frames, invalid waypoints, or why it was rejected.
 
+use crate::align::{self, SourceClock};
 use crate::config::{pose, Clock, ImportConfig};
 use crate::error::RealError;
 use crate::formats::{gripper, motive, netft, rtde};
@@ -77,6 +78,20 @@ pub struct TossQuality {
     pub mocap_occluded: usize,
     /// Waypoints without motion capture around them (marked invalid).
     pub waypoints_invalid: usize,
+    /// This toss's own F/T clock offset less the session's [s] (None: not estimated, or the
+    /// toss gave no measurement).
+    pub ft_clock_residual_s: Option<f64>,
+    /// Likewise for the motion capture's clock [s].
+    pub mocap_clock_residual_s: Option<f64>,
+}
+
+/// The clocks the import used.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ClockReport {
+    /// The F/T logging computer's clock.
+    pub ft: SourceClock,
+    /// Motive's clock.
+    pub mocap: SourceClock,
 }
 
 /// What an import did.
@@ -88,6 +103,8 @@ pub struct ImportReport {
     pub written: usize,
     /// Robot rows dropped as repeats of the previous timestamp.
     pub robot_duplicates_removed: usize,
+    /// The clocks used (estimated from the session where `[ft.fit]` / `[mocap.fit]` ask).
+    pub clocks: ClockReport,
     /// One line per event.
     pub tosses: Vec<TossQuality>,
 }
@@ -98,6 +115,11 @@ struct Streams {
     cal: netft::Calibration,
     /// Motion-capture frames on the robot clock: (t, object frame pose in base) or occluded.
     mocap: Vec<(f64, Option<Isometry3<f64>>)>,
+    /// The F/T log's clock.
+    ft_clock: Clock,
+    max_filled_run: usize,
+    bias: [f64; 6],
+    mocap_max_gap_s: f64,
 }
 
 /// Import a session into the dataset `out` (which must not exist); the quality report is
@@ -138,7 +160,7 @@ pub fn import(
     let base_from_mocap = pose(&base_from_mocap).map_err(RealError::Invalid)?;
     let body_in_object = pose(&cfg.mocap.body_in_object).map_err(RealError::Invalid)?;
     let object_from_body = body_in_object;
-    let mocap = track
+    let mocap_raw = track
         .t_s
         .iter()
         .zip(&track.pose)
@@ -146,9 +168,9 @@ pub fn import(
             let pose = p.map(|p| {
                 base_from_mocap * iso(p.position_m, p.orientation) * object_from_body.inverse()
             });
-            (cfg.mocap.clock.to_robot(t), pose)
+            (t, pose)
         })
-        .collect();
+        .collect::<Vec<_>>();
     let (_, releases) = gripper::read(&files.gripper)?;
     if releases.is_empty() {
         return Err(RealError::file(
@@ -178,17 +200,28 @@ pub fn import(
         .map(|n| library.get(n))
         .collect::<Result<_, _>>()
         .map_err(|e| RealError::file(&files.gripper, e.to_string()))?;
+    let (clocks_used, ft_res, mocap_res) =
+        estimate_clocks(&robot, &ft, &cal, &mocap_raw, &sim, cfg, &releases);
+    let mocap = mocap_raw
+        .iter()
+        .map(|(t, p)| (clocks_used.mocap.used.to_robot(*t), *p))
+        .collect();
     let streams = Streams {
         robot,
         ft,
         cal,
         mocap,
+        ft_clock: clocks_used.ft.used,
+        max_filled_run: cfg.ft.max_filled_run.unwrap_or(5),
+        bias: cfg.ft.bias,
+        mocap_max_gap_s: cfg.mocap.max_gap_s,
     };
     let mut tosses: Vec<RecordedToss> = Vec::new();
     let mut report = ImportReport {
         events: releases.len(),
         written: 0,
         robot_duplicates_removed: streams.robot.duplicates_removed,
+        clocks: clocks_used.clone(),
         tosses: Vec::new(),
     };
     for (e, r) in releases.iter().enumerate() {
@@ -206,8 +239,30 @@ pub fn import(
             mocap_frames: 0,
             mocap_occluded: 0,
             waypoints_invalid: 0,
+            ft_clock_residual_s: ft_res[e],
+            mocap_clock_residual_s: mocap_res[e],
         };
-        match cut_toss(&streams, &sim, cfg, objects[id], r, &mut q) {
+        let disagree = |what: &str, res: Option<f64>, max: f64| {
+            res.filter(|r| r.abs() > max).map(|r| {
+                format!(
+                    "{what} clock: this toss's own offset is {:+.3} ms from the session's (limit {:.3} ms): its streams do not agree",
+                    1e3 * r,
+                    1e3 * max
+                )
+            })
+        };
+        let result = match disagree("F/T", q.ft_clock_residual_s, cfg.ft.fit.max_residual_s)
+            .or_else(|| {
+                disagree(
+                    "motion-capture",
+                    q.mocap_clock_residual_s,
+                    cfg.mocap.fit.max_residual_s,
+                )
+            }) {
+            Some(why) => Err(why),
+            None => cut_toss(&streams, &sim, objects[id], r, &mut q),
+        };
+        match result {
             Ok(mut t) => {
                 t.toss_index = tosses.len() as u64;
                 t.object_id = id;
@@ -253,7 +308,6 @@ fn waypoint_times(sim: &SimConfig) -> Vec<f64> {
 fn cut_toss(
     s: &Streams,
     sim: &SimConfig,
-    cfg: &ImportConfig,
     object: &ObjectSpec,
     release: &gripper::Release,
     q: &mut TossQuality,
@@ -266,15 +320,15 @@ fn cut_toss(
     let (robot_t_s, robot_pose, robot_twist) = (win.t_s, win.pose, win.twist);
 
     // 2. F/T.
-    let clock: Clock = cfg.ft.clock;
+    let clock: Clock = s.ft_clock;
     let ftw = ft_window(
         &s.ft.records,
         |r| clock.to_robot(r.t_s) - t0,
         |r| format!("line {}", r.line),
         &s.cal,
         sc,
-        cfg.ft.max_filled_run.unwrap_or(5),
-        &cfg.ft.bias,
+        s.max_filled_run,
+        &s.bias,
     )?;
     q.ft_filled_at = ftw.filled_at;
     q.ft_filled = q.ft_filled_at.len();
@@ -312,7 +366,7 @@ fn cut_toss(
         .unzip();
     let com = object.mass.com_in_object_m;
     let frames: Vec<Frame> = com_frames(&ts, &poses, &com);
-    let gap = cfg.mocap.max_gap_s;
+    let gap = s.mocap_max_gap_s;
     // The release state from the frames up to the open command: the object still in the hand.
     let at0 = sample_before(&frames, 0.0, gap)
         .ok_or("motion capture: no frames just before the open command")?;
@@ -410,4 +464,170 @@ fn cut_toss(
         traj_angular_velocity: flight.angular_velocity_world.iter().map(v3).collect(),
         traj_valid: flight.valid,
     })
+}
+
+/// The F/T and motion-capture clocks of the session (see [`crate::align`]): the prior of
+/// `import.toml`, refined from the data as `[ft.fit]` and `[mocap.fit]` ask; with each
+/// toss's residual against the session's clock.
+fn estimate_clocks(
+    robot: &rtde::RobotLog,
+    ft: &netft::FtLog,
+    cal: &netft::Calibration,
+    mocap: &[(f64, Option<Isometry3<f64>>)],
+    sim: &SimConfig,
+    cfg: &ImportConfig,
+    releases: &[gripper::Release],
+) -> (ClockReport, Vec<Option<f64>>, Vec<Option<f64>>) {
+    let sc = &sim.sensor;
+    let window = sc.window_s;
+    let states_near = |t0: f64, before: f64, after: f64| {
+        let a = robot.states.partition_point(|s| s.t_s < t0 - before);
+        let b = robot.states.partition_point(|s| s.t_s <= t0 + after);
+        &robot.states[a..b]
+    };
+
+    // F/T: the drift from the sequence counter, then each toss's lag.
+    let ffit = cfg.ft.fit;
+    let sequence = ffit
+        .drift
+        .then(|| align::drift_from_sequence(&ft.records, sc.ft_rate_hz))
+        .flatten();
+    let ft_prior = Clock {
+        offset_s: cfg.ft.clock.offset_s,
+        drift: sequence.map_or(cfg.ft.clock.drift, |s| s.drift),
+    };
+    let latency = cfg
+        .ft
+        .latency_s
+        .unwrap_or_else(|| tossnet_model::identify::lowpass_delay_s(sc.ft_lowpass_hz, None));
+    let id_cfg = tossnet_model::identify::IdentifyConfig::default();
+    let tool = tossnet_model::data::compensation::ToolModel::from_robot(&sim.robot);
+    let range = crate::window::ft_range(sc);
+    let h = id_cfg.half_window_s;
+    let ft_measured: Vec<Option<(f64, f64)>> = releases
+        .iter()
+        .map(|r| {
+            if !ffit.offset {
+                return None;
+            }
+            let t0 = r.t_s;
+            let st = states_near(t0, window + 0.1, 0.05);
+            let rob: Vec<(f64, [f64; 7], [f64; 6])> = st
+                .iter()
+                .map(|s| {
+                    let (p, q) = (s.position_m, s.orientation.quaternion());
+                    (s.t_s - t0, [p.x, p.y, p.z, q.w, q.i, q.j, q.k], s.twist)
+                })
+                .collect();
+            let span = window + ffit.search_s + 2.0 * h + 0.1;
+            let f: Vec<(f64, [f64; 6])> = ft
+                .records
+                .iter()
+                .filter(|rec| rec.status == 0)
+                .map(|rec| (ft_prior.to_robot(rec.t_s) - t0, rec))
+                .filter(|(t, _)| *t >= -span && *t <= ffit.search_s + 2.0 * h + 0.1)
+                .filter_map(|(t, rec)| {
+                    let x = cal.to_si(&rec.counts);
+                    (0..6)
+                        .all(|a| x[a].abs() <= range[a])
+                        .then(|| (t, std::array::from_fn(|a| x[a] - cfg.ft.bias[a])))
+                })
+                .collect();
+            let (r0, r1) = (rob.first()?.0, rob.last()?.0);
+            let (f0, f1) = (f.first()?.0, f.last()?.0);
+            let margin = 2.0 / sc.robot_rate_hz + 2.0 / sc.ft_rate_hz;
+            let lo = (-window)
+                .max(r0 + h + margin)
+                .max(f0 - latency + ffit.search_s + h + margin);
+            let hi = 0.0f64
+                .min(r1 - h - margin)
+                .min(f1 - latency - ffit.search_s - h - margin);
+            let rows: Vec<f64> = rob
+                .iter()
+                .map(|x| x.0)
+                .filter(|&t| t >= lo && t <= hi)
+                .collect();
+            let fit = tossnet_model::identify::LagFit::new(&id_cfg, &tool, sc, &rob, &f);
+            let lag = align::ft_lag(&fit, &rows, latency, ffit.search_s)?;
+            Some((t0, ft_prior.from_robot(t0 + lag - latency)))
+        })
+        .collect();
+    let (ft_used, ft_res, _) =
+        align::session_clock(ft_prior, &ffit, Some(ft_prior.drift), &ft_measured);
+    let n_ft = ft_measured.iter().flatten().count();
+    let rms = |res: &[Option<f64>]| {
+        let v: Vec<f64> = res.iter().flatten().copied().collect();
+        (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
+    };
+    let ft_report = SourceClock {
+        prior: cfg.ft.clock,
+        used: if n_ft > 0 { ft_used } else { ft_prior },
+        offset_from: if n_ft > 0 { "data" } else { "config" }.into(),
+        drift_from: if sequence.is_some() {
+            "rdt sequence"
+        } else {
+            "config"
+        }
+        .into(),
+        tosses_fitted: n_ft,
+        residual_rms_s: rms(&ft_res),
+        sequence,
+    };
+
+    // Motion capture: each toss's shift from the held object.
+    let mfit = cfg.mocap.fit;
+    let m_prior = cfg.mocap.clock;
+    let m_measured: Vec<Option<(f64, f64)>> = releases
+        .iter()
+        .map(|r| {
+            if !mfit.offset {
+                return None;
+            }
+            let t0 = r.t_s;
+            let st: Vec<(f64, Isometry3<f64>)> = states_near(t0, window + 0.1, 0.05)
+                .iter()
+                .map(|s| (s.t_s - t0, iso(s.position_m, s.orientation)))
+                .collect();
+            let (r0, r1) = (st.first()?.0, st.last()?.0);
+            // The throw, the object held: up to 5 ms before the command.
+            let lo = (r0 + mfit.search_s).max(-0.5);
+            let hi = (r1 - mfit.search_s).min(-0.005);
+            let frames: Vec<(f64, Isometry3<f64>)> = mocap
+                .iter()
+                .filter_map(|(t, p)| p.map(|p| (m_prior.to_robot(*t) - t0, p)))
+                .filter(|(t, _)| *t >= lo && *t <= hi)
+                .collect();
+            let shift = align::mocap_shift(&st, &frames, mfit.search_s)?;
+            Some((t0, m_prior.from_robot(t0 + shift)))
+        })
+        .collect();
+    let (m_used, m_res, m_drift_from) = align::session_clock(
+        m_prior,
+        &mfit,
+        (!mfit.drift).then_some(m_prior.drift),
+        &m_measured,
+    );
+    let n_m = m_measured.iter().flatten().count();
+    let mocap_report = SourceClock {
+        prior: m_prior,
+        used: if n_m > 0 { m_used } else { m_prior },
+        offset_from: if n_m > 0 { "data" } else { "config" }.into(),
+        drift_from: if m_drift_from.is_empty() {
+            "config"
+        } else {
+            m_drift_from
+        }
+        .into(),
+        tosses_fitted: n_m,
+        residual_rms_s: rms(&m_res),
+        sequence: None,
+    };
+    (
+        ClockReport {
+            ft: ft_report,
+            mocap: mocap_report,
+        },
+        ft_res,
+        m_res,
+    )
 }

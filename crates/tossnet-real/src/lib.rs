@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod align;
 pub mod calibrate;
 pub mod config;
 pub mod error;

@@ -34,8 +34,25 @@ fn files(session: &Path) -> SessionFiles {
 }
 
 fn import_session(session: &Path, out: &Path) -> Result<ImportReport, tossnet_real::RealError> {
+    import_with(session, out, |_| {})
+}
+
+/// The clocks `export-recording` wrote, trusted: no estimation from the data.
+fn known_clocks(c: &mut ImportConfig) {
+    for f in [&mut c.ft.fit, &mut c.mocap.fit] {
+        f.offset = false;
+        f.drift = false;
+    }
+}
+
+fn import_with(
+    session: &Path,
+    out: &Path,
+    edit: impl FnOnce(&mut ImportConfig),
+) -> Result<ImportReport, tossnet_real::RealError> {
     let cfg_path = session.join("import.toml");
-    let cfg = ImportConfig::load(&cfg_path)?;
+    let mut cfg = ImportConfig::load(&cfg_path)?;
+    edit(&mut cfg);
     import(
         &files(session),
         &cfg,
@@ -75,8 +92,9 @@ fn exact_session_reads_back_the_simulated_tosses() {
     };
     export_recording(&data, &session, &ObjectLibrary::builtin(), &o).unwrap();
     let out = dir.path().join("imported");
-    let r = import_session(&session, &out).unwrap();
+    let r = import_with(&session, &out, known_clocks).unwrap();
     assert_eq!((r.events, r.written), (8, 8));
+    assert_eq!(r.clocks.ft.offset_from, "config");
     let (a, b) = (
         TossData::load(&data, Subset::All).unwrap(),
         TossData::load(&out, Subset::All).unwrap(),
@@ -132,7 +150,7 @@ fn realistic_session_repairs_what_it_can_and_reports_the_rest() {
     let ex = export_recording(&data, &session, &ObjectLibrary::builtin(), &o).unwrap();
     assert!(ex.ft_dropped > 0 && ex.robot_repeated > 0 && ex.mocap_occluded > 0);
     let out = dir.path().join("imported");
-    let r = import_session(&session, &out).unwrap();
+    let r = import_with(&session, &out, known_clocks).unwrap();
     assert_eq!(r.written, 10);
     assert_eq!(r.robot_duplicates_removed, ex.robot_repeated);
     let filled: usize = r.tosses.iter().map(|q| q.ft_filled).sum();
@@ -190,6 +208,162 @@ fn realistic_session_repairs_what_it_can_and_reports_the_rest() {
     let (pa, _) = ade(&data, PhysicsBaseline::Ballistic);
     let (pb, _) = ade(&out, PhysicsBaseline::Ballistic);
     assert!((pa - pb).abs() < 0.05 * pa, "{pa} {pb}");
+}
+
+/// The clocks estimated from the session, from priors 7.3 ms (F/T) and 4.1 ms (motion
+/// capture) off and no drift: the F/T drift (30 ppm) from the RDT sequence counter, both
+/// offsets from the tosses; the stamps back to the clock model's tolerance and the physics
+/// baselines scoring as on the simulated tosses.
+#[test]
+fn clocks_are_estimated_from_the_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 8);
+    let session = dir.path().join("session");
+    // No dropped records: the filled ones are not the simulated samples.
+    let o = ExportOptions {
+        ft_drop_rate: 0.0,
+        ..ExportOptions::default()
+    };
+    export_recording(&data, &session, &ObjectLibrary::builtin(), &o).unwrap();
+    let out = dir.path().join("imported");
+    let r = import_with(&session, &out, |c| {
+        c.ft.clock.offset_s += 0.0073;
+        c.ft.clock.drift = 0.0;
+        c.mocap.clock.offset_s -= 0.0041;
+    })
+    .unwrap();
+    assert_eq!(r.written, 8);
+    let (ft, mc) = (&r.clocks.ft, &r.clocks.mocap);
+    assert_eq!(
+        (ft.offset_from.as_str(), ft.drift_from.as_str()),
+        ("data", "rdt sequence")
+    );
+    assert_eq!(
+        (mc.offset_from.as_str(), mc.drift_from.as_str()),
+        ("data", "tosses")
+    );
+    assert_eq!((ft.tosses_fitted, mc.tosses_fitted), (8, 8));
+    assert!((ft.used.drift - o.ft_clock.drift).abs() < 5e-7, "{ft:?}");
+    // At the tosses (robot time 20–41 s): the clock's error in mapping a stamp.
+    for t in [20.0, 41.0] {
+        let e_ft = ft.used.from_robot(t) - o.ft_clock.from_robot(t);
+        let e_mc = mc.used.from_robot(t) + o.mocap_offset_s - t;
+        assert!(
+            e_ft.abs() < 2.5e-4,
+            "F/T clock off by {e_ft} s at {t} s: {ft:?}"
+        );
+        assert!(
+            e_mc.abs() < 5e-5,
+            "mocap clock off by {e_mc} s at {t} s: {mc:?}"
+        );
+    }
+    assert!(ft.residual_rms_s.unwrap() < 5e-4 && mc.residual_rms_s.unwrap() < 1e-4);
+    let (a, b) = (
+        TossData::load(&data, Subset::All).unwrap(),
+        TossData::load(&out, Subset::All).unwrap(),
+    );
+    // The same samples, stamped to the clock's error; where the last sample fell within that
+    // error of the open command, the window may hold one sample more or less at its ends.
+    let m3 = a.ft_t_s().row_len();
+    for i in 0..8 {
+        let (ta, tb) = (a.ft_t_s().row(i), b.ft_t_s().row(i));
+        let (wa, wb) = (a.ft_wrench().row(i), b.ft_wrench().row(i));
+        let shift = [0usize, 1]
+            .into_iter()
+            .flat_map(|s| [(s, 0), (0, s)])
+            .find(|&(sa, sb)| {
+                (0..m3 - 1).all(|k| {
+                    let (ka, kb) = (k + sa, k + sb);
+                    (ta[ka] - tb[kb]).abs() < 2.5e-4
+                        && (0..6).all(|c| (wa[6 * ka + c] - wb[6 * kb + c]).abs() <= 5.1e-7)
+                })
+            });
+        match shift {
+            Some((0, 0)) => {}
+            Some(_) => assert!(ta[m3 - 1].abs() < 2.5e-4, "toss {i}: {}", ta[m3 - 1]),
+            None => panic!("toss {i}: the F/T window differs"),
+        }
+    }
+    // Motion capture on the flight's parabola (three frames past the last pad contact):
+    // tens of µs of clock at a few m/s.
+    let shard = tossnet_data::npz::read_npz(&data.join("shard_00000.npz")).unwrap();
+    let sep = shard["separation_t_s"].as_f64().unwrap().to_vec();
+    let t = &a.traj_t_s;
+    let mut worst = 0.0f32;
+    for (i, &sep_i) in sep.iter().enumerate() {
+        let (pa, pb, vb) = (
+            a.traj_pos().row(i),
+            b.traj_pos().row(i),
+            b.traj_valid().row(i),
+        );
+        for j in (0..t.len()).filter(|&j| vb[j] > 0.5 && t[j] as f64 > sep_i + 0.0125) {
+            for c in 0..3 {
+                worst = worst.max((pa[3 * j + c] - pb[3 * j + c]).abs());
+            }
+        }
+    }
+    assert!(worst < 2e-4, "{worst}");
+    for kind in [
+        PhysicsBaseline::Ballistic,
+        PhysicsBaseline::AnalyticalLatency,
+    ] {
+        let ((pa, _), (pb, _)) = (ade(&data, kind), ade(&out, kind));
+        assert!((pa - pb).abs() < 0.1 * pa, "{kind:?}: {pa} {pb}");
+    }
+    // A toss whose streams disagree with the session's clock is rejected, not used: the
+    // fourth toss's F/T stamps moved 3 ms.
+    let d = broken(dir.path(), &session, "late_ft", "ft.csv", |l| {
+        let runs = runs_of(l);
+        for line in l[runs[3].clone()].iter_mut() {
+            let mut c: Vec<String> = line.split(',').map(str::to_string).collect();
+            let t: f64 = c[9].trim().parse().unwrap();
+            c[9] = format!("{:.9}", t + 0.003);
+            *line = c.join(",");
+        }
+    });
+    let out2 = dir.path().join("imported2");
+    let r = import_session(&d, &out2).unwrap();
+    assert_eq!(r.written, 7);
+    let why = r.tosses[3].rejected.as_deref().unwrap();
+    let ms: f64 = why
+        .strip_prefix("F/T clock: this toss's own offset is +")
+        .and_then(|w| w.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{why}"));
+    assert!((ms - 3.0).abs() < 0.25, "{why}");
+    assert!(r
+        .tosses
+        .iter()
+        .enumerate()
+        .all(|(i, q)| i == 3 || q.rejected.is_none()));
+}
+
+/// Line ranges of the F/T log's records, one per run of consecutive RDT sequence numbers
+/// (one per toss's window in an exported session).
+fn runs_of(lines: &[String]) -> Vec<std::ops::Range<usize>> {
+    let seq = |l: &String| {
+        let c: Vec<&str> = l.split(',').collect();
+        (c.len() == 10)
+            .then(|| c[1].trim().parse::<u64>().ok())
+            .flatten()
+    };
+    let mut runs = Vec::new();
+    let mut start: Option<usize> = None;
+    for i in 0..=lines.len() {
+        let cur = lines.get(i).and_then(seq);
+        match (start, cur) {
+            (None, Some(_)) => start = Some(i),
+            (Some(a), c) => {
+                let prev = seq(&lines[i - 1]).unwrap();
+                if c.is_none_or(|c| c > prev + 100) {
+                    runs.push(a..i);
+                    start = c.map(|_| i);
+                }
+            }
+            _ => {}
+        }
+    }
+    runs
 }
 
 /// A copy of `session` with `file` edited by `edit` (its lines).
@@ -363,12 +537,9 @@ fn out_of_range_reading_is_flagged_and_its_toss_not_used() {
         &ExportOptions::default(),
     )
     .unwrap();
-    // A 1e6 N Fz in the second toss's window (records of toss k have sequence 100 + 10000 k …).
+    // A 1e6 N Fz in the second toss's window.
     let d = broken(dir.path(), &session, "saturated", "ft.csv", |l| {
-        let i = l
-            .iter()
-            .position(|s| s.split(',').nth(1) == Some("10500"))
-            .unwrap();
+        let i = runs_of(l)[1].start + 500;
         let mut c: Vec<String> = l[i].split(',').map(str::to_string).collect();
         c[5] = "1000000000000".into();
         l[i] = c.join(",");

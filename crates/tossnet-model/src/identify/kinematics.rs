@@ -213,13 +213,28 @@ impl Smoother {
             && self.ft.back().is_some_and(|s| s.0 >= t_s + h)
     }
 
+    /// Room for `robot` and `ft` samples at once (a whole window held for repeated queries,
+    /// as the clock alignment makes them; streaming use needs only the constructor's).
+    pub fn reserve(&mut self, robot: usize, ft: usize) {
+        self.robot
+            .reserve(robot.saturating_sub(self.robot.len()) + 1);
+        self.ft.reserve(ft.saturating_sub(self.ft.len()) + 1);
+    }
+
     /// The smoothed regressor inputs and reading at `t_s`; None unless both streams cover the
     /// window (the last half window before the streams end is never a centre).
     pub fn at(&self, t_s: f64) -> Option<(SensorMotion, Vector6<f64>)> {
+        self.at_pair(t_s - self.delay_s, t_s)
+    }
+
+    /// The regressor inputs of the robot stream at `t_robot_s` with the reading at `t_ft_s`
+    /// (each on its stream's own time axis: [`Self::at`] is `t_ft_s − delay`): a candidate
+    /// lag between the streams is tried without pushing the samples again.
+    pub fn at_pair(&self, t_robot_s: f64, t_ft_s: f64) -> Option<(SensorMotion, Vector6<f64>)> {
         let h = self.half_window_s;
-        let (x, _) = hann(&self.robot, t_s - self.delay_s, h)?;
-        let (_, dx) = hann(&self.robot, t_s - self.delay_s - self.acceleration_lag_s, h)?;
-        let (y, _) = hann(&self.ft, t_s, h)?;
+        let (x, _) = hann(&self.robot, t_robot_s, h)?;
+        let (_, dx) = hann(&self.robot, t_robot_s - self.acceleration_lag_s, h)?;
+        let (y, _) = hann(&self.ft, t_ft_s, h)?;
         let v3 = |k: usize, s: &RobotSignals| Vector3::new(s[k], s[k + 1], s[k + 2]);
         let o = &x.fixed_rows::<6>(12);
         Some((

@@ -387,6 +387,78 @@ impl PayloadIdentifier {
     }
 }
 
+/// One toss's robot and F/T streams held whole, to find the lag between them: the reading at
+/// F/T time t + lag answers the motion at robot time t. The residual of the identification's
+/// weighted least-squares fit (object and bias free, plain squares: no Huber weights, so the
+/// objective is smooth in the lag) is least where the streams are aligned — the F/T clock's
+/// offset to the robot's, plus the reading's own latency (`tossnet import` aligns a recorded
+/// session's clocks with it).
+#[derive(Clone, Debug)]
+pub struct LagFit {
+    smoother: Smoother,
+    est: EstimatorConfig,
+    tool_phi: regressor::Params,
+}
+
+impl LagFit {
+    /// `robot`: (t, TCP pose x y z qw qx qy qz, twist v ω), world frame; `ft`: (t, reading in
+    /// the sensor frame); each in time order.
+    pub fn new(
+        cfg: &IdentifyConfig,
+        tool: &ToolModel,
+        sensor: &SensorConfig,
+        robot: &[(f64, [f64; 7], [f64; 6])],
+        ft: &[(f64, [f64; 6])],
+    ) -> Self {
+        let v3 = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+        let s = v3(tool.sensor_in_tcp_m);
+        let mut smoother = Smoother::new(
+            cfg.half_window_s,
+            0.0,
+            0.0,
+            sensor.robot_rate_hz,
+            sensor.ft_rate_hz,
+            s,
+        );
+        smoother.reserve(robot.len(), ft.len());
+        for (t, p, w) in robot {
+            let q = UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6]));
+            smoother.push_robot(
+                *t,
+                &q,
+                &Vector3::new(w[0], w[1], w[2]),
+                &Vector3::new(w[3], w[4], w[5]),
+            );
+        }
+        for (t, y) in ft {
+            smoother.push_ft(*t, &Vector6::from_column_slice(y));
+        }
+        let mut est = cfg.estimator(sensor);
+        est.huber_k = 0.0;
+        Self {
+            smoother,
+            est,
+            tool_phi: regressor::params(
+                tool.mass_kg,
+                &(v3(tool.com_in_tcp_m) - s),
+                &tool.inertia_com(),
+            ),
+        }
+    }
+
+    /// The fit's residual standard deviation (in units of the sensor noise) over the rows at
+    /// robot times `rows` with the reading taken `lag_s` later; None if a row's windows are
+    /// not covered by the streams or the fit is singular.
+    pub fn residual(&self, rows: &[f64], lag_s: f64) -> Option<f64> {
+        let mut est = Estimator::new(self.est, self.tool_phi);
+        for &t in rows {
+            let (m, y) = self.smoother.at_pair(t, t + lag_s)?;
+            est.push(&m, &y);
+        }
+        est.estimate().map(|e| e.residual_sigma)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
