@@ -15,12 +15,14 @@ use tossnet_sim::SimConfig;
 
 /// Version of the file layout; bump on any change of arrays or manifest fields.
 /// - 1: until 2026-12-15.
+/// - 5: `ft_after_t_s`, `ft_after_wrench` (the F/T stream after the open command, with the
+///   load drop); the other arrays of a simulated dataset are unchanged.
 /// - 4: the manifest's `absent` list and the `recording` preset (tosses imported from a real
 ///   robot's recordings, [`crate::recording`]); simulated datasets are unchanged.
 /// - 3: `gripper_width_m` (the finger opening the gripper reports); version 2 files lack it.
 /// - 2: the `separation_*` arrays and `recontact` (the opening gripper); version 1 files
 ///   still load (they have none of these; their release was instant).
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 
 /// The oldest layout this build reads.
 pub const OLDEST_SCHEMA_VERSION: u32 = 1;

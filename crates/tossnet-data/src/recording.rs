@@ -78,6 +78,10 @@ pub struct RecordedToss {
     pub ft_t_s: Vec<f32>,
     /// F/T readings in the sensor frame.
     pub ft_wrench: Vec<[f32; 6]>,
+    /// F/T stamps after the open command [s] (> 0; `sensor.ft_after_s` of the stream).
+    pub ft_after_t_s: Vec<f32>,
+    /// F/T readings then (N, N·m), sensor frame.
+    pub ft_after_wrench: Vec<[f32; 6]>,
     /// The synchronized stream on the dataset's common clock.
     pub sync: Vec<[f32; 19]>,
     /// CoM at the waypoints.
@@ -125,6 +129,7 @@ pub fn recorded_shard(
         robot_samples: first.robot_t_s.len(),
         ft_samples: first.ft_t_s.len(),
         sync_samples: clocks.sync_t_s.len(),
+        ft_after_samples: first.ft_after_t_s.len(),
         waypoints: clocks.traj_t_s.len(),
     });
     let it = || tosses.iter();
@@ -206,6 +211,13 @@ pub fn recorded_shard(
                 &it().flat_map(|t| t.ft_t_s.clone()).collect::<Vec<_>>(),
             ),
             "ft_wrench" => w.put(spec, &flat(it().flat_map(|t| t.ft_wrench.clone()))),
+            "ft_after_t_s" => w.put(
+                spec,
+                &it()
+                    .flat_map(|t| t.ft_after_t_s.clone())
+                    .collect::<Vec<_>>(),
+            ),
+            "ft_after_wrench" => w.put(spec, &flat(it().flat_map(|t| t.ft_after_wrench.clone()))),
             "sync_t_s" => w.put(spec, &clocks.sync_t_s),
             "sync" => w.put(spec, &flat(it().flat_map(|t| t.sync.clone()))),
             "traj_t_s" => w.put(spec, &clocks.traj_t_s),

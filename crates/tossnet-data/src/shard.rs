@@ -163,6 +163,7 @@ pub fn shard_arrays(
         robot_samples: m1,
         ft_samples: m3,
         sync_samples: mc,
+        ft_after_samples: first.ft_after_t_s.len(),
         waypoints: nw,
     });
     let it = || records.iter();
@@ -305,6 +306,17 @@ pub fn shard_arrays(
         &f32s(flat(it().flat_map(|r| r.1.ft.iter().copied()))),
     )?;
     w.put(&array::ft_bias, &flat(it().map(|r| r.1.ft_bias.into())))?;
+    w.put(
+        &array::ft_after_t_s,
+        &f32s(
+            it().flat_map(|r| r.1.ft_after_t_s.iter().copied())
+                .collect(),
+        ),
+    )?;
+    w.put(
+        &array::ft_after_wrench,
+        &f32s(flat(it().flat_map(|r| r.1.ft_after.iter().copied()))),
+    )?;
     w.put(&array::sync_t_s, &f32s(first.sync_t_s.clone()))?;
     w.put(
         &array::sync,

@@ -122,6 +122,33 @@ impl Default for MocapSettings {
     }
 }
 
+/// How the release is dated (`[release]`): the logged open command, or the F/T load drop.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReleaseSettings {
+    /// Take each toss's open command from its F/T load drop: t = drop − `delay_s` (for a
+    /// command logged coarsely, e.g. the gripper's status polled at a few ms). The drop is
+    /// reported for every toss either way (`quality.json`).
+    pub refine: bool,
+    /// The delay from the open command to the load drop [s], e.g. the median `tossnet
+    /// import` reports on a session whose commands were logged exactly. Required with
+    /// `refine`.
+    pub delay_s: Option<f64>,
+    /// A drop further than this from where the logged command and `delay_s` put it rejects
+    /// the toss when refining [s].
+    pub max_shift_s: f64,
+}
+
+impl Default for ReleaseSettings {
+    fn default() -> Self {
+        Self {
+            refine: false,
+            delay_s: None,
+            max_shift_s: 0.005,
+        }
+    }
+}
+
 /// The whole `import.toml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -141,6 +168,8 @@ pub struct ImportConfig {
     pub ft: FtSettings,
     /// Motion-capture settings.
     pub mocap: MocapSettings,
+    /// How the release is dated.
+    pub release: ReleaseSettings,
 }
 
 impl Default for ImportConfig {
@@ -152,6 +181,7 @@ impl Default for ImportConfig {
             seed: 0,
             ft: FtSettings::default(),
             mocap: MocapSettings::default(),
+            release: ReleaseSettings::default(),
         }
     }
 }
@@ -186,6 +216,23 @@ impl ImportConfig {
             if !c.offset_s.is_finite() || !c.drift.is_finite() || c.drift.abs() > 1e-2 {
                 return bad(name, "offset_s must be finite and |drift| below 1e-2");
             }
+        }
+        let r = &self.release;
+        if r.refine
+            && !r
+                .delay_s
+                .is_some_and(|d| d.is_finite() && (0.0..1.0).contains(&d))
+        {
+            return bad(
+                "release.delay_s",
+                "refine needs the delay from the open command to the load drop, 0 to 1 s",
+            );
+        }
+        if !(r.max_shift_s > 0.0 && r.max_shift_s.is_finite()) {
+            return bad(
+                "release.max_shift_s",
+                "must be a positive number of seconds",
+            );
         }
         for (name, f) in [("ft.fit", self.ft.fit), ("mocap.fit", self.mocap.fit)] {
             if !(f.search_s >= 0.0 && f.search_s <= 10.0) {

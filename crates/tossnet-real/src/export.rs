@@ -9,8 +9,9 @@
 //!   in the ur_rtde dialect some rows are written twice (ur_rtde repeats states);
 //! - **F/T**: the readings in counts (`counts_per_force`, `counts_per_torque`, in the header
 //!   rows) stamped on the logging computer's clock (`ft_clock`: offset and drift), RDT
-//!   sequence numbers, and dropped records (never the window's first or last three: a real
-//!   log has neighbours there, these windows do not);
+//!   sequence numbers counting the box's samples, and dropped records (in the window, never
+//!   its first or last three: a real log has neighbours there, these windows do not); the
+//!   stream after the open command (`ft_after_*`, schema ≥ 5) follows each window;
 //! - **motion capture**: the object frame in Motive's Y-up world (`base_from_mocap`), in
 //!   millimetres by default, at `mocap_rate_hz` on Motive's clock (`mocap_clock`). Before the
 //!   open command the object rides the measured TCP at its release grasp; after it, the
@@ -258,15 +259,21 @@ pub fn export_recording(
             }
 
             // F/T.
-            let ft = a.f32_row("ft_t_s", i)?;
-            let fw = a.f32_row("ft_wrench", i)?;
+            // The window, then the stream after the command where the dataset has it.
+            let mut ft = a.f32_row("ft_t_s", i)?;
+            let mut fw = a.f32_row("ft_wrench", i)?;
+            let n_window = ft.len();
+            if a.map.contains_key("ft_after_t_s") {
+                ft.extend(a.f32_row("ft_after_t_s", i)?);
+                fw.extend(a.f32_row("ft_after_wrench", i)?);
+            }
             // The box's counter: one per sample at its rate, on the robot's clock (the last
             // sample the one at the release), so that the stamps against it show the
             // logging clock's drift; between windows it runs on unlogged.
-            let seq0 = (100 + (t_rel * sim.sensor.ft_rate_hz).round() as i64 - ft.len() as i64 + 1)
+            let seq0 = (100 + (t_rel * sim.sensor.ft_rate_hz).round() as i64 - n_window as i64 + 1)
                 .max(0) as u64;
             for m in 0..ft.len() {
-                let inner = m >= 3 && m + 3 < ft.len();
+                let inner = m >= 3 && m + 3 < n_window;
                 if inner && rng.uniform() < o.ft_drop_rate {
                     ex.ft_dropped += 1;
                     continue;

@@ -26,8 +26,9 @@ use crate::align::{self, SourceClock};
 use crate::config::{pose, Clock, ImportConfig};
 use crate::error::RealError;
 use crate::formats::{gripper, motive, netft, rtde};
+use crate::release::{load_drop, LoadDrop};
 use crate::resample::{com_frames, sample, sample_before, Frame};
-use crate::window::{ft_window, robot_window};
+use crate::window::{ft_after, ft_window, robot_window};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -83,6 +84,12 @@ pub struct TossQuality {
     pub ft_clock_residual_s: Option<f64>,
     /// Likewise for the motion capture's clock [s].
     pub mocap_clock_residual_s: Option<f64>,
+    /// The F/T load drop after the logged open command (None: no drop found, or no stream
+    /// after the command).
+    pub load_drop: Option<LoadDrop>,
+    /// How far the release was moved from the logged command to its load drop (with
+    /// `[release] refine`) [s].
+    pub release_shift_s: Option<f64>,
 }
 
 /// The clocks the import used.
@@ -105,6 +112,9 @@ pub struct ImportReport {
     pub robot_duplicates_removed: usize,
     /// The clocks used (estimated from the session where `[ft.fit]` / `[mocap.fit]` ask).
     pub clocks: ClockReport,
+    /// Median delay from the logged open command to the F/T load drop over the tosses that
+    /// showed one [s] (`[release] delay_s` for a session whose commands are logged coarsely).
+    pub load_drop_delay_median_s: Option<f64>,
     /// One line per event.
     pub tosses: Vec<TossQuality>,
 }
@@ -222,6 +232,7 @@ pub fn import(
         written: 0,
         robot_duplicates_removed: streams.robot.duplicates_removed,
         clocks: clocks_used.clone(),
+        load_drop_delay_median_s: None,
         tosses: Vec::new(),
     };
     for (e, r) in releases.iter().enumerate() {
@@ -241,6 +252,25 @@ pub fn import(
             waypoints_invalid: 0,
             ft_clock_residual_s: ft_res[e],
             mocap_clock_residual_s: mocap_res[e],
+            load_drop: drop_after(&streams, &sim, r.t_s),
+            release_shift_s: None,
+        };
+        let mut r = r.clone();
+        let rel = &cfg.release;
+        let refined = match (rel.refine, rel.delay_s, q.load_drop) {
+            (false, _, _) => Ok(()),
+            (true, Some(delay), Some(d)) if (d.t_s - delay).abs() <= rel.max_shift_s => {
+                let shift = d.t_s - delay;
+                q.release_shift_s = Some(shift);
+                r.t_s += shift;
+                Ok(())
+            }
+            (true, _, Some(d)) => Err(format!(
+                "release: the load drop {:.1} ms after the logged command is more than {:.1} ms from where release.delay_s puts it",
+                1e3 * d.t_s,
+                1e3 * rel.max_shift_s
+            )),
+            (true, _, None) => Err("release: no F/T load drop after the open command to date it by".into()),
         };
         let disagree = |what: &str, res: Option<f64>, max: f64| {
             res.filter(|r| r.abs() > max).map(|r| {
@@ -260,7 +290,7 @@ pub fn import(
                 )
             }) {
             Some(why) => Err(why),
-            None => cut_toss(&streams, &sim, objects[id], r, &mut q),
+            None => refined.and_then(|()| cut_toss(&streams, &sim, objects[id], &r, &mut q)),
         };
         match result {
             Ok(mut t) => {
@@ -274,6 +304,13 @@ pub fn import(
         report.tosses.push(q);
     }
     report.written = tosses.len();
+    report.load_drop_delay_median_s = align::median(
+        &report
+            .tosses
+            .iter()
+            .filter_map(|q| q.load_drop.map(|d| d.t_s))
+            .collect::<Vec<_>>(),
+    );
     let mut manifest = Manifest::describe(Preset::Recording, &sim, &objects, Vec::new())?;
     manifest.seed = cfg.seed;
     manifest.generator = format!(
@@ -333,6 +370,15 @@ fn cut_toss(
     q.ft_filled_at = ftw.filled_at;
     q.ft_filled = q.ft_filled_at.len();
     let (ft_t_s, ft_wrench) = (ftw.t_s, ftw.wrench);
+    let after = ft_after(
+        &s.ft.records,
+        |r| clock.to_robot(r.t_s) - t0,
+        |r| format!("line {}", r.line),
+        &s.cal,
+        sc,
+        s.max_filled_run,
+        &s.bias,
+    )?;
 
     // 3. The synchronized stream from the stored (float32) streams, as a predictor sees them.
     let stream = RobotStream {
@@ -455,6 +501,8 @@ fn cut_toss(
         robot_twist,
         ft_t_s,
         ft_wrench,
+        ft_after_t_s: after.t_s,
+        ft_after_wrench: after.wrench,
         sync,
         traj_pos: flight.com_world.iter().map(v3).collect(),
         traj_rotvec: mock.rotvec.iter().map(v3).collect(),
@@ -630,4 +678,34 @@ fn estimate_clocks(
         ft_res,
         m_res,
     )
+}
+
+/// The F/T load drop after the open command at robot time `t0` (see [`crate::release`]);
+/// None without a clean stream after it or without a drop.
+fn drop_after(s: &Streams, sim: &SimConfig, t0: f64) -> Option<LoadDrop> {
+    let sc = &sim.sensor;
+    let after = ft_after(
+        &s.ft.records,
+        |r| s.ft_clock.to_robot(r.t_s) - t0,
+        |r| format!("line {}", r.line),
+        &s.cal,
+        sc,
+        s.max_filled_run,
+        &s.bias,
+    )
+    .ok()?;
+    let t: Vec<f64> = after.t_s.iter().map(|&x| x as f64).collect();
+    let w: Vec<[f64; 6]> = after.wrench.iter().map(|x| x.map(|v| v as f64)).collect();
+    let sigma =
+        |noise: f64, res: f64, floor: f64| (noise * noise + res * res / 12.0).sqrt().max(floor);
+    let (sf, st) = (
+        sigma(sc.ft_noise_force_n, sc.ft_resolution_force_n, 1e-3),
+        sigma(sc.ft_noise_torque_nm, sc.ft_resolution_torque_nm, 2.5e-5),
+    );
+    let tau = if sc.ft_lowpass_hz > 0.0 {
+        1.0 / (std::f64::consts::TAU * sc.ft_lowpass_hz)
+    } else {
+        0.0
+    };
+    load_drop(&t, &w, &[sf, sf, sf, st, st, st], tau)
 }

@@ -13,6 +13,7 @@ pub mod export;
 pub mod formats;
 pub mod import;
 pub mod live;
+pub mod release;
 pub mod resample;
 pub mod window;
 

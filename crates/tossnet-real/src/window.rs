@@ -102,11 +102,85 @@ pub fn ft_window(
     let end = records.partition_point(|r| rel(r) <= AT_RELEASE_S);
     let earliest = -sc.window_s - 10.0 / sc.ft_rate_hz;
     let start = records[..end].partition_point(|r| rel(r) < earliest);
-    let picked = &records[start..end];
+    let (t, w, filled) = ft_span(&records[start..end], &rel, &what, cal, sc, max_run, bias)?;
+    if t.len() < m3 {
+        return Err(format!(
+            "F/T: {} samples in the window before the open command, {m3} needed",
+            t.len()
+        ));
+    }
+    let keep = t.len() - m3..t.len();
+    Ok(FtWindow::from_span(t, w, filled, keep))
+}
+
+/// The F/T stream after the open command (`sensor.ft_after_s` of it: the first
+/// `ft_after_s·ft_rate_hz` samples after it), with the same checks and repairs as
+/// [`ft_window`]; `records` and `rel` as there.
+pub fn ft_after(
+    records: &[RdtRecord],
+    rel: impl Fn(&RdtRecord) -> f64,
+    what: impl Fn(&RdtRecord) -> String,
+    cal: &Calibration,
+    sc: &SensorConfig,
+    max_run: usize,
+    bias: &[f64; 6],
+) -> Result<FtWindow, String> {
+    let m4 = (sc.ft_after_s * sc.ft_rate_hz).round() as usize;
+    if m4 == 0 {
+        return Ok(FtWindow::default());
+    }
+    let start = records.partition_point(|r| rel(r) <= AT_RELEASE_S);
+    let latest = sc.ft_after_s + 10.0 / sc.ft_rate_hz;
+    let end = start + records[start..].partition_point(|r| rel(r) <= latest);
+    let (t, w, filled) = ft_span(&records[start..end], &rel, &what, cal, sc, max_run, bias)?;
+    if t.len() < m4 {
+        return Err(format!(
+            "F/T: {} samples after the open command, {m4} needed (sensor.ft_after_s = {} s)",
+            t.len(),
+            sc.ft_after_s
+        ));
+    }
+    Ok(FtWindow::from_span(t, w, filled, 0..m4))
+}
+
+impl FtWindow {
+    fn from_span(
+        t: Vec<f64>,
+        w: Vec<[f64; 6]>,
+        filled: Vec<usize>,
+        keep: std::ops::Range<usize>,
+    ) -> Self {
+        Self {
+            t_s: t[keep.clone()].iter().map(|&x| x as f32).collect(),
+            wrench: w[keep.clone()]
+                .iter()
+                .map(|x| x.map(|v| v as f32))
+                .collect(),
+            filled_at: filled
+                .into_iter()
+                .filter(|i| keep.contains(i))
+                .map(|i| i - keep.start)
+                .collect(),
+        }
+    }
+}
+
+/// The records `picked` (in sequence order) as SI samples less the zero offset, checked
+/// (status, range) and with dropped records filled; the positions filled.
+#[allow(clippy::type_complexity)]
+fn ft_span(
+    picked: &[RdtRecord],
+    rel: &impl Fn(&RdtRecord) -> f64,
+    what: &impl Fn(&RdtRecord) -> String,
+    cal: &Calibration,
+    sc: &SensorConfig,
+    max_run: usize,
+    bias: &[f64; 6],
+) -> Result<(Vec<f64>, Vec<[f64; 6]>, Vec<usize>), String> {
     let range = ft_range(sc);
     const AXES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
-    let mut t: Vec<f64> = Vec::with_capacity(m3 + 8);
-    let mut w: Vec<[f64; 6]> = Vec::with_capacity(m3 + 8);
+    let mut t: Vec<f64> = Vec::with_capacity(picked.len() + 8);
+    let mut w: Vec<[f64; 6]> = Vec::with_capacity(picked.len() + 8);
     let mut filled: Vec<usize> = Vec::new();
     for (k, r) in picked.iter().enumerate() {
         if r.status != 0 {
@@ -126,6 +200,7 @@ pub fn ft_window(
                 what(r)
             ));
         }
+        let xb: [f64; 6] = std::array::from_fn(|a| x[a] - bias[a]);
         if k > 0 {
             let missing = (r.rdt_sequence - picked[k - 1].rdt_sequence - 1) as usize;
             if missing > max_run {
@@ -140,28 +215,13 @@ pub fn ft_window(
                 let f = m as f64 / (missing + 1) as f64;
                 filled.push(t.len());
                 t.push(ta + f * (tb - ta));
-                w.push(std::array::from_fn(|a| wa[a] + f * (x[a] - wa[a])));
+                w.push(std::array::from_fn(|a| wa[a] + f * (xb[a] - wa[a])));
             }
         }
         t.push(rel(r));
-        w.push(std::array::from_fn(|a| x[a] - bias[a]));
+        w.push(xb);
     }
-    if t.len() < m3 {
-        return Err(format!(
-            "F/T: {} samples in the window before the open command, {m3} needed",
-            t.len()
-        ));
-    }
-    let cut = t.len() - m3;
-    Ok(FtWindow {
-        t_s: t[cut..].iter().map(|&x| x as f32).collect(),
-        wrench: w[cut..].iter().map(|x| x.map(|v| v as f32)).collect(),
-        filled_at: filled
-            .into_iter()
-            .filter(|&i| i >= cut)
-            .map(|i| i - cut)
-            .collect(),
-    })
+    Ok((t, w, filled))
 }
 
 /// The sensor's range per axis (Fx Fy Fz [N], Tx Ty Tz [N·m]): a reading beyond it is flagged.

@@ -95,6 +95,24 @@ fn exact_session_reads_back_the_simulated_tosses() {
     let r = import_with(&session, &out, known_clocks).unwrap();
     assert_eq!((r.events, r.written), (8, 8));
     assert_eq!(r.clocks.ft.offset_from, "config");
+    // The stream after the command, and its load drop: one physics step before the first
+    // free tick (the last contact's step carries the load; 0.2 ms for the filter's
+    // discretization), or earlier where an opening pad dragged the object on.
+    let shard = tossnet_data::npz::read_npz(&data.join("shard_00000.npz")).unwrap();
+    let sep = shard["separation_t_s"].as_f64().unwrap().to_vec();
+    let dt = 1e-3;
+    for (q, &s) in r.tosses.iter().zip(&sep) {
+        let d = q.load_drop.unwrap();
+        assert!(d.t_s < s + 5e-4, "{d:?} {s}");
+        if s <= 0.0115 {
+            assert!((d.t_s - (s - dt)).abs() < 2e-4, "{d:?} {s}");
+        }
+    }
+    let ia = tossnet_data::npz::read_npz(&out.join("shard_00000.npz")).unwrap();
+    for name in ["ft_after_t_s", "ft_after_wrench"] {
+        let (x, y) = (shard[name].to_f32(), ia[name].to_f32());
+        assert!(max_abs(&x, &y) <= 5.1e-7, "{name}");
+    }
     let (a, b) = (
         TossData::load(&data, Subset::All).unwrap(),
         TossData::load(&out, Subset::All).unwrap(),
@@ -243,7 +261,8 @@ fn clocks_are_estimated_from_the_session() {
         ("data", "tosses")
     );
     assert_eq!((ft.tosses_fitted, mc.tosses_fitted), (8, 8));
-    assert!((ft.used.drift - o.ft_clock.drift).abs() < 5e-7, "{ft:?}");
+    // One slope over eight 1.05 s runs of ±0.1 ms jitter: σ ≈ 2e-6.
+    assert!((ft.used.drift - o.ft_clock.drift).abs() < 8e-6, "{ft:?}");
     // At the tosses (robot time 20–41 s): the clock's error in mapping a stamp.
     for t in [20.0, 41.0] {
         let e_ft = ft.used.from_robot(t) - o.ft_clock.from_robot(t);
@@ -336,6 +355,83 @@ fn clocks_are_estimated_from_the_session() {
         .iter()
         .enumerate()
         .all(|(i, q)| i == 3 || q.rejected.is_none()));
+}
+
+/// Open commands logged 4 ms late (a gripper status polled coarsely) are dated by the F/T
+/// load drop: with `[release] refine` and the delay a session with exact commands measured,
+/// each release lands within 1.5 ms of the true command (the median within 0.5 ms: the delay
+/// itself varies by a physics step or two); a toss whose object an opening pad
+/// dragged on (its drop later than the delay allows) is rejected, not misdated.
+#[test]
+fn the_load_drop_dates_a_coarsely_logged_release() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path(), 8);
+    let session = dir.path().join("session");
+    export_recording(
+        &data,
+        &session,
+        &ObjectLibrary::builtin(),
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    let exact = import_with(&session, &dir.path().join("exact"), known_clocks).unwrap();
+    let delay = exact.load_drop_delay_median_s.unwrap();
+    assert!((delay - 0.0101).abs() < 5e-4, "{delay}");
+    let late = broken(dir.path(), &session, "late", "gripper.csv", |l| {
+        let head: Vec<&str> = l[0].split(',').map(str::trim).collect();
+        let (ct, cp) = (
+            head.iter().position(|h| *h == "timestamp").unwrap(),
+            head.iter().position(|h| *h == "gPR").unwrap(),
+        );
+        for line in l.iter_mut().skip(1) {
+            let mut c: Vec<String> = line.split(',').map(str::to_string).collect();
+            if c[cp].trim() == "0" {
+                let t: f64 = c[ct].trim().parse().unwrap();
+                c[ct] = format!("{:.6}", t + 0.004);
+                *line = c.join(",");
+            }
+        }
+    });
+    // The exported streams hold the windows only: from a second before the true command to
+    // 50 ms after it. Take 0.99 s before and 40 ms after the moved ones.
+    let desc = late.join("robot.toml");
+    let text = std::fs::read_to_string(&desc).unwrap();
+    for key in ["ft_after_s = 0.05\n", "window_s = 1.0\n"] {
+        assert!(text.contains(key), "{key}");
+    }
+    let text = text
+        .replace("ft_after_s = 0.05\n", "ft_after_s = 0.04\n")
+        .replace("window_s = 1.0\n", "window_s = 0.99\n");
+    std::fs::write(&desc, text).unwrap();
+    let r = import_with(&late, &dir.path().join("refined"), |c| {
+        known_clocks(c);
+        c.release.refine = true;
+        c.release.delay_s = Some(delay);
+    })
+    .unwrap();
+    let mut errors = Vec::new();
+    for (q, e) in r.tosses.iter().zip(&exact.tosses) {
+        assert!((q.release_t_s - e.release_t_s - 0.004).abs() < 1e-9);
+        match (&q.rejected, q.release_shift_s) {
+            (None, Some(shift)) => {
+                // Within the spread of the delay itself (the parting takes one or two physics
+                // steps, and a drop in two stages is dated to either).
+                let err = q.release_t_s + shift - e.release_t_s;
+                assert!(err.abs() < 1.5e-3, "{q:?}");
+                errors.push(err.abs());
+            }
+            (Some(why), _) => {
+                assert!(why.starts_with("release: the load drop"), "{why}");
+                assert!(e.load_drop.unwrap().t_s > delay + 0.005, "{e:?}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    assert!(r.written >= 6, "{}", r.written);
+    assert!(
+        tossnet_real::align::median(&errors).unwrap() < 5e-4,
+        "{errors:?}"
+    );
 }
 
 /// Line ranges of the F/T log's records, one per run of consecutive RDT sequence numbers

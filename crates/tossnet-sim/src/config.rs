@@ -346,6 +346,10 @@ pub struct SensorConfig {
     pub ft_rate_hz: f64,
     /// F/T timestamp jitter (uniform ±).
     pub ft_jitter_s: f64,
+    /// How long the F/T stream is recorded on after the open command [s] (`ft_after_*`):
+    /// the load drop as the object leaves the opening hand, which dates the release on a
+    /// real set-up (`tossnet import`). Not part of the predictors' window.
+    pub ft_after_s: f64,
     /// Step of the gripper's reported finger opening [m] (the 2F-85's position register: 85 mm
     /// of stroke in 255 counts); 0: exact.
     #[serde(default = "default_gripper_position_resolution_m")]
@@ -410,6 +414,7 @@ impl Default for SensorConfig {
             ft_rate_hz: 1000.0,
             ft_jitter_s: 0.0001,
             gripper_position_resolution_m: default_gripper_position_resolution_m(),
+            ft_after_s: 0.05,
             ft_noise_force_n: 0.06,
             ft_noise_torque_nm: 0.0015,
             ft_resolution_force_n: 1.0 / 16.0,
@@ -604,8 +609,15 @@ impl SimConfig {
             (s.ft_bias_force_n, "sensor.ft_bias_force_n"),
             (s.ft_bias_torque_nm, "sensor.ft_bias_torque_nm"),
             (s.ft_lowpass_hz, "sensor.ft_lowpass_hz"),
+            (s.ft_after_s, "sensor.ft_after_s"),
         ] {
             nonneg(v, n, &mut e);
+        }
+        if s.ft_after_s > crate::toss::MAX_OPENING_S {
+            e.push(format!(
+                "sensor.ft_after_s: at most {} s (the longest opening simulated)",
+                crate::toss::MAX_OPENING_S
+            ));
         }
         if s.robot_jitter_s * s.robot_rate_hz >= 0.5 || s.ft_jitter_s * s.ft_rate_hz >= 0.5 {
             e.push("sensor: jitter must be below half the sample interval".into());

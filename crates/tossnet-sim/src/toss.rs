@@ -59,6 +59,11 @@ pub struct TossRecord {
     pub ft: Vec<[f64; 6]>,
     /// Residual F/T bias of this toss.
     pub ft_bias: Vector6<f64>,
+    /// F/T stamps after the open command (> 0), `sensor.ft_after_s` of them at the stream's
+    /// rate, on the window's sample grid [s].
+    pub ft_after_t_s: Vec<f64>,
+    /// F/T readings then: the hand following through, the object until it left [N, N·m].
+    pub ft_after: Vec<[f64; 6]>,
     /// Synchronized stream time stamps.
     pub sync_t_s: Vec<f64>,
     /// Synchronized stream: pose 7 + twist 6 + wrench 6.
@@ -396,6 +401,74 @@ pub fn true_ft_series(tool: &ToolStack, object: &ObjectSpec, run: &InHandRun) ->
     out
 }
 
+/// The F/T sample times after the open command: the window's sample grid continued (its
+/// phase from the window's stamps, the jitter averaging out), with fresh jitter.
+fn ft_after_times(window_t: &[f64], sc: &crate::config::SensorConfig, rng: &mut Rng) -> Vec<f64> {
+    let n_after = (sc.ft_after_s * sc.ft_rate_hz).round() as usize;
+    let period = 1.0 / sc.ft_rate_hz;
+    let n = window_t.len();
+    let last = window_t
+        .iter()
+        .enumerate()
+        .map(|(k, t)| t + (n - 1 - k) as f64 * period)
+        .sum::<f64>()
+        / n.max(1) as f64;
+    (1..=n_after)
+        .map(|j| (last + j as f64 * period + rng.range(-sc.ft_jitter_s, sc.ft_jitter_s)).max(1e-9))
+        .collect()
+}
+
+/// The true F/T reading at the physics ticks after the open command, k·dt for k = 1 … until
+/// `sensor.ft_after_s` (and a tick beyond, for the interpolation): the gripper on the hand's
+/// follow-through (a constant twist: the TCP origin unaccelerated, the gripper's CoM
+/// centripetally), and the object's Newton–Euler wrench while a pad still held it — from its
+/// states in the opening hand — then nothing. The fingers' own motion as they open is not in
+/// the gripper's rigid model (a real 2F-85's fingers add a transient).
+pub fn true_ft_after(
+    tool: &ToolStack,
+    object: &ObjectSpec,
+    run: &InHandRun,
+    cfg: &SimConfig,
+) -> Vec<Vector6<f64>> {
+    let m = &run.motion;
+    let dt = m.dt_s;
+    let n = m.len();
+    let ticks = (cfg.sensor.ft_after_s / dt).ceil() as usize + 2;
+    let (release, twist) = (m.tcp_pose[n - 1], m.tcp_twist[n - 1]);
+    let w = twist.fixed_rows::<3>(3).into_owned();
+    let sensor_in_tcp = tool.sensor_in_tcp();
+    let sep = &run.separation;
+    let sep_tick = (sep.t_s / dt).round() as usize;
+    let state = |k: usize| -> &BodyState {
+        if k == 0 {
+            &run.object[n - 1]
+        } else {
+            &sep.held[k - 1]
+        }
+    };
+    (1..=ticks)
+        .map(|k| {
+            let tcp = follow_through(&release, &twist, k as f64 * dt);
+            let gripper = tool.gripper_motion(&tcp, &w, &Vector3::zeros(), &Vector3::zeros());
+            let held = (k < sep_tick).then(|| {
+                let (s0, s1) = (state(k - 1), state(k));
+                let obj = BodyMotion {
+                    com: s1.com_world,
+                    acceleration: (s1.com_velocity_world - s0.com_velocity_world) / dt,
+                    angular_velocity: s1.angular_velocity_world,
+                    angular_acceleration: (s1.angular_velocity_world - s0.angular_velocity_world)
+                        / dt,
+                    inertia_world: inertia_world(object, &s1.pose_world.rotation),
+                    mass_kg: object.mass.mass_kg,
+                };
+                let (fo, to) = obj.required_wrench();
+                (fo, to, s1.com_world)
+            });
+            true_reading(&(tcp * sensor_in_tcp), &gripper, held)
+        })
+        .collect()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn record(
     cfg: &SimConfig,
@@ -428,7 +501,19 @@ fn record(
     let sensor = FtSensor::new(sc, rng);
     let ft_t = sample_times(sc.window_s, sc.ft_rate_hz, sc.ft_jitter_s, rng);
     let tare_ticks = 1..settle_ticks.max(2);
-    let ft = sensor.measure(&truth, m.t0_s, m.dt_s, &ft_t, tare_ticks, rng);
+    let ft = sensor.measure(&truth, m.t0_s, m.dt_s, &ft_t, tare_ticks.clone(), rng);
+    // The stream after the command, from its own generator (forked without advancing `rng`,
+    // so every other draw of the toss is what it was before the stream was recorded on).
+    let (ft_after_t_s, ft_after) = {
+        let mut fork = rng.clone();
+        let mut after_rng = Rng::derive(fork.next_u64(), 0xaf7e_12ff);
+        let after_truth = true_ft_after(tool, object, &run, cfg);
+        let mut all = truth.clone();
+        all.extend(after_truth);
+        let t = ft_after_times(&ft_t, sc, &mut after_rng);
+        let w = sensor.measure(&all, m.t0_s, m.dt_s, &t, tare_ticks, &mut after_rng);
+        (t, w)
+    };
     let sync_t = sync_times(sc.window_s, sc.sync_rate_hz);
     let sync = synchronize(&robot, &ft_t, &ft, &sync_t);
 
@@ -486,6 +571,8 @@ fn record(
         ft_t_s: ft_t,
         ft,
         ft_bias: sensor.bias(),
+        ft_after_t_s,
+        ft_after,
         sync_t_s: sync_t,
         sync,
         flight,

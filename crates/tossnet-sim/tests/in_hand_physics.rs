@@ -567,3 +567,48 @@ fn the_finger_gap_is_the_held_objects_width_then_opens_with_both_fingers() {
         open - held
     );
 }
+
+#[test]
+fn the_reading_after_the_command_carries_the_object_until_it_leaves_then_the_gripper_alone() {
+    // The hand of the test above (1.5 m/s, no rotation) follows through unaccelerated: the
+    // sensor carries (m_gripper + m_block)·g while a pad holds the block, m_gripper·g once it
+    // has left — a drop of the block's weight at the separation tick.
+    let cfg = SimConfig::default();
+    let g = &cfg.grasp;
+    let v = Vector3::new(1.2, 0.3, 0.85);
+    let mut motion = hold(approach_down(), 101, g.dt_s);
+    for k in 0..motion.len() {
+        let t = k as f64 * g.dt_s;
+        motion.tcp_pose[k] = Isometry3::from_parts(
+            Translation3::from(approach_down().translation.vector + v * t),
+            approach_down().rotation,
+        );
+        motion.tcp_twist[k] = Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0);
+    }
+    let object = block(0.8);
+    let run = run_in_hand(&cfg, &object, &centred_grasp(), 40.0, motion);
+    let tool = ToolStack::from_config(&cfg.robot);
+    let after = tossnet_sim::toss::true_ft_after(&tool, &object, &run, &cfg);
+    let sep_tick = (run.separation.t_s / g.dt_s).round() as usize;
+    assert_eq!(
+        after.len(),
+        (cfg.sensor.ft_after_s / g.dt_s).ceil() as usize + 2
+    );
+    // The sensor frame's rotation is the hand's (sensor axes = TCP axes).
+    let r_inv = approach_down().rotation.inverse();
+    let weight = |m: f64| r_inv * (m * gravity_world());
+    let (mg, mo) = (cfg.robot.gripper_mass_kg, object.mass.mass_kg);
+    for (i, w) in after.iter().enumerate() {
+        let k = i + 1;
+        let f = Vector3::new(w[0], w[1], w[2]);
+        if k >= sep_tick {
+            assert!((f - weight(mg)).norm() < 1e-9, "tick {k}: {f:?}");
+        } else if k + 1 < sep_tick {
+            // Held (the block's velocity within 1 mm/s of the hand's per tick: ±0.25 N).
+            assert!(
+                (f - weight(mg + mo)).norm() < 0.05 * mo * 9.80665 + 0.25,
+                "tick {k}: {f:?}"
+            );
+        }
+    }
+}

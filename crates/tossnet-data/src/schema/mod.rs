@@ -47,6 +47,8 @@ pub enum Dim {
     FtSamples,
     /// `mc`: synchronized samples (shared clock).
     SyncSamples,
+    /// `m4`: F/T samples per toss after the open command.
+    FtAfterSamples,
     /// `n`: trajectory waypoints.
     Waypoints,
     /// A fixed size.
@@ -61,6 +63,7 @@ impl Dim {
             Dim::RobotSamples => "m1".into(),
             Dim::FtSamples => "m3".into(),
             Dim::SyncSamples => "mc".into(),
+            Dim::FtAfterSamples => "m4".into(),
             Dim::Waypoints => "n".into(),
             Dim::Fixed(k) => k.to_string(),
         }
@@ -78,6 +81,8 @@ pub struct Sizes {
     pub ft_samples: usize,
     /// `mc`
     pub sync_samples: usize,
+    /// `m4`
+    pub ft_after_samples: usize,
     /// `n`
     pub waypoints: usize,
 }
@@ -116,6 +121,7 @@ impl ArraySpec {
                 Dim::RobotSamples => s.robot_samples,
                 Dim::FtSamples => s.ft_samples,
                 Dim::SyncSamples => s.sync_samples,
+                Dim::FtAfterSamples => s.ft_after_samples,
                 Dim::Waypoints => s.waypoints,
                 Dim::Fixed(k) => k,
             })
@@ -203,6 +209,10 @@ schema! {
         "F/T reading (Fx,Fy,Fz, Tx,Ty,Tz), sensor frame";
     ft_bias: F64 [Tosses, Fixed(6)] "N, N m", since 1,
         "residual F/T bias of the toss (already included in ft_wrench)";
+    ft_after_t_s: F32 [Tosses, FtAfterSamples] "s", since 5,
+        "F/T time stamps after the open command (> 0), the stream recorded on for sensor.ft_after_s";
+    ft_after_wrench: F32 [Tosses, FtAfterSamples, Fixed(6)] "N, N m", since 5,
+        "F/T reading after the open command, sensor frame: the load drop as the object leaves the opening hand (not a predictor input)";
     sync_t_s: F32 [SyncSamples] "s", since 1, "synchronized clock, ends at 0 (release)";
     sync: F32 [Tosses, SyncSamples, Fixed(19)] "as the streams", since 1,
         "robot_pose(7) + robot_twist(6) + ft_wrench(6) resampled on sync_t_s";
