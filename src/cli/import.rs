@@ -62,6 +62,32 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             q.rejected.as_deref().unwrap_or("")
         );
     }
+    for (name, c) in [("F/T", &r.clocks.ft), ("motion capture", &r.clocks.mocap)] {
+        println!(
+            "{name} clock: offset {:.6} s ({}; prior {:+.3} ms off), drift {:.2} ppm ({}){}",
+            c.used.offset_s,
+            c.offset_from,
+            1e3 * (c.prior.offset_s - c.used.offset_s),
+            1e6 * c.used.drift,
+            c.drift_from,
+            c.residual_rms_s
+                .map(|x| format!(
+                    "; tosses' own offsets {:.3} ms RMS about it ({} tosses, {} further than the limit)",
+                    1e3 * x,
+                    c.tosses_fitted,
+                    c.tosses_off
+                ))
+                .unwrap_or_default()
+        );
+    }
+    let drops = r.tosses.iter().filter(|q| q.load_drop.is_some()).count();
+    if let Some(d) = r.load_drop_delay_median_s {
+        println!(
+            "F/T load drop in {drops} of {} tosses, {:.2} ms after the open command (median)",
+            r.events,
+            1e3 * d
+        );
+    }
     let filled: usize = r.tosses.iter().map(|q| q.ft_filled).sum();
     let invalid: usize = r.tosses.iter().map(|q| q.waypoints_invalid).sum();
     println!(

@@ -90,6 +90,8 @@ pub struct SequenceFit {
     pub runs: usize,
     /// RMS of the stamps about the fit [s] (the receive jitter).
     pub residual_rms_s: f64,
+    /// Standard deviation of the drift.
+    pub drift_std: f64,
 }
 
 /// Fit `stamp = (1 + drift)·seq/rate + c_run` over healthy records (see the module docs);
@@ -168,11 +170,13 @@ pub fn drift_from_sequence(records: &[RdtRecord], rate_hz: f64) -> Option<Sequen
             }
         }
     }
+    let rms = (ss / n.max(1) as f64).sqrt();
     Some(SequenceFit {
         drift: slope * rate_hz - 1.0,
         records: n,
         runs: runs.len(),
-        residual_rms_s: (ss / n.max(1) as f64).sqrt(),
+        residual_rms_s: rms,
+        drift_std: rate_hz * rms / sxx.sqrt(),
     })
 }
 
@@ -305,12 +309,45 @@ pub struct SourceClock {
     pub offset_from: String,
     /// Where the drift came from: "rdt sequence", "tosses", or "config".
     pub drift_from: String,
-    /// Tosses whose own offset entered the session's.
+    /// Tosses that gave an offset of their own.
     pub tosses_fitted: usize,
-    /// RMS of those tosses' offsets about the session's clock [s].
+    /// Of them, those further than `max_residual_s` from the session's clock (rejected).
+    pub tosses_off: usize,
+    /// RMS of the other tosses' offsets about the session's clock [s].
     pub residual_rms_s: Option<f64>,
     /// The sequence fit, when the drift came from it.
     pub sequence: Option<SequenceFit>,
+    /// The drift the tosses' offsets gave over the session, and its standard deviation (the
+    /// F/T's, where it was combined with the sequence's).
+    pub tosses_drift: Option<(f64, f64)>,
+}
+
+/// The drift the tosses' own offsets give over the session (a line through the inliers of a
+/// fit with the drift free), with its standard deviation; None with fewer than three tosses
+/// over 10 s.
+pub fn drift_from_tosses(
+    prior: Clock,
+    fit: &ClockFit,
+    measured: &[Option<(f64, f64)>],
+) -> Option<(f64, f64)> {
+    let free = ClockFit {
+        drift: true,
+        ..*fit
+    };
+    let (clock, res, from) = session_clock(prior, &free, None, measured);
+    if from != "tosses" {
+        return None;
+    }
+    let pts: Vec<((f64, f64), f64)> = measured
+        .iter()
+        .zip(&res)
+        .filter_map(|(m, r)| m.zip(*r).filter(|(_, r)| r.abs() <= fit.max_residual_s))
+        .collect();
+    let n = pts.len() as f64;
+    let tm = pts.iter().map(|p| p.0 .0).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 .0 - tm).powi(2)).sum();
+    let rms = (pts.iter().map(|p| p.1 * p.1).sum::<f64>() / (n - 2.0).max(1.0)).sqrt();
+    Some((clock.drift, rms / sxx.sqrt()))
 }
 
 /// The session's clock from the tosses' own offset measurements: `(robot time of the open

@@ -600,25 +600,47 @@ fn estimate_clocks(
             Some((t0, ft_prior.from_robot(t0 + lag - latency)))
         })
         .collect();
-    let (ft_used, ft_res, _) =
-        align::session_clock(ft_prior, &ffit, Some(ft_prior.drift), &ft_measured);
+    // The drift: the sequence counter's, and the tosses' offsets over the session where they
+    // span enough of it, weighted by their variances (a log of windows only has short runs
+    // of the counter; a continuous one pins the drift by itself).
+    let toss_drift = ffit
+        .drift
+        .then(|| align::drift_from_tosses(ft_prior, &ffit, &ft_measured))
+        .flatten();
+    let (drift, ft_drift_from) = match (sequence, toss_drift) {
+        (Some(q), Some((d, sd))) => {
+            let (wq, wd) = (1.0 / q.drift_std.powi(2), 1.0 / sd.powi(2));
+            (
+                (q.drift * wq + d * wd) / (wq + wd),
+                "rdt sequence and tosses",
+            )
+        }
+        (Some(q), None) => (q.drift, "rdt sequence"),
+        (None, Some((d, _))) => (d, "tosses"),
+        (None, None) => (ft_prior.drift, "config"),
+    };
+    let (ft_used, ft_res, _) = align::session_clock(ft_prior, &ffit, Some(drift), &ft_measured);
     let n_ft = ft_measured.iter().flatten().count();
-    let rms = |res: &[Option<f64>]| {
-        let v: Vec<f64> = res.iter().flatten().copied().collect();
+    let rms = |res: &[Option<f64>], max: f64| {
+        let v: Vec<f64> = res
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|r| r.abs() <= max)
+            .collect();
         (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
     };
+    let off =
+        |res: &[Option<f64>], max: f64| res.iter().flatten().filter(|r| r.abs() > max).count();
     let ft_report = SourceClock {
         prior: cfg.ft.clock,
         used: if n_ft > 0 { ft_used } else { ft_prior },
         offset_from: if n_ft > 0 { "data" } else { "config" }.into(),
-        drift_from: if sequence.is_some() {
-            "rdt sequence"
-        } else {
-            "config"
-        }
-        .into(),
+        drift_from: ft_drift_from.into(),
+        tosses_drift: toss_drift,
         tosses_fitted: n_ft,
-        residual_rms_s: rms(&ft_res),
+        tosses_off: off(&ft_res, ffit.max_residual_s),
+        residual_rms_s: rms(&ft_res, ffit.max_residual_s),
         sequence,
     };
 
@@ -667,8 +689,10 @@ fn estimate_clocks(
         }
         .into(),
         tosses_fitted: n_m,
-        residual_rms_s: rms(&m_res),
+        tosses_off: off(&m_res, mfit.max_residual_s),
+        residual_rms_s: rms(&m_res, mfit.max_residual_s),
         sequence: None,
+        tosses_drift: None,
     };
     (
         ClockReport {

@@ -113,9 +113,19 @@ pub fn ft_window(
     Ok(FtWindow::from_span(t, w, filled, keep))
 }
 
-/// The F/T stream after the open command (`sensor.ft_after_s` of it: the first
-/// `ft_after_s·ft_rate_hz` samples after it), with the same checks and repairs as
-/// [`ft_window`]; `records` and `rel` as there.
+/// Samples of the F/T stream kept after the open command: `ft_after_s·ft_rate_hz` less
+/// [`AFTER_MARGIN_SAMPLES`].
+pub fn after_samples(sc: &SensorConfig) -> usize {
+    ((sc.ft_after_s * sc.ft_rate_hz).round() as usize).saturating_sub(AFTER_MARGIN_SAMPLES)
+}
+
+/// Samples fewer than the description's `ft_after_s` holds that the import keeps after the
+/// command, so that a recording of exactly that length (the simulator's) still gives them
+/// when the estimated clock or the stamps' jitter moves its first sample before the command.
+pub const AFTER_MARGIN_SAMPLES: usize = 2;
+
+/// The F/T stream after the open command (its first [`after_samples`] samples), with the
+/// same checks and repairs as [`ft_window`]; `records` and `rel` as there.
 pub fn ft_after(
     records: &[RdtRecord],
     rel: impl Fn(&RdtRecord) -> f64,
@@ -125,7 +135,7 @@ pub fn ft_after(
     max_run: usize,
     bias: &[f64; 6],
 ) -> Result<FtWindow, String> {
-    let m4 = (sc.ft_after_s * sc.ft_rate_hz).round() as usize;
+    let m4 = after_samples(sc);
     if m4 == 0 {
         return Ok(FtWindow::default());
     }

@@ -109,9 +109,17 @@ fn exact_session_reads_back_the_simulated_tosses() {
         }
     }
     let ia = tossnet_data::npz::read_npz(&out.join("shard_00000.npz")).unwrap();
-    for name in ["ft_after_t_s", "ft_after_wrench"] {
+    // The import keeps two samples fewer after the command (a margin for the clock).
+    for (name, per) in [("ft_after_t_s", 1), ("ft_after_wrench", 6)] {
         let (x, y) = (shard[name].to_f32(), ia[name].to_f32());
-        assert!(max_abs(&x, &y) <= 5.1e-7, "{name}");
+        let (lx, ly) = (x.len() / 8, y.len() / 8);
+        assert_eq!(lx - ly, 2 * per);
+        for i in 0..8 {
+            assert!(
+                max_abs(&x[i * lx..i * lx + ly], &y[i * ly..(i + 1) * ly]) <= 5.1e-7,
+                "{name}"
+            );
+        }
     }
     let (a, b) = (
         TossData::load(&data, Subset::All).unwrap(),
@@ -229,8 +237,8 @@ fn realistic_session_repairs_what_it_can_and_reports_the_rest() {
 }
 
 /// The clocks estimated from the session, from priors 7.3 ms (F/T) and 4.1 ms (motion
-/// capture) off and no drift: the F/T drift (30 ppm) from the RDT sequence counter, both
-/// offsets from the tosses; the stamps back to the clock model's tolerance and the physics
+/// capture) off and no drift: the F/T drift (30 ppm) from the RDT sequence counter and the
+/// tosses' offsets, both offsets from the tosses; the stamps back to the clock model's tolerance and the physics
 /// baselines scoring as on the simulated tosses.
 #[test]
 fn clocks_are_estimated_from_the_session() {
@@ -254,7 +262,7 @@ fn clocks_are_estimated_from_the_session() {
     let (ft, mc) = (&r.clocks.ft, &r.clocks.mocap);
     assert_eq!(
         (ft.offset_from.as_str(), ft.drift_from.as_str()),
-        ("data", "rdt sequence")
+        ("data", "rdt sequence and tosses")
     );
     assert_eq!(
         (mc.offset_from.as_str(), mc.drift_from.as_str()),
