@@ -202,8 +202,10 @@ pub fn ft_lag(fit: &LagFit, rows: &[f64], latency_s: f64, search_s: f64) -> Opti
     if rows.len() < 50 {
         return None;
     }
+    let rows = fit.rows(rows)?;
+    let rows = &rows[..];
     // The grid on every fourth row (the objective is smooth), the refinement on all.
-    let coarse: Vec<f64> = rows.iter().step_by(4).copied().collect();
+    let coarse: Vec<_> = rows.iter().step_by(4).copied().collect();
     let (x, _) = minimize_1d(
         |lag| fit.residual(&coarse, lag),
         latency_s - search_s,

@@ -30,6 +30,7 @@ use crate::release::{load_drop, LoadDrop};
 use crate::resample::{com_frames, sample, sample_before, Frame};
 use crate::window::{ft_after, ft_window, robot_window};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use tossnet_data::recording::{write_recorded_dataset, Clocks, RecordedToss};
@@ -552,8 +553,9 @@ fn estimate_clocks(
     let tool = tossnet_model::data::compensation::ToolModel::from_robot(&sim.robot);
     let range = crate::window::ft_range(sc);
     let h = id_cfg.half_window_s;
+    // Each toss's fit is independent of the others': in parallel, collected in order.
     let ft_measured: Vec<Option<(f64, f64)>> = releases
-        .iter()
+        .par_iter()
         .map(|r| {
             if !ffit.offset {
                 return None;
@@ -648,7 +650,7 @@ fn estimate_clocks(
     let mfit = cfg.mocap.fit;
     let m_prior = cfg.mocap.clock;
     let m_measured: Vec<Option<(f64, f64)>> = releases
-        .iter()
+        .par_iter()
         .map(|r| {
             if !mfit.offset {
                 return None;

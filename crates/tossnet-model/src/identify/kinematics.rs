@@ -231,20 +231,26 @@ impl Smoother {
     /// (each on its stream's own time axis: [`Self::at`] is `t_ft_s − delay`): a candidate
     /// lag between the streams is tried without pushing the samples again.
     pub fn at_pair(&self, t_robot_s: f64, t_ft_s: f64) -> Option<(SensorMotion, Vector6<f64>)> {
+        Some((self.motion_at(t_robot_s)?, self.reading_at(t_ft_s)?))
+    }
+
+    /// The smoothed regressor inputs of the robot stream at `t_robot_s` alone.
+    pub fn motion_at(&self, t_robot_s: f64) -> Option<SensorMotion> {
         let h = self.half_window_s;
         let (x, _) = hann(&self.robot, t_robot_s, h)?;
         let (_, dx) = hann(&self.robot, t_robot_s - self.acceleration_lag_s, h)?;
-        let (y, _) = hann(&self.ft, t_ft_s, h)?;
         let v3 = |k: usize, s: &RobotSignals| Vector3::new(s[k], s[k + 1], s[k + 2]);
         let o = &x.fixed_rows::<6>(12);
-        Some((
-            SensorMotion {
-                a_minus_g: v3(0, &dx) + v3(6, &x) - v3(9, &x),
-                alpha: v3(3, &dx),
-                w_outer: Matrix3::new(o[0], o[1], o[2], o[1], o[3], o[4], o[2], o[4], o[5]),
-            },
-            y,
-        ))
+        Some(SensorMotion {
+            a_minus_g: v3(0, &dx) + v3(6, &x) - v3(9, &x),
+            alpha: v3(3, &dx),
+            w_outer: Matrix3::new(o[0], o[1], o[2], o[1], o[3], o[4], o[2], o[4], o[5]),
+        })
+    }
+
+    /// The smoothed reading at `t_ft_s` alone.
+    pub fn reading_at(&self, t_ft_s: f64) -> Option<Vector6<f64>> {
+        hann(&self.ft, t_ft_s, self.half_window_s).map(|(y, _)| y)
     }
 }
 

@@ -446,14 +446,21 @@ impl LagFit {
         }
     }
 
-    /// The fit's residual standard deviation (in units of the sensor noise) over the rows at
-    /// robot times `rows` with the reading taken `lag_s` later; None if a row's windows are
-    /// not covered by the streams or the fit is singular.
-    pub fn residual(&self, rows: &[f64], lag_s: f64) -> Option<f64> {
+    /// The robot side of the rows at robot times `rows` (it does not depend on the lag);
+    /// None if a row's window is not covered by the robot stream.
+    pub fn rows(&self, rows: &[f64]) -> Option<Vec<(f64, kinematics::SensorMotion)>> {
+        rows.iter()
+            .map(|&t| self.smoother.motion_at(t).map(|m| (t, m)))
+            .collect()
+    }
+
+    /// The fit's residual standard deviation (in units of the sensor noise) over `rows`
+    /// ([`Self::rows`]) with the reading taken `lag_s` later; None if a row's window is not
+    /// covered by the F/T stream or the fit is singular.
+    pub fn residual(&self, rows: &[(f64, kinematics::SensorMotion)], lag_s: f64) -> Option<f64> {
         let mut est = Estimator::new(self.est, self.tool_phi);
-        for &t in rows {
-            let (m, y) = self.smoother.at_pair(t, t + lag_s)?;
-            est.push(&m, &y);
+        for (t, m) in rows {
+            est.push(m, &self.smoother.reading_at(t + lag_s)?);
         }
         est.estimate().map(|e| e.residual_sigma)
     }
