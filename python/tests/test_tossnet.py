@@ -105,3 +105,31 @@ def test_simulate_another_arm_from_its_urdf(tmp_path):
     with pytest.raises(ValueError) as e:
         tossnet.simulate("O_s", 1, tmp_path / "x", robot=bad)
     assert "bad.urdf" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_recording_session_round_trips_and_the_gripper_calibrates(data, tmp_path):
+    # Simulated tosses as a real set-up would log them, imported back: the same robot stream,
+    # the clocks estimated from the session, a load drop per toss.
+    s = tmp_path / "session"
+    assert tossnet.export_recording(data, s) == 24
+    out = tmp_path / "imported"
+    q = tossnet.import_recording(s / "robot.csv", s / "ft.csv", s / "mocap.csv",
+                                 s / "gripper.csv", s / "import.toml", out)
+    assert q["events"] == 24 and q["written"] >= 22
+    assert q["clocks"]["ft"]["offset_from"] == "data"
+    assert abs(q["clocks"]["ft"]["used"]["offset_s"] - 1234.0371) < 5e-4
+    assert 0.009 < q["load_drop_delay_median_s"] < 0.012
+    a, b = tossnet.load_dataset(data), tossnet.load_dataset(out)
+    kept = [t["toss_index"] for t in q["tosses"] if t["toss_index"] is not None]
+    written = [t["event"] for t in q["tosses"] if t["toss_index"] is not None]
+    np.testing.assert_array_equal(b["robot_t_s"][kept], a["robot_t_s"][written])
+    # The gripper from an excitation motion: the default 0.9 kg to a gram.
+    e = tmp_path / "excitation"
+    offset = tossnet.export_excitation(e, seed=1)
+    c = tossnet.calibrate_tool(e / "robot.csv", e / "ft.csv", e / "import.toml", tmp_path / "cal")
+    assert abs(c["tool"]["mass_kg"] - 0.9) < 1e-3
+    np.testing.assert_allclose(c["bias"], offset, atol=2e-3)
+    with pytest.raises(RuntimeError) as err:
+        tossnet.import_recording(s / "robot.csv", s / "ft.csv", s / "mocap.csv",
+                                 s / "nowhere.csv", s / "import.toml", tmp_path / "x")
+    assert "nowhere.csv" in str(err.value) and not (tmp_path / "x").exists()

@@ -18,7 +18,8 @@ import numpy as np
 from . import _native
 
 __all__ = ["simulate", "load_dataset", "export_lerobot", "default_config", "train",
-           "predict_dataset", "Predictor"]
+           "predict_dataset", "Predictor", "export_recording", "import_recording",
+           "export_excitation", "calibrate_tool"]
 
 
 def _array(pair, dtype) -> np.ndarray:
@@ -80,6 +81,46 @@ def predict_dataset(run: os.PathLike | str, data: os.PathLike | str, split: str 
     """A run's predictions for a split: [tosses, waypoints, 6] (CoM x, y, z [m]; mock-frame
     rotation vector [rad])."""
     return _array(_native.predict_dataset(os.fspath(run), os.fspath(data), split), "<f8")
+
+
+def export_recording(data: os.PathLike | str, out: os.PathLike | str, seed: int = 0,
+                     objects: Optional[os.PathLike | str] = None) -> int:
+    """Write a simulated dataset as the recording session a real set-up logs (UR RTDE CSV,
+    ATI Net F/T log, Motive CSV, Robotiq status log, import.toml, robot.toml) in `out`;
+    the number of tosses. As `tossnet export-recording` with its defaults."""
+    obj = None if objects is None else os.fspath(objects)
+    return _native.export_recording(os.fspath(data), os.fspath(out), seed, obj)
+
+
+def import_recording(robot: os.PathLike | str, ft: os.PathLike | str, mocap: os.PathLike | str,
+                     gripper: os.PathLike | str, config: os.PathLike | str,
+                     out: os.PathLike | str, objects: Optional[os.PathLike | str] = None) -> dict:
+    """Import a recording session as a dataset in `out` (`tossnet import`,
+    docs/real-robots.md): the quality report — the clocks estimated, and per release event
+    the toss written or why it was rejected, its clock residuals and its F/T load drop."""
+    obj = None if objects is None else os.fspath(objects)
+    f = os.fspath
+    return json.loads(_native.import_recording(f(robot), f(ft), f(mocap), f(gripper), f(config),
+                                               f(out), obj))
+
+
+def export_excitation(out: os.PathLike | str,
+                      robot_description: Optional[os.PathLike | str] = None,
+                      seed: int = 0) -> np.ndarray:
+    """Write a simulated excitation session (no object in the hand) of a robot description
+    (simulator TOML; its `robot.gripper_identified` is the gripper the sensor feels) into
+    `out`; the sensor zero offset it was made with (Fx Fy Fz [N], Tx Ty Tz [N·m])."""
+    rd = None if robot_description is None else os.fspath(robot_description)
+    return np.asarray(_native.export_excitation(os.fspath(out), rd, seed))
+
+
+def calibrate_tool(robot: os.PathLike | str, ft: os.PathLike | str, config: os.PathLike | str,
+                   out: os.PathLike | str) -> dict:
+    """Identify the gripper's mass, CoM, inertia and the F/T zero offset from an excitation
+    recording (`tossnet calibrate-tool`); writes robot.toml, import.toml and calibration.json
+    into `out` and returns the calibration."""
+    f = os.fspath
+    return json.loads(_native.calibrate_tool(f(robot), f(ft), f(config), f(out)))
 
 
 class Predictor:

@@ -13,6 +13,20 @@ use tossnet_model::predict::realtime::RealtimePredictor;
 use tossnet_model::predict::run::Run;
 use tossnet_model::train::{ModelKind, Overrides, TrainRequest};
 
+/// A simulator configuration TOML (missing fields take defaults), or the defaults; not yet
+/// validated.
+fn sim_config(path: Option<&PathBuf>) -> PyResult<tossnet_sim::SimConfig> {
+    match path {
+        None => Ok(tossnet_sim::SimConfig::default()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| PyValueError::new_err(format!("{}: {e}", p.display())))?;
+            toml::from_str::<tossnet_sim::SimConfig>(&text)
+                .map_err(|e| PyValueError::new_err(format!("{}: {}", p.display(), e.message())))
+        }
+    }
+}
+
 /// Any library error as a Python exception with its one-line message.
 fn err(e: impl std::fmt::Display) -> PyErr {
     PyRuntimeError::new_err(e.to_string())
@@ -61,15 +75,7 @@ fn simulate(
     flange_link: Option<String>,
 ) -> PyResult<()> {
     let preset = Preset::parse(preset).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let mut sim = match &config {
-        None => tossnet_sim::SimConfig::default(),
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| PyValueError::new_err(format!("{}: {e}", p.display())))?;
-            toml::from_str::<tossnet_sim::SimConfig>(&text)
-                .map_err(|e| PyValueError::new_err(format!("{}: {}", p.display(), e.message())))?
-        }
-    };
+    let mut sim = sim_config(config.as_ref())?;
     if let Some(urdf) = &robot {
         let arm = tossnet_sim::robot::chain::ArmDescription::from_urdf_file(
             urdf,
@@ -254,6 +260,109 @@ impl Predictor {
     }
 }
 
+fn library(objects: Option<PathBuf>) -> PyResult<tossnet_sim::object::ObjectLibrary> {
+    match objects {
+        None => Ok(tossnet_sim::object::ObjectLibrary::builtin()),
+        Some(p) => tossnet_sim::object::ObjectLibrary::from_file(&p).map_err(err),
+    }
+}
+
+/// Write the simulated dataset `data` as the recording session a real set-up would log
+/// (`tossnet export-recording` with its defaults): robot.csv, ft.csv, mocap.csv, gripper.csv,
+/// import.toml, robot.toml in `out`. Returns the number of tosses written.
+#[pyfunction]
+#[pyo3(signature = (data, out, seed = 0, objects = None))]
+fn export_recording(
+    py: Python<'_>,
+    data: PathBuf,
+    out: PathBuf,
+    seed: u64,
+    objects: Option<PathBuf>,
+) -> PyResult<usize> {
+    let lib = library(objects)?;
+    let o = tossnet_real::export::ExportOptions {
+        seed,
+        ..Default::default()
+    };
+    py.allow_threads(|| tossnet_real::export::export_recording(&data, &out, &lib, &o))
+        .map(|e| e.tosses)
+        .map_err(err)
+}
+
+/// Import a recording session as a dataset in `out` (`tossnet import`): returns the quality
+/// report (clocks, per-toss lines) as JSON text.
+#[pyfunction]
+#[pyo3(signature = (robot, ft, mocap, gripper, config, out, objects = None))]
+#[allow(clippy::too_many_arguments)]
+fn import_recording(
+    py: Python<'_>,
+    robot: PathBuf,
+    ft: PathBuf,
+    mocap: PathBuf,
+    gripper: PathBuf,
+    config: PathBuf,
+    out: PathBuf,
+    objects: Option<PathBuf>,
+) -> PyResult<String> {
+    let lib = library(objects)?;
+    let cfg = tossnet_real::config::ImportConfig::load(&config).map_err(err)?;
+    let files = tossnet_real::import::SessionFiles {
+        robot,
+        ft,
+        mocap,
+        gripper,
+    };
+    let r = py
+        .allow_threads(|| tossnet_real::import::import(&files, &cfg, &config, &lib, &out))
+        .map_err(err)?;
+    serde_json::to_string(&r).map_err(err)
+}
+
+/// Identify the gripper and the F/T zero offset from an excitation recording
+/// (`tossnet calibrate-tool`), writing robot.toml, import.toml and calibration.json into
+/// `out`; returns the calibration as JSON text.
+#[pyfunction]
+fn calibrate_tool(
+    py: Python<'_>,
+    robot: PathBuf,
+    ft: PathBuf,
+    config: PathBuf,
+    out: PathBuf,
+) -> PyResult<String> {
+    let cfg = tossnet_real::config::ImportConfig::load(&config).map_err(err)?;
+    let files = tossnet_real::calibrate::ExcitationFiles { robot, ft };
+    let c = py
+        .allow_threads(|| tossnet_real::calibrate::calibrate_tool(&files, &cfg, &out))
+        .map_err(err)?;
+    serde_json::to_string(&c).map_err(err)
+}
+
+/// Write a simulated excitation session into `out` (`tossnet export-excitation`): the
+/// gripper the sensor feels is the robot description's (`robot_description`, a simulator
+/// TOML; default the built-in set-up), `robot.gripper_identified` included. Returns the
+/// sensor's zero offset the session was made with.
+#[pyfunction]
+#[pyo3(signature = (out, robot_description = None, seed = 0))]
+fn export_excitation(
+    py: Python<'_>,
+    out: PathBuf,
+    robot_description: Option<PathBuf>,
+    seed: u64,
+) -> PyResult<[f64; 6]> {
+    let sim = sim_config(robot_description.as_ref())?;
+    sim.validate()
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let exc = tossnet_real::calibrate::excitation::Excitation::default();
+    let o = tossnet_real::calibrate::excitation::SessionOptions {
+        seed,
+        ..Default::default()
+    };
+    let s = py
+        .allow_threads(|| tossnet_real::calibrate::export_excitation(&sim, &exc, &o, &out))
+        .map_err(err)?;
+    Ok(std::array::from_fn(|i| s.bias[i]))
+}
+
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -263,6 +372,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_config, m)?)?;
     m.add_function(wrap_pyfunction!(export_lerobot, m)?)?;
     m.add_function(wrap_pyfunction!(predict_dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(export_recording, m)?)?;
+    m.add_function(wrap_pyfunction!(import_recording, m)?)?;
+    m.add_function(wrap_pyfunction!(calibrate_tool, m)?)?;
+    m.add_function(wrap_pyfunction!(export_excitation, m)?)?;
     m.add_class::<Predictor>()?;
     Ok(())
 }
