@@ -232,6 +232,16 @@ pub struct GraspConfig {
     /// (datasets made before this option read as 0).
     #[serde(default)]
     pub pad_edge_radius_m: f64,
+    /// The pads' edge radius against objects made of boxes and hulls only. Two sharp flat
+    /// shapes meet in parry's polygon clipping, which keeps a face's contact points from step
+    /// to step; against a rounded pad a polyhedron's face alternates between one and four
+    /// points (the F/T chatter of the truncated tetrahedron, 7 % of its tosses, and of the
+    /// block with an insert). On 300 tosses each: tetrahedron 7.0 % → 0 %, block with insert
+    /// 6.7 % → 0 % with sharp pads; curved objects chatter more with them (dumbbell 0 → 13 %),
+    /// so `pad_edge_radius_m` stays theirs. None: `pad_edge_radius_m` for every object
+    /// (datasets made before this option).
+    #[serde(default)]
+    pub polyhedron_pad_edge_radius_m: Option<f64>,
     /// How the object leaves the hand at t = 0 (datasets made before this option: instant).
     #[serde(default)]
     pub release: Release,
@@ -279,6 +289,7 @@ impl Default for GraspConfig {
             verify_hold_s: 0.15,
             pad_patch_radius_m: 0.003,
             pad_edge_radius_m: 0.0002,
+            polyhedron_pad_edge_radius_m: Some(0.0),
             release: Release::Open,
             open_latency_s: 0.01,
             open_speed_m_s: 0.15,
@@ -554,7 +565,15 @@ impl SimConfig {
                 ));
             }
         }
+        if let Some(r) = g.polyhedron_pad_edge_radius_m {
+            nonneg(r, "grasp.polyhedron_pad_edge_radius_m", &mut e);
+        }
         let half_min = 0.5 * g.pad_width_m.min(g.pad_length_m).min(g.pad_thickness_m);
+        if g.polyhedron_pad_edge_radius_m.is_some_and(|r| r > half_min) {
+            e.push(format!(
+                "grasp.polyhedron_pad_edge_radius_m: more than half the pad's smallest size ({half_min} m)"
+            ));
+        }
         if g.pad_edge_radius_m > half_min {
             e.push(format!(
                 "grasp.pad_edge_radius_m: {} m is more than half the pad's smallest size ({half_min} m)",
@@ -669,6 +688,21 @@ mod tests {
         let old: SimConfig = serde_json::from_value(v).unwrap();
         assert_eq!(old.grasp.pad_edge_radius_m, 0.0);
         assert_eq!(SimConfig::default().grasp.pad_edge_radius_m, 0.0002);
+    }
+
+    #[test]
+    fn configs_written_before_sharp_pads_for_polyhedra_read_with_one_edge_radius() {
+        let mut v = serde_json::to_value(SimConfig::default()).unwrap();
+        v["grasp"]
+            .as_object_mut()
+            .unwrap()
+            .remove("polyhedron_pad_edge_radius_m");
+        let old: SimConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(old.grasp.polyhedron_pad_edge_radius_m, None);
+        let new = SimConfig::default();
+        assert_eq!(new.grasp.polyhedron_pad_edge_radius_m, Some(0.0));
+        let text = toml::to_string(&new).unwrap();
+        assert_eq!(toml::from_str::<SimConfig>(&text).unwrap(), new);
     }
 
     #[test]

@@ -33,4 +33,6 @@ pub use error::SimError;
 /// - 2 (2026-12-16): the held object is carried by the hand's exact twist (no half-step lag);
 ///   the contact defaults from the convergence study (2 kHz contacts, 12 sub-steps, 0.1 kg
 ///   finger, rounded pad edges, warm-started joints).
-pub const PHYSICS_REVISION: u32 = 2;
+/// - 3 (2026-12-20): sharp pad edges against objects made of boxes and hulls only
+///   (`grasp.polyhedron_pad_edge_radius_m`); tosses of objects with a curved part are as in 2.
+pub const PHYSICS_REVISION: u32 = 3;

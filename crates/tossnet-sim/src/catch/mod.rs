@@ -41,8 +41,8 @@
 use crate::config::GraspConfig;
 use crate::flight::FlightInit;
 use crate::grasp::in_hand::{
-    contact_world, from_pose, insert_object, pad_collider, patch_torque_max_nm, patch_torsion,
-    pushes,
+    contact_world, from_pose, insert_object, pad_collider, pad_edge_radius_m, patch_torque_max_nm,
+    patch_torsion, pushes,
 };
 use crate::math::gravity_world;
 use crate::object::{to_rapier_pose, ObjectSpec};
@@ -465,10 +465,13 @@ pub fn simulate_catch(
                     Vector::splat(finger_inertia),
                 )),
         );
-        pads.push(world.insert_collider(
-            pad_collider(grasp).collision_groups(groups(PADS, OBJECT)),
-            Some(finger),
-        ));
+        pads.push(
+            world.insert_collider(
+                pad_collider(grasp, pad_edge_radius_m(grasp, object))
+                    .collision_groups(groups(PADS, OBJECT)),
+                Some(finger),
+            ),
+        );
         let joint = PrismaticJointBuilder::new(Vector::Y)
             .local_anchor1(Vector::new(0.0, y as f32, 0.0))
             .local_anchor2(Vector::ZERO)

@@ -167,7 +167,8 @@ impl InHandSim {
                 .can_sleep(false),
         );
         let groups = |g: Group, f: Group| InteractionGroups::new(g, f, InteractionTestMode::And);
-        let pad = || pad_collider(cfg).collision_groups(groups(PADS, OBJECT));
+        let edge = pad_edge_radius_m(cfg, object);
+        let pad = || pad_collider(cfg, edge).collision_groups(groups(PADS, OBJECT));
         let pad_a = world.insert_collider(
             pad().translation(Vector::new(0.0, -half_w - pt, 0.0)),
             Some(gripper),
@@ -429,15 +430,31 @@ pub(crate) fn contact_world(cfg: &GraspConfig) -> PhysicsWorld {
     world
 }
 
+/// The pads' edge radius against `object`: `polyhedron_pad_edge_radius_m` when every part is
+/// a box or a hull (where set), else `pad_edge_radius_m`.
+pub fn pad_edge_radius_m(cfg: &GraspConfig, object: &ObjectSpec) -> f64 {
+    let polyhedral = object.parts.iter().all(|p| {
+        matches!(
+            p.shape,
+            crate::object::Shape::Box { .. } | crate::object::Shape::Hull { .. }
+        )
+    });
+    match cfg.polyhedron_pad_edge_radius_m {
+        Some(r) if polyhedral => r,
+        _ => cfg.pad_edge_radius_m,
+    }
+}
+
 /// One 2F-85 pad: a massless rubber cuboid (friction 1.0, combined by product), its edges
-/// rounded by `pad_edge_radius_m` while the faces stay where a sharp cuboid's would be.
-pub(crate) fn pad_collider(cfg: &GraspConfig) -> ColliderBuilder {
+/// rounded by `edge_radius_m` ([`pad_edge_radius_m`]) while the faces stay where a sharp
+/// cuboid's would be.
+pub(crate) fn pad_collider(cfg: &GraspConfig, edge_radius_m: f64) -> ColliderBuilder {
     let (px, pz, pt) = (
         0.5 * cfg.pad_width_m as f32,
         0.5 * cfg.pad_length_m as f32,
         0.5 * cfg.pad_thickness_m as f32,
     );
-    let edge = (cfg.pad_edge_radius_m as f32).min(px.min(pt).min(pz));
+    let edge = (edge_radius_m as f32).min(px.min(pt).min(pz));
     let shape = if edge > 0.0 {
         ColliderBuilder::round_cuboid(px - edge, pt - edge, pz - edge, edge)
     } else {
