@@ -402,7 +402,12 @@ pub fn session_clock(
                 .copied()
                 .filter(|o| (o - m).abs() <= fit.max_residual_s)
                 .collect();
-            inl.iter().sum::<f64>() / inl.len().max(1) as f64
+            // (Two tosses further apart than twice the limit leave none near their median.)
+            if inl.is_empty() {
+                m
+            } else {
+                inl.iter().sum::<f64>() / inl.len() as f64
+            }
         }
         None => prior.offset_s,
     };
@@ -492,5 +497,10 @@ mod tests {
         let (c, _, from) = session_clock(Clock::default(), &fit, Some(2e-5), &m);
         assert_eq!(from, "");
         assert!((c.offset_s - 2.5).abs() < 1e-9);
+        // Two tosses 3 ms apart: the clock between them, each 1.5 ms off it.
+        let two = [Some((10.0, 12.5)), Some((20.0, 22.503))];
+        let (c, res, _) = session_clock(Clock::default(), &fit, Some(0.0), &two);
+        assert!((c.offset_s - 2.5015).abs() < 1e-9, "{c:?}");
+        assert!((res[0].unwrap() + 0.0015).abs() < 1e-9);
     }
 }
