@@ -35,6 +35,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use tossnet_data::recording::{write_recorded_dataset, Clocks, RecordedToss};
 use tossnet_data::{Manifest, Preset};
+use tossnet_sim::config::SensorConfig;
 use tossnet_sim::flight::Flight;
 use tossnet_sim::math::{iso, quat_continuous};
 use tossnet_sim::object::{ObjectLibrary, ObjectSpec};
@@ -371,15 +372,7 @@ fn cut_toss(
     q.ft_filled_at = ftw.filled_at;
     q.ft_filled = q.ft_filled_at.len();
     let (ft_t_s, ft_wrench) = (ftw.t_s, ftw.wrench);
-    let after = ft_after(
-        &s.ft.records,
-        |r| clock.to_robot(r.t_s) - t0,
-        |r| format!("line {}", r.line),
-        &s.cal,
-        sc,
-        s.max_filled_run,
-        &s.bias,
-    )?;
+    let after = s.ft_after(sc, t0)?;
 
     // 3. The synchronized stream from the stored (float32) streams, as a predictor sees them.
     let stream = RobotStream {
@@ -706,32 +699,32 @@ fn estimate_clocks(
     )
 }
 
+impl Streams {
+    /// The F/T stream after the open command at robot time `t0` ([`ft_after`]).
+    fn ft_after(&self, sc: &SensorConfig, t0: f64) -> Result<crate::window::FtWindow, String> {
+        ft_after(
+            &self.ft.records,
+            |r| self.ft_clock.to_robot(r.t_s) - t0,
+            |r| format!("line {}", r.line),
+            &self.cal,
+            sc,
+            self.max_filled_run,
+            &self.bias,
+        )
+    }
+}
+
 /// The F/T load drop after the open command at robot time `t0` (see [`crate::release`]);
-/// None without a clean stream after it or without a drop.
+/// None without a clean stream after it or without a drop. The channels are weighted by the
+/// sensor's noise as the identification weights them; the filter's time constant is its
+/// low-frequency delay.
 fn drop_after(s: &Streams, sim: &SimConfig, t0: f64) -> Option<LoadDrop> {
     let sc = &sim.sensor;
-    let after = ft_after(
-        &s.ft.records,
-        |r| s.ft_clock.to_robot(r.t_s) - t0,
-        |r| format!("line {}", r.line),
-        &s.cal,
-        sc,
-        s.max_filled_run,
-        &s.bias,
-    )
-    .ok()?;
+    let after = s.ft_after(sc, t0).ok()?;
     let t: Vec<f64> = after.t_s.iter().map(|&x| x as f64).collect();
     let w: Vec<[f64; 6]> = after.wrench.iter().map(|x| x.map(|v| v as f64)).collect();
-    let sigma =
-        |noise: f64, res: f64, floor: f64| (noise * noise + res * res / 12.0).sqrt().max(floor);
-    let (sf, st) = (
-        sigma(sc.ft_noise_force_n, sc.ft_resolution_force_n, 1e-3),
-        sigma(sc.ft_noise_torque_nm, sc.ft_resolution_torque_nm, 2.5e-5),
-    );
-    let tau = if sc.ft_lowpass_hz > 0.0 {
-        1.0 / (std::f64::consts::TAU * sc.ft_lowpass_hz)
-    } else {
-        0.0
-    };
+    let e = tossnet_model::identify::IdentifyConfig::default().estimator(sc);
+    let (sf, st) = (e.force_sigma_n, e.torque_sigma_nm);
+    let tau = tossnet_model::identify::lowpass_delay_s(sc.ft_lowpass_hz, None);
     load_drop(&t, &w, &[sf, sf, sf, st, st, st], tau)
 }

@@ -24,6 +24,20 @@ fn dataset(dir: &Path, n: usize) -> PathBuf {
     data
 }
 
+/// `n` simulated tosses exported with the default options: (dataset, session).
+fn default_session(dir: &Path, n: usize) -> (PathBuf, PathBuf) {
+    let data = dataset(dir, n);
+    let session = dir.join("session");
+    export_recording(
+        &data,
+        &session,
+        &ObjectLibrary::builtin(),
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    (data, session)
+}
+
 fn files(session: &Path) -> SessionFiles {
     SessionFiles {
         robot: session.join("robot.csv"),
@@ -375,15 +389,7 @@ fn clocks_are_estimated_from_the_session() {
 #[test]
 fn the_load_drop_dates_a_coarsely_logged_release() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dataset(dir.path(), 8);
-    let session = dir.path().join("session");
-    export_recording(
-        &data,
-        &session,
-        &ObjectLibrary::builtin(),
-        &ExportOptions::default(),
-    )
-    .unwrap();
+    let (_, session) = default_session(dir.path(), 8);
     let exact = import_with(&session, &dir.path().join("exact"), known_clocks).unwrap();
     let delay = exact.load_drop_delay_median_s.unwrap();
     assert!((delay - 0.0101).abs() < 5e-4, "{delay}");
@@ -495,15 +501,7 @@ fn broken(
 #[test]
 fn malformed_logs_name_file_line_and_column_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dataset(dir.path(), 3);
-    let session = dir.path().join("session");
-    export_recording(
-        &data,
-        &session,
-        &ObjectLibrary::builtin(),
-        &ExportOptions::default(),
-    )
-    .unwrap();
+    let (_, session) = default_session(dir.path(), 3);
     let replace_cell = |line: usize, col: usize, v: &'static str| {
         move |l: &mut Vec<String>| {
             let mut c: Vec<String> = l[line].split(',').map(str::to_string).collect();
@@ -634,15 +632,7 @@ fn malformed_logs_name_file_line_and_column_and_write_nothing() {
 #[test]
 fn out_of_range_reading_is_flagged_and_its_toss_not_used() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dataset(dir.path(), 3);
-    let session = dir.path().join("session");
-    export_recording(
-        &data,
-        &session,
-        &ObjectLibrary::builtin(),
-        &ExportOptions::default(),
-    )
-    .unwrap();
+    let (_, session) = default_session(dir.path(), 3);
     // A 1e6 N Fz in the second toss's window.
     let d = broken(dir.path(), &session, "saturated", "ft.csv", |l| {
         let i = runs_of(l)[1].start + 500;

@@ -56,6 +56,20 @@ fn hold(pose: Isometry3<f64>, n: usize, dt: f64) -> RealizedMotion {
     }
 }
 
+/// The hand of [`approach_down`] moving at the constant velocity `v` for `n` ticks.
+fn carried_at(v: Vector3<f64>, n: usize, dt: f64) -> RealizedMotion {
+    let mut motion = hold(approach_down(), n, dt);
+    for k in 0..n {
+        let t = k as f64 * dt;
+        motion.tcp_pose[k] = Isometry3::from_parts(
+            Translation3::from(approach_down().translation.vector + v * t),
+            approach_down().rotation,
+        );
+        motion.tcp_twist[k] = Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0);
+    }
+    motion
+}
+
 /// Gripper pose with its approach axis (z) pointing straight down.
 fn approach_down() -> Isometry3<f64> {
     Isometry3::from_parts(
@@ -513,15 +527,7 @@ fn an_opening_hand_lets_go_after_its_latency_with_the_object_carried_until_then(
     let cfg = SimConfig::default();
     let g = &cfg.grasp;
     let v = Vector3::new(1.2, 0.3, 0.85);
-    let mut motion = hold(approach_down(), 101, g.dt_s);
-    for k in 0..motion.len() {
-        let t = k as f64 * g.dt_s;
-        motion.tcp_pose[k] = Isometry3::from_parts(
-            Translation3::from(approach_down().translation.vector + v * t),
-            approach_down().rotation,
-        );
-        motion.tcp_twist[k] = Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0);
-    }
+    let motion = carried_at(v, 101, g.dt_s);
     let run = run_in_hand(&cfg, &block(0.8), &centred_grasp(), 40.0, motion);
     let sep = &run.separation;
     eprintln!(
@@ -576,15 +582,7 @@ fn the_reading_after_the_command_carries_the_object_until_it_leaves_then_the_gri
     let cfg = SimConfig::default();
     let g = &cfg.grasp;
     let v = Vector3::new(1.2, 0.3, 0.85);
-    let mut motion = hold(approach_down(), 101, g.dt_s);
-    for k in 0..motion.len() {
-        let t = k as f64 * g.dt_s;
-        motion.tcp_pose[k] = Isometry3::from_parts(
-            Translation3::from(approach_down().translation.vector + v * t),
-            approach_down().rotation,
-        );
-        motion.tcp_twist[k] = Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0);
-    }
+    let motion = carried_at(v, 101, g.dt_s);
     let object = block(0.8);
     let run = run_in_hand(&cfg, &object, &centred_grasp(), 40.0, motion);
     let tool = ToolStack::from_config(&cfg.robot);
