@@ -205,6 +205,15 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
     let b = PhysRun::load(&run).unwrap();
     let (pa, pb) = (a.predict(&test).unwrap(), b.predict(&test).unwrap());
     assert_eq!(pa, pb);
+    // The recall memory: every training toss's label inverted and kept with the run.
+    let memory = b.memory.as_ref().expect("a memory by default");
+    assert_eq!(
+        memory.len(),
+        TossData::load(&data_dir, Subset::Train(None))
+            .unwrap()
+            .len()
+    );
+    assert!(memory.settings.gate > 0.0 && memory.transfer_rms.len() == memory.len());
 
     // The streaming predictor: identification per sample, head and flight at release.
     let mut rt = RealtimePredictor::from_phys(&b).unwrap();

@@ -2,7 +2,7 @@
 //! input of the head) and the context the decoder needs (the sensed release reference in G₀,
 //! the separation time, the identified CoM), which is not normalized.
 
-use super::flight::{TossContext, CONTEXT};
+use super::flight::{TossContext, CONTEXT, PARAMS};
 use crate::data::compensation::ToolModel;
 use crate::data::features::Features;
 use crate::identify::dataset::{identify_row, SIM_FT_DELAY_S};
@@ -55,6 +55,7 @@ pub fn static_row(
     grasp_width_m: Option<f32>,
 ) -> [f32; STATIC_DIM] {
     let mut row = [0.0f32; STATIC_DIM];
+    // row[ID_DIM..] (the recall) is set by `recall::priors`.
     if let Ok(e) = est {
         let ln = |s: f64| s.max(1e-12).ln() as f32;
         let (c, s) = (e.com_in_tcp_m, e.com_std_m);
@@ -71,7 +72,7 @@ pub fn static_row(
         ]);
     }
     if let Some(w) = grasp_width_m {
-        row[9..].copy_from_slice(&[w, 1.0]);
+        row[9..ID_DIM].copy_from_slice(&[w, 1.0]);
     }
     row
 }
@@ -79,10 +80,15 @@ pub fn static_row(
 /// Identification features per toss: mass [kg], CoM in the TCP frame (3) [m], ln σ of the mass
 /// and of the CoM (3), and 1 if identified (0 and zeros elsewhere if not); then the finger
 /// opening the gripper reports [m] and 1 if it reported one (datasets of schema 3; 0, 0 if not).
-pub const STATIC_DIM: usize = 11;
+pub const ID_DIM: usize = 11;
 
-/// Context values per toss: [`TossContext::pack`] and the identified CoM (3) [m].
-pub const CONTEXT_DIM: usize = CONTEXT + 3;
+/// The head's static inputs per toss: the [`ID_DIM`] identification features, then 1 if the
+/// prior was recalled from the training tosses ([`super::recall`]) and the match's d² over the
+/// gate (0, 0 if not).
+pub const STATIC_DIM: usize = ID_DIM + 2;
+
+/// Context values per toss: [`TossContext::pack`] and the prior θ₀ ([`PARAMS`]).
+pub const CONTEXT_DIM: usize = CONTEXT + PARAMS;
 
 /// The identification features `[n, STATIC_DIM]` of every toss of `data` (default
 /// identification settings, the whole recorded streams, the robot of `setup`), computed in
@@ -99,18 +105,26 @@ pub fn identification(data: &TossData, setup: &IdentifySetup) -> Vec<f32> {
     rows.into_iter().flatten().collect()
 }
 
-/// The context rows `[n, CONTEXT_DIM]` of features `f` whose identification features are set,
-/// the object leaving the hand `t_sep_s` after the release command.
-pub fn contexts(f: &Features, t_sep_s: f64) -> Vec<f32> {
-    assert_eq!(f.statics.len(), f.n * STATIC_DIM, "identification features");
+/// The context rows `[n, CONTEXT_DIM]` of features `f` with priors `priors` (one per toss), the
+/// object leaving the hand `t_sep_s` after the release command.
+pub fn contexts(f: &Features, t_sep_s: f64, priors: &[[f32; PARAMS]]) -> Vec<f32> {
+    assert_eq!(priors.len(), f.n, "one prior per toss");
     f.reference
         .iter()
-        .zip(f.statics.chunks_exact(STATIC_DIM))
-        .flat_map(|(r, s)| {
-            let mut row = [0.0f32; CONTEXT_DIM];
-            row[..CONTEXT].copy_from_slice(&TossContext::new(r, t_sep_s).pack());
-            row[CONTEXT..].copy_from_slice(&s[1..4]);
-            row
-        })
+        .zip(priors)
+        .flat_map(|(r, p)| context_row(r, t_sep_s, p))
         .collect()
+}
+
+/// One toss's context row: its release reference (through f32, as in the batched inputs) and
+/// prior.
+pub fn context_row(
+    r: &crate::data::features::Reference,
+    t_sep_s: f64,
+    prior: &[f32; PARAMS],
+) -> [f32; CONTEXT_DIM] {
+    let mut row = [0.0f32; CONTEXT_DIM];
+    row[..CONTEXT].copy_from_slice(&TossContext::new(r, t_sep_s).pack());
+    row[CONTEXT..].copy_from_slice(prior);
+    row
 }

@@ -9,4 +9,5 @@ pub mod dual;
 pub mod flight;
 pub mod model;
 pub mod op;
+pub mod recall;
 pub mod train;

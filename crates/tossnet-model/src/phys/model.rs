@@ -3,16 +3,19 @@
 //!
 //! e = tanh(W_fuse [e_x, e_ẋ, e_f] + b)                     (Eq. 1, as TossNet)
 //! u = W₂ tanh(W₁ [e, s] + b₁) + b₂                         (s: identification features)
-//! θ = θ₀ + σ ⊙ u                                           (θ₀: identified CoM, rigid release,
-//!                                                           a sphere; σ: the parameters' scales)
+//! θ = θ₀ + σ ⊙ u                                           (θ₀: recalled from the training
+//!                                                           tosses, or the identified CoM,
+//!                                                           rigid release, a sphere; σ: the
+//!                                                           parameters' scales)
 //! ŷ = (flight(θ) − μ) / σ_y                                (the exact flight, normalized as the
 //!                                                           targets)
 //!
-//! W₂ and b₂ start at zero, so an untrained network predicts the Identified-Analytical flight
-//! carried through the gripper's latency, with constant spin.
+//! W₂ and b₂ start at zero, so an untrained network predicts its prior's flight: without a
+//! memory the Identified-Analytical flight carried through the gripper's latency, with
+//! constant spin.
 
 use super::data::{CONTEXT_DIM, STATIC_DIM};
-use super::flight::{Grid, TossContext, AXES, COM, CONTEXT, DV, DW, LOG_S, OUT, PARAMS};
+use super::flight::{Grid, TossContext, COM, CONTEXT, DV, DW, OUT, PARAMS};
 use crate::nn::lstm::PackedLstm;
 use crate::nn::model::TossNetConfig;
 use burn::nn::{Initializer, Linear, LinearConfig};
@@ -37,6 +40,47 @@ pub struct PhysConfig {
     /// Scale of the release angular velocity correction [rad/s].
     #[config(default = 0.5)]
     pub angular_velocity_scale_rad_s: f64,
+    /// Start each toss from the prior recalled from the training tosses whose sensed object
+    /// matches ([`super::recall`]); false: from the identification alone.
+    #[config(default = true)]
+    pub recall: bool,
+    /// Matched training tosses a recall averages.
+    #[config(default = 8)]
+    pub recall_neighbours: usize,
+    /// Largest d² of a match; 0: calibrated on the training tosses (the 0.99 quantile of
+    /// their nearest d² to each other).
+    #[config(default = 0.0)]
+    pub recall_gate: f64,
+    /// Standard deviation of the gripper's reported width in the match [m].
+    #[config(default = 5e-4)]
+    pub recall_width_std_m: f64,
+    /// Levenberg–Marquardt iterations per start when a training label is inverted.
+    #[config(default = 15)]
+    pub recall_iterations: usize,
+    /// Prior σ of each log second moment about a sphere's in the inversion.
+    #[config(default = 30.0)]
+    pub recall_inertia_prior: f64,
+    /// Prior σ of the release velocity correction in the inversion [m/s].
+    #[config(default = 0.5)]
+    pub recall_velocity_prior_m_s: f64,
+    /// Prior σ of the release angular velocity correction in the inversion [rad/s].
+    #[config(default = 5.0)]
+    pub recall_angular_velocity_prior_rad_s: f64,
+}
+
+impl PhysConfig {
+    /// The recall's settings.
+    pub fn recall_settings(&self) -> super::recall::RecallSettings {
+        super::recall::RecallSettings {
+            neighbours: self.recall_neighbours,
+            gate: self.recall_gate,
+            width_std_m: self.recall_width_std_m,
+            iterations: self.recall_iterations,
+            inertia_prior: self.recall_inertia_prior,
+            velocity_prior_m_s: self.recall_velocity_prior_m_s,
+            angular_velocity_prior_rad_s: self.recall_angular_velocity_prior_rad_s,
+        }
+    }
 }
 
 /// The network.
@@ -104,14 +148,11 @@ impl PhysConfig {
     }
 }
 
-/// θ₀ of one toss: the identified CoM (from its context row), no corrections, equal second
-/// moments (a sphere: constant spin), principal axes = the mock frame.
+/// θ₀ of one toss, from its context row: recalled from the training tosses
+/// ([`super::recall`]) or the identified CoM with no corrections and a sphere
+/// ([`super::recall::identified_prior`]).
 pub(crate) fn prior(ctx_row: &[f32]) -> [f32; PARAMS] {
-    let mut p = [0.0f32; PARAMS];
-    p[COM..COM + 3].copy_from_slice(&ctx_row[CONTEXT..CONTEXT + 3]);
-    p[LOG_S..LOG_S + 3].fill(0.0);
-    p[AXES] = 1.0;
-    p
+    std::array::from_fn(|k| ctx_row[CONTEXT + k])
 }
 
 impl PhysTossNet {

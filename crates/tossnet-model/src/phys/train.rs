@@ -3,8 +3,9 @@
 //! identification features and the decoder context added to the inputs.
 
 use super::data::{contexts, identification, IdentifySetup, CONTEXT_DIM};
-use super::flight::Grid;
+use super::flight::{Grid, TossContext, PARAMS};
 use super::model::PhysTossNet;
+use super::recall::{priors, Memory};
 use crate::baseline::{nominal_separation_s, Trajectory};
 use crate::data::batch::{batch, prepare, Prepared};
 use crate::data::features::{
@@ -40,9 +41,15 @@ fn features(
     Ok(f)
 }
 
-/// Normalized inputs of `f` with the (unnormalized) decoder context as the last stream.
-fn prepared(f: Features, cfg: &TrainConfig, norm: &Normalization) -> Prepared {
-    let ctx = contexts(&f, norm.separation_s);
+/// Normalized inputs of `f` with the (unnormalized) decoder context, with priors `prior`, as
+/// the last stream.
+fn prepared(
+    f: Features,
+    cfg: &TrainConfig,
+    norm: &Normalization,
+    prior: &[[f32; PARAMS]],
+) -> Prepared {
+    let ctx = contexts(&f, norm.separation_s, prior);
     let mut p = prepare(f, &cfg.model, norm);
     p.inputs.push((ctx, 1, CONTEXT_DIM));
     p
@@ -90,16 +97,37 @@ pub fn train(
     let frame = cfg.target_frame();
     targets_to_frame(&mut ftr, &traj_t_s, frame);
     targets_to_frame(&mut fva, &traj_t_s, frame);
+    let separation_s = nominal_separation_s(&train_data);
+    drop((train_data, val_data));
+    // The recall memory: the training tosses' labels inverted (kept in the run, so that a
+    // resumed run does not invert again; it is the same whenever it is built).
+    let memory = if cfg.model.phys.recall {
+        let path = files.memory();
+        Some(if path.exists() {
+            read_memory(&path)?
+        } else {
+            build_memory(&ftr, &traj_t_s, cfg, separation_s)
+        })
+    } else {
+        None
+    };
+    let prior_tr = priors(memory.as_ref(), &mut ftr.statics, true);
+    let prior_va = priors(memory.as_ref(), &mut fva.statics, false);
     let mut norm = Normalization::fit(&ftr, &traj_t_s, &cfg.model);
     norm.residual_frame = frame;
     norm.ft_tool = win.ft_tool;
     norm.release = win.release;
-    norm.separation_s = nominal_separation_s(&train_data);
-    drop((train_data, val_data));
-    let train_p = prepared(ftr, cfg, &norm);
-    let val_p = prepared(fva, cfg, &norm);
+    norm.separation_s = separation_s;
+    let train_p = prepared(ftr, cfg, &norm, &prior_tr);
+    let val_p = prepared(fva, cfg, &norm, &prior_va);
     crate::train::checkpoint::save_run(&files, cfg, &norm)?;
     write_json(&files.identification(), &setup)?;
+    if let Some(m) = &memory {
+        // Compact: one entry per training toss.
+        let path = files.memory();
+        let bytes = serde_json::to_vec(m).map_err(|e| ModelError::file(&path, e))?;
+        tossnet_data::dataset::write_atomic(&path, &bytes)?;
+    }
     let device = crate::backend::device().autodiff();
     device.seed(cfg.optimizer.seed);
     let model = init(cfg, &norm, &device);
@@ -125,6 +153,9 @@ pub struct PhysRun {
     pub model: PhysTossNet,
     /// The robot the identification assumes.
     pub setup: IdentifySetup,
+    /// The training tosses' fitted flights the prior is recalled from (None: the
+    /// identification's prior).
+    pub memory: Option<Memory>,
     /// Device.
     pub device: Device,
 }
@@ -150,6 +181,11 @@ impl PhysRun {
             )));
         }
         let setup = crate::train::checkpoint::read_json(&files.identification())?;
+        let memory = if config.model.phys.recall {
+            Some(read_memory(&files.memory())?)
+        } else {
+            None
+        };
         let device = crate::backend::device();
         let mut model = init(&config, &normalization, &device);
         load_weights(&mut model, &files.best())?;
@@ -158,12 +194,13 @@ impl PhysRun {
             normalization,
             model,
             setup,
+            memory,
             device,
         })
     }
 
-    /// An untrained run (seeded random encoders, a zero head: the Identified-Analytical
-    /// flight), normalization fitted on `data`.
+    /// An untrained run (seeded random encoders, a zero head, no memory: the
+    /// Identified-Analytical flight), normalization fitted on `data`.
     pub fn untrained(data: &TossData, config: TrainConfig, seed: u64) -> Result<Self, ModelError> {
         let win = InputWindow {
             window_s: config.window_s,
@@ -172,6 +209,7 @@ impl PhysRun {
         };
         let setup = IdentifySetup::of(data);
         let mut f = features(data, win, &setup)?;
+        priors(None, &mut f.statics, false);
         let frame = config.target_frame();
         targets_to_frame(&mut f, &data.traj_t_s, frame);
         let mut normalization = Normalization::fit(&f, &data.traj_t_s, &config.model);
@@ -186,6 +224,7 @@ impl PhysRun {
             config,
             normalization,
             setup,
+            memory: None,
             device,
         })
     }
@@ -198,7 +237,8 @@ impl PhysRun {
             ft_tool: self.normalization.ft_tool,
             release: self.normalization.release,
         };
-        let f = features(data, win, &self.setup)?;
+        let mut f = features(data, win, &self.setup)?;
+        let prior = priors(self.memory.as_ref(), &mut f.statics, false);
         if f.tw != self.normalization.waypoints {
             return Err(ModelError::Run(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",
@@ -207,7 +247,7 @@ impl PhysRun {
                 self.normalization.waypoints
             )));
         }
-        Ok(prepared(f, &self.config, &self.normalization))
+        Ok(prepared(f, &self.config, &self.normalization, &prior))
     }
 
     /// The decoder parameters θ the network chose for every toss of `data` (see
@@ -269,4 +309,54 @@ impl PhysRun {
         let data = TossData::load(data_dir, subset)?;
         Ok(crate::baseline::score(&data, &self.predict(&data)?))
     }
+}
+
+/// The decoder contexts of `f`'s tosses (through f32, as the batched inputs carry them).
+fn tosses_contexts(f: &Features, separation_s: f64) -> Vec<TossContext> {
+    let none = [0.0f32; PARAMS];
+    f.reference
+        .iter()
+        .map(|r| TossContext::unpack(&super::data::context_row(r, separation_s, &none)))
+        .collect()
+}
+
+/// Read and check `RUN/memory.json`.
+fn read_memory(path: &Path) -> Result<Memory, ModelError> {
+    let m: Memory = crate::train::checkpoint::read_json(path)?;
+    m.validate().map_err(|e| ModelError::file(path, e))?;
+    Ok(m)
+}
+
+/// The recall memory of features `f` (targets in the run's frame, identification set) at
+/// waypoints `traj_t_s`: every toss's label inverted.
+fn build_memory(f: &Features, traj_t_s: &[f32], cfg: &TrainConfig, separation_s: f64) -> Memory {
+    let grid = Grid {
+        t_s: traj_t_s.iter().map(|&t| t as f64).collect(),
+        dt_s: cfg.model.phys.flight_dt_s,
+        frame: cfg.target_frame(),
+    };
+    Memory::build(
+        f,
+        &tosses_contexts(f, separation_s),
+        &grid,
+        cfg.model.phys.recall_settings(),
+    )
+}
+
+/// The recall memory of every toss of `data` (what `train` keeps as `RUN/memory.json` for the
+/// training split), with the identification of `data`'s robot.
+pub fn memory_of(data: &TossData, cfg: &TrainConfig) -> Result<Memory, ModelError> {
+    let win = InputWindow {
+        window_s: cfg.window_s,
+        ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
+        release: cfg.release_estimate,
+    };
+    let mut f = features(data, win, &IdentifySetup::of(data))?;
+    targets_to_frame(&mut f, &data.traj_t_s, cfg.target_frame());
+    Ok(build_memory(
+        &f,
+        &data.traj_t_s,
+        cfg,
+        nominal_separation_s(data),
+    ))
 }

@@ -472,6 +472,8 @@ struct PhysDecoder {
     pose: Option<(f32, [f32; 7])>,
     /// The finger opening the gripper reported for this toss.
     grasp_width_m: Option<f32>,
+    /// The training tosses the prior is recalled from.
+    memory: Option<crate::phys::recall::Memory>,
     statics: Normalizer,
     hidden: Dense,
     out: Dense,
@@ -572,6 +574,7 @@ impl RealtimePredictor {
             identifier: run.setup.identifier(),
             pose: None,
             grasp_width_m: None,
+            memory: run.memory.clone(),
             statics,
             z: vec![0.0; hidden.n_in],
             hid: vec![0.0; hidden.b.len()],
@@ -920,7 +923,8 @@ impl PhysDecoder {
     /// The residuals `y` `[n·6]` (physical units) from e and the release reference `r`:
     /// θ = θ₀ + σ ⊙ W₂ tanh(W₁ [e, s] + b₁) + b₂, then the exact flight.
     fn decode(&mut self, e: &[f32], r: &Reference, y: &mut [f32]) {
-        let s = crate::phys::data::static_row(self.identifier.finish(), self.grasp_width_m);
+        let mut s = crate::phys::data::static_row(self.identifier.finish(), self.grasp_width_m);
+        let prior = crate::phys::recall::prior_of(self.memory.as_ref(), &mut s, None);
         let (ze, zs) = self.z.split_at_mut(e.len());
         ze.copy_from_slice(e);
         zs.copy_from_slice(&s);
@@ -929,11 +933,7 @@ impl PhysDecoder {
         self.hid.iter_mut().for_each(|v| *v = v.tanh());
         self.out.apply(&self.hid, &mut self.u);
         // The context goes through f32 as in the batched inputs.
-        let mut row = [0.0f32; crate::phys::data::CONTEXT_DIM];
-        let ctx = TossContext::new(r, self.separation_s).pack();
-        row[..ctx.len()].copy_from_slice(&ctx);
-        row[ctx.len()..].copy_from_slice(&s[1..4]);
-        let prior = crate::phys::model::prior(&row);
+        let row = crate::phys::data::context_row(r, self.separation_s, &prior);
         let theta: [f64; PARAMS] =
             std::array::from_fn(|k| (prior[k] + self.scale[k] * self.u[k]) as f64);
         residuals(

@@ -53,6 +53,10 @@ impl RunDir {
     pub fn gp(&self) -> PathBuf {
         self.dir.join("gp.json")
     }
+    /// `RUN/memory.json`: phys-TossNet's recall memory (the training tosses' fitted flights).
+    pub fn memory(&self) -> PathBuf {
+        self.dir.join("memory.json")
+    }
     /// `RUN/identification.json`: phys-TossNet's payload identification settings.
     pub fn identification(&self) -> PathBuf {
         self.dir.join("identification.json")

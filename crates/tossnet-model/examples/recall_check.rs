@@ -1,0 +1,183 @@
+//! How well the recall prior (phys/recall.rs) works before any network: the training split's
+//! labels inverted into a memory, every test toss recalled from it, scored three ways — the
+//! inversion's own fit on the training tosses, whether a test toss recalled the object and
+//! grasp it really had, and the ADE of the recalled prior's flight (an untrained phys-TossNet
+//! with the memory: "Recalled-Analytical") beside the identification's prior.
+//!
+//! cargo run --release -p tossnet-model --example recall_check -- DATA [OTHER_DATA]
+//! (OTHER_DATA, e.g. the unseen objects, is recalled from DATA's memory, all of its tosses.)
+
+use std::path::Path;
+use tossnet_data::loader::{Subset, TossData};
+use tossnet_model::metrics::summarize;
+use tossnet_model::nn::model::{TossNetConfig, Variant};
+use tossnet_model::phys::recall::{key_of, Memory};
+use tossnet_model::phys::train::{memory_of, PhysRun};
+use tossnet_model::train::TrainConfig;
+
+fn quantiles(mut v: Vec<f64>) -> String {
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        return "-".into();
+    }
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    format!(
+        "median {:.3e}, p90 {:.3e}, max {:.3e}",
+        q(0.5),
+        q(0.9),
+        q(1.0)
+    )
+}
+
+fn score(
+    name: &str,
+    run: &PhysRun,
+    data: &TossData,
+) -> Result<Vec<tossnet_model::metrics::TossErrors>, Box<dyn std::error::Error>> {
+    let e = tossnet_model::baseline::score(data, &run.predict(data)?);
+    let s = summarize(&e);
+    println!(
+        "{name}: ADE {:.3e} m / {:.4} rad, FDE {:.3e} m / {:.4} rad ({} tosses)",
+        s.mean.ade_pos_m,
+        s.mean.ade_rotvec_rad,
+        s.mean.fde_pos_m,
+        s.mean.fde_rotvec_rad,
+        e.len()
+    );
+    Ok(e)
+}
+
+/// Fraction of `data`'s tosses whose nearest memory entry is a training toss of the same object
+/// and grasp, and how many matched at all.
+fn recall_accuracy(
+    memory: &Memory,
+    train: &TossData,
+    data: &TossData,
+    run: &PhysRun,
+) -> (usize, usize, usize, Vec<Option<(bool, f32)>>) {
+    let mut per = vec![None; data.len()];
+    let statics = tossnet_model::phys::data::identification(data, &run.setup);
+    let dim = tossnet_model::phys::data::STATIC_DIM;
+    let (mut matched, mut right) = (0, 0);
+    for i in 0..data.len() {
+        let Some((k, v)) = key_of(&statics[i * dim..], memory.settings.width_std_m) else {
+            continue;
+        };
+        let Some(r) = memory.recall(&k, &v, None) else {
+            continue;
+        };
+        matched += 1;
+        let j = memory.row[r.nearest] as usize;
+        let same_object = train.object_id().row(j)[0] == data.object_id().row(i)[0];
+        let same_grasp = train
+            .grasp_object_in_gripper()
+            .row(j)
+            .iter()
+            .zip(data.grasp_object_in_gripper().row(i))
+            .all(|(a, b)| (a - b).abs() < 1e-4);
+        right += (same_object && same_grasp) as usize;
+        per[i] = Some((same_object && same_grasp, r.d2));
+    }
+    (data.len(), matched, right, per)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 2 {
+        return Err("usage: recall_check DATA [OTHER_DATA]".into());
+    }
+    let dir = Path::new(&args[1]);
+    let cfg = TrainConfig::new(TossNetConfig::new(Variant::PhysTossNet));
+    let train = TossData::load(dir, Subset::Train(None))?;
+    let t0 = std::time::Instant::now();
+    // RECALL_MEMORY=FILE keeps the memory between runs of this check.
+    let cache = std::env::var_os("RECALL_MEMORY").map(std::path::PathBuf::from);
+    let memory = match &cache {
+        Some(p) if p.exists() => serde_json::from_slice(&std::fs::read(p)?)?,
+        _ => {
+            let m = memory_of(&train, &cfg)?;
+            if let Some(p) = &cache {
+                std::fs::write(p, serde_json::to_vec(&m)?)?;
+            }
+            m
+        }
+    };
+    println!(
+        "memory: {} of {} training tosses inverted in {:.1} s; fit rms (σ units) {}",
+        memory.len(),
+        train.len(),
+        t0.elapsed().as_secs_f64(),
+        quantiles(memory.rms.iter().map(|&r| r as f64).collect())
+    );
+    let mut run = PhysRun::untrained(&train, cfg, 0)?;
+    let mut sets = vec![("test", TossData::load(dir, Subset::Test)?)];
+    if let Some(o) = args.get(2) {
+        sets.push(("other, all", TossData::load(Path::new(o), Subset::All)?));
+    }
+    for (name, data) in &sets {
+        run.memory = None;
+        let e_id = score(&format!("{name}: identified prior"), &run, data)?;
+        let (n, matched, right, per) = recall_accuracy(&memory, &train, data, &run);
+        println!("{name}: {matched} of {n} recalled, {right} of them the same object and grasp");
+        let d2 = |want: bool| {
+            quantiles(
+                per.iter()
+                    .flatten()
+                    .filter(|(r, _)| *r == want)
+                    .map(|(_, d)| *d as f64)
+                    .collect(),
+            )
+        };
+        println!(
+            "{name}: nearest d², right: {}; wrong: {}",
+            d2(true),
+            d2(false)
+        );
+        run.memory = Some(memory.clone());
+        let e_rc = score(&format!("{name}: recalled prior"), &run, data)?;
+        let names = data.manifest.object_names();
+        println!("object | n | recalled right | identified pos / rot | recalled pos / rot | recalled-right pos / rot median | memory fit rms median");
+        for (o, oname) in names.iter().enumerate() {
+            let idx: Vec<usize> = (0..data.len())
+                .filter(|&i| data.object_id().row(i)[0] as usize == o)
+                .collect();
+            if idx.is_empty() {
+                continue;
+            }
+            let mean = |e: &[tossnet_model::metrics::TossErrors],
+                        f: fn(&tossnet_model::metrics::TossErrors) -> f64| {
+                idx.iter().map(|&i| f(&e[i])).sum::<f64>() / idx.len() as f64
+            };
+            let rightn = idx
+                .iter()
+                .filter(|&&i| matches!(per[i], Some((true, _))))
+                .count();
+            let right_of = |f: fn(&tossnet_model::metrics::TossErrors) -> f64| {
+                let mut v: Vec<f64> = idx
+                    .iter()
+                    .filter(|&&i| matches!(per[i], Some((true, _))))
+                    .map(|&i| f(&e_rc[i]))
+                    .collect();
+                v.sort_by(|a, b| a.total_cmp(b));
+                v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+            };
+            let mut fit: Vec<f64> = (0..memory.len())
+                .filter(|&k| train.object_id().row(memory.row[k] as usize)[0] as usize == o)
+                .map(|k| memory.rms[k] as f64)
+                .collect();
+            fit.sort_by(|a, b| a.total_cmp(b));
+            println!(
+                "{oname} | {} | {rightn} | {:.2e} / {:.3} | {:.2e} / {:.3} | {:.2e} / {:.3} | {:.2e}",
+                idx.len(),
+                mean(&e_id, |e| e.ade_pos_m),
+                mean(&e_id, |e| e.ade_rotvec_rad),
+                mean(&e_rc, |e| e.ade_pos_m),
+                mean(&e_rc, |e| e.ade_rotvec_rad),
+                right_of(|e| e.ade_pos_m),
+                right_of(|e| e.ade_rotvec_rad),
+                fit.get(fit.len() / 2).copied().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    Ok(())
+}

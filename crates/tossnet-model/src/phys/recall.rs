@@ -1,0 +1,810 @@
+//! A prior learned over the training tosses: each training toss's decoder parameters θ*,
+//! fitted to its own labelled flight, kept in a memory keyed by what the robot sensed of the
+//! object (identified mass and CoM, reported grasp width); a new toss whose key falls inside a
+//! stored toss's uncertainty starts from that toss's θ* instead of from the identification
+//! alone.
+//!
+//! Why: the F/T window pins the CoM to ≈ 1 mm (the residual F/T bias) and says nothing of the
+//! inertia (docs/identification.md), while the labelled flight of a training toss pins both —
+//! the CoM at t = 0 from the first waypoints, the inertia's ratios and principal axes from 0.6 s
+//! of tumbling, and the opening gripper's push on the object as δv, δω. A robot that tosses the
+//! same objects again can recognize them from its own senses: the same object held the same way
+//! weighs the same and has its CoM at the same place in the hand, to within the identification's
+//! error. An object the memory does not hold (the unseen set) matches nothing and keeps the
+//! identification's prior.
+//!
+//! **Inverting a label** ([`invert`]): Levenberg–Marquardt on the decoder's residuals,
+//! min_θ Σ_j valid_j Σ_k w_k (flight_jk(θ) − y_jk)², the Jacobian from the dual-number decoder
+//! (exact), the gauge freedoms (the axes quaternion's norm, the second moments' common scale)
+//! removed after every accepted step, from several starts (the sphere, and one moment
+//! stretched or flattened along each gripper axis: a sphere gives the axes no gradient), the
+//! lowest cost kept, and a weak prior pulling the second moments to a sphere's and the
+//! corrections to 0 (it decides only where the flight does not). Rows are weighted by 1/σ of each output over the training targets, the
+//! space the loss works in.
+//!
+//! **Recalling** ([`Memory::recall`]): d² = Σ_i (k_i − k'_i)² / (σ_i² + σ'_i²) over the key
+//! (mass, CoM (3), width), the `neighbours` nearest stored tosses with d² ≤ `gate` (calibrated on
+//! the memory itself: the 0.99 quantile of its tosses' nearest d² to the others); the CoM and
+//! release corrections are their component-wise median, the inertia and axes the nearest one's (axes of
+//! different fits may differ by a symmetry of the body, so they are not averaged). A training
+//! toss recalls without itself (leave one out), as a test toss would.
+
+use super::dual::{Dual, Scalar};
+use super::flight::{residuals, Grid, TossContext, AXES, COM, DV, DW, LOG_S, OUT, PARAMS};
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// Values of a memory key: mass [kg], CoM in the TCP frame (3) [m], grasp width [m].
+pub const KEY: usize = 5;
+
+/// How labels are inverted and tosses recalled.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RecallSettings {
+    /// Stored tosses a recall averages over (at most [`MAX_NEIGHBOURS`]).
+    pub neighbours: usize,
+    /// Largest d² of a match; ≤ 0 when building: calibrated as the [`GATE_QUANTILE`] quantile
+    /// of the stored tosses' own nearest d² (each without itself), which is what a toss of an
+    /// object and grasp the memory holds gives.
+    pub gate: f64,
+    /// Standard deviation of the reported grasp width [m].
+    pub width_std_m: f64,
+    /// Levenberg–Marquardt iterations per start.
+    pub iterations: usize,
+    /// Prior σ of each log second moment about the sphere's (0): a flight that does not show
+    /// an anisotropy (a body spinning about a principal axis spins steadily whatever its
+    /// moments) keeps the sphere rather than an arbitrary inertia another toss would inherit.
+    pub inertia_prior: f64,
+    /// Prior σ of the release velocity correction [m/s].
+    pub velocity_prior_m_s: f64,
+    /// Prior σ of the release angular velocity correction [rad/s].
+    pub angular_velocity_prior_rad_s: f64,
+}
+
+impl RecallSettings {
+    /// The prior's weight 1/σ per parameter (0: free), about 0.
+    pub fn prior_weights(&self) -> [f64; PARAMS] {
+        let mut w = [0.0; PARAMS];
+        w[DV..DV + 3].fill(1.0 / self.velocity_prior_m_s);
+        w[DW..DW + 3].fill(1.0 / self.angular_velocity_prior_rad_s);
+        w[LOG_S..LOG_S + 3].fill(1.0 / self.inertia_prior);
+        w
+    }
+}
+
+impl Default for RecallSettings {
+    fn default() -> Self {
+        Self {
+            neighbours: 8,
+            gate: 0.0,
+            width_std_m: 5e-4,
+            iterations: 15,
+            inertia_prior: 30.0,
+            velocity_prior_m_s: 0.5,
+            angular_velocity_prior_rad_s: 5.0,
+        }
+    }
+}
+
+/// The quantile of the stored tosses' leave-one-out nearest d² a calibrated gate takes.
+pub const GATE_QUANTILE: f64 = 0.99;
+
+/// The most neighbours a recall averages (fixed so that recalling allocates nothing).
+pub const MAX_NEIGHBOURS: usize = 32;
+
+/// A label's fitted parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit {
+    /// θ* (gauge-normalized: unit axes quaternion with w ≥ 0, log s summing to 0).
+    pub theta: [f64; PARAMS],
+    /// Weighted root-mean-square residual of the valid waypoints' outputs (1 = one σ).
+    pub rms: f64,
+}
+
+fn gauge(p: &mut [f64; PARAMS]) {
+    let mean = (p[LOG_S] + p[LOG_S + 1] + p[LOG_S + 2]) / 3.0;
+    for v in &mut p[LOG_S..LOG_S + 3] {
+        *v -= mean;
+    }
+    let q = &mut p[AXES..AXES + 4];
+    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let sign = if q[0] < 0.0 { -1.0 } else { 1.0 };
+    for v in q.iter_mut() {
+        *v *= sign / n;
+    }
+}
+
+/// ½ Σ (w_k p_k)²: the prior's share of the cost.
+fn penalty(p: &[f64; PARAMS], pw: &[f64; PARAMS]) -> f64 {
+    0.5 * p.iter().zip(pw).map(|(v, w)| (v * w).powi(2)).sum::<f64>()
+}
+
+/// ½ the squared norm of the weighted residuals of `p` against `target` (`[tw·OUT]`).
+fn cost(
+    p: &[f64; PARAMS],
+    target: &[f32],
+    valid: &[bool],
+    w: &[f64; OUT],
+    ctx: &TossContext,
+    grid: &Grid,
+    out: &mut [[f64; OUT]],
+) -> f64 {
+    residuals(p, ctx, grid, out);
+    let mut c = 0.0;
+    for (j, o) in out.iter().enumerate() {
+        if valid[j] {
+            for k in 0..OUT {
+                let r = (o[k] - target[j * OUT + k] as f64) * w[k];
+                c += r * r;
+            }
+        }
+    }
+    0.5 * c
+}
+
+/// Fit θ to one toss's labelled flight `target` (`[tw·OUT]`, the decoder's output space) with
+/// output weights `w` and prior weights `pw` (about 0, [`RecallSettings::prior_weights`]), from
+/// `start` (its CoM is kept as the CoM start of every start).
+#[allow(clippy::too_many_arguments)]
+pub fn invert(
+    target: &[f32],
+    valid: &[bool],
+    w: &[f64; OUT],
+    pw: &[f64; PARAMS],
+    ctx: &TossContext,
+    grid: &Grid,
+    start: &[f64; PARAMS],
+    iterations: usize,
+) -> Fit {
+    let n = grid.t_s.len();
+    assert_eq!(target.len(), n * OUT);
+    assert_eq!(valid.len(), n);
+    let mut vals = vec![[0.0; OUT]; n];
+    let mut duals = vec![[Dual::<PARAMS>::c(0.0); OUT]; n];
+    let mut starts = vec![*start];
+    for k in 0..3 {
+        for sign in [1.0, -1.0] {
+            let mut s = *start;
+            s[LOG_S..LOG_S + 3].fill(0.0);
+            s[LOG_S + k] = sign;
+            s[AXES..AXES + 4].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+            starts.push(s);
+        }
+    }
+    let mut best: Option<([f64; PARAMS], f64)> = None;
+    for s in starts {
+        let (p, c) = levenberg_marquardt(
+            s, target, valid, w, pw, ctx, grid, iterations, &mut vals, &mut duals,
+        );
+        if best.is_none_or(|(_, b)| c < b) {
+            best = Some((p, c));
+        }
+    }
+    let (theta, _) = best.expect("at least one start");
+    let c = cost(&theta, target, valid, w, ctx, grid, &mut vals);
+    let rows = valid.iter().filter(|v| **v).count().max(1) * OUT;
+    Fit {
+        theta,
+        rms: (2.0 * c / rows as f64).sqrt(),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn levenberg_marquardt(
+    mut p: [f64; PARAMS],
+    target: &[f32],
+    valid: &[bool],
+    w: &[f64; OUT],
+    pw: &[f64; PARAMS],
+    ctx: &TossContext,
+    grid: &Grid,
+    iterations: usize,
+    vals: &mut [[f64; OUT]],
+    duals: &mut [[Dual<PARAMS>; OUT]],
+) -> ([f64; PARAMS], f64) {
+    gauge(&mut p);
+    let mut c = cost(&p, target, valid, w, ctx, grid, vals) + penalty(&p, pw);
+    let mut lambda = 1e-3;
+    for _ in 0..iterations {
+        // Normal equations from the exact Jacobian.
+        let d: [Dual<PARAMS>; PARAMS] = std::array::from_fn(|k| Dual::var(p[k], k));
+        residuals(&d, ctx, grid, duals);
+        let mut h = SMatrix::<f64, PARAMS, PARAMS>::zeros();
+        let mut g = SVector::<f64, PARAMS>::zeros();
+        for (j, o) in duals.iter().enumerate() {
+            if !valid[j] {
+                continue;
+            }
+            for k in 0..OUT {
+                let r = (o[k].re - target[j * OUT + k] as f64) * w[k];
+                let jac = SVector::<f64, PARAMS>::from_fn(|i, _| o[k].eps[i] * w[k]);
+                h += jac * jac.transpose();
+                g += jac * r;
+            }
+        }
+        for k in 0..PARAMS {
+            h[(k, k)] += pw[k] * pw[k];
+            g[k] += pw[k] * pw[k] * p[k];
+        }
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = h;
+            for i in 0..PARAMS {
+                a[(i, i)] += lambda * (h[(i, i)] + 1e-9);
+            }
+            let Some(chol) = a.cholesky() else {
+                lambda *= 4.0;
+                continue;
+            };
+            let step = chol.solve(&(-g));
+            let mut q = p;
+            for i in 0..PARAMS {
+                q[i] += step[i];
+            }
+            gauge(&mut q);
+            let cq = cost(&q, target, valid, w, ctx, grid, vals) + penalty(&q, pw);
+            if cq.is_finite() && cq < c {
+                let rel = (c - cq) / c.max(1e-300);
+                p = q;
+                c = cq;
+                lambda = (lambda / 3.0).max(1e-9);
+                improved = rel > 1e-9;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (p, c)
+}
+
+/// The memory key and its variances from a toss's identification features (the first 11
+/// values of [`super::data::STATIC_DIM`]); `None` if the toss was not identified.
+pub fn key_of(statics: &[f32], width_std_m: f64) -> Option<([f32; KEY], [f32; KEY])> {
+    if statics[8] == 0.0 {
+        return None;
+    }
+    let var = |ln_s: f32| (2.0 * ln_s).exp();
+    let (w, wv) = if statics[10] != 0.0 {
+        (statics[9], (width_std_m * width_std_m) as f32)
+    } else {
+        (0.0, 1.0)
+    };
+    Some((
+        [statics[0], statics[1], statics[2], statics[3], w],
+        [
+            var(statics[4]),
+            var(statics[5]),
+            var(statics[6]),
+            var(statics[7]),
+            wv,
+        ],
+    ))
+}
+
+/// d² between two keys with variances.
+fn d2(a: &[f32; KEY], va: &[f32; KEY], b: &[f32; KEY], vb: &[f32; KEY]) -> f32 {
+    let mut s = 0.0f32;
+    for i in 0..KEY {
+        let d = a[i] - b[i];
+        s += d * d / (va[i] + vb[i]);
+    }
+    s
+}
+
+/// What a recall found: the prior θ₀ and the nearest match's d².
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Recalled {
+    /// The prior parameters.
+    pub theta: [f32; PARAMS],
+    /// d² of the nearest stored toss.
+    pub d2: f32,
+    /// Stored tosses averaged.
+    pub matches: usize,
+    /// The nearest stored toss (index into the memory's entries).
+    pub nearest: usize,
+}
+
+/// The training tosses' keys and fitted parameters (`RUN/memory.json`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Memory {
+    /// How the memory was built and is recalled.
+    pub settings: RecallSettings,
+    /// Keys per stored toss.
+    pub keys: Vec<[f32; KEY]>,
+    /// The keys' variances.
+    pub var: Vec<[f32; KEY]>,
+    /// θ* per stored toss.
+    pub theta: Vec<[f32; PARAMS]>,
+    /// The fit's weighted rms per stored toss.
+    pub rms: Vec<f32>,
+    /// Which training toss (row of the training features) each entry is.
+    pub row: Vec<u32>,
+    /// How well each entry's inertia and axes carry over to the tosses it matches: the median
+    /// weighted rms of its matches' flights with this entry's (log s, axes) in place of
+    /// theirs. A single flight may hardly show some of the inertia (a spin near a principal
+    /// axis); the recall takes the inertia of its match that carries over best. Empty: the
+    /// nearest match's.
+    #[serde(default)]
+    pub transfer_rms: Vec<f32>,
+}
+
+impl Memory {
+    /// Entries stored.
+    pub fn len(&self) -> usize {
+        self.keys.len()
+    }
+    /// Whether nothing is stored.
+    pub fn is_empty(&self) -> bool {
+        self.keys.is_empty()
+    }
+
+    /// Check the arrays' lengths and values (a corrupt `memory.json` names its field).
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.keys.len();
+        for (name, len) in [
+            ("var", self.var.len()),
+            ("theta", self.theta.len()),
+            ("rms", self.rms.len()),
+            ("row", self.row.len()),
+        ] {
+            if len != n {
+                return Err(format!("'{name}' has {len} entries, 'keys' {n}"));
+            }
+        }
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        if !self.keys.iter().all(|k| finite(k)) {
+            return Err("'keys' holds a non-finite value".into());
+        }
+        if !self
+            .var
+            .iter()
+            .all(|k| finite(k) && k.iter().all(|v| *v > 0.0))
+        {
+            return Err("'var' holds a non-positive or non-finite value".into());
+        }
+        if !self.transfer_rms.is_empty() && self.transfer_rms.len() != n {
+            return Err(format!(
+                "'transfer_rms' has {} entries, 'keys' {n}",
+                self.transfer_rms.len()
+            ));
+        }
+        if self.transfer_rms.iter().any(|v| v.is_nan()) {
+            return Err("'transfer_rms' holds NaN".into());
+        }
+        if !self.theta.iter().all(|k| finite(k)) {
+            return Err("'theta' holds a non-finite value".into());
+        }
+        if self.settings.neighbours == 0 || self.settings.neighbours > MAX_NEIGHBOURS {
+            return Err(format!(
+                "'settings.neighbours' must be 1..={MAX_NEIGHBOURS}, is {}",
+                self.settings.neighbours
+            ));
+        }
+        Ok(())
+    }
+
+    /// The stored tosses within the gate of `key`, nearest first (at most `neighbours`; ties
+    /// broken by index), skipping stored row `exclude`, and how many there are. Allocates
+    /// nothing.
+    pub fn matches(
+        &self,
+        key: &[f32; KEY],
+        var: &[f32; KEY],
+        exclude: Option<u32>,
+    ) -> ([(f32, usize); MAX_NEIGHBOURS], usize) {
+        let k_max = self.settings.neighbours.clamp(1, MAX_NEIGHBOURS);
+        let gate = self.settings.gate as f32;
+        // The k best (d², index), ascending; ties broken by index for determinism.
+        let mut best = [(f32::INFINITY, usize::MAX); MAX_NEIGHBOURS];
+        let mut found = 0usize;
+        for (i, (k, v)) in self.keys.iter().zip(&self.var).enumerate() {
+            if Some(self.row[i]) == exclude {
+                continue;
+            }
+            let d2 = d2(key, var, k, v);
+            if d2 > gate || (found == k_max && d2 >= best[k_max - 1].0) {
+                continue;
+            }
+            let mut pos = found.min(k_max - 1);
+            while pos > 0 && best[pos - 1].0 > d2 {
+                best[pos] = best[pos - 1];
+                pos -= 1;
+            }
+            best[pos] = (d2, i);
+            found = (found + 1).min(k_max);
+        }
+        (best, found)
+    }
+
+    /// The prior of a toss with `key` and variances `var`, skipping stored row `exclude`
+    /// (leave one out); `None` if no stored toss lies within the gate. Allocates nothing.
+    pub fn recall(
+        &self,
+        key: &[f32; KEY],
+        var: &[f32; KEY],
+        exclude: Option<u32>,
+    ) -> Option<Recalled> {
+        let (best, found) = self.matches(key, var, exclude);
+        if found == 0 {
+            return None;
+        }
+        let nearest = best[0].1;
+        // The inertia: of the match whose inertia carries over best (the nearest on ties).
+        let shape = if self.transfer_rms.is_empty() {
+            nearest
+        } else {
+            best[..found]
+                .iter()
+                .map(|(_, i)| *i)
+                .min_by(|a, b| self.transfer_rms[*a].total_cmp(&self.transfer_rms[*b]))
+                .unwrap_or(nearest)
+        };
+        let mut theta = self.theta[shape];
+        // Component-wise medians: a stored toss the opening dragged or spun must not move
+        // the others' typical release.
+        let mut v = [0.0f32; MAX_NEIGHBOURS];
+        for idx in [COM, DV, DW] {
+            for a in 0..3 {
+                for (slot, (_, i)) in v.iter_mut().zip(&best[..found]) {
+                    *slot = self.theta[*i][idx + a];
+                }
+                let v = &mut v[..found];
+                v.sort_unstable_by(|x, y| x.total_cmp(y));
+                theta[idx + a] = if found % 2 == 1 {
+                    v[found / 2]
+                } else {
+                    0.5 * (v[found / 2 - 1] + v[found / 2])
+                };
+            }
+        }
+        Some(Recalled {
+            theta,
+            d2: best[0].0,
+            matches: found,
+            nearest,
+        })
+    }
+}
+
+/// θ₀ from the identification alone: the identified CoM `com`, no corrections, a sphere with
+/// the mock frame's axes (constant spin).
+pub fn identified_prior(com: &[f32]) -> [f32; PARAMS] {
+    let mut p = [0.0f32; PARAMS];
+    p[COM..COM + 3].copy_from_slice(&com[..3]);
+    p[AXES] = 1.0;
+    p
+}
+
+impl Memory {
+    /// Invert every toss of `f` (targets in the decoder's output space, identification
+    /// features set) whose identification succeeded, in parallel (the result does not depend
+    /// on the thread count).
+    pub fn build(
+        f: &crate::data::features::Features,
+        contexts: &[TossContext],
+        grid: &Grid,
+        settings: RecallSettings,
+    ) -> Self {
+        use rayon::prelude::*;
+        let dim = super::data::STATIC_DIM;
+        let l = f.tw * OUT;
+        let w = output_weights(&f.target, &f.valid);
+        let pw = settings.prior_weights();
+        let rows: Vec<Option<([f32; KEY], [f32; KEY], [f32; PARAMS], f32)>> = (0..f.n)
+            .into_par_iter()
+            .map(|i| {
+                let s = &f.statics[i * dim..(i + 1) * dim];
+                let (key, var) = key_of(s, settings.width_std_m)?;
+                let start = identified_prior(&s[1..4]).map(|v| v as f64);
+                let fit = invert(
+                    &f.target[i * l..(i + 1) * l],
+                    &f.valid[i * f.tw..(i + 1) * f.tw],
+                    &w,
+                    &pw,
+                    &contexts[i],
+                    grid,
+                    &start,
+                    settings.iterations,
+                );
+                fit.rms
+                    .is_finite()
+                    .then(|| (key, var, fit.theta.map(|v| v as f32), fit.rms as f32))
+            })
+            .collect();
+        let mut m = Memory {
+            settings,
+            ..Default::default()
+        };
+        for (i, r) in rows.into_iter().enumerate() {
+            if let Some((k, v, t, rms)) = r {
+                m.keys.push(k);
+                m.var.push(v);
+                m.theta.push(t);
+                m.rms.push(rms);
+                m.row.push(i as u32);
+            }
+        }
+        if m.settings.gate <= 0.0 {
+            m.settings.gate = m.calibrated_gate();
+        }
+        m.transfer_rms = (0..m.len())
+            .into_par_iter()
+            .map_init(
+                || vec![[0.0; OUT]; f.tw],
+                |buf, e| {
+                    let (best, found) = m.matches(&m.keys[e], &m.var[e], Some(m.row[e]));
+                    let mut r = [f32::INFINITY; MAX_NEIGHBOURS];
+                    for (slot, (_, j)) in r.iter_mut().zip(&best[..found]) {
+                        let mut p: [f64; PARAMS] = m.theta[*j].map(|v| v as f64);
+                        for k in LOG_S..AXES + 4 {
+                            p[k] = m.theta[e][k] as f64;
+                        }
+                        let row = m.row[*j] as usize;
+                        let c = cost(
+                            &p,
+                            &f.target[row * l..(row + 1) * l],
+                            &f.valid[row * f.tw..(row + 1) * f.tw],
+                            &w,
+                            &contexts[row],
+                            grid,
+                            buf,
+                        );
+                        let n = f.valid[row * f.tw..(row + 1) * f.tw]
+                            .iter()
+                            .filter(|v| **v)
+                            .count()
+                            .max(1)
+                            * OUT;
+                        *slot = (2.0 * c / n as f64).sqrt() as f32;
+                    }
+                    let r = &mut r[..found];
+                    r.sort_unstable_by(|a, b| a.total_cmp(b));
+                    if found == 0 {
+                        f32::MAX
+                    } else {
+                        r[found / 2]
+                    }
+                },
+            )
+            .collect();
+        m
+    }
+
+    /// The [`GATE_QUANTILE`] quantile of every entry's nearest d² among the others (infinite
+    /// for fewer than two entries).
+    pub fn calibrated_gate(&self) -> f64 {
+        use rayon::prelude::*;
+        let mut d: Vec<f32> = (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                let (k, v) = (&self.keys[i], &self.var[i]);
+                (0..self.len())
+                    .filter(|&j| j != i)
+                    .map(|j| d2(k, v, &self.keys[j], &self.var[j]))
+                    .fold(f32::INFINITY, f32::min)
+            })
+            .collect();
+        if d.len() < 2 {
+            return f64::INFINITY;
+        }
+        d.sort_by(|a, b| a.total_cmp(b));
+        d[((d.len() - 1) as f64 * GATE_QUANTILE).round() as usize] as f64
+    }
+}
+
+/// 1/σ of each output over the valid waypoints of `target` (`[n, tw, OUT]`).
+pub fn output_weights(target: &[f32], valid: &[bool]) -> [f64; OUT] {
+    let mut s = [0.0f64; OUT];
+    let mut s2 = [0.0f64; OUT];
+    let mut n = 0usize;
+    for (row, ok) in target.chunks_exact(OUT).zip(valid) {
+        if *ok {
+            for k in 0..OUT {
+                s[k] += row[k] as f64;
+                s2[k] += (row[k] as f64).powi(2);
+            }
+            n += 1;
+        }
+    }
+    std::array::from_fn(|k| {
+        let m = s[k] / n.max(1) as f64;
+        let var = (s2[k] / n.max(1) as f64 - m * m).max(1e-18);
+        1.0 / var.sqrt()
+    })
+}
+
+/// The priors θ₀ of tosses with identification features `statics` (`[n, STATIC_DIM]`), and
+/// their recall features set in place (`statics[.., 11]` = 1 if recalled, `[.., 12]` = the
+/// nearest d² over the gate): recalled where `memory` holds a match, else the identification's.
+/// `own_rows`: `statics` are the memory's own training tosses (each recalls without itself).
+pub fn priors(memory: Option<&Memory>, statics: &mut [f32], own_rows: bool) -> Vec<[f32; PARAMS]> {
+    let dim = super::data::STATIC_DIM;
+    statics
+        .chunks_exact_mut(dim)
+        .enumerate()
+        .map(|(i, s)| prior_of(memory, s, own_rows.then_some(i as u32)))
+        .collect()
+}
+
+/// [`priors`] for one toss's statics row, skipping stored row `exclude`. Allocates nothing.
+pub fn prior_of(memory: Option<&Memory>, s: &mut [f32], exclude: Option<u32>) -> [f32; PARAMS] {
+    let id = super::data::ID_DIM;
+    s[id] = 0.0;
+    s[id + 1] = 0.0;
+    let found = memory.and_then(|m| {
+        let (key, var) = key_of(s, m.settings.width_std_m)?;
+        m.recall(&key, &var, exclude).map(|r| (r, m.settings.gate))
+    });
+    match found {
+        Some((r, gate)) => {
+            s[id] = 1.0;
+            s[id + 1] = r.d2 / gate as f32;
+            r.theta
+        }
+        None => identified_prior(&s[1..4]),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::flight::params_of;
+    use super::*;
+    use crate::data::features::{Reference, ResidualFrame};
+    use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+    fn setup() -> (TossContext, Grid) {
+        let r = Reference {
+            position: Vector3::new(0.4, -0.1, 0.6),
+            orientation: UnitQuaternion::from_euler_angles(0.3, -0.5, 1.1),
+            velocity: Vector3::new(1.2, 0.4, 1.9),
+            angular_velocity: Vector3::new(2.0, -3.5, 5.0),
+        };
+        let grid = Grid {
+            t_s: (1..=60).map(|j| j as f64 * 0.01).collect(),
+            dt_s: 2.5e-3,
+            frame: ResidualFrame::Carried,
+        };
+        (TossContext::new(&r, 0.01), grid)
+    }
+
+    fn label(p: &[f64; PARAMS], ctx: &TossContext, grid: &Grid) -> Vec<f32> {
+        let mut out = vec![[0.0; OUT]; grid.t_s.len()];
+        residuals(p, ctx, grid, &mut out);
+        out.iter().flatten().map(|&v| v as f32).collect()
+    }
+
+    /// A flight made by known parameters (an asymmetric body with tilted axes, an opening's
+    /// push) is fitted back from a start 3 mm off with a sphere: the CoM and the release
+    /// corrections to the f32 label's precision, the flight to far below the label's scale.
+    #[test]
+    fn inverting_a_label_recovers_the_parameters_that_made_it() {
+        let (ctx, grid) = setup();
+        let rot = *UnitQuaternion::from_euler_angles(0.4, 0.2, -0.7)
+            .to_rotation_matrix()
+            .matrix();
+        let inertia =
+            rot * Matrix3::from_diagonal(&Vector3::new(2.1e-3, 1.3e-3, 0.9e-3)) * rot.transpose();
+        let mut truth = params_of(&Vector3::new(0.01, -0.02, 0.05), &inertia);
+        truth[DV..DV + 3].copy_from_slice(&[0.004, -0.006, 0.002]);
+        truth[DW..DW + 3].copy_from_slice(&[0.15, -0.08, 0.2]);
+        let target = label(&truth, &ctx, &grid);
+        let valid = vec![true; grid.t_s.len()];
+        let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
+        let start = identified_prior(&[0.013, -0.02, 0.05]).map(|v| v as f64);
+        let free = [0.0; PARAMS];
+        let fit = invert(&target, &valid, &w, &free, &ctx, &grid, &start, 30);
+        // f32 labels: 1e-7 relative of ~0.1 m residuals, weighted by 100.
+        assert!(fit.rms < 1e-4, "rms {}", fit.rms);
+        for k in COM..DW + 3 {
+            assert!(
+                (fit.theta[k] - truth[k]).abs() < 1e-5,
+                "θ[{k}] {} vs {}",
+                fit.theta[k],
+                truth[k]
+            );
+        }
+        // The sphere alone cannot make this flight.
+        let sphere = invert(&target, &valid, &w, &free, &ctx, &grid, &start, 0);
+        assert!(sphere.rms > 1e3 * fit.rms, "{} vs {}", sphere.rms, fit.rms);
+        // The fitted moments' ratios are the true ones.
+        let ratio = |p: &[f64; PARAMS]| {
+            let s = [p[LOG_S].exp(), p[LOG_S + 1].exp(), p[LOG_S + 2].exp()];
+            let mut i = [s[1] + s[2], s[0] + s[2], s[0] + s[1]];
+            i.sort_by(|a, b| a.total_cmp(b));
+            [i[0] / i[2], i[1] / i[2]]
+        };
+        let (a, b) = (ratio(&fit.theta), ratio(&truth));
+        assert!(
+            (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3,
+            "{a:?} vs {b:?}"
+        );
+    }
+
+    fn memory() -> Memory {
+        let theta = |c: f32, dv: f32| {
+            let mut p = identified_prior(&[c, 0.0, 0.0]);
+            p[DV] = dv;
+            p[LOG_S] = c;
+            p
+        };
+        Memory {
+            settings: RecallSettings {
+                neighbours: 2,
+                gate: 20.5,
+                ..Default::default()
+            },
+            keys: vec![
+                [0.2, 0.010, 0.0, 0.05, 0.04],
+                [0.2, 0.011, 0.0, 0.05, 0.04],
+                [0.5, 0.030, 0.0, 0.05, 0.06],
+            ],
+            var: vec![[1e-6, 1e-6, 1e-6, 1e-6, 2.5e-7]; 3],
+            theta: vec![theta(0.010, 0.1), theta(0.011, 0.3), theta(0.030, 0.0)],
+            rms: vec![0.1; 3],
+            row: vec![0, 1, 2],
+            transfer_rms: vec![],
+        }
+    }
+
+    /// d² over the summed variances picks the nearest, averages the CoM and release corrections
+    /// of the matches within the gate, takes the nearest one's inertia, skips an excluded row,
+    /// and finds nothing for an object it never saw.
+    #[test]
+    fn recall_matches_within_the_gate_and_leaves_one_out() {
+        let m = memory();
+        m.validate().unwrap();
+        let var = [1e-6, 1e-6, 1e-6, 1e-6, 2.5e-7];
+        let r = m
+            .recall(&[0.2, 0.0102, 0.0, 0.05, 0.04], &var, None)
+            .unwrap();
+        assert_eq!((r.nearest, r.matches), (0, 2));
+        // d² = 0.0002² / 2e-6
+        assert!((r.d2 - 0.02).abs() < 1e-5, "{}", r.d2);
+        assert!((r.theta[COM] - 0.0105).abs() < 1e-7);
+        assert!((r.theta[DV] - 0.2).abs() < 1e-7);
+        assert_eq!(r.theta[LOG_S], 0.010);
+        let r = m
+            .recall(&[0.2, 0.0102, 0.0, 0.05, 0.04], &var, Some(0))
+            .unwrap();
+        assert_eq!((r.nearest, r.matches), (1, 1));
+        assert_eq!(r.theta[DV], 0.3);
+        // The inertia of the match whose inertia carries over best.
+        let mut t = m.clone();
+        t.transfer_rms = vec![0.5, 0.1, 0.2];
+        let r = t
+            .recall(&[0.2, 0.0102, 0.0, 0.05, 0.04], &var, None)
+            .unwrap();
+        assert_eq!((r.nearest, r.theta[LOG_S]), (0, 0.011));
+        // 0.35 kg: (0.15)²/2e-6 far outside the gate of either object.
+        assert!(m
+            .recall(&[0.35, 0.02, 0.0, 0.05, 0.05], &var, None)
+            .is_none());
+
+        // Unidentified tosses and tosses without a memory keep the identification's prior.
+        let mut s = [0.0f32; super::super::data::STATIC_DIM];
+        s[1] = 0.01;
+        assert_eq!(
+            prior_of(Some(&m), &mut s, None),
+            identified_prior(&[0.01, 0.0, 0.0])
+        );
+        assert_eq!(&s[11..], &[0.0, 0.0]);
+    }
+
+    #[test]
+    fn a_corrupt_memory_is_refused_naming_its_field() {
+        let mut m = memory();
+        m.rms.pop();
+        assert!(m.validate().unwrap_err().contains("'rms'"));
+        let mut m = memory();
+        m.theta[1][3] = f32::NAN;
+        assert!(m.validate().unwrap_err().contains("'theta'"));
+        let mut m = memory();
+        m.var[0][2] = 0.0;
+        assert!(m.validate().unwrap_err().contains("'var'"));
+        let mut m = memory();
+        m.settings.neighbours = 0;
+        assert!(m.validate().unwrap_err().contains("neighbours"));
+    }
+}
