@@ -47,6 +47,10 @@ fn score(
     Ok(e)
 }
 
+/// Per toss: whether its nearest match was its own object and grasp, and that match's d²
+/// (None: no match).
+type Recall = Option<(bool, f32)>;
+
 /// Fraction of `data`'s tosses whose nearest memory entry is a training toss of the same object
 /// and grasp, and how many matched at all.
 fn recall_accuracy(
@@ -54,7 +58,7 @@ fn recall_accuracy(
     train: &TossData,
     data: &TossData,
     run: &PhysRun,
-) -> (usize, usize, usize, Vec<Option<(bool, f32)>>) {
+) -> (usize, usize, usize, Vec<Recall>) {
     let mut per = vec![None; data.len()];
     let statics = tossnet_model::phys::data::identification(data, &run.setup);
     let dim = tossnet_model::phys::data::STATIC_DIM;
@@ -87,7 +91,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: recall_check DATA [OTHER_DATA]".into());
     }
     let dir = Path::new(&args[1]);
-    let cfg = TrainConfig::new(TossNetConfig::new(Variant::PhysTossNet));
+    let mut cfg = TrainConfig::new(TossNetConfig::new(Variant::PhysTossNet));
+    // RECALL_NEIGHBOURS=K overrides the matches a recall takes.
+    if let Some(k) = std::env::var("RECALL_NEIGHBOURS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        cfg.model.phys.recall_neighbours = k;
+    }
     let train = TossData::load(dir, Subset::Train(None))?;
     let t0 = std::time::Instant::now();
     // RECALL_MEMORY=FILE keeps the memory between runs of this check.

@@ -44,8 +44,9 @@ pub struct PhysConfig {
     /// matches ([`super::recall`]); false: from the identification alone.
     #[config(default = true)]
     pub recall: bool,
-    /// Matched training tosses a recall averages.
-    #[config(default = 8)]
+    /// Matched training tosses a recall takes (the median release of, the best inertia among;
+    /// at most `recall::MAX_NEIGHBOURS`).
+    #[config(default = 32)]
     pub recall_neighbours: usize,
     /// Largest d² of a match; 0: calibrated on the training tosses (the 0.99 quantile of
     /// their nearest d² to each other).
@@ -66,6 +67,11 @@ pub struct PhysConfig {
     /// Prior σ of the release angular velocity correction in the inversion [rad/s].
     #[config(default = 5.0)]
     pub recall_angular_velocity_prior_rad_s: f64,
+    /// Fraction of the training and validation tosses that keep the identification's prior
+    /// (fixed per toss by a hash of its row and the optimizer seed): the head learns both the
+    /// recalled tosses and those of objects the memory does not hold.
+    #[config(default = 0.5)]
+    pub recall_dropout: f64,
 }
 
 impl PhysConfig {

@@ -74,7 +74,7 @@ impl RecallSettings {
 impl Default for RecallSettings {
     fn default() -> Self {
         Self {
-            neighbours: 8,
+            neighbours: 32,
             gate: 0.0,
             width_std_m: 5e-4,
             iterations: 15,
@@ -492,7 +492,7 @@ impl Memory {
         let l = f.tw * OUT;
         let w = output_weights(&f.target, &f.valid);
         let pw = settings.prior_weights();
-        let rows: Vec<Option<([f32; KEY], [f32; KEY], [f32; PARAMS], f32)>> = (0..f.n)
+        let rows: Vec<Option<Entry>> = (0..f.n)
             .into_par_iter()
             .map(|i| {
                 let s = &f.statics[i * dim..(i + 1) * dim];
@@ -538,8 +538,8 @@ impl Memory {
                     let mut r = [f32::INFINITY; MAX_NEIGHBOURS];
                     for (slot, (_, j)) in r.iter_mut().zip(&best[..found]) {
                         let mut p: [f64; PARAMS] = m.theta[*j].map(|v| v as f64);
-                        for k in LOG_S..AXES + 4 {
-                            p[k] = m.theta[e][k] as f64;
+                        for (k, v) in p.iter_mut().enumerate().take(AXES + 4).skip(LOG_S) {
+                            *v = m.theta[e][k] as f64;
                         }
                         let row = m.row[*j] as usize;
                         let c = cost(
@@ -594,6 +594,9 @@ impl Memory {
     }
 }
 
+/// One stored toss: key, variances, θ*, fit rms.
+type Entry = ([f32; KEY], [f32; KEY], [f32; PARAMS], f32);
+
 /// 1/σ of each output over the valid waypoints of `target` (`[n, tw, OUT]`).
 pub fn output_weights(target: &[f32], valid: &[bool]) -> [f64; OUT] {
     let mut s = [0.0f64; OUT];
@@ -619,13 +622,39 @@ pub fn output_weights(target: &[f32], valid: &[bool]) -> [f64; OUT] {
 /// their recall features set in place (`statics[.., 11]` = 1 if recalled, `[.., 12]` = the
 /// nearest d² over the gate): recalled where `memory` holds a match, else the identification's.
 /// `own_rows`: `statics` are the memory's own training tosses (each recalls without itself).
-pub fn priors(memory: Option<&Memory>, statics: &mut [f32], own_rows: bool) -> Vec<[f32; PARAMS]> {
+/// `drop`: the fraction of tosses that keep the identification's prior whatever the memory
+/// holds, chosen by a hash of the row and `seed` (training: so that the head also learns the
+/// objects a memory does not hold).
+pub fn priors(
+    memory: Option<&Memory>,
+    statics: &mut [f32],
+    own_rows: bool,
+    drop: f64,
+    seed: u64,
+) -> Vec<[f32; PARAMS]> {
     let dim = super::data::STATIC_DIM;
     statics
         .chunks_exact_mut(dim)
         .enumerate()
-        .map(|(i, s)| prior_of(memory, s, own_rows.then_some(i as u32)))
+        .map(|(i, s)| {
+            let m = memory.filter(|_| !dropped(i as u64, drop, seed));
+            prior_of(m, s, own_rows.then_some(i as u32))
+        })
         .collect()
+}
+
+/// Whether row `i` is among the `drop` fraction (splitmix64 of the row and the seed).
+fn dropped(i: u64, drop: f64, seed: u64) -> bool {
+    if drop <= 0.0 {
+        return false;
+    }
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(i.wrapping_add(1).wrapping_mul(0xBF58_476D_1CE4_E5B9));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    ((z >> 11) as f64) / ((1u64 << 53) as f64) < drop
 }
 
 /// [`priors`] for one toss's statics row, skipping stored row `exclude`. Allocates nothing.
@@ -694,16 +723,12 @@ mod tests {
         let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
         let start = identified_prior(&[0.013, -0.02, 0.05]).map(|v| v as f64);
         let free = [0.0; PARAMS];
-        let fit = invert(&target, &valid, &w, &free, &ctx, &grid, &start, 30);
-        // f32 labels: 1e-7 relative of ~0.1 m residuals, weighted by 100.
-        assert!(fit.rms < 1e-4, "rms {}", fit.rms);
-        for k in COM..DW + 3 {
-            assert!(
-                (fit.theta[k] - truth[k]).abs() < 1e-5,
-                "θ[{k}] {} vs {}",
-                fit.theta[k],
-                truth[k]
-            );
+        let fit = invert(&target, &valid, &w, &free, &ctx, &grid, &start, 200);
+        // f32 labels: 1e-7 relative of ~0.1 m residuals, weighted by 100 (9e-8 measured after
+        // 200 iterations; 3.7e-4 after 30: the axes converge slowly from a sphere).
+        assert!(fit.rms < 1e-6, "rms {}", fit.rms);
+        for (k, (got, want)) in fit.theta.iter().zip(&truth).enumerate().take(DW + 3) {
+            assert!((got - want).abs() < 1e-5, "θ[{k}] {got} vs {want}");
         }
         // The sphere alone cannot make this flight.
         let sphere = invert(&target, &valid, &w, &free, &ctx, &grid, &start, 0);
@@ -790,6 +815,22 @@ mod tests {
             identified_prior(&[0.01, 0.0, 0.0])
         );
         assert_eq!(&s[11..], &[0.0, 0.0]);
+    }
+
+    /// The dropped rows are the asked fraction (binomial: 0.5 ± 3σ = 0.015 over 10 000), the
+    /// same for the same seed, others for another.
+    #[test]
+    fn recall_dropout_keeps_the_asked_fraction() {
+        let n = 10_000u64;
+        let frac =
+            |p: f64, seed: u64| (0..n).filter(|&i| dropped(i, p, seed)).count() as f64 / n as f64;
+        assert_eq!(frac(0.0, 3), 0.0);
+        assert!((frac(0.5, 3) - 0.5).abs() < 0.015, "{}", frac(0.5, 3));
+        assert!((frac(0.2, 9) - 0.2).abs() < 0.012, "{}", frac(0.2, 9));
+        let a: Vec<bool> = (0..64).map(|i| dropped(i, 0.5, 3)).collect();
+        let b: Vec<bool> = (0..64).map(|i| dropped(i, 0.5, 4)).collect();
+        assert_eq!(a, (0..64).map(|i| dropped(i, 0.5, 3)).collect::<Vec<_>>());
+        assert_ne!(a, b);
     }
 
     #[test]

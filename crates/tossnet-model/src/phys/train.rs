@@ -111,8 +111,9 @@ pub fn train(
     } else {
         None
     };
-    let prior_tr = priors(memory.as_ref(), &mut ftr.statics, true);
-    let prior_va = priors(memory.as_ref(), &mut fva.statics, false);
+    let (drop, seed) = (cfg.model.phys.recall_dropout, cfg.optimizer.seed);
+    let prior_tr = priors(memory.as_ref(), &mut ftr.statics, true, drop, seed);
+    let prior_va = priors(memory.as_ref(), &mut fva.statics, false, drop, seed ^ 1);
     let mut norm = Normalization::fit(&ftr, &traj_t_s, &cfg.model);
     norm.residual_frame = frame;
     norm.ft_tool = win.ft_tool;
@@ -209,7 +210,7 @@ impl PhysRun {
         };
         let setup = IdentifySetup::of(data);
         let mut f = features(data, win, &setup)?;
-        priors(None, &mut f.statics, false);
+        priors(None, &mut f.statics, false, 0.0, 0);
         let frame = config.target_frame();
         targets_to_frame(&mut f, &data.traj_t_s, frame);
         let mut normalization = Normalization::fit(&f, &data.traj_t_s, &config.model);
@@ -238,7 +239,7 @@ impl PhysRun {
             release: self.normalization.release,
         };
         let mut f = features(data, win, &self.setup)?;
-        let prior = priors(self.memory.as_ref(), &mut f.statics, false);
+        let prior = priors(self.memory.as_ref(), &mut f.statics, false, 0.0, 0);
         if f.tw != self.normalization.waypoints {
             return Err(ModelError::Run(format!(
                 "{}: trajectories have {} waypoints, the model predicts {}",

@@ -152,6 +152,20 @@ const LATER_MODEL_FIELDS: [(&str, &str); 3] = [
     ),
 ];
 
+/// Fields added to `model.phys` later, as [`LATER_FIELDS`]: runs saved before the recall prior
+/// (2026-12-23) start from the identification's prior.
+const LATER_PHYS_FIELDS: [(&str, &str); 9] = [
+    ("recall", "false"),
+    ("recall_neighbours", "32"),
+    ("recall_gate", "0.0"),
+    ("recall_width_std_m", "0.0005"),
+    ("recall_iterations", "15"),
+    ("recall_inertia_prior", "30.0"),
+    ("recall_velocity_prior_m_s", "0.5"),
+    ("recall_angular_velocity_prior_rad_s", "5.0"),
+    ("recall_dropout", "0.0"),
+];
+
 /// Fill the fields in `later` that `obj` lacks with their old-run values.
 fn fill_later(obj: &mut serde_json::Map<String, serde_json::Value>, later: &[(&str, &str)]) {
     for (k, default) in later {
@@ -173,6 +187,9 @@ impl TrainConfig {
             fill_later(obj, &LATER_FIELDS);
             if let Some(model) = obj.get_mut("model").and_then(|m| m.as_object_mut()) {
                 fill_later(model, &LATER_MODEL_FIELDS);
+                if let Some(phys) = model.get_mut("phys").and_then(|m| m.as_object_mut()) {
+                    fill_later(phys, &LATER_PHYS_FIELDS);
+                }
             }
         }
         serde_json::from_value(v).map_err(|e| ModelError::file(path, e))
