@@ -6,6 +6,8 @@
 //!
 //! cargo run --release -p tossnet-model --example recall_check -- DATA [OTHER_DATA]
 //! (OTHER_DATA, e.g. the unseen objects, is recalled from DATA's memory, all of its tosses.)
+//! RECALL_NEIGHBOURS, RECALL_ITERATIONS override those settings; RECALL_MEMORY=FILE keeps the
+//! memory between runs.
 
 use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};
@@ -98,6 +100,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .and_then(|v| v.parse().ok())
     {
         cfg.model.phys.recall_neighbours = k;
+    }
+    // RECALL_ITERATIONS=N overrides the Levenberg–Marquardt iterations per start.
+    if let Some(n) = std::env::var("RECALL_ITERATIONS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        cfg.model.phys.recall_iterations = n;
     }
     let train = TossData::load(dir, Subset::Train(None))?;
     let t0 = std::time::Instant::now();
