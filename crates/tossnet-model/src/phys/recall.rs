@@ -118,46 +118,53 @@ fn penalty(p: &[f64; PARAMS], pw: &[f64; PARAMS]) -> f64 {
     0.5 * p.iter().zip(pw).map(|(v, w)| (v * w).powi(2)).sum::<f64>()
 }
 
-/// ½ the squared norm of the weighted residuals of `p` against `target` (`[tw·OUT]`).
-fn cost(
-    p: &[f64; PARAMS],
-    target: &[f32],
-    valid: &[bool],
-    w: &[f64; OUT],
-    ctx: &TossContext,
-    grid: &Grid,
-    out: &mut [[f64; OUT]],
-) -> f64 {
-    residuals(p, ctx, grid, out);
-    let mut c = 0.0;
-    for (j, o) in out.iter().enumerate() {
-        if valid[j] {
-            for k in 0..OUT {
-                let r = (o[k] - target[j * OUT + k] as f64) * w[k];
-                c += r * r;
-            }
-        }
-    }
-    0.5 * c
+/// One toss's labelled flight as the inversion sees it: the targets `[tw·OUT]` (the decoder's
+/// output space), which waypoints are valid, the output weights, and the decoder's context.
+#[derive(Clone, Copy)]
+pub struct Label<'a> {
+    /// Targets `[tw·OUT]`.
+    pub target: &'a [f32],
+    /// Valid waypoints `[tw]`.
+    pub valid: &'a [bool],
+    /// Weight 1/σ per output.
+    pub w: &'a [f64; OUT],
+    /// The toss's decoder context.
+    pub ctx: &'a TossContext,
+    /// Waypoints and integration step.
+    pub grid: &'a Grid,
 }
 
-/// Fit θ to one toss's labelled flight `target` (`[tw·OUT]`, the decoder's output space) with
-/// output weights `w` and prior weights `pw` (about 0, [`RecallSettings::prior_weights`]), from
-/// `start` (its CoM is kept as the CoM start of every start).
-#[allow(clippy::too_many_arguments)]
-pub fn invert(
-    target: &[f32],
-    valid: &[bool],
-    w: &[f64; OUT],
-    pw: &[f64; PARAMS],
-    ctx: &TossContext,
-    grid: &Grid,
-    start: &[f64; PARAMS],
-    iterations: usize,
-) -> Fit {
-    let n = grid.t_s.len();
-    assert_eq!(target.len(), n * OUT);
-    assert_eq!(valid.len(), n);
+impl Label<'_> {
+    /// ½ the squared norm of the weighted residuals of `p` (`out`: a `[tw]` buffer).
+    fn cost(&self, p: &[f64; PARAMS], out: &mut [[f64; OUT]]) -> f64 {
+        residuals(p, self.ctx, self.grid, out);
+        let mut c = 0.0;
+        for (j, o) in out.iter().enumerate() {
+            if self.valid[j] {
+                let y = &self.target[j * OUT..(j + 1) * OUT];
+                for ((v, t), w) in o.iter().zip(y).zip(self.w) {
+                    let r = (v - *t as f64) * w;
+                    c += r * r;
+                }
+            }
+        }
+        0.5 * c
+    }
+
+    /// The weighted root-mean-square residual of `p` over the valid outputs.
+    fn rms(&self, p: &[f64; PARAMS], out: &mut [[f64; OUT]]) -> f64 {
+        let rows = self.valid.iter().filter(|v| **v).count().max(1) * OUT;
+        (2.0 * self.cost(p, out) / rows as f64).sqrt()
+    }
+}
+
+/// Fit θ to one toss's labelled flight with prior weights `pw` (about 0,
+/// [`RecallSettings::prior_weights`]), from `start` (its CoM is kept as the CoM start of every
+/// start).
+pub fn invert(label: &Label, pw: &[f64; PARAMS], start: &[f64; PARAMS], iterations: usize) -> Fit {
+    let n = label.grid.t_s.len();
+    assert_eq!(label.target.len(), n * OUT);
+    assert_eq!(label.valid.len(), n);
     let mut vals = vec![[0.0; OUT]; n];
     let mut duals = vec![[Dual::<PARAMS>::c(0.0); OUT]; n];
     let mut starts = vec![*start];
@@ -172,37 +179,35 @@ pub fn invert(
     }
     let mut best: Option<([f64; PARAMS], f64)> = None;
     for s in starts {
-        let (p, c) = levenberg_marquardt(
-            s, target, valid, w, pw, ctx, grid, iterations, &mut vals, &mut duals,
-        );
+        let (p, c) = levenberg_marquardt(s, label, pw, iterations, &mut vals, &mut duals);
         if best.is_none_or(|(_, b)| c < b) {
             best = Some((p, c));
         }
     }
     let (theta, _) = best.expect("at least one start");
-    let c = cost(&theta, target, valid, w, ctx, grid, &mut vals);
-    let rows = valid.iter().filter(|v| **v).count().max(1) * OUT;
     Fit {
         theta,
-        rms: (2.0 * c / rows as f64).sqrt(),
+        rms: label.rms(&theta, &mut vals),
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn levenberg_marquardt(
     mut p: [f64; PARAMS],
-    target: &[f32],
-    valid: &[bool],
-    w: &[f64; OUT],
+    label: &Label,
     pw: &[f64; PARAMS],
-    ctx: &TossContext,
-    grid: &Grid,
     iterations: usize,
     vals: &mut [[f64; OUT]],
     duals: &mut [[Dual<PARAMS>; OUT]],
 ) -> ([f64; PARAMS], f64) {
+    let Label {
+        target,
+        valid,
+        w,
+        ctx,
+        grid,
+    } = *label;
     gauge(&mut p);
-    let mut c = cost(&p, target, valid, w, ctx, grid, vals) + penalty(&p, pw);
+    let mut c = label.cost(&p, vals) + penalty(&p, pw);
     let mut lambda = 1e-3;
     for _ in 0..iterations {
         // Normal equations from the exact Jacobian.
@@ -241,7 +246,7 @@ fn levenberg_marquardt(
                 q[i] += step[i];
             }
             gauge(&mut q);
-            let cq = cost(&q, target, valid, w, ctx, grid, vals) + penalty(&q, pw);
+            let cq = label.cost(&q, vals) + penalty(&q, pw);
             if cq.is_finite() && cq < c {
                 let rel = (c - cq) / c.max(1e-300);
                 p = q;
@@ -492,22 +497,20 @@ impl Memory {
         let l = f.tw * OUT;
         let w = output_weights(&f.target, &f.valid);
         let pw = settings.prior_weights();
+        let label = |i: usize| Label {
+            target: &f.target[i * l..(i + 1) * l],
+            valid: &f.valid[i * f.tw..(i + 1) * f.tw],
+            w: &w,
+            ctx: &contexts[i],
+            grid,
+        };
         let rows: Vec<Option<Entry>> = (0..f.n)
             .into_par_iter()
             .map(|i| {
                 let s = &f.statics[i * dim..(i + 1) * dim];
                 let (key, var) = key_of(s, settings.width_std_m)?;
                 let start = identified_prior(&s[1..4]).map(|v| v as f64);
-                let fit = invert(
-                    &f.target[i * l..(i + 1) * l],
-                    &f.valid[i * f.tw..(i + 1) * f.tw],
-                    &w,
-                    &pw,
-                    &contexts[i],
-                    grid,
-                    &start,
-                    settings.iterations,
-                );
+                let fit = invert(&label(i), &pw, &start, settings.iterations);
                 fit.rms
                     .is_finite()
                     .then(|| (key, var, fit.theta.map(|v| v as f32), fit.rms as f32))
@@ -541,23 +544,7 @@ impl Memory {
                         for (k, v) in p.iter_mut().enumerate().take(AXES + 4).skip(LOG_S) {
                             *v = m.theta[e][k] as f64;
                         }
-                        let row = m.row[*j] as usize;
-                        let c = cost(
-                            &p,
-                            &f.target[row * l..(row + 1) * l],
-                            &f.valid[row * f.tw..(row + 1) * f.tw],
-                            &w,
-                            &contexts[row],
-                            grid,
-                            buf,
-                        );
-                        let n = f.valid[row * f.tw..(row + 1) * f.tw]
-                            .iter()
-                            .filter(|v| **v)
-                            .count()
-                            .max(1)
-                            * OUT;
-                        *slot = (2.0 * c / n as f64).sqrt() as f32;
+                        *slot = label(m.row[*j] as usize).rms(&p, buf) as f32;
                     }
                     let r = &mut r[..found];
                     r.sort_unstable_by(|a, b| a.total_cmp(b));
@@ -723,7 +710,14 @@ mod tests {
         let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
         let start = identified_prior(&[0.013, -0.02, 0.05]).map(|v| v as f64);
         let free = [0.0; PARAMS];
-        let fit = invert(&target, &valid, &w, &free, &ctx, &grid, &start, 200);
+        let label = Label {
+            target: &target,
+            valid: &valid,
+            w: &w,
+            ctx: &ctx,
+            grid: &grid,
+        };
+        let fit = invert(&label, &free, &start, 200);
         // f32 labels: 1e-7 relative of ~0.1 m residuals, weighted by 100 (9e-8 measured after
         // 200 iterations; 3.7e-4 after 30: the axes converge slowly from a sphere).
         assert!(fit.rms < 1e-6, "rms {}", fit.rms);
@@ -731,7 +725,7 @@ mod tests {
             assert!((got - want).abs() < 1e-5, "θ[{k}] {got} vs {want}");
         }
         // The sphere alone cannot make this flight.
-        let sphere = invert(&target, &valid, &w, &free, &ctx, &grid, &start, 0);
+        let sphere = invert(&label, &free, &start, 0);
         assert!(sphere.rms > 1e3 * fit.rms, "{} vs {}", sphere.rms, fit.rms);
         // The fitted moments' ratios are the true ones.
         let ratio = |p: &[f64; PARAMS]| {

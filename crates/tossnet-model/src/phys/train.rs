@@ -101,15 +101,12 @@ pub fn train(
     drop((train_data, val_data));
     // The recall memory: the training tosses' labels inverted (kept in the run, so that a
     // resumed run does not invert again; it is the same whenever it is built).
-    let memory = if cfg.model.phys.recall {
-        let path = files.memory();
-        Some(if path.exists() {
-            read_memory(&path)?
-        } else {
-            build_memory(&ftr, &traj_t_s, cfg, separation_s)
-        })
+    let (memory, built) = if !cfg.model.phys.recall {
+        (None, false)
+    } else if files.memory().exists() {
+        (Some(read_memory(&files.memory())?), false)
     } else {
-        None
+        (Some(build_memory(&ftr, &traj_t_s, cfg, separation_s)), true)
     };
     let (drop, seed) = (cfg.model.phys.recall_dropout, cfg.optimizer.seed);
     let prior_tr = priors(memory.as_ref(), &mut ftr.statics, true, drop, seed);
@@ -123,7 +120,7 @@ pub fn train(
     let val_p = prepared(fva, cfg, &norm, &prior_va);
     crate::train::checkpoint::save_run(&files, cfg, &norm)?;
     write_json(&files.identification(), &setup)?;
-    if let Some(m) = &memory {
+    if let Some(m) = memory.as_ref().filter(|_| built) {
         // Compact: one entry per training toss.
         let path = files.memory();
         let bytes = serde_json::to_vec(m).map_err(|e| ModelError::file(&path, e))?;
