@@ -7,7 +7,10 @@
 //! cargo run --release -p tossnet-model --example recall_check -- DATA [OTHER_DATA]
 //! (OTHER_DATA, e.g. the unseen objects, is recalled from DATA's memory, all of its tosses.)
 //! RECALL_NEIGHBOURS, RECALL_ITERATIONS override those settings; RECALL_MEMORY=FILE keeps the
-//! memory between runs.
+//! memory between runs. RECALL_ORACLE=inertia replaces every stored toss's fitted inertia and
+//! axes by its true ones (what a perfect inversion would store: the rest of the gap to the
+//! truth is the release correction, not the inertia); RECALL_ZERO=dw (or dv) stores no
+//! angular (linear) release correction, the rigid grasp's.
 
 use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};
@@ -87,6 +90,27 @@ fn recall_accuracy(
     (data.len(), matched, right, per)
 }
 
+/// Each stored toss's inertia and axes replaced by its object's true inertia about the CoM in
+/// the gripper frame at release.
+fn oracle_inertia(memory: &mut Memory, train: &TossData) {
+    use nalgebra::{Matrix3, Vector3};
+    use tossnet_model::data::features::quat_wxyz;
+    use tossnet_model::phys::flight::{params_of, AXES, LOG_S};
+    for k in 0..memory.len() {
+        let j = memory.row[k] as usize;
+        let r0 = quat_wxyz(&train.release_tcp_pose().row(j)[3..7]).inverse();
+        let q_obj = quat_wxyz(train.release_object_quat_world().row(j));
+        let m = tossnet_model::baseline::mass_properties(train, j);
+        let rot = (r0 * q_obj).to_rotation_matrix();
+        let i_g: Matrix3<f64> =
+            rot.matrix() * m.inertia_com_object_kg_m2 * rot.matrix().transpose();
+        let p = params_of(&Vector3::zeros(), &i_g);
+        for a in LOG_S..AXES + 4 {
+            memory.theta[k][a] = p[a] as f32;
+        }
+    }
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 2 {
@@ -122,6 +146,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             m
         }
     };
+    let mut memory: Memory = memory;
+    if std::env::var("RECALL_ORACLE").as_deref() == Ok("inertia") {
+        oracle_inertia(&mut memory, &train);
+        println!("memory: inertias replaced by the true ones (RECALL_ORACLE=inertia)");
+    }
+    if let Ok(z) = std::env::var("RECALL_ZERO") {
+        use tossnet_model::phys::flight::{DV, DW};
+        for part in z.split(',') {
+            let at = match part {
+                "dw" => DW,
+                "dv" => DV,
+                other => return Err(format!("RECALL_ZERO: unknown part '{other}'").into()),
+            };
+            for t in &mut memory.theta {
+                t[at..at + 3].fill(0.0);
+            }
+            println!("memory: {part} set to 0 (RECALL_ZERO)");
+        }
+    }
     println!(
         "memory: {} of {} training tosses inverted in {:.1} s; fit rms (σ units) {}",
         memory.len(),

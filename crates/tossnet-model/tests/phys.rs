@@ -12,7 +12,7 @@ use tossnet_data::{generate, GenerateOptions, Preset};
 use tossnet_model::data::features::{to_trajectory_in, Reference, ResidualFrame};
 use tossnet_model::metrics::summarize;
 use tossnet_model::nn::model::{TossNetConfig, Variant};
-use tossnet_model::phys::flight::{residuals, Grid, TossContext, DV, DW, OUT};
+use tossnet_model::phys::flight::{residuals, Grid, TossContext, AXES, COM, DV, DW, LOG_S, OUT};
 use tossnet_model::phys::train::PhysRun;
 use tossnet_model::predict::realtime::RealtimePredictor;
 use tossnet_model::predict::run::Run;
@@ -214,6 +214,32 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
             .len()
     );
     assert!(memory.settings.gate > 0.0 && memory.transfer_rms.len() == memory.len());
+    // A recalled toss keeps the recalled inertia and axes whatever the trained head says; its
+    // CoM and release the head corrects.
+    let theta = b.parameters(&test).unwrap();
+    let mut statics = tossnet_model::phys::data::identification(&test, &b.setup);
+    let dim = tossnet_model::phys::data::STATIC_DIM;
+    let (mut kept, mut moved) = (0, 0);
+    for (i, th) in theta.iter().enumerate() {
+        let s = &mut statics[i * dim..(i + 1) * dim];
+        let prior = tossnet_model::phys::recall::prior_of(Some(memory), s, None);
+        let (inertia, release) = (LOG_S..AXES + 4, COM..DW + 3);
+        if tossnet_model::phys::data::recalled(s) {
+            assert_eq!(
+                th[inertia.clone()],
+                prior[inertia],
+                "toss {i}: inertia moved"
+            );
+            kept += 1;
+        }
+        moved += (th[release.clone()] != prior[release]) as usize;
+    }
+    eprintln!(
+        "{kept} of {} test tosses recalled; {moved} releases corrected",
+        theta.len()
+    );
+    assert!(kept > 0, "no test toss recalled its training tosses");
+    assert_eq!(moved, theta.len(), "the head corrects every release");
 
     // The streaming predictor: identification per sample, head and flight at release.
     let mut rt = RealtimePredictor::from_phys(&b).unwrap();

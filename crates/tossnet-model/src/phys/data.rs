@@ -87,8 +87,9 @@ pub const ID_DIM: usize = 11;
 /// gate (0, 0 if not).
 pub const STATIC_DIM: usize = ID_DIM + 2;
 
-/// Context values per toss: [`TossContext::pack`] and the prior θ₀ ([`PARAMS`]).
-pub const CONTEXT_DIM: usize = CONTEXT + PARAMS;
+/// Context values per toss: [`TossContext::pack`], the prior θ₀ ([`PARAMS`]), and 1 if θ₀ was
+/// recalled from the training tosses (0 if it is the identification's).
+pub const CONTEXT_DIM: usize = CONTEXT + PARAMS + 1;
 
 /// The identification features `[n, STATIC_DIM]` of every toss of `data` (default
 /// identification settings, the whole recorded streams, the robot of `setup`), computed in
@@ -105,26 +106,35 @@ pub fn identification(data: &TossData, setup: &IdentifySetup) -> Vec<f32> {
     rows.into_iter().flatten().collect()
 }
 
-/// The context rows `[n, CONTEXT_DIM]` of features `f` with priors `priors` (one per toss), the
-/// object leaving the hand `t_sep_s` after the release command.
+/// The context rows `[n, CONTEXT_DIM]` of features `f` with priors `priors` (one per toss;
+/// whether each was recalled is read from `f.statics`, set by `recall::priors`), the object
+/// leaving the hand `t_sep_s` after the release command.
 pub fn contexts(f: &Features, t_sep_s: f64, priors: &[[f32; PARAMS]]) -> Vec<f32> {
     assert_eq!(priors.len(), f.n, "one prior per toss");
     f.reference
         .iter()
         .zip(priors)
-        .flat_map(|(r, p)| context_row(r, t_sep_s, p))
+        .zip(f.statics.chunks_exact(STATIC_DIM))
+        .flat_map(|((r, p), s)| context_row(r, t_sep_s, p, recalled(s)))
         .collect()
 }
 
-/// One toss's context row: its release reference (through f32, as in the batched inputs) and
-/// prior.
+/// Whether the statics row `s` (`recall::priors` applied) holds a recalled prior.
+pub fn recalled(s: &[f32]) -> bool {
+    s[ID_DIM] > 0.5
+}
+
+/// One toss's context row: its release reference (through f32, as in the batched inputs),
+/// prior, and whether the prior was recalled.
 pub fn context_row(
     r: &crate::data::features::Reference,
     t_sep_s: f64,
     prior: &[f32; PARAMS],
+    recalled: bool,
 ) -> [f32; CONTEXT_DIM] {
     let mut row = [0.0f32; CONTEXT_DIM];
     row[..CONTEXT].copy_from_slice(&TossContext::new(r, t_sep_s).pack());
-    row[CONTEXT..].copy_from_slice(prior);
+    row[CONTEXT..CONTEXT + PARAMS].copy_from_slice(prior);
+    row[CONTEXT + PARAMS] = recalled as u8 as f32;
     row
 }

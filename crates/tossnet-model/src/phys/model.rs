@@ -3,19 +3,27 @@
 //!
 //! e = tanh(W_fuse [e_x, e_ẋ, e_f] + b)                     (Eq. 1, as TossNet)
 //! u = W₂ tanh(W₁ [e, s] + b₁) + b₂                         (s: identification features)
-//! θ = θ₀ + σ ⊙ u                                           (θ₀: recalled from the training
+//! θ = θ₀ + σ ⊙ (1 − r·f) ⊙ u                               (θ₀: recalled from the training
 //!                                                           tosses, or the identified CoM,
 //!                                                           rigid release, a sphere; σ: the
-//!                                                           parameters' scales)
+//!                                                           parameters' scales; r = 1 for a
+//!                                                           recalled θ₀; f = 1 on the inertia
+//!                                                           and axes)
 //! ŷ = (flight(θ) − μ) / σ_y                                (the exact flight, normalized as the
 //!                                                           targets)
 //!
 //! W₂ and b₂ start at zero, so an untrained network predicts its prior's flight: without a
 //! memory the Identified-Analytical flight carried through the gripper's latency, with
 //! constant spin.
+//!
+//! Why f: a recalled inertia comes from the labelled flights of training tosses of the same
+//! object and grasp; the window holds no information on the inertia (docs/identification.md),
+//! so a head allowed to move it only learns, from the tosses that recall nothing, to move it
+//! for those that do (2026-12-23: cuboid 0.020 rad against the prior's 0.006). The head still
+//! corrects the recalled CoM and release, which the window shows.
 
 use super::data::{CONTEXT_DIM, STATIC_DIM};
-use super::flight::{Grid, TossContext, COM, CONTEXT, DV, DW, OUT, PARAMS};
+use super::flight::{Grid, TossContext, AXES, COM, CONTEXT, DV, DW, LOG_S, OUT, PARAMS};
 use crate::nn::lstm::PackedLstm;
 use crate::nn::model::TossNetConfig;
 use burn::nn::{Initializer, Linear, LinearConfig};
@@ -72,6 +80,10 @@ pub struct PhysConfig {
     /// recalled tosses and those of objects the memory does not hold.
     #[config(default = 0.5)]
     pub recall_dropout: f64,
+    /// Keep a recalled prior's inertia and axes out of the head's reach (the head corrects
+    /// only the CoM and release of a recalled toss; false: everything, as before 2026-12-24).
+    #[config(default = true)]
+    pub recall_keep_inertia: bool,
 }
 
 impl PhysConfig {
@@ -96,9 +108,12 @@ pub struct PhysTossNet {
     pub(crate) fusion: Linear,
     pub(crate) hidden: Linear,
     pub(crate) out: Linear,
-    /// σ of θ = θ₀ + σ ⊙ u.
+    /// σ of θ = θ₀ + σ ⊙ (1 − r·f) ⊙ u.
     #[module(skip)]
     pub(crate) scale: [f32; PARAMS],
+    /// f: 1 where the head leaves a recalled θ₀ as it is.
+    #[module(skip)]
+    pub(crate) frozen_when_recalled: [f32; PARAMS],
     /// Waypoints, step and residual frame of the decoder.
     #[module(skip)]
     pub(crate) grid: Grid,
@@ -140,6 +155,10 @@ impl PhysConfig {
         scale[COM..COM + 3].fill(self.com_scale_m as f32);
         scale[DV..DV + 3].fill(self.velocity_scale_m_s as f32);
         scale[DW..DW + 3].fill(self.angular_velocity_scale_rad_s as f32);
+        let mut frozen_when_recalled = [0.0f32; PARAMS];
+        if self.recall_keep_inertia {
+            frozen_when_recalled[LOG_S..AXES + 4].fill(1.0);
+        }
         let arr = |v: &[f32]| std::array::from_fn(|k| v[k]);
         PhysTossNet {
             encoders,
@@ -147,6 +166,7 @@ impl PhysConfig {
             hidden,
             out,
             scale,
+            frozen_when_recalled,
             grid,
             target_mean: arr(mean),
             target_std: arr(std),
@@ -158,6 +178,7 @@ impl PhysConfig {
 /// ([`super::recall`]) or the identified CoM with no corrections and a sphere
 /// ([`super::recall::identified_prior`]).
 pub(crate) fn prior(ctx_row: &[f32]) -> [f32; PARAMS] {
+    debug_assert_eq!(ctx_row.len(), CONTEXT_DIM);
     std::array::from_fn(|k| ctx_row[CONTEXT + k])
 }
 
@@ -181,6 +202,15 @@ impl PhysTossNet {
             .collect();
         let prior: Vec<f32> = ctx.chunks_exact(CONTEXT_DIM).flat_map(prior).collect();
         let theta0 = Tensor::<2>::from_data(TensorData::new(prior, [b, PARAMS]), &device);
+        // σ ⊙ (1 − r·f) per toss.
+        let reach: Vec<f32> = ctx
+            .chunks_exact(CONTEXT_DIM)
+            .flat_map(|row| {
+                let r = row[CONTEXT + PARAMS];
+                (0..PARAMS).map(move |k| self.scale[k] * (1.0 - r * self.frozen_when_recalled[k]))
+            })
+            .collect();
+        let reach = Tensor::<2>::from_data(TensorData::new(reach, [b, PARAMS]), &device);
         let finals = inputs
             .into_iter()
             .zip(&self.encoders)
@@ -189,8 +219,7 @@ impl PhysTossNet {
         let e = self.fusion.forward(Tensor::cat(finals, 1)).tanh();
         let z = Tensor::cat(vec![e, statics.reshape([b, STATIC_DIM])], 1);
         let u = self.out.forward(self.hidden.forward(z).tanh());
-        let sigma = Tensor::<1>::from_data(TensorData::new(self.scale.to_vec(), [PARAMS]), &device);
-        (theta0 + u * sigma.unsqueeze_dim(0), contexts)
+        (theta0 + u * reach, contexts)
     }
 
     /// Normalized residuals `[B, n, 6]` (the targets' space) from the inputs.

@@ -314,7 +314,7 @@ fn tosses_contexts(f: &Features, separation_s: f64) -> Vec<TossContext> {
     let none = [0.0f32; PARAMS];
     f.reference
         .iter()
-        .map(|r| TossContext::unpack(&super::data::context_row(r, separation_s, &none)))
+        .map(|r| TossContext::unpack(&super::data::context_row(r, separation_s, &none, false)))
         .collect()
 }
 

@@ -478,6 +478,8 @@ struct PhysDecoder {
     hidden: Dense,
     out: Dense,
     scale: [f32; PARAMS],
+    /// 1 where the head leaves a recalled prior's parameter as it is (the inertia).
+    frozen: [f32; PARAMS],
     grid: Grid,
     separation_s: f64,
     /// [e, s] and the head's hidden layer.
@@ -582,6 +584,7 @@ impl RealtimePredictor {
             out,
             u: [0.0; PARAMS],
             scale: m.scale,
+            frozen: m.frozen_when_recalled,
             res: vec![[0.0; PHYS_OUT]; m.grid.t_s.len()],
             grid: m.grid.clone(),
             separation_s: norm.separation_s,
@@ -933,9 +936,13 @@ impl PhysDecoder {
         self.hid.iter_mut().for_each(|v| *v = v.tanh());
         self.out.apply(&self.hid, &mut self.u);
         // The context goes through f32 as in the batched inputs.
-        let row = crate::phys::data::context_row(r, self.separation_s, &prior);
-        let theta: [f64; PARAMS] =
-            std::array::from_fn(|k| (prior[k] + self.scale[k] * self.u[k]) as f64);
+        let recalled = crate::phys::data::recalled(&s);
+        let row = crate::phys::data::context_row(r, self.separation_s, &prior, recalled);
+        // A recalled inertia is the head's to keep, as in the batched forward pass.
+        let theta: [f64; PARAMS] = std::array::from_fn(|k| {
+            let free = if recalled { 1.0 - self.frozen[k] } else { 1.0 };
+            (prior[k] + self.scale[k] * self.u[k] * free) as f64
+        });
         residuals(
             &theta,
             &TossContext::unpack(&row),

@@ -153,8 +153,9 @@ const LATER_MODEL_FIELDS: [(&str, &str); 3] = [
 ];
 
 /// Fields added to `model.phys` later, as [`LATER_FIELDS`]: runs saved before the recall prior
-/// (2026-12-23) start from the identification's prior.
-const LATER_PHYS_FIELDS: [(&str, &str); 9] = [
+/// (2026-12-23) start from the identification's prior; runs saved before 2026-12-24 let the
+/// head move a recalled inertia.
+const LATER_PHYS_FIELDS: [(&str, &str); 10] = [
     ("recall", "false"),
     ("recall_neighbours", "32"),
     ("recall_gate", "0.0"),
@@ -164,6 +165,7 @@ const LATER_PHYS_FIELDS: [(&str, &str); 9] = [
     ("recall_velocity_prior_m_s", "0.5"),
     ("recall_angular_velocity_prior_rad_s", "5.0"),
     ("recall_dropout", "0.0"),
+    ("recall_keep_inertia", "false"),
 ];
 
 /// Fill the fields in `later` that `obj` lacks with their old-run values.
