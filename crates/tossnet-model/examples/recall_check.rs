@@ -147,6 +147,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     };
     let mut memory: Memory = memory;
+    // RECALL_REFIT=N refits a cached memory's representatives' inertias (N iterations).
+    if let Some(n) = std::env::var("RECALL_REFIT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        let t = std::time::Instant::now();
+        let before = memory.transfer_rms.clone();
+        tossnet_model::phys::train::refit_memory(&train, &cfg, &mut memory, n)?;
+        let changed = before
+            .iter()
+            .zip(&memory.transfer_rms)
+            .filter(|(a, b)| a != b)
+            .count();
+        println!(
+            "memory: {changed} representatives refitted ({n} iterations) in {:.1} s",
+            t.elapsed().as_secs_f64()
+        );
+        if let Ok(p) = std::env::var("RECALL_REFIT_OUT") {
+            std::fs::write(p, serde_json::to_vec(&memory)?)?;
+        }
+    }
     if std::env::var("RECALL_ORACLE").as_deref() == Ok("inertia") {
         oracle_inertia(&mut memory, &train);
         println!("memory: inertias replaced by the true ones (RECALL_ORACLE=inertia)");

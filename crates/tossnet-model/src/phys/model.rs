@@ -75,6 +75,10 @@ pub struct PhysConfig {
     /// Prior σ of the release angular velocity correction in the inversion [rad/s].
     #[config(default = 5.0)]
     pub recall_angular_velocity_prior_rad_s: f64,
+    /// Levenberg–Marquardt iterations of the joint refit of a representative's inertia on its
+    /// matches' flights (`recall::Memory::refine`); 0: none.
+    #[config(default = 5)]
+    pub recall_refine_iterations: usize,
     /// Fraction of the training and validation tosses that keep the identification's prior
     /// (fixed per toss by a hash of its row and the optimizer seed): the head learns both the
     /// recalled tosses and those of objects the memory does not hold.
@@ -97,6 +101,7 @@ impl PhysConfig {
             inertia_prior: self.recall_inertia_prior,
             velocity_prior_m_s: self.recall_velocity_prior_m_s,
             angular_velocity_prior_rad_s: self.recall_angular_velocity_prior_rad_s,
+            refine_iterations: self.recall_refine_iterations,
         }
     }
 }

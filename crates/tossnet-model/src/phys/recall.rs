@@ -58,6 +58,10 @@ pub struct RecallSettings {
     pub velocity_prior_m_s: f64,
     /// Prior σ of the release angular velocity correction [rad/s].
     pub angular_velocity_prior_rad_s: f64,
+    /// Levenberg–Marquardt iterations of the joint refit of a representative's inertia on its
+    /// matches' flights ([`Memory::refine`]); 0: no refit (memories built before 2026-12-24).
+    #[serde(default)]
+    pub refine_iterations: usize,
 }
 
 impl RecallSettings {
@@ -81,6 +85,7 @@ impl Default for RecallSettings {
             inertia_prior: 30.0,
             velocity_prior_m_s: 0.5,
             angular_velocity_prior_rad_s: 5.0,
+            refine_iterations: 5,
         }
     }
 }
@@ -262,6 +267,98 @@ fn levenberg_marquardt(
         }
     }
     (p, c)
+}
+
+/// One inertia and axes (log s, axes quaternion) for all of `members` (each a label and its
+/// own fitted θ, whose inertia block is replaced), by Levenberg–Marquardt on their summed
+/// costs from the first member's inertia, with prior weights `pw` (0 outside the inertia).
+/// Returns a full θ whose inertia block is the fit (the rest the first member's).
+fn joint_inertia(
+    members: &[(Label, [f64; PARAMS])],
+    pw: &[f64; PARAMS],
+    iterations: usize,
+    vals: &mut [[f64; OUT]],
+    duals: &mut [[Dual<PARAMS>; OUT]],
+) -> [f64; PARAMS] {
+    const S: usize = AXES + 4 - LOG_S;
+    let with = |p: &[f64; PARAMS], shape: &[f64; PARAMS]| {
+        let mut q = *p;
+        q[LOG_S..AXES + 4].copy_from_slice(&shape[LOG_S..AXES + 4]);
+        q
+    };
+    let cost = |shape: &[f64; PARAMS], vals: &mut [[f64; OUT]]| {
+        members
+            .iter()
+            .map(|(l, p)| l.cost(&with(p, shape), vals))
+            .sum::<f64>()
+            + penalty(shape, pw)
+    };
+    let mut shape = members[0].1;
+    gauge(&mut shape);
+    let mut c = cost(&shape, vals);
+    let mut lambda = 1e-3;
+    for _ in 0..iterations {
+        let mut h = SMatrix::<f64, S, S>::zeros();
+        let mut g = SVector::<f64, S>::zeros();
+        for (l, p) in members {
+            let q = with(p, &shape);
+            let d: [Dual<PARAMS>; PARAMS] = std::array::from_fn(|k| {
+                if (LOG_S..AXES + 4).contains(&k) {
+                    Dual::var(q[k], k)
+                } else {
+                    Dual::c(q[k])
+                }
+            });
+            residuals(&d, l.ctx, l.grid, duals);
+            for (j, o) in duals.iter().enumerate() {
+                if !l.valid[j] {
+                    continue;
+                }
+                for k in 0..OUT {
+                    let r = (o[k].re - l.target[j * OUT + k] as f64) * l.w[k];
+                    let jac = SVector::<f64, S>::from_fn(|i, _| o[k].eps[LOG_S + i] * l.w[k]);
+                    h += jac * jac.transpose();
+                    g += jac * r;
+                }
+            }
+        }
+        for i in 0..S {
+            let w = pw[LOG_S + i];
+            h[(i, i)] += w * w;
+            g[i] += w * w * shape[LOG_S + i];
+        }
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = h;
+            for i in 0..S {
+                a[(i, i)] += lambda * (h[(i, i)] + 1e-9);
+            }
+            let Some(chol) = a.cholesky() else {
+                lambda *= 4.0;
+                continue;
+            };
+            let step = chol.solve(&(-g));
+            let mut q = shape;
+            for i in 0..S {
+                q[LOG_S + i] += step[i];
+            }
+            gauge(&mut q);
+            let cq = cost(&q, vals);
+            if cq.is_finite() && cq < c {
+                let rel = (c - cq) / c.max(1e-300);
+                shape = q;
+                c = cq;
+                lambda = (lambda / 3.0).max(1e-9);
+                improved = rel > 1e-9;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    shape
 }
 
 /// The memory key and its variances from a toss's identification features (the first 11
@@ -532,31 +629,142 @@ impl Memory {
         if m.settings.gate <= 0.0 {
             m.settings.gate = m.calibrated_gate();
         }
-        m.transfer_rms = (0..m.len())
+        m.transfer_rms = m.transfers(&label, f.tw);
+        m.refine(&label, f.tw);
+        m
+    }
+
+    /// [`Memory::refine`] on a memory built from features `f` (as [`Memory::build`]'s) with
+    /// `settings.refine_iterations` = `iterations`: a memory built before the refit gets it.
+    pub fn refit(
+        &mut self,
+        f: &crate::data::features::Features,
+        contexts: &[TossContext],
+        grid: &Grid,
+        iterations: usize,
+    ) {
+        let l = f.tw * OUT;
+        let w = output_weights(&f.target, &f.valid);
+        let label = |i: usize| Label {
+            target: &f.target[i * l..(i + 1) * l],
+            valid: &f.valid[i * f.tw..(i + 1) * f.tw],
+            w: &w,
+            ctx: &contexts[i],
+            grid,
+        };
+        self.settings.refine_iterations = iterations;
+        self.refine(&label, f.tw);
+    }
+
+    /// Each entry's transfer rms ([`Memory::transfer_rms`]), `label(row)` the training toss of
+    /// stored row `row` (`tw` waypoints).
+    fn transfers<'a>(&self, label: &(impl Fn(usize) -> Label<'a> + Sync), tw: usize) -> Vec<f32> {
+        use rayon::prelude::*;
+        (0..self.len())
             .into_par_iter()
             .map_init(
-                || vec![[0.0; OUT]; f.tw],
-                |buf, e| {
-                    let (best, found) = m.matches(&m.keys[e], &m.var[e], Some(m.row[e]));
-                    let mut r = [f32::INFINITY; MAX_NEIGHBOURS];
-                    for (slot, (_, j)) in r.iter_mut().zip(&best[..found]) {
-                        let mut p: [f64; PARAMS] = m.theta[*j].map(|v| v as f64);
-                        for (k, v) in p.iter_mut().enumerate().take(AXES + 4).skip(LOG_S) {
-                            *v = m.theta[e][k] as f64;
-                        }
-                        *slot = label(m.row[*j] as usize).rms(&p, buf) as f32;
+                || vec![[0.0; OUT]; tw],
+                |buf, e| self.transfer_of(e, &self.theta[e], label, buf),
+            )
+            .collect()
+    }
+
+    /// The median weighted rms of entry `e`'s matches' flights with `shape`'s (log s, axes) in
+    /// place of theirs (`f32::MAX` without matches).
+    fn transfer_of<'a>(
+        &self,
+        e: usize,
+        shape: &[f32; PARAMS],
+        label: &impl Fn(usize) -> Label<'a>,
+        buf: &mut [[f64; OUT]],
+    ) -> f32 {
+        let (best, found) = self.matches(&self.keys[e], &self.var[e], Some(self.row[e]));
+        let mut r = [f32::INFINITY; MAX_NEIGHBOURS];
+        for (slot, (_, j)) in r.iter_mut().zip(&best[..found]) {
+            let mut p: [f64; PARAMS] = self.theta[*j].map(|v| v as f64);
+            for (k, v) in p.iter_mut().enumerate().take(AXES + 4).skip(LOG_S) {
+                *v = shape[k] as f64;
+            }
+            *slot = label(self.row[*j] as usize).rms(&p, buf) as f32;
+        }
+        let r = &mut r[..found];
+        r.sort_unstable_by(|a, b| a.total_cmp(b));
+        if found == 0 {
+            f32::MAX
+        } else {
+            r[found / 2]
+        }
+    }
+
+    /// Refit the inertia and axes of every representative — an entry whose inertia carries
+    /// over better than any of its matches' does, the one a recall near it takes — jointly on
+    /// its own and its matches' flights (each keeping its own CoM and release), by
+    /// `settings.refine_iterations` of Levenberg–Marquardt from the entry's own fit, with the
+    /// inversion's inertia prior. Kept only where it carries over better (lower transfer rms).
+    ///
+    /// Why: one flight often shows only part of the inertia (a spin near a principal axis); the
+    /// flights of 32 tosses of the same grasp, spun differently by the opening, show more of
+    /// it. With the true inertia in the memory the prior's orientation ADE on O_s is 0.0439 rad
+    /// against 0.0471 with single-flight fits (docs/results/2026-12-24-keep-inertia.md).
+    /// A training toss among a representative's matches shares in its refit (as in its
+    /// transfer rms): the training priors are slightly better than a test toss's.
+    fn refine<'a>(&mut self, label: &(impl Fn(usize) -> Label<'a> + Sync), tw: usize) {
+        use rayon::prelude::*;
+        let iterations = self.settings.refine_iterations;
+        if iterations == 0 || self.transfer_rms.len() != self.len() {
+            return;
+        }
+        let reps: Vec<usize> = (0..self.len())
+            .filter(|&e| {
+                let (best, found) = self.matches(&self.keys[e], &self.var[e], Some(self.row[e]));
+                found > 0
+                    && best[..found]
+                        .iter()
+                        .all(|(_, j)| self.transfer_rms[e] <= self.transfer_rms[*j])
+            })
+            .collect();
+        let mut pw = self.settings.prior_weights();
+        for (k, w) in pw.iter_mut().enumerate() {
+            if !(LOG_S..AXES + 4).contains(&k) {
+                *w = 0.0;
+            }
+        }
+        let refits: Vec<Option<([f32; PARAMS], f32)>> = reps
+            .par_iter()
+            .map_init(
+                || {
+                    (
+                        vec![[0.0; OUT]; tw],
+                        vec![[Dual::<PARAMS>::c(0.0); OUT]; tw],
+                    )
+                },
+                |(vals, duals), &e| {
+                    let (best, found) =
+                        self.matches(&self.keys[e], &self.var[e], Some(self.row[e]));
+                    let mut members: Vec<(Label, [f64; PARAMS])> =
+                        vec![(label(self.row[e] as usize), self.theta[e].map(|v| v as f64))];
+                    members.extend(best[..found].iter().map(|(_, j)| {
+                        (
+                            label(self.row[*j] as usize),
+                            self.theta[*j].map(|v| v as f64),
+                        )
+                    }));
+                    let shape = joint_inertia(&members, &pw, iterations, vals, duals);
+                    let mut theta = self.theta[e];
+                    for k in LOG_S..AXES + 4 {
+                        theta[k] = shape[k] as f32;
                     }
-                    let r = &mut r[..found];
-                    r.sort_unstable_by(|a, b| a.total_cmp(b));
-                    if found == 0 {
-                        f32::MAX
-                    } else {
-                        r[found / 2]
-                    }
+                    let t = self.transfer_of(e, &theta, label, vals);
+                    (t < self.transfer_rms[e]).then_some((theta, t))
                 },
             )
             .collect();
-        m
+        for (e, r) in reps.into_iter().zip(refits) {
+            if let Some((theta, t)) = r {
+                self.theta[e] = theta;
+                self.transfer_rms[e] = t;
+            }
+        }
     }
 
     /// The [`GATE_QUANTILE`] quantile of every entry's nearest d² among the others (infinite
@@ -809,6 +1017,90 @@ mod tests {
             identified_prior(&[0.01, 0.0, 0.0])
         );
         assert_eq!(&s[11..], &[0.0, 0.0]);
+    }
+
+    /// Three tosses of one body, one spun steadily about a principal axis (its flight shows
+    /// nothing of the inertia), two tumbling: the joint refit of the inertia on all three
+    /// flights, from the steady toss's own fit, recovers the body's moment ratios, while the
+    /// steady toss's own fit does not carry over to the tumbling ones.
+    #[test]
+    fn the_joint_refit_recovers_an_inertia_one_flight_does_not_show() {
+        let (_, grid) = setup();
+        let tcp = UnitQuaternion::from_euler_angles(0.3, -0.5, 1.1);
+        let rot = *UnitQuaternion::from_euler_angles(0.4, 0.2, -0.7)
+            .to_rotation_matrix()
+            .matrix();
+        let inertia =
+            rot * Matrix3::from_diagonal(&Vector3::new(2.1e-3, 1.3e-3, 0.9e-3)) * rot.transpose();
+        let truth = params_of(&Vector3::new(0.01, -0.02, 0.05), &inertia);
+        let spins = [
+            5.0 * (tcp * rot.column(0).into_owned()),
+            Vector3::new(2.0, -3.5, 5.0),
+            Vector3::new(-4.0, 1.5, 3.0),
+        ];
+        let ctxs: Vec<TossContext> = spins
+            .iter()
+            .map(|w| {
+                let r = Reference {
+                    position: Vector3::new(0.4, -0.1, 0.6),
+                    orientation: tcp,
+                    velocity: Vector3::new(1.2, 0.4, 1.9),
+                    angular_velocity: *w,
+                };
+                TossContext::new(&r, 0.01)
+            })
+            .collect();
+        let targets: Vec<Vec<f32>> = ctxs.iter().map(|c| label(&truth, c, &grid)).collect();
+        let valid = vec![true; grid.t_s.len()];
+        let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
+        let labels: Vec<Label> = (0..3)
+            .map(|k| Label {
+                target: &targets[k],
+                valid: &valid,
+                w: &w,
+                ctx: &ctxs[k],
+                grid: &grid,
+            })
+            .collect();
+        let pw = RecallSettings::default().prior_weights();
+        let start = identified_prior(&[0.01, -0.02, 0.05]).map(|v| v as f64);
+        let steady = invert(&labels[0], &pw, &start, 30);
+        let mut vals = vec![[0.0; OUT]; grid.t_s.len()];
+        let mut duals = vec![[Dual::<PARAMS>::c(0.0); OUT]; grid.t_s.len()];
+        let with = |shape: &[f64; PARAMS]| {
+            let mut p = truth;
+            p[LOG_S..AXES + 4].copy_from_slice(&shape[LOG_S..AXES + 4]);
+            p
+        };
+        // The steady spin is fitted whatever the moments; they do not make the tumbling flights.
+        assert!(steady.rms < 1e-4, "steady fit rms {}", steady.rms);
+        // Jointly (each member keeps its own CoM and release: the truth's here).
+        let mut first = truth;
+        first[LOG_S..AXES + 4].copy_from_slice(&steady.theta[LOG_S..AXES + 4]);
+        let members: Vec<(Label, [f64; PARAMS])> = labels.iter().map(|l| (*l, first)).collect();
+        let shape = joint_inertia(&members, &pw, 60, &mut vals, &mut duals);
+        let mut joint = 0.0f64;
+        for l in &labels {
+            joint = joint.max(l.rms(&with(&shape), &mut vals));
+        }
+        let carried = labels[1].rms(&with(&steady.theta), &mut vals);
+        eprintln!("joint fit rms ≤ {joint:.2e}; the steady toss's own fit on a tumbling one {carried:.2e}");
+        assert!(joint < 1e-3, "joint fit rms {joint}");
+        assert!(
+            carried > 100.0 * joint,
+            "the steady fit carries over: rms {carried}"
+        );
+        let ratio = |p: &[f64; PARAMS]| {
+            let s = [p[LOG_S].exp(), p[LOG_S + 1].exp(), p[LOG_S + 2].exp()];
+            let mut i = [s[1] + s[2], s[0] + s[2], s[0] + s[1]];
+            i.sort_by(|a, b| a.total_cmp(b));
+            [i[0] / i[2], i[1] / i[2]]
+        };
+        let (a, b) = (ratio(&shape), ratio(&truth));
+        assert!(
+            (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3,
+            "moment ratios {a:?} vs {b:?}"
+        );
     }
 
     /// The dropped rows are the asked fraction (binomial: 0.5 ± 3σ = 0.015 over 10 000), the

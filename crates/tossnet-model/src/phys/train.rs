@@ -341,6 +341,31 @@ fn build_memory(f: &Features, traj_t_s: &[f32], cfg: &TrainConfig, separation_s:
     )
 }
 
+/// `memory` (of the tosses of `data`, as [`memory_of`] builds it) with its representatives'
+/// inertias refitted jointly ([`Memory::refit`], `iterations` iterations).
+pub fn refit_memory(
+    data: &TossData,
+    cfg: &TrainConfig,
+    memory: &mut Memory,
+    iterations: usize,
+) -> Result<(), ModelError> {
+    let win = InputWindow {
+        window_s: cfg.window_s,
+        ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
+        release: cfg.release_estimate,
+    };
+    let mut f = features(data, win, &IdentifySetup::of(data))?;
+    targets_to_frame(&mut f, &data.traj_t_s, cfg.target_frame());
+    let separation_s = nominal_separation_s(data);
+    let grid = Grid {
+        t_s: data.traj_t_s.iter().map(|&t| t as f64).collect(),
+        dt_s: cfg.model.phys.flight_dt_s,
+        frame: cfg.target_frame(),
+    };
+    memory.refit(&f, &tosses_contexts(&f, separation_s), &grid, iterations);
+    Ok(())
+}
+
 /// The recall memory of every toss of `data` (what `train` keeps as `RUN/memory.json` for the
 /// training split), with the identification of `data`'s robot.
 pub fn memory_of(data: &TossData, cfg: &TrainConfig) -> Result<Memory, ModelError> {

@@ -155,7 +155,7 @@ const LATER_MODEL_FIELDS: [(&str, &str); 3] = [
 /// Fields added to `model.phys` later, as [`LATER_FIELDS`]: runs saved before the recall prior
 /// (2026-12-23) start from the identification's prior; runs saved before 2026-12-24 let the
 /// head move a recalled inertia.
-const LATER_PHYS_FIELDS: [(&str, &str); 10] = [
+const LATER_PHYS_FIELDS: [(&str, &str); 11] = [
     ("recall", "false"),
     ("recall_neighbours", "32"),
     ("recall_gate", "0.0"),
@@ -166,6 +166,7 @@ const LATER_PHYS_FIELDS: [(&str, &str); 10] = [
     ("recall_angular_velocity_prior_rad_s", "5.0"),
     ("recall_dropout", "0.0"),
     ("recall_keep_inertia", "false"),
+    ("recall_refine_iterations", "0"),
 ];
 
 /// Fill the fields in `later` that `obj` lacks with their old-run values.
