@@ -314,9 +314,10 @@ fn joint_inertia(
                 if !l.valid[j] {
                     continue;
                 }
-                for k in 0..OUT {
-                    let r = (o[k].re - l.target[j * OUT + k] as f64) * l.w[k];
-                    let jac = SVector::<f64, S>::from_fn(|i, _| o[k].eps[LOG_S + i] * l.w[k]);
+                let y = &l.target[j * OUT..(j + 1) * OUT];
+                for ((ok, t), wk) in o.iter().zip(y).zip(l.w) {
+                    let r = (ok.re - *t as f64) * wk;
+                    let jac = SVector::<f64, S>::from_fn(|i, _| ok.eps[LOG_S + i] * wk);
                     h += jac * jac.transpose();
                     g += jac * r;
                 }
