@@ -85,7 +85,7 @@ pub struct PhysConfig {
     #[config(default = 0.5)]
     pub recall_dropout: f64,
     /// Keep a recalled prior's inertia and axes out of the head's reach (the head corrects
-    /// only the CoM and release of a recalled toss; false: everything, as before 2026-12-24).
+    /// only the CoM and release of a recalled toss; false: everything, as runs saved before it did).
     #[config(default = true)]
     pub recall_keep_inertia: bool,
 }

@@ -59,7 +59,7 @@ pub struct RecallSettings {
     /// Prior σ of the release angular velocity correction [rad/s].
     pub angular_velocity_prior_rad_s: f64,
     /// Levenberg–Marquardt iterations of the joint refit of a representative's inertia on its
-    /// matches' flights ([`Memory::refine`]); 0: no refit (memories built before 2026-12-24).
+    /// matches' flights ([`Memory::refine`]); 0: no refit (memories built before it, 2026-12-23).
     #[serde(default)]
     pub refine_iterations: usize,
 }
@@ -706,7 +706,7 @@ impl Memory {
     /// Why: one flight often shows only part of the inertia (a spin near a principal axis); the
     /// flights of 32 tosses of the same grasp, spun differently by the opening, show more of
     /// it. With the true inertia in the memory the prior's orientation ADE on O_s is 0.0439 rad
-    /// against 0.0471 with single-flight fits (docs/results/2026-12-24-keep-inertia.md).
+    /// against 0.0471 with single-flight fits (docs/results/2026-12-23-keep-inertia-refit.md).
     /// A training toss among a representative's matches shares in its refit (as in its
     /// transfer rms): the training priors are slightly better than a test toss's.
     fn refine<'a>(&mut self, label: &(impl Fn(usize) -> Label<'a> + Sync), tw: usize) {

@@ -153,8 +153,8 @@ const LATER_MODEL_FIELDS: [(&str, &str); 3] = [
 ];
 
 /// Fields added to `model.phys` later, as [`LATER_FIELDS`]: runs saved before the recall prior
-/// (2026-12-23) start from the identification's prior; runs saved before 2026-12-24 let the
-/// head move a recalled inertia.
+/// (2026-12-23) start from the identification's prior; runs saved before the kept inertia and
+/// its refit (later that day) let the head move a recalled inertia and do not refit it.
 const LATER_PHYS_FIELDS: [(&str, &str); 11] = [
     ("recall", "false"),
     ("recall_neighbours", "32"),
