@@ -68,6 +68,12 @@ fn recall_accuracy(
     let statics = tossnet_model::phys::data::identification(data, &run.setup);
     let dim = tossnet_model::phys::data::STATIC_DIM;
     let (mut matched, mut right) = (0, 0);
+    // RECALL_DUMP=FILE: per toss, its row, whether the nearest match and the one that lent
+    // its inertia are its own grasp, d², matches, how many of them its grasp, the lender's
+    // transfer rms.
+    let mut dump = std::env::var("RECALL_DUMP")
+        .ok()
+        .map(|_| Vec::<String>::new());
     for i in 0..data.len() {
         let Some((k, v)) = key_of(&statics[i * dim..], memory.settings.width_std_m) else {
             continue;
@@ -86,6 +92,38 @@ fn recall_accuracy(
             .all(|(a, b)| (a - b).abs() < 1e-4);
         right += (same_object && same_grasp) as usize;
         per[i] = Some((same_object && same_grasp, r.d2));
+        if let Some(out) = dump.as_mut() {
+            // Which match lent its inertia, and how many of the matches are this grasp.
+            let same = |j: usize| {
+                train.object_id().row(j)[0] == data.object_id().row(i)[0]
+                    && train
+                        .grasp_object_in_gripper()
+                        .row(j)
+                        .iter()
+                        .zip(data.grasp_object_in_gripper().row(i))
+                        .all(|(a, b)| (a - b).abs() < 1e-4)
+            };
+            let (best, found) = memory.matches(&k, &v, None);
+            let shape = best[..found]
+                .iter()
+                .map(|(_, e)| *e)
+                .min_by(|a, b| memory.transfer_rms[*a].total_cmp(&memory.transfer_rms[*b]))
+                .unwrap_or(r.nearest);
+            let n_same = best[..found]
+                .iter()
+                .filter(|(_, e)| same(memory.row[*e] as usize))
+                .count();
+            out.push(format!(
+                "{i} {} {} {} {found} {n_same} {:.3e}",
+                same_object && same_grasp,
+                same(memory.row[shape] as usize),
+                r.d2,
+                memory.transfer_rms[shape]
+            ));
+        }
+    }
+    if let (Some(lines), Ok(path)) = (dump, std::env::var("RECALL_DUMP")) {
+        let _ = std::fs::write(path, lines.join("\n") + "\n");
     }
     (data.len(), matched, right, per)
 }

@@ -280,10 +280,27 @@ fn joint_inertia(
     vals: &mut [[f64; OUT]],
     duals: &mut [[Dual<PARAMS>; OUT]],
 ) -> [f64; PARAMS] {
-    const S: usize = AXES + 4 - LOG_S;
+    block_fit::<{ AXES + 4 - LOG_S }>(members, LOG_S, pw, iterations, vals, duals)
+}
+
+/// The parameters `block..block + S`, shared by all of `members` (each a label and its own θ,
+/// whose block is replaced), fitted by Levenberg–Marquardt on their summed costs from the
+/// first member's, with prior weights `pw` (only the block's count). Returns a full θ whose
+/// block is the fit (the rest the first member's).
+fn block_fit<const S: usize>(
+    members: &[(Label, [f64; PARAMS])],
+    block: usize,
+    pw: &[f64; PARAMS],
+    iterations: usize,
+    vals: &mut [[f64; OUT]],
+    duals: &mut [[Dual<PARAMS>; OUT]],
+) -> [f64; PARAMS] {
+    let range = block..block + S;
+    let mut pw_block = [0.0; PARAMS];
+    pw_block[range.clone()].copy_from_slice(&pw[range.clone()]);
     let with = |p: &[f64; PARAMS], shape: &[f64; PARAMS]| {
         let mut q = *p;
-        q[LOG_S..AXES + 4].copy_from_slice(&shape[LOG_S..AXES + 4]);
+        q[range.clone()].copy_from_slice(&shape[range.clone()]);
         q
     };
     let cost = |shape: &[f64; PARAMS], vals: &mut [[f64; OUT]]| {
@@ -291,7 +308,7 @@ fn joint_inertia(
             .iter()
             .map(|(l, p)| l.cost(&with(p, shape), vals))
             .sum::<f64>()
-            + penalty(shape, pw)
+            + penalty(shape, &pw_block)
     };
     let mut shape = members[0].1;
     gauge(&mut shape);
@@ -303,7 +320,7 @@ fn joint_inertia(
         for (l, p) in members {
             let q = with(p, &shape);
             let d: [Dual<PARAMS>; PARAMS] = std::array::from_fn(|k| {
-                if (LOG_S..AXES + 4).contains(&k) {
+                if range.contains(&k) {
                     Dual::var(q[k], k)
                 } else {
                     Dual::c(q[k])
@@ -317,16 +334,16 @@ fn joint_inertia(
                 let y = &l.target[j * OUT..(j + 1) * OUT];
                 for ((ok, t), wk) in o.iter().zip(y).zip(l.w) {
                     let r = (ok.re - *t as f64) * wk;
-                    let jac = SVector::<f64, S>::from_fn(|i, _| ok.eps[LOG_S + i] * wk);
+                    let jac = SVector::<f64, S>::from_fn(|i, _| ok.eps[block + i] * wk);
                     h += jac * jac.transpose();
                     g += jac * r;
                 }
             }
         }
         for i in 0..S {
-            let w = pw[LOG_S + i];
+            let w = pw_block[block + i];
             h[(i, i)] += w * w;
-            g[i] += w * w * shape[LOG_S + i];
+            g[i] += w * w * shape[block + i];
         }
         let mut improved = false;
         for _ in 0..8 {
@@ -341,7 +358,7 @@ fn joint_inertia(
             let step = chol.solve(&(-g));
             let mut q = shape;
             for i in 0..S {
-                q[LOG_S + i] += step[i];
+                q[block + i] += step[i];
             }
             gauge(&mut q);
             let cq = cost(&q, vals);
