@@ -88,6 +88,22 @@ pub struct Trials {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Take each object's verified grasps from this dataset (matched by name) instead of
+    /// sampling them: the grasps a run was trained on, which its recall prior recognizes.
+    #[arg(long, value_name = "DATA")]
+    pub grasps_from: Option<PathBuf>,
+}
+
+impl Trials {
+    /// `scene` with the grasps of `--grasps-from`, if given.
+    pub fn grasps(&self, scene: tossnet_apps::scene::Scene) -> Result<tossnet_apps::scene::Scene> {
+        let Some(dir) = &self.grasps_from else {
+            return Ok(scene);
+        };
+        let m = tossnet_data::Manifest::load(dir)?;
+        let source = dir.join("manifest.json");
+        Ok(scene.with_grasps_of(&m.grasp_sets, &source.display().to_string())?)
+    }
 }
 
 /// The objects named by `--object` (or `default` when none is), from the library: their names

@@ -56,12 +56,12 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         }
     }
     let predictors = a.predictors.load()?;
-    let scene = Scene::new(
+    let scene = a.trials_of.grasps(Scene::new(
         super::sim_config_with_robot(&a.trials_of.config, &a.trials_of.robot)?,
         objects,
         Preset::Os,
         a.trials_of.seed,
-    )?;
+    )?)?;
     let cfg = JuggleConfig {
         trials: a.trials,
         intercept_s: a.intercept_s.clone(),

@@ -94,12 +94,12 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         }
     }
     let predictors = a.predictors.load()?;
-    let scene = Scene::new(
+    let scene = a.trials_of.grasps(Scene::new(
         super::sim_config_with_robot(&a.trials_of.config, &a.trials_of.robot)?,
         objects,
         Preset::Unseen,
         a.trials_of.seed,
-    )?;
+    )?)?;
     let bar = ProgressBar::new((a.trials * names.len()) as u64);
     bar.set_style(ProgressStyle::with_template(
         "pitching [{bar:40}] {pos}/{len} trials eta {eta}",

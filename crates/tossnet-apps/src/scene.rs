@@ -47,6 +47,32 @@ impl Scene {
         })
     }
 
+    /// With each object's verified grasps taken from `sets` (a dataset's `grasp_sets`, matched
+    /// by object name; `source` names it in errors): trials then re-use the grasps a dataset
+    /// was made with — a robot tossing the objects it has tossed before, held as before, which
+    /// is what a predictor's recall prior recognizes (docs/phys-tossnet.md). Without it an
+    /// application samples its own grasps, and an object listed in another position gets other
+    /// grasps than in the dataset (the sampler is seeded per position).
+    pub fn with_grasps_of(mut self, sets: &[GraspSet], source: &str) -> Result<Self, AppError> {
+        for (k, o) in self.objects.iter().enumerate() {
+            let set = sets.iter().find(|g| g.object == o.name).ok_or_else(|| {
+                AppError::Config(format!(
+                    "{source}: grasp_sets has no object '{}'",
+                    o.name
+                ))
+            })?;
+            if set.grasps.is_empty() {
+                return Err(AppError::Config(format!(
+                    "{source}: grasp_sets of '{}' is empty",
+                    o.name
+                )));
+            }
+            self.grasps[k] = set.clone();
+            self.manifest.grasp_sets[k] = set.clone();
+        }
+        Ok(self)
+    }
+
     /// The arrays of one simulated toss of object `object_id` with grasp `grasp_id`.
     pub fn toss_data(
         &self,
