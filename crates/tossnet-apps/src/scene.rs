@@ -56,10 +56,7 @@ impl Scene {
     pub fn with_grasps_of(mut self, sets: &[GraspSet], source: &str) -> Result<Self, AppError> {
         for (k, o) in self.objects.iter().enumerate() {
             let set = sets.iter().find(|g| g.object == o.name).ok_or_else(|| {
-                AppError::Config(format!(
-                    "{source}: grasp_sets has no object '{}'",
-                    o.name
-                ))
+                AppError::Config(format!("{source}: grasp_sets has no object '{}'", o.name))
             })?;
             if set.grasps.is_empty() {
                 return Err(AppError::Config(format!(

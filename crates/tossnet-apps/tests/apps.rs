@@ -35,6 +35,45 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// The sampler is seeded per object position, so an application listing one object samples
+/// other grasps than a dataset holding it second; `with_grasps_of` gives it the dataset's, by
+/// name, and names an object the dataset lacks.
+#[test]
+fn grasps_taken_from_a_dataset_are_its_grasps_of_the_object() {
+    let grasps = |s: &Scene, k: usize| format!("{:?}", s.grasps[k].grasps);
+    let dataset = scene(&["cube_wood", "ball_oak"], Preset::Os);
+    let app = scene(&["ball_oak"], Preset::Os);
+    assert_ne!(grasps(&app, 0), grasps(&dataset, 1));
+    let app = app.with_grasps_of(&dataset.grasps, "data").unwrap();
+    assert_eq!(grasps(&app, 0), grasps(&dataset, 1));
+    // The tosses a trial makes hold the object as the dataset's grasp does.
+    let cfg = JuggleConfig::default();
+    let toss = draw_toss(&app, &cfg, 0).unwrap();
+    let data = app
+        .toss_data(toss.object_id, toss.grasp_id, &toss.record)
+        .unwrap();
+    let want = dataset.grasps[1].grasps[toss.grasp_id]
+        .object_in_gripper
+        .translation
+        .vector;
+    let got = data.grasp_object_in_gripper().row(0);
+    for k in 0..3 {
+        assert!(
+            (got[k] as f64 - want[k]).abs() < 1e-6,
+            "{got:?} vs {want:?}"
+        );
+    }
+    let e = scene(&["cube_rubber"], Preset::Os)
+        .with_grasps_of(&dataset.grasps, "data/manifest.json")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("data/manifest.json") && e.contains("cube_rubber"),
+        "{e}"
+    );
+}
+
 #[test]
 fn a_catch_on_the_true_flight_holds_and_one_5_cm_off_misses() {
     // Compact objects: a long bottle grabbed 5 cm from its CoM along its length is caught
