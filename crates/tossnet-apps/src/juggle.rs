@@ -57,7 +57,7 @@ impl Default for JuggleConfig {
             seed: 0,
             catcher: CatcherConfig::default(),
             aim_s: 0.45,
-            max_draws: 100,
+            max_draws: 400,
             release_speed_m_s: Range::new(1.0, 2.5),
             elevation_rad: Range::new(0.7, 1.3),
         }
@@ -149,7 +149,19 @@ pub fn draw_toss(scene: &Scene, cfg: &JuggleConfig, trial: usize) -> Result<Toss
     let mut rng = Rng::derive(cfg.seed, trial as u64);
     let object_id = trial % scene.objects.len();
     let center = Vector3::from(cfg.catcher.reach_center_m);
-    let mut reason = String::from("no draws");
+    // Why draws failed, with counts (grouped by the reason's kind, the last of each kept in
+    // full): the error names them all, not only the last draw's.
+    let mut reasons: Vec<(String, usize, String)> = Vec::new();
+    let mut failed = |r: String| {
+        let kind = r.split("; last rejection").next().unwrap_or(&r).to_string();
+        match reasons.iter_mut().find(|(k, _, _)| *k == kind) {
+            Some((_, n, last)) => {
+                *n += 1;
+                *last = r;
+            }
+            None => reasons.push((kind, 1, r)),
+        }
+    };
     for _ in 0..cfg.max_draws {
         let set = &scene.grasps[object_id];
         let grasp_id = rng.below(set.grasps.len());
@@ -162,7 +174,7 @@ pub fn draw_toss(scene: &Scene, cfg: &JuggleConfig, trial: usize) -> Result<Toss
                 <= cfg.catcher.reach_radius_m - REACH_MARGIN_M
         };
         if !cfg.intercept_s.iter().all(inside) {
-            reason = "the TCP's flight does not pass through the catcher's reach".into();
+            failed("the TCP's flight does not pass through the catcher's reach".into());
             continue;
         }
         match simulate_planned_toss(
@@ -180,9 +192,22 @@ pub fn draw_toss(scene: &Scene, cfg: &JuggleConfig, trial: usize) -> Result<Toss
                     record,
                 })
             }
-            Err(e) => reason = e.to_string(),
+            Err(e) => failed(e.to_string()),
         }
     }
+    let reason = if reasons.is_empty() {
+        "no draws".to_string()
+    } else {
+        let all: Vec<String> = reasons
+            .iter()
+            .map(|(_, n, last)| format!("{n} × {last}"))
+            .collect();
+        format!(
+            "{} draws failed (each kind with its last message): {}",
+            cfg.max_draws,
+            all.join("; ")
+        )
+    };
     Err(AppError::NoToss { trial, reason })
 }
 
