@@ -156,12 +156,14 @@ impl GenerateOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
     /// I/O on a path.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// Path.
         path: PathBuf,
         /// Cause.
-        source: std::io::Error,
+        /// (Not the error's `source()`: it is in the message already, and a chain would
+        /// print it twice.)
+        cause: std::io::Error,
     },
     /// npz encoding or decoding.
     #[error(transparent)]
@@ -177,7 +179,7 @@ pub enum DataError {
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
     move |source| DataError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     }
 }
 

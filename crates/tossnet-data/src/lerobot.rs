@@ -48,7 +48,7 @@ pub struct Exported {
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
     move |source| DataError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     }
 }
 

@@ -282,14 +282,14 @@ pub fn write_recorded_dataset(
     };
     std::fs::create_dir_all(&parent).map_err(|source| DataError::Io {
         path: parent.clone(),
-        source,
+        cause: source,
     })?;
     let tmp = tempfile::Builder::new()
         .prefix(".tossnet-import-")
         .tempdir_in(&parent)
         .map_err(|source| DataError::Io {
             path: parent.clone(),
-            source,
+            cause: source,
         })?;
     manifest.preset = crate::Preset::Recording;
     manifest.n_tosses = tosses.len();
@@ -318,7 +318,7 @@ pub fn write_recorded_dataset(
         let _ = std::fs::remove_dir_all(&kept);
         DataError::Io {
             path: out.to_path_buf(),
-            source,
+            cause: source,
         }
     })?;
     Ok(manifest)

@@ -17,12 +17,14 @@ pub enum ModelError {
     #[error(transparent)]
     Identify(#[from] crate::identify::IdentifyError),
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file.
         path: std::path::PathBuf,
         /// The OS error.
-        source: std::io::Error,
+        /// (Not the error's `source()`: it is in the message already, and a chain would
+        /// print it twice.)
+        cause: std::io::Error,
     },
     /// A file's content is malformed (JSON, a checkpoint, a record).
     #[error("{}: {msg}", path.display())]
@@ -52,7 +54,7 @@ impl ModelError {
     pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
         move |source| Self::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         }
     }
 }

@@ -37,12 +37,14 @@ pub enum RealError {
         msg: String,
     },
     /// I/O on a path.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The path.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        /// (Not the error's `source()`: it is in the message already, and a chain would
+        /// print it twice.)
+        cause: std::io::Error,
     },
     /// Writing the dataset.
     #[error(transparent)]
@@ -72,6 +74,6 @@ impl RealError {
 pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> RealError + '_ {
     move |source| RealError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     }
 }

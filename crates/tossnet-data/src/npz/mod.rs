@@ -28,14 +28,16 @@ const MAX_NDIM: usize = 64;
 #[derive(Debug, thiserror::Error)]
 pub enum NpzError {
     /// Filesystem failure on `path`.
-    #[error("{}: {action}: {source}", path.display())]
+    #[error("{}: {action}: {cause}", path.display())]
     Io {
         /// File or directory involved.
         path: PathBuf,
         /// What was being attempted, e.g. "cannot read".
         action: &'static str,
         /// Underlying OS error.
-        source: std::io::Error,
+        /// (Not the error's `source()`: it is in the message already, and a chain would
+        /// print it twice.)
+        cause: std::io::Error,
     },
     /// Malformed or unsupported archive or array content.
     #[error("{file}: {}{msg}", entry_prefix(entry))]
@@ -339,7 +341,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), NpzError> {
         move |source| NpzError::Io {
             path: path.to_path_buf(),
             action,
-            source,
+            cause: source,
         }
     };
     let dir = match path.parent() {
@@ -559,7 +561,7 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, NpyArray>, NpzError> {
     let bytes = std::fs::read(path).map_err(|source| NpzError::Io {
         path: path.to_path_buf(),
         action: "cannot read",
-        source,
+        cause: source,
     })?;
     read_npz_bytes(&bytes, &path.display().to_string())
 }

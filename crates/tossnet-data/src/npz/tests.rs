@@ -325,7 +325,9 @@ fn write_atomic_and_read_npz() {
     assert!(e
         .to_string()
         .starts_with(&format!("{}: cannot read: ", missing.display())));
-    assert!(std::error::Error::source(&e).is_some());
+    // The OS error is in the message once, and not again as a source a chain would print.
+    assert_eq!(e.to_string().matches("os error").count(), 1, "{e}");
+    assert!(std::error::Error::source(&e).is_none());
 
     let e = w
         .write_atomic(&dir.join("no_such_dir").join("x.npz"))
