@@ -104,11 +104,7 @@ fn recall_accuracy(
                         .all(|(a, b)| (a - b).abs() < 1e-4)
             };
             let (best, found) = memory.matches(&k, &v, None);
-            let shape = best[..found]
-                .iter()
-                .map(|(_, e)| *e)
-                .min_by(|a, b| memory.transfer_rms[*a].total_cmp(&memory.transfer_rms[*b]))
-                .unwrap_or(r.nearest);
+            let shape = r.lender;
             let n_same = best[..found]
                 .iter()
                 .filter(|(_, e)| same(memory.row[*e] as usize))

@@ -184,7 +184,8 @@ pub fn invert(label: &Label, pw: &[f64; PARAMS], start: &[f64; PARAMS], iteratio
     }
     let mut best: Option<([f64; PARAMS], f64)> = None;
     for s in starts {
-        let (p, c) = levenberg_marquardt(s, label, pw, iterations, &mut vals, &mut duals);
+        // All parameters, this label alone.
+        let (p, c) = block_fit::<PARAMS>(&[(*label, s)], 0, pw, iterations, &mut vals, &mut duals);
         if best.is_none_or(|(_, b)| c < b) {
             best = Some((p, c));
         }
@@ -194,79 +195,6 @@ pub fn invert(label: &Label, pw: &[f64; PARAMS], start: &[f64; PARAMS], iteratio
         theta,
         rms: label.rms(&theta, &mut vals),
     }
-}
-
-fn levenberg_marquardt(
-    mut p: [f64; PARAMS],
-    label: &Label,
-    pw: &[f64; PARAMS],
-    iterations: usize,
-    vals: &mut [[f64; OUT]],
-    duals: &mut [[Dual<PARAMS>; OUT]],
-) -> ([f64; PARAMS], f64) {
-    let Label {
-        target,
-        valid,
-        w,
-        ctx,
-        grid,
-    } = *label;
-    gauge(&mut p);
-    let mut c = label.cost(&p, vals) + penalty(&p, pw);
-    let mut lambda = 1e-3;
-    for _ in 0..iterations {
-        // Normal equations from the exact Jacobian.
-        let d: [Dual<PARAMS>; PARAMS] = std::array::from_fn(|k| Dual::var(p[k], k));
-        residuals(&d, ctx, grid, duals);
-        let mut h = SMatrix::<f64, PARAMS, PARAMS>::zeros();
-        let mut g = SVector::<f64, PARAMS>::zeros();
-        for (j, o) in duals.iter().enumerate() {
-            if !valid[j] {
-                continue;
-            }
-            for k in 0..OUT {
-                let r = (o[k].re - target[j * OUT + k] as f64) * w[k];
-                let jac = SVector::<f64, PARAMS>::from_fn(|i, _| o[k].eps[i] * w[k]);
-                h += jac * jac.transpose();
-                g += jac * r;
-            }
-        }
-        for k in 0..PARAMS {
-            h[(k, k)] += pw[k] * pw[k];
-            g[k] += pw[k] * pw[k] * p[k];
-        }
-        let mut improved = false;
-        for _ in 0..8 {
-            let mut a = h;
-            for i in 0..PARAMS {
-                a[(i, i)] += lambda * (h[(i, i)] + 1e-9);
-            }
-            let Some(chol) = a.cholesky() else {
-                lambda *= 4.0;
-                continue;
-            };
-            let step = chol.solve(&(-g));
-            let mut q = p;
-            for i in 0..PARAMS {
-                q[i] += step[i];
-            }
-            gauge(&mut q);
-            let cq = label.cost(&q, vals) + penalty(&q, pw);
-            if cq.is_finite() && cq < c {
-                let rel = (c - cq) / c.max(1e-300);
-                p = q;
-                c = cq;
-                lambda = (lambda / 3.0).max(1e-9);
-                improved = rel > 1e-9;
-                break;
-            }
-            lambda *= 4.0;
-        }
-        if !improved {
-            break;
-        }
-    }
-    (p, c)
 }
 
 /// One inertia and axes (log s, axes quaternion) for all of `members` (each a label and its
@@ -280,13 +208,14 @@ fn joint_inertia(
     vals: &mut [[f64; OUT]],
     duals: &mut [[Dual<PARAMS>; OUT]],
 ) -> [f64; PARAMS] {
-    block_fit::<{ AXES + 4 - LOG_S }>(members, LOG_S, pw, iterations, vals, duals)
+    block_fit::<{ AXES + 4 - LOG_S }>(members, LOG_S, pw, iterations, vals, duals).0
 }
 
 /// The parameters `block..block + S`, shared by all of `members` (each a label and its own θ,
 /// whose block is replaced), fitted by Levenberg–Marquardt on their summed costs from the
 /// first member's, with prior weights `pw` (only the block's count). Returns a full θ whose
-/// block is the fit (the rest the first member's).
+/// block is the fit (the rest the first member's), gauge-normalized, and its cost (½ the
+/// squared weighted residuals and the prior's share).
 fn block_fit<const S: usize>(
     members: &[(Label, [f64; PARAMS])],
     block: usize,
@@ -294,7 +223,7 @@ fn block_fit<const S: usize>(
     iterations: usize,
     vals: &mut [[f64; OUT]],
     duals: &mut [[Dual<PARAMS>; OUT]],
-) -> [f64; PARAMS] {
+) -> ([f64; PARAMS], f64) {
     let range = block..block + S;
     let mut pw_block = [0.0; PARAMS];
     pw_block[range.clone()].copy_from_slice(&pw[range.clone()]);
@@ -376,7 +305,7 @@ fn block_fit<const S: usize>(
             break;
         }
     }
-    shape
+    (shape, c)
 }
 
 /// The memory key and its variances from a toss's identification features (the first 11
@@ -424,6 +353,8 @@ pub struct Recalled {
     pub matches: usize,
     /// The nearest stored toss (index into the memory's entries).
     pub nearest: usize,
+    /// The stored toss whose inertia and axes the prior took.
+    pub lender: usize,
 }
 
 /// The training tosses' keys and fitted parameters (`RUN/memory.json`).
@@ -584,6 +515,7 @@ impl Memory {
             d2: best[0].0,
             matches: found,
             nearest,
+            lender: shape,
         })
     }
 }

@@ -327,18 +327,35 @@ fn read_memory(path: &Path) -> Result<Memory, ModelError> {
 
 /// The recall memory of features `f` (targets in the run's frame, identification set) at
 /// waypoints `traj_t_s`: every toss's label inverted.
-fn build_memory(f: &Features, traj_t_s: &[f32], cfg: &TrainConfig, separation_s: f64) -> Memory {
-    let grid = Grid {
+/// The decoder's waypoints and step for targets at `traj_t_s`, as the memory inverts them.
+fn memory_grid(traj_t_s: &[f32], cfg: &TrainConfig) -> Grid {
+    Grid {
         t_s: traj_t_s.iter().map(|&t| t as f64).collect(),
         dt_s: cfg.model.phys.flight_dt_s,
         frame: cfg.target_frame(),
-    };
+    }
+}
+
+fn build_memory(f: &Features, traj_t_s: &[f32], cfg: &TrainConfig, separation_s: f64) -> Memory {
     Memory::build(
         f,
         &tosses_contexts(f, separation_s),
-        &grid,
+        &memory_grid(traj_t_s, cfg),
         cfg.model.phys.recall_settings(),
     )
+}
+
+/// The features of every toss of `data` with its targets in the run's frame, as `train`
+/// inverts them for the memory.
+fn labelled_features(data: &TossData, cfg: &TrainConfig) -> Result<Features, ModelError> {
+    let win = InputWindow {
+        window_s: cfg.window_s,
+        ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
+        release: cfg.release_estimate,
+    };
+    let mut f = features(data, win, &IdentifySetup::of(data))?;
+    targets_to_frame(&mut f, &data.traj_t_s, cfg.target_frame());
+    Ok(f)
 }
 
 /// `memory` (of the tosses of `data`, as [`memory_of`] builds it) with its representatives'
@@ -349,33 +366,16 @@ pub fn refit_memory(
     memory: &mut Memory,
     iterations: usize,
 ) -> Result<(), ModelError> {
-    let win = InputWindow {
-        window_s: cfg.window_s,
-        ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
-        release: cfg.release_estimate,
-    };
-    let mut f = features(data, win, &IdentifySetup::of(data))?;
-    targets_to_frame(&mut f, &data.traj_t_s, cfg.target_frame());
-    let separation_s = nominal_separation_s(data);
-    let grid = Grid {
-        t_s: data.traj_t_s.iter().map(|&t| t as f64).collect(),
-        dt_s: cfg.model.phys.flight_dt_s,
-        frame: cfg.target_frame(),
-    };
-    memory.refit(&f, &tosses_contexts(&f, separation_s), &grid, iterations);
+    let f = labelled_features(data, cfg)?;
+    let contexts = tosses_contexts(&f, nominal_separation_s(data));
+    memory.refit(&f, &contexts, &memory_grid(&data.traj_t_s, cfg), iterations);
     Ok(())
 }
 
 /// The recall memory of every toss of `data` (what `train` keeps as `RUN/memory.json` for the
 /// training split), with the identification of `data`'s robot.
 pub fn memory_of(data: &TossData, cfg: &TrainConfig) -> Result<Memory, ModelError> {
-    let win = InputWindow {
-        window_s: cfg.window_s,
-        ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
-        release: cfg.release_estimate,
-    };
-    let mut f = features(data, win, &IdentifySetup::of(data))?;
-    targets_to_frame(&mut f, &data.traj_t_s, cfg.target_frame());
+    let f = labelled_features(data, cfg)?;
     Ok(build_memory(
         &f,
         &data.traj_t_s,
