@@ -139,8 +139,11 @@ fn oracle_inertia(memory: &mut Memory, train: &TossData) {
         let i_g: Matrix3<f64> =
             rot.matrix() * m.inertia_com_object_kg_m2 * rot.matrix().transpose();
         let p = params_of(&Vector3::zeros(), &i_g);
-        for a in LOG_S..AXES + 4 {
-            memory.theta[k][a] = p[a] as f32;
+        for (dst, src) in memory.theta[k][LOG_S..AXES + 4]
+            .iter_mut()
+            .zip(&p.as_slice()[LOG_S..AXES + 4])
+        {
+            *dst = *src as f32;
         }
     }
 }
