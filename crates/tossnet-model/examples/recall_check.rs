@@ -184,21 +184,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     };
     let mut memory: Memory = memory;
-    // RECALL_REFIT=N refits a cached memory's representatives' inertias (N iterations).
-    if let Some(n) = std::env::var("RECALL_REFIT")
+    // RECALL_REFIT=N refits a cached memory's representatives' inertias (N iterations);
+    // RECALL_VALIDATE=1 (then) validates its release corrections.
+    let refit: Option<usize> = std::env::var("RECALL_REFIT")
         .ok()
-        .and_then(|v| v.parse().ok())
-    {
+        .and_then(|v| v.parse().ok());
+    let validate = std::env::var("RECALL_VALIDATE").as_deref() == Ok("1");
+    if refit.is_some() || validate {
         let t = std::time::Instant::now();
         let before = memory.transfer_rms.clone();
-        tossnet_model::phys::train::refit_memory(&train, &cfg, &mut memory, n)?;
+        tossnet_model::phys::train::refit_memory(&train, &cfg, &mut memory, refit, validate)?;
         let changed = before
             .iter()
             .zip(&memory.transfer_rms)
             .filter(|(a, b)| a != b)
             .count();
+        let dropped = |part: usize| memory.release_gain.iter().filter(|g| g[part] < 0.0).count();
         println!(
-            "memory: {changed} representatives refitted ({n} iterations) in {:.1} s",
+            "memory: {changed} representatives refitted ({refit:?} iterations); release medians worse than none for {} (δv) and {} (δω) of {} entries; {:.1} s",
+            dropped(0),
+            dropped(1),
+            memory.len(),
             t.elapsed().as_secs_f64()
         );
         if let Ok(p) = std::env::var("RECALL_REFIT_OUT") {

@@ -174,6 +174,9 @@ fn configs_saved_before_the_option_read_as_raw_ft() {
     assert_eq!(c.optimizer.weight_decay, 0.0);
     // phys-TossNet runs saved before the recall prior start from the identification's.
     assert!(!c.model.phys.recall && c.model.phys.recall_dropout == 0.0);
+    // ... and, once recalling, keep every recalled median release (no validation).
+    assert!(!c.model.phys.recall_validate_release && !c.model.phys.recall_keep_inertia);
+    assert_eq!(c.model.phys.recall_refine_iterations, 0);
     assert_eq!(c.optimizer.learning_rate, 0.001);
     assert_eq!(c.optimizer.batch_size, 64);
     assert!(c.model.fused);

@@ -88,6 +88,10 @@ pub struct PhysConfig {
     /// only the CoM and release of a recalled toss; false: everything, as runs saved before it did).
     #[config(default = true)]
     pub recall_keep_inertia: bool,
+    /// Keep a recall's median release corrections only where they helped its matches' own
+    /// recalls (`recall::Memory::release_gain`); false: always, as runs saved before it did.
+    #[config(default = true)]
+    pub recall_validate_release: bool,
 }
 
 impl PhysConfig {
@@ -102,6 +106,7 @@ impl PhysConfig {
             velocity_prior_m_s: self.recall_velocity_prior_m_s,
             angular_velocity_prior_rad_s: self.recall_angular_velocity_prior_rad_s,
             refine_iterations: self.recall_refine_iterations,
+            validate_release: self.recall_validate_release,
         }
     }
 }

@@ -62,6 +62,11 @@ pub struct RecallSettings {
     /// matches' flights ([`Memory::refine`]); 0: no refit (memories built before it, 2026-12-23).
     #[serde(default)]
     pub refine_iterations: usize,
+    /// Decide per recall whether the matches' median release corrections (δv, δω) are kept or
+    /// set to 0, by whether they helped the matches' own recalls ([`Memory::release_gain`]);
+    /// false: always kept (memories built before it, 2026-12-23).
+    #[serde(default)]
+    pub validate_release: bool,
 }
 
 impl RecallSettings {
@@ -86,6 +91,7 @@ impl Default for RecallSettings {
             velocity_prior_m_s: 0.5,
             angular_velocity_prior_rad_s: 5.0,
             refine_iterations: 5,
+            validate_release: true,
         }
     }
 }
@@ -379,6 +385,13 @@ pub struct Memory {
     /// nearest match's.
     #[serde(default)]
     pub transfer_rms: Vec<f32>,
+    /// What each entry's own recall (leave one out) gained from the matches' median release
+    /// corrections: its flight's weighted rms with δv (first) or δω (second) set to 0 minus
+    /// that with the medians. A recall keeps a median only where the sum over its matches is
+    /// ≥ 0. Why: the opening spins some grasps' tosses differently every time (the bottle's),
+    /// and there the median release spin of other tosses is worse than none. Empty: always kept.
+    #[serde(default)]
+    pub release_gain: Vec<[f32; 2]>,
 }
 
 impl Memory {
@@ -423,6 +436,15 @@ impl Memory {
         }
         if self.transfer_rms.iter().any(|v| v.is_nan()) {
             return Err("'transfer_rms' holds NaN".into());
+        }
+        if !self.release_gain.is_empty() && self.release_gain.len() != n {
+            return Err(format!(
+                "'release_gain' has {} entries, 'keys' {n}",
+                self.release_gain.len()
+            ));
+        }
+        if !self.release_gain.iter().all(|g| finite(g)) {
+            return Err("'release_gain' holds a non-finite value".into());
         }
         if !self.theta.iter().all(|k| finite(k)) {
             return Err("'theta' holds a non-finite value".into());
@@ -510,6 +532,17 @@ impl Memory {
                 };
             }
         }
+        if !self.release_gain.is_empty() {
+            for (part, idx) in [DV, DW].into_iter().enumerate() {
+                let gain: f32 = best[..found]
+                    .iter()
+                    .map(|(_, i)| self.release_gain[*i][part])
+                    .sum();
+                if gain < 0.0 {
+                    theta[idx..idx + 3].fill(0.0);
+                }
+            }
+        }
         Some(Recalled {
             theta,
             d2: best[0].0,
@@ -581,7 +614,65 @@ impl Memory {
         }
         m.transfer_rms = m.transfers(&label, f.tw);
         m.refine(&label, f.tw);
+        if m.settings.validate_release {
+            m.release_gain = m.release_gains(&label, f.tw);
+        }
         m
+    }
+
+    /// [`Memory::release_gain`] computed on a memory built from features `f` (as
+    /// [`Memory::build`]'s), and `settings.validate_release` set: a memory built before the
+    /// validation gets it.
+    pub fn validate_release(
+        &mut self,
+        f: &crate::data::features::Features,
+        contexts: &[TossContext],
+        grid: &Grid,
+    ) {
+        let l = f.tw * OUT;
+        let w = output_weights(&f.target, &f.valid);
+        let label = |i: usize| Label {
+            target: &f.target[i * l..(i + 1) * l],
+            valid: &f.valid[i * f.tw..(i + 1) * f.tw],
+            w: &w,
+            ctx: &contexts[i],
+            grid,
+        };
+        self.settings.validate_release = true;
+        self.release_gain = self.release_gains(&label, f.tw);
+    }
+
+    /// Each entry's [`Memory::release_gain`]: its own recall without itself, with every median
+    /// kept (whatever `release_gain` holds now), scored on its own flight.
+    fn release_gains<'a>(
+        &self,
+        label: &(impl Fn(usize) -> Label<'a> + Sync),
+        tw: usize,
+    ) -> Vec<[f32; 2]> {
+        use rayon::prelude::*;
+        let raw = Memory {
+            release_gain: Vec::new(),
+            ..self.clone()
+        };
+        (0..self.len())
+            .into_par_iter()
+            .map_init(
+                || vec![[0.0; OUT]; tw],
+                |buf, e| {
+                    let Some(r) = raw.recall(&self.keys[e], &self.var[e], Some(self.row[e])) else {
+                        return [0.0; 2];
+                    };
+                    let toss = label(self.row[e] as usize);
+                    let p: [f64; PARAMS] = r.theta.map(|v| v as f64);
+                    let with = toss.rms(&p, buf);
+                    [DV, DW].map(|idx| {
+                        let mut q = p;
+                        q[idx..idx + 3].fill(0.0);
+                        (toss.rms(&q, buf) - with) as f32
+                    })
+                },
+            )
+            .collect()
     }
 
     /// [`Memory::refine`] on a memory built from features `f` (as [`Memory::build`]'s) with
@@ -922,6 +1013,7 @@ mod tests {
             rms: vec![0.1; 3],
             row: vec![0, 1, 2],
             transfer_rms: vec![],
+            release_gain: vec![],
         }
     }
 
@@ -1053,6 +1145,100 @@ mod tests {
         );
     }
 
+    /// A recall keeps a median release correction only where it helped its matches' own
+    /// recalls. Two grasps, two tosses each, every stored θ the one that made its flight: the
+    /// opening spins grasp A's tosses in opposite senses (δω = ±0.4 rad/s), grasp B's the same
+    /// way (+0.4); both push the same δv. A's entries recall each other's spin, worse than none
+    /// (negative gain), B's the right one; δv helps everywhere. A new toss of A gets δω = 0,
+    /// one of B the spin, both the push.
+    #[test]
+    fn release_medians_are_kept_only_where_they_helped_the_matches() {
+        let (ctx, grid) = setup();
+        let dw = [0.25f32, -0.2, 0.23];
+        let theta = |com_x: f32, sign: f32| {
+            let mut p = identified_prior(&[com_x, 0.0, 0.05]);
+            p[DV..DV + 3].copy_from_slice(&[0.01, -0.004, 0.006]);
+            for (d, w) in p[DW..DW + 3].iter_mut().zip(dw) {
+                *d = sign * w;
+            }
+            p
+        };
+        let thetas = vec![
+            theta(0.010, 1.0),
+            theta(0.010, -1.0),
+            theta(0.030, 1.0),
+            theta(0.030, 1.0),
+        ];
+        let targets: Vec<Vec<f32>> = thetas
+            .iter()
+            .map(|t| label(&t.map(|v| v as f64), &ctx, &grid))
+            .collect();
+        let valid = vec![true; grid.t_s.len()];
+        let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
+        let lab = |i: usize| Label {
+            target: &targets[i],
+            valid: &valid,
+            w: &w,
+            ctx: &ctx,
+            grid: &grid,
+        };
+        let var = [1e-6, 1e-6, 1e-6, 1e-6, 2.5e-7];
+        let mut m = Memory {
+            settings: RecallSettings {
+                neighbours: 1,
+                gate: 20.5,
+                ..Default::default()
+            },
+            keys: vec![
+                [0.2, 0.010, 0.0, 0.05, 0.04],
+                [0.2, 0.0101, 0.0, 0.05, 0.04],
+                [0.5, 0.030, 0.0, 0.05, 0.06],
+                [0.5, 0.0301, 0.0, 0.05, 0.06],
+            ],
+            var: vec![var; 4],
+            theta: thetas.clone(),
+            rms: vec![0.0; 4],
+            row: vec![0, 1, 2, 3],
+            ..Default::default()
+        };
+        let gains = m.release_gains(&lab, grid.t_s.len());
+        eprintln!("gains (δv, δω) {gains:?}");
+        // (less for A's: a rms, and A's recalled spin error is most of it)
+        assert!(gains.iter().all(|g| g[0] > 1e-3), "δv helps every toss");
+        assert!(gains[2][0] > 0.1);
+        assert!(
+            gains[0][1] < -0.1 && gains[1][1] < -0.1,
+            "A's spin medians hurt"
+        );
+        assert!(
+            gains[2][1] > 0.1 && gains[3][1] > 0.1,
+            "B's spin medians help"
+        );
+        // The gain of B's δω is what setting it to 0 costs: the recalled θ is B's own.
+        let mut buf = vec![[0.0; OUT]; grid.t_s.len()];
+        let mut zeroed = thetas[2].map(|v| v as f64);
+        zeroed[DW..DW + 3].fill(0.0);
+        let own = lab(2).rms(&thetas[2].map(|v| v as f64), &mut buf);
+        let cost = lab(2).rms(&zeroed, &mut buf) - own;
+        assert!(
+            (gains[2][1] as f64 - cost).abs() < 1e-5,
+            "{} vs {cost}",
+            gains[2][1]
+        );
+        m.release_gain = gains;
+        m.validate().unwrap();
+        let a = m
+            .recall(&[0.2, 0.01005, 0.0, 0.05, 0.04], &var, None)
+            .unwrap();
+        let b = m
+            .recall(&[0.5, 0.03005, 0.0, 0.05, 0.06], &var, None)
+            .unwrap();
+        assert_eq!(a.theta[DW..DW + 3], [0.0; 3]);
+        assert_eq!(b.theta[DW..DW + 3], thetas[2][DW..DW + 3]);
+        assert_eq!(a.theta[DV..DV + 3], thetas[0][DV..DV + 3]);
+        assert_eq!(b.theta[DV..DV + 3], thetas[2][DV..DV + 3]);
+    }
+
     /// The dropped rows are the asked fraction (binomial: 0.5 ± 3σ = 0.015 over 10 000), the
     /// same for the same seed, others for another.
     #[test]
@@ -1083,5 +1269,10 @@ mod tests {
         let mut m = memory();
         m.settings.neighbours = 0;
         assert!(m.validate().unwrap_err().contains("neighbours"));
+        let mut m = memory();
+        m.release_gain = vec![[0.0; 2]; 2];
+        assert!(m.validate().unwrap_err().contains("'release_gain'"));
+        m.release_gain = vec![[0.0, f32::INFINITY]; 3];
+        assert!(m.validate().unwrap_err().contains("'release_gain'"));
     }
 }

@@ -359,16 +359,25 @@ fn labelled_features(data: &TossData, cfg: &TrainConfig) -> Result<Features, Mod
 }
 
 /// `memory` (of the tosses of `data`, as [`memory_of`] builds it) with its representatives'
-/// inertias refitted jointly ([`Memory::refit`], `iterations` iterations).
+/// inertias refitted jointly ([`Memory::refit`], `iterations` iterations) where `iterations`
+/// is given, then its release corrections validated ([`Memory::validate_release`]) where
+/// `validate` is set.
 pub fn refit_memory(
     data: &TossData,
     cfg: &TrainConfig,
     memory: &mut Memory,
-    iterations: usize,
+    iterations: Option<usize>,
+    validate: bool,
 ) -> Result<(), ModelError> {
     let f = labelled_features(data, cfg)?;
     let contexts = tosses_contexts(&f, nominal_separation_s(data));
-    memory.refit(&f, &contexts, &memory_grid(&data.traj_t_s, cfg), iterations);
+    let grid = memory_grid(&data.traj_t_s, cfg);
+    if let Some(n) = iterations {
+        memory.refit(&f, &contexts, &grid, n);
+    }
+    if validate {
+        memory.validate_release(&f, &contexts, &grid);
+    }
     Ok(())
 }
 
