@@ -574,16 +574,9 @@ impl Memory {
     ) -> Self {
         use rayon::prelude::*;
         let dim = super::data::STATIC_DIM;
-        let l = f.tw * OUT;
         let w = output_weights(&f.target, &f.valid);
         let pw = settings.prior_weights();
-        let label = |i: usize| Label {
-            target: &f.target[i * l..(i + 1) * l],
-            valid: &f.valid[i * f.tw..(i + 1) * f.tw],
-            w: &w,
-            ctx: &contexts[i],
-            grid,
-        };
+        let label = labels(f, contexts, grid, &w);
         let rows: Vec<Option<Entry>> = (0..f.n)
             .into_par_iter()
             .map(|i| {
@@ -629,15 +622,8 @@ impl Memory {
         contexts: &[TossContext],
         grid: &Grid,
     ) {
-        let l = f.tw * OUT;
         let w = output_weights(&f.target, &f.valid);
-        let label = |i: usize| Label {
-            target: &f.target[i * l..(i + 1) * l],
-            valid: &f.valid[i * f.tw..(i + 1) * f.tw],
-            w: &w,
-            ctx: &contexts[i],
-            grid,
-        };
+        let label = labels(f, contexts, grid, &w);
         self.settings.validate_release = true;
         self.release_gain = self.release_gains(&label, f.tw);
     }
@@ -684,15 +670,8 @@ impl Memory {
         grid: &Grid,
         iterations: usize,
     ) {
-        let l = f.tw * OUT;
         let w = output_weights(&f.target, &f.valid);
-        let label = |i: usize| Label {
-            target: &f.target[i * l..(i + 1) * l],
-            valid: &f.valid[i * f.tw..(i + 1) * f.tw],
-            w: &w,
-            ctx: &contexts[i],
-            grid,
-        };
+        let label = labels(f, contexts, grid, &w);
         self.settings.refine_iterations = iterations;
         self.refine(&label, f.tw);
     }
@@ -827,6 +806,24 @@ impl Memory {
         }
         d.sort_by(|a, b| a.total_cmp(b));
         d[((d.len() - 1) as f64 * GATE_QUANTILE).round() as usize] as f64
+    }
+}
+
+/// Toss `i` of features `f` as a [`Label`] (targets in the decoder's output space), with the
+/// contexts, grid and output weights `w` the memory is built with.
+fn labels<'a>(
+    f: &'a crate::data::features::Features,
+    contexts: &'a [TossContext],
+    grid: &'a Grid,
+    w: &'a [f64; OUT],
+) -> impl Fn(usize) -> Label<'a> + Sync + 'a {
+    let l = f.tw * OUT;
+    move |i: usize| Label {
+        target: &f.target[i * l..(i + 1) * l],
+        valid: &f.valid[i * f.tw..(i + 1) * f.tw],
+        w,
+        ctx: &contexts[i],
+        grid,
     }
 }
 
