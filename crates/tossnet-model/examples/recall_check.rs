@@ -162,6 +162,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     {
         cfg.model.phys.recall_neighbours = k;
     }
+    // RECALL_GATE=D2 fixes the gate (0: calibrated on the memory).
+    if let Some(g) = std::env::var("RECALL_GATE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        cfg.model.phys.recall_gate = g;
+    }
     // RECALL_ITERATIONS=N overrides the Levenberg–Marquardt iterations per start.
     if let Some(n) = std::env::var("RECALL_ITERATIONS")
         .ok()
@@ -229,6 +236,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             println!("memory: {part} set to 0 (RECALL_ZERO)");
         }
     }
+    println!(
+        "memory: the toss's own CoM better than the median for {} of {} entries (com_gain < 0)",
+        memory.com_gain.iter().filter(|g| **g < 0.0).count(),
+        memory.com_gain.len()
+    );
+    println!(
+        "memory: the identified prior better than the recall for {} of {} entries (recall_gain < 0)",
+        memory.recall_gain.iter().filter(|g| **g < 0.0).count(),
+        memory.recall_gain.len()
+    );
     println!(
         "memory: {} of {} training tosses inverted in {:.1} s; fit rms (σ units) {}",
         memory.len(),

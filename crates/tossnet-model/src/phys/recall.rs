@@ -99,6 +99,13 @@ impl Default for RecallSettings {
 /// The quantile of the stored tosses' leave-one-out nearest d² a calibrated gate takes.
 pub const GATE_QUANTILE: f64 = 0.99;
 
+/// The most a calibrated gate may be: the 0.99 quantile of χ² with 5 degrees of freedom (the
+/// key's), beyond which two keys are not one object in one grasp within the identification's
+/// stated uncertainty. Where grasps scatter, the stored tosses' nearest d² to each other is
+/// that of other grasps, and their quantile alone would let a toss match them (2026-12-23: 155
+/// on a dataset of 1000 grasps per object; 6.8 on O_s's 16).
+pub const GATE_MAX_D2: f64 = 15.086;
+
 /// The most neighbours a recall averages (fixed so that recalling allocates nothing).
 pub const MAX_NEIGHBOURS: usize = 32;
 
@@ -392,6 +399,25 @@ pub struct Memory {
     /// and there the median release spin of other tosses is worse than none. Empty: always kept.
     #[serde(default)]
     pub release_gain: Vec<[f32; 2]>,
+    /// What each entry's own recall (leave one out) gained from the matches' median CoM: its
+    /// flight's weighted rms with its own identified CoM (its key's) in place of the median,
+    /// minus that with the median. A recall takes the toss's identified CoM where the sum over
+    /// its matches is negative. Why: where grasps scatter (a real robot's), the matches hold
+    /// the object in other grasps, their CoMs lie about as far from this toss's as the
+    /// identification's error or further, and their median is worse than the toss's own
+    /// estimate; where a grasp repeats, it is far better. Empty: always the median (memories
+    /// built before it, 2026-12-23).
+    #[serde(default)]
+    pub com_gain: Vec<f32>,
+    /// What each entry's own recall (leave one out, with the CoM and release choices above)
+    /// gained over the identification's prior: the weighted rms of its flight from
+    /// [`identified_prior`] minus that from the recalled θ. A toss whose matches' sum is
+    /// negative recalls nothing (the identification's prior, as an object the memory does not
+    /// hold). Why: where grasps scatter, a few matches of other grasps lend a release the
+    /// opening gave those grasps only (2026-12-23: the wood cylinder's recalled prior 29 mm
+    /// against the identification's 1.5 mm). Empty: always recalled.
+    #[serde(default)]
+    pub recall_gain: Vec<f32>,
 }
 
 impl Memory {
@@ -445,6 +471,24 @@ impl Memory {
         }
         if !self.release_gain.iter().all(|g| finite(g)) {
             return Err("'release_gain' holds a non-finite value".into());
+        }
+        if !self.com_gain.is_empty() && self.com_gain.len() != n {
+            return Err(format!(
+                "'com_gain' has {} entries, 'keys' {n}",
+                self.com_gain.len()
+            ));
+        }
+        if !finite(&self.com_gain) {
+            return Err("'com_gain' holds a non-finite value".into());
+        }
+        if !self.recall_gain.is_empty() && self.recall_gain.len() != n {
+            return Err(format!(
+                "'recall_gain' has {} entries, 'keys' {n}",
+                self.recall_gain.len()
+            ));
+        }
+        if !finite(&self.recall_gain) {
+            return Err("'recall_gain' holds a non-finite value".into());
         }
         if !self.theta.iter().all(|k| finite(k)) {
             return Err("'theta' holds a non-finite value".into());
@@ -532,6 +576,12 @@ impl Memory {
                 };
             }
         }
+        if !self.com_gain.is_empty() {
+            let gain: f32 = best[..found].iter().map(|(_, i)| self.com_gain[*i]).sum();
+            if gain < 0.0 {
+                theta[COM..COM + 3].copy_from_slice(&key[1..4]);
+            }
+        }
         if !self.release_gain.is_empty() {
             for (part, idx) in [DV, DW].into_iter().enumerate() {
                 let gain: f32 = best[..found]
@@ -541,6 +591,15 @@ impl Memory {
                 if gain < 0.0 {
                     theta[idx..idx + 3].fill(0.0);
                 }
+            }
+        }
+        if !self.recall_gain.is_empty() {
+            let gain: f32 = best[..found]
+                .iter()
+                .map(|(_, i)| self.recall_gain[*i])
+                .sum();
+            if gain < 0.0 {
+                return None;
             }
         }
         Some(Recalled {
@@ -608,12 +667,12 @@ impl Memory {
         m.transfer_rms = m.transfers(&label, f.tw);
         m.refine(&label, f.tw);
         if m.settings.validate_release {
-            m.release_gain = m.release_gains(&label, f.tw);
+            m.set_gains(&label, f.tw);
         }
         m
     }
 
-    /// [`Memory::release_gain`] computed on a memory built from features `f` (as
+    /// [`Memory::release_gain`] and [`Memory::com_gain`] computed on a memory built from features `f` (as
     /// [`Memory::build`]'s), and `settings.validate_release` set: a memory built before the
     /// validation gets it.
     pub fn validate_release(
@@ -625,19 +684,45 @@ impl Memory {
         let w = output_weights(&f.target, &f.valid);
         let label = labels(f, contexts, grid, &w);
         self.settings.validate_release = true;
-        self.release_gain = self.release_gains(&label, f.tw);
+        self.set_gains(&label, f.tw);
     }
 
-    /// Each entry's [`Memory::release_gain`]: its own recall without itself, with every median
-    /// kept (whatever `release_gain` holds now), scored on its own flight.
+    /// Every entry's [`Memory::release_gain`] and [`Memory::com_gain`], then, with them,
+    /// its [`Memory::recall_gain`].
+    fn set_gains<'a>(&mut self, label: &(impl Fn(usize) -> Label<'a> + Sync), tw: usize) {
+        use rayon::prelude::*;
+        (self.release_gain, self.com_gain) = self.release_gains(label, tw);
+        self.recall_gain = Vec::new();
+        let gains: Vec<f32> = (0..self.len())
+            .into_par_iter()
+            .map_init(
+                || vec![[0.0; OUT]; tw],
+                |buf, e| {
+                    let Some(r) = self.recall(&self.keys[e], &self.var[e], Some(self.row[e]))
+                    else {
+                        return 0.0;
+                    };
+                    let toss = label(self.row[e] as usize);
+                    let id = identified_prior(&self.keys[e][1..4]).map(|v| v as f64);
+                    (toss.rms(&id, buf) - toss.rms(&r.theta.map(|v| v as f64), buf)) as f32
+                },
+            )
+            .collect();
+        self.recall_gain = gains;
+    }
+
+    /// Each entry's [`Memory::release_gain`] and [`Memory::com_gain`]: its own recall without
+    /// itself, with every median kept (whatever the gains hold now), scored on its own flight.
     fn release_gains<'a>(
         &self,
         label: &(impl Fn(usize) -> Label<'a> + Sync),
         tw: usize,
-    ) -> Vec<[f32; 2]> {
+    ) -> (Vec<[f32; 2]>, Vec<f32>) {
         use rayon::prelude::*;
         let raw = Memory {
             release_gain: Vec::new(),
+            com_gain: Vec::new(),
+            recall_gain: Vec::new(),
             ..self.clone()
         };
         (0..self.len())
@@ -646,19 +731,24 @@ impl Memory {
                 || vec![[0.0; OUT]; tw],
                 |buf, e| {
                     let Some(r) = raw.recall(&self.keys[e], &self.var[e], Some(self.row[e])) else {
-                        return [0.0; 2];
+                        return ([0.0; 2], 0.0);
                     };
                     let toss = label(self.row[e] as usize);
                     let p: [f64; PARAMS] = r.theta.map(|v| v as f64);
                     let with = toss.rms(&p, buf);
-                    [DV, DW].map(|idx| {
+                    let release = [DV, DW].map(|idx| {
                         let mut q = p;
                         q[idx..idx + 3].fill(0.0);
                         (toss.rms(&q, buf) - with) as f32
-                    })
+                    });
+                    let mut q = p;
+                    for (v, c) in q[COM..COM + 3].iter_mut().zip(&self.keys[e][1..4]) {
+                        *v = *c as f64;
+                    }
+                    (release, (toss.rms(&q, buf) - with) as f32)
                 },
             )
-            .collect()
+            .unzip()
     }
 
     /// [`Memory::refine`] on a memory built from features `f` (as [`Memory::build`]'s) with
@@ -787,8 +877,8 @@ impl Memory {
         }
     }
 
-    /// The [`GATE_QUANTILE`] quantile of every entry's nearest d² among the others (infinite
-    /// for fewer than two entries).
+    /// The [`GATE_QUANTILE`] quantile of every entry's nearest d² among the others, at most
+    /// [`GATE_MAX_D2`] (which it is for fewer than two entries).
     pub fn calibrated_gate(&self) -> f64 {
         use rayon::prelude::*;
         let mut d: Vec<f32> = (0..self.len())
@@ -802,10 +892,10 @@ impl Memory {
             })
             .collect();
         if d.len() < 2 {
-            return f64::INFINITY;
+            return GATE_MAX_D2;
         }
         d.sort_by(|a, b| a.total_cmp(b));
-        d[((d.len() - 1) as f64 * GATE_QUANTILE).round() as usize] as f64
+        (d[((d.len() - 1) as f64 * GATE_QUANTILE).round() as usize] as f64).min(GATE_MAX_D2)
     }
 }
 
@@ -1011,6 +1101,8 @@ mod tests {
             row: vec![0, 1, 2],
             transfer_rms: vec![],
             release_gain: vec![],
+            com_gain: vec![],
+            recall_gain: vec![],
         }
     }
 
@@ -1198,7 +1290,7 @@ mod tests {
             row: vec![0, 1, 2, 3],
             ..Default::default()
         };
-        let gains = m.release_gains(&lab, grid.t_s.len());
+        let (gains, _) = m.release_gains(&lab, grid.t_s.len());
         eprintln!("gains (δv, δω) {gains:?}");
         // (less for A's: a rms, and A's recalled spin error is most of it)
         assert!(gains.iter().all(|g| g[0] > 1e-3), "δv helps every toss");
@@ -1234,6 +1326,92 @@ mod tests {
         assert_eq!(b.theta[DW..DW + 3], thetas[2][DW..DW + 3]);
         assert_eq!(a.theta[DV..DV + 3], thetas[0][DV..DV + 3]);
         assert_eq!(b.theta[DV..DV + 3], thetas[2][DV..DV + 3]);
+        // The whole recall is validated against the identification's prior: B's entries
+        // recall their own θ (rms ≈ 0), so they gain the identified prior's whole rms.
+        m.set_gains(&lab, grid.t_s.len());
+        let id = identified_prior(&m.keys[2][1..4]).map(|v| v as f64);
+        let want = lab(2).rms(&id, &mut buf);
+        assert!(
+            (m.recall_gain[2] as f64 - want).abs() < 1e-4 && want > 0.1,
+            "{} vs {want}",
+            m.recall_gain[2]
+        );
+        assert!(
+            m.recall_gain.iter().all(|g| *g > 0.0),
+            "{:?}",
+            m.recall_gain
+        );
+        // A neighbourhood whose recalls did worse than the identification recalls nothing.
+        m.recall_gain = vec![-1.0, -1.0, 1.0, 1.0];
+        m.validate().unwrap();
+        assert!(m
+            .recall(&[0.2, 0.01005, 0.0, 0.05, 0.04], &var, None)
+            .is_none());
+        assert!(m
+            .recall(&[0.5, 0.03005, 0.0, 0.05, 0.06], &var, None)
+            .is_some());
+    }
+
+    /// A recall takes the toss's own identified CoM where the matches' median was worse for
+    /// the matches themselves. Grasp A repeats: both entries hold the CoM at the same place,
+    /// their identified CoMs (keys) are 0.5 mm off either way, so each recalls the exact CoM
+    /// (positive gain). Grasp B scatters: the entries' CoMs are 1.5 mm apart, identified
+    /// exactly, so each recalls the other's (negative gain). A new toss near A gets A's CoM,
+    /// one near B its own identified CoM.
+    #[test]
+    fn the_recalled_com_gives_way_to_the_identified_one_where_grasps_scatter() {
+        let (ctx, grid) = setup();
+        let theta = |com_x: f32| identified_prior(&[com_x, 0.0, 0.05]);
+        let thetas = vec![theta(0.010), theta(0.010), theta(0.030), theta(0.0315)];
+        let targets: Vec<Vec<f32>> = thetas
+            .iter()
+            .map(|t| label(&t.map(|v| v as f64), &ctx, &grid))
+            .collect();
+        let valid = vec![true; grid.t_s.len()];
+        let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
+        let lab = |i: usize| Label {
+            target: &targets[i],
+            valid: &valid,
+            w: &w,
+            ctx: &ctx,
+            grid: &grid,
+        };
+        let var = [1e-6, 1e-6, 1e-6, 1e-6, 2.5e-7];
+        let mut m = Memory {
+            settings: RecallSettings {
+                neighbours: 1,
+                gate: 20.5,
+                ..Default::default()
+            },
+            keys: vec![
+                [0.2, 0.0105, 0.0, 0.05, 0.04],
+                [0.2, 0.0095, 0.0, 0.05, 0.04],
+                [0.5, 0.030, 0.0, 0.05, 0.06],
+                [0.5, 0.0315, 0.0, 0.05, 0.06],
+            ],
+            var: vec![var; 4],
+            theta: thetas.clone(),
+            rms: vec![0.0; 4],
+            row: vec![0, 1, 2, 3],
+            ..Default::default()
+        };
+        let (_, com) = m.release_gains(&lab, grid.t_s.len());
+        eprintln!("CoM gains {com:?}");
+        assert!(com[0] > 0.0 && com[1] > 0.0, "A's median CoM helps");
+        assert!(com[2] < 0.0 && com[3] < 0.0, "B's median CoM hurts");
+        // The residual of a CoM offset is linear in it (the carry and the flight are affine in
+        // the CoM): B's 1.5 mm cost three times A's 0.5 mm.
+        assert!((com[2] / com[0] + 3.0).abs() < 0.01, "{com:?}");
+        m.com_gain = com;
+        m.validate().unwrap();
+        let a = m
+            .recall(&[0.2, 0.0102, 0.0, 0.05, 0.04], &var, None)
+            .unwrap();
+        let b = m
+            .recall(&[0.5, 0.0307, 0.0, 0.05, 0.06], &var, None)
+            .unwrap();
+        assert_eq!(a.theta[COM..COM + 3], thetas[0][COM..COM + 3]);
+        assert_eq!(b.theta[COM..COM + 3], [0.0307, 0.0, 0.05]);
     }
 
     /// The dropped rows are the asked fraction (binomial: 0.5 ± 3σ = 0.015 over 10 000), the
@@ -1271,5 +1449,11 @@ mod tests {
         assert!(m.validate().unwrap_err().contains("'release_gain'"));
         m.release_gain = vec![[0.0, f32::INFINITY]; 3];
         assert!(m.validate().unwrap_err().contains("'release_gain'"));
+        let mut m = memory();
+        m.com_gain = vec![0.0; 4];
+        assert!(m.validate().unwrap_err().contains("'com_gain'"));
+        let mut m = memory();
+        m.recall_gain = vec![0.0, f32::NAN, 0.0];
+        assert!(m.validate().unwrap_err().contains("'recall_gain'"));
     }
 }
