@@ -102,7 +102,7 @@ pub const GATE_QUANTILE: f64 = 0.99;
 /// The most a calibrated gate may be: the 0.99 quantile of χ² with 5 degrees of freedom (the
 /// key's), beyond which two keys are not one object in one grasp within the identification's
 /// stated uncertainty. Where grasps scatter, the stored tosses' nearest d² to each other is
-/// that of other grasps, and their quantile alone would let a toss match them (2026-12-23: 155
+/// that of other grasps, and their quantile alone would let a toss match them (2026-12-23: 162
 /// on a dataset of 1000 grasps per object; 6.8 on O_s's 16).
 pub const GATE_MAX_D2: f64 = 15.086;
 
