@@ -1234,6 +1234,63 @@ mod tests {
         );
     }
 
+    /// Flights made by known θs from one release context ([`setup`]), in the output space.
+    struct Flights {
+        ctx: TossContext,
+        grid: Grid,
+        targets: Vec<Vec<f32>>,
+        valid: Vec<bool>,
+        w: [f64; OUT],
+    }
+
+    impl Flights {
+        fn of(thetas: &[[f32; PARAMS]]) -> Self {
+            let (ctx, grid) = setup();
+            let targets = thetas
+                .iter()
+                .map(|t| label(&t.map(|v| v as f64), &ctx, &grid))
+                .collect();
+            let valid = vec![true; grid.t_s.len()];
+            Flights {
+                ctx,
+                grid,
+                targets,
+                valid,
+                w: [100.0, 100.0, 100.0, 10.0, 10.0, 10.0],
+            }
+        }
+        fn label(&self, i: usize) -> Label<'_> {
+            Label {
+                target: &self.targets[i],
+                valid: &self.valid,
+                w: &self.w,
+                ctx: &self.ctx,
+                grid: &self.grid,
+            }
+        }
+    }
+
+    /// Key variances: CoM and mass σ 1 mm / 1 g, width σ 0.5 mm.
+    const KEY_VAR: [f32; KEY] = [1e-6, 1e-6, 1e-6, 1e-6, 2.5e-7];
+
+    /// A memory of one stored toss per θ (row = index), keys as given, one match per recall.
+    fn one_match_memory(keys: Vec<[f32; KEY]>, thetas: &[[f32; PARAMS]]) -> Memory {
+        let n = keys.len();
+        Memory {
+            settings: RecallSettings {
+                neighbours: 1,
+                gate: 20.5,
+                ..Default::default()
+            },
+            keys,
+            var: vec![KEY_VAR; n],
+            theta: thetas.to_vec(),
+            rms: vec![0.0; n],
+            row: (0..n as u32).collect(),
+            ..Default::default()
+        }
+    }
+
     /// A recall keeps a median release correction only where it helped its matches' own
     /// recalls. Two grasps, two tosses each, every stored θ the one that made its flight: the
     /// opening spins grasp A's tosses in opposite senses (δω = ±0.4 rad/s), grasp B's the same
@@ -1242,7 +1299,6 @@ mod tests {
     /// one of B the spin, both the push.
     #[test]
     fn release_medians_are_kept_only_where_they_helped_the_matches() {
-        let (ctx, grid) = setup();
         let dw = [0.25f32, -0.2, 0.23];
         let theta = |com_x: f32, sign: f32| {
             let mut p = identified_prior(&[com_x, 0.0, 0.05]);
@@ -1258,39 +1314,19 @@ mod tests {
             theta(0.030, 1.0),
             theta(0.030, 1.0),
         ];
-        let targets: Vec<Vec<f32>> = thetas
-            .iter()
-            .map(|t| label(&t.map(|v| v as f64), &ctx, &grid))
-            .collect();
-        let valid = vec![true; grid.t_s.len()];
-        let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
-        let lab = |i: usize| Label {
-            target: &targets[i],
-            valid: &valid,
-            w: &w,
-            ctx: &ctx,
-            grid: &grid,
-        };
-        let var = [1e-6, 1e-6, 1e-6, 1e-6, 2.5e-7];
-        let mut m = Memory {
-            settings: RecallSettings {
-                neighbours: 1,
-                gate: 20.5,
-                ..Default::default()
-            },
-            keys: vec![
+        let f = Flights::of(&thetas);
+        let lab = |i: usize| f.label(i);
+        let var = KEY_VAR;
+        let mut m = one_match_memory(
+            vec![
                 [0.2, 0.010, 0.0, 0.05, 0.04],
                 [0.2, 0.0101, 0.0, 0.05, 0.04],
                 [0.5, 0.030, 0.0, 0.05, 0.06],
                 [0.5, 0.0301, 0.0, 0.05, 0.06],
             ],
-            var: vec![var; 4],
-            theta: thetas.clone(),
-            rms: vec![0.0; 4],
-            row: vec![0, 1, 2, 3],
-            ..Default::default()
-        };
-        let (gains, _) = m.release_gains(&lab, grid.t_s.len());
+            &thetas,
+        );
+        let (gains, _) = m.release_gains(&lab, f.grid.t_s.len());
         eprintln!("gains (δv, δω) {gains:?}");
         // (less for A's: a rms, and A's recalled spin error is most of it)
         assert!(gains.iter().all(|g| g[0] > 1e-3), "δv helps every toss");
@@ -1304,7 +1340,7 @@ mod tests {
             "B's spin medians help"
         );
         // The gain of B's δω is what setting it to 0 costs: the recalled θ is B's own.
-        let mut buf = vec![[0.0; OUT]; grid.t_s.len()];
+        let mut buf = vec![[0.0; OUT]; f.grid.t_s.len()];
         let mut zeroed = thetas[2].map(|v| v as f64);
         zeroed[DW..DW + 3].fill(0.0);
         let own = lab(2).rms(&thetas[2].map(|v| v as f64), &mut buf);
@@ -1328,7 +1364,7 @@ mod tests {
         assert_eq!(b.theta[DV..DV + 3], thetas[2][DV..DV + 3]);
         // The whole recall is validated against the identification's prior: B's entries
         // recall their own θ (rms ≈ 0), so they gain the identified prior's whole rms.
-        m.set_gains(&lab, grid.t_s.len());
+        m.set_gains(&lab, f.grid.t_s.len());
         let id = identified_prior(&m.keys[2][1..4]).map(|v| v as f64);
         let want = lab(2).rms(&id, &mut buf);
         assert!(
@@ -1360,42 +1396,21 @@ mod tests {
     /// one near B its own identified CoM.
     #[test]
     fn the_recalled_com_gives_way_to_the_identified_one_where_grasps_scatter() {
-        let (ctx, grid) = setup();
         let theta = |com_x: f32| identified_prior(&[com_x, 0.0, 0.05]);
         let thetas = vec![theta(0.010), theta(0.010), theta(0.030), theta(0.0315)];
-        let targets: Vec<Vec<f32>> = thetas
-            .iter()
-            .map(|t| label(&t.map(|v| v as f64), &ctx, &grid))
-            .collect();
-        let valid = vec![true; grid.t_s.len()];
-        let w = [100.0, 100.0, 100.0, 10.0, 10.0, 10.0];
-        let lab = |i: usize| Label {
-            target: &targets[i],
-            valid: &valid,
-            w: &w,
-            ctx: &ctx,
-            grid: &grid,
-        };
-        let var = [1e-6, 1e-6, 1e-6, 1e-6, 2.5e-7];
-        let mut m = Memory {
-            settings: RecallSettings {
-                neighbours: 1,
-                gate: 20.5,
-                ..Default::default()
-            },
-            keys: vec![
+        let f = Flights::of(&thetas);
+        let lab = |i: usize| f.label(i);
+        let var = KEY_VAR;
+        let mut m = one_match_memory(
+            vec![
                 [0.2, 0.0105, 0.0, 0.05, 0.04],
                 [0.2, 0.0095, 0.0, 0.05, 0.04],
                 [0.5, 0.030, 0.0, 0.05, 0.06],
                 [0.5, 0.0315, 0.0, 0.05, 0.06],
             ],
-            var: vec![var; 4],
-            theta: thetas.clone(),
-            rms: vec![0.0; 4],
-            row: vec![0, 1, 2, 3],
-            ..Default::default()
-        };
-        let (_, com) = m.release_gains(&lab, grid.t_s.len());
+            &thetas,
+        );
+        let (_, com) = m.release_gains(&lab, f.grid.t_s.len());
         eprintln!("CoM gains {com:?}");
         assert!(com[0] > 0.0 && com[1] > 0.0, "A's median CoM helps");
         assert!(com[2] < 0.0 && com[3] < 0.0, "B's median CoM hurts");
