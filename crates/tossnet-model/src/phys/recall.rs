@@ -463,32 +463,26 @@ impl Memory {
         if self.transfer_rms.iter().any(|v| v.is_nan()) {
             return Err("'transfer_rms' holds NaN".into());
         }
-        if !self.release_gain.is_empty() && self.release_gain.len() != n {
-            return Err(format!(
-                "'release_gain' has {} entries, 'keys' {n}",
-                self.release_gain.len()
-            ));
-        }
-        if !self.release_gain.iter().all(|g| finite(g)) {
-            return Err("'release_gain' holds a non-finite value".into());
-        }
-        if !self.com_gain.is_empty() && self.com_gain.len() != n {
-            return Err(format!(
-                "'com_gain' has {} entries, 'keys' {n}",
-                self.com_gain.len()
-            ));
-        }
-        if !finite(&self.com_gain) {
-            return Err("'com_gain' holds a non-finite value".into());
-        }
-        if !self.recall_gain.is_empty() && self.recall_gain.len() != n {
-            return Err(format!(
-                "'recall_gain' has {} entries, 'keys' {n}",
-                self.recall_gain.len()
-            ));
-        }
-        if !finite(&self.recall_gain) {
-            return Err("'recall_gain' holds a non-finite value".into());
+        // The validation's gains: empty (a memory built before them) or one per entry.
+        for (name, len, ok) in [
+            (
+                "release_gain",
+                self.release_gain.len(),
+                self.release_gain.iter().all(|g| finite(g)),
+            ),
+            ("com_gain", self.com_gain.len(), finite(&self.com_gain)),
+            (
+                "recall_gain",
+                self.recall_gain.len(),
+                finite(&self.recall_gain),
+            ),
+        ] {
+            if len != 0 && len != n {
+                return Err(format!("'{name}' has {len} entries, 'keys' {n}"));
+            }
+            if !ok {
+                return Err(format!("'{name}' holds a non-finite value"));
+            }
         }
         if !self.theta.iter().all(|k| finite(k)) {
             return Err("'theta' holds a non-finite value".into());
@@ -547,13 +541,17 @@ impl Memory {
         if found == 0 {
             return None;
         }
+        let best = &best[..found];
+        let over_matches = |gain: &[f32]| best.iter().map(|(_, i)| gain[*i]).sum::<f32>();
+        if !self.recall_gain.is_empty() && over_matches(&self.recall_gain) < 0.0 {
+            return None;
+        }
         let nearest = best[0].1;
         // The inertia: of the match whose inertia carries over best (the nearest on ties).
         let shape = if self.transfer_rms.is_empty() {
             nearest
         } else {
-            best[..found]
-                .iter()
+            best.iter()
                 .map(|(_, i)| *i)
                 .min_by(|a, b| self.transfer_rms[*a].total_cmp(&self.transfer_rms[*b]))
                 .unwrap_or(nearest)
@@ -564,7 +562,7 @@ impl Memory {
         let mut v = [0.0f32; MAX_NEIGHBOURS];
         for idx in [COM, DV, DW] {
             for a in 0..3 {
-                for (slot, (_, i)) in v.iter_mut().zip(&best[..found]) {
+                for (slot, (_, i)) in v.iter_mut().zip(best) {
                     *slot = self.theta[*i][idx + a];
                 }
                 let v = &mut v[..found];
@@ -576,30 +574,15 @@ impl Memory {
                 };
             }
         }
-        if !self.com_gain.is_empty() {
-            let gain: f32 = best[..found].iter().map(|(_, i)| self.com_gain[*i]).sum();
-            if gain < 0.0 {
-                theta[COM..COM + 3].copy_from_slice(&key[1..4]);
-            }
+        if !self.com_gain.is_empty() && over_matches(&self.com_gain) < 0.0 {
+            theta[COM..COM + 3].copy_from_slice(&key[1..4]);
         }
         if !self.release_gain.is_empty() {
             for (part, idx) in [DV, DW].into_iter().enumerate() {
-                let gain: f32 = best[..found]
-                    .iter()
-                    .map(|(_, i)| self.release_gain[*i][part])
-                    .sum();
+                let gain: f32 = best.iter().map(|(_, i)| self.release_gain[*i][part]).sum();
                 if gain < 0.0 {
                     theta[idx..idx + 3].fill(0.0);
                 }
-            }
-        }
-        if !self.recall_gain.is_empty() {
-            let gain: f32 = best[..found]
-                .iter()
-                .map(|(_, i)| self.recall_gain[*i])
-                .sum();
-            if gain < 0.0 {
-                return None;
             }
         }
         Some(Recalled {
@@ -672,9 +655,9 @@ impl Memory {
         m
     }
 
-    /// [`Memory::release_gain`] and [`Memory::com_gain`] computed on a memory built from features `f` (as
-    /// [`Memory::build`]'s), and `settings.validate_release` set: a memory built before the
-    /// validation gets it.
+    /// [`Memory::release_gain`], [`Memory::com_gain`] and [`Memory::recall_gain`] computed on a
+    /// memory built from features `f` (as [`Memory::build`]'s), and `settings.validate_release`
+    /// set: a memory built before the validation gets it.
     pub fn validate_release(
         &mut self,
         f: &crate::data::features::Features,
@@ -691,8 +674,11 @@ impl Memory {
     /// its [`Memory::recall_gain`].
     fn set_gains<'a>(&mut self, label: &(impl Fn(usize) -> Label<'a> + Sync), tw: usize) {
         use rayon::prelude::*;
+        // Each pass recalls as the memory stands: first with every median kept.
+        self.release_gain.clear();
+        self.com_gain.clear();
+        self.recall_gain.clear();
         (self.release_gain, self.com_gain) = self.release_gains(label, tw);
-        self.recall_gain = Vec::new();
         let gains: Vec<f32> = (0..self.len())
             .into_par_iter()
             .map_init(
@@ -712,25 +698,21 @@ impl Memory {
     }
 
     /// Each entry's [`Memory::release_gain`] and [`Memory::com_gain`]: its own recall without
-    /// itself, with every median kept (whatever the gains hold now), scored on its own flight.
+    /// itself, as the memory's gains have it now (empty: every median kept), scored on its own
+    /// flight.
     fn release_gains<'a>(
         &self,
         label: &(impl Fn(usize) -> Label<'a> + Sync),
         tw: usize,
     ) -> (Vec<[f32; 2]>, Vec<f32>) {
         use rayon::prelude::*;
-        let raw = Memory {
-            release_gain: Vec::new(),
-            com_gain: Vec::new(),
-            recall_gain: Vec::new(),
-            ..self.clone()
-        };
         (0..self.len())
             .into_par_iter()
             .map_init(
                 || vec![[0.0; OUT]; tw],
                 |buf, e| {
-                    let Some(r) = raw.recall(&self.keys[e], &self.var[e], Some(self.row[e])) else {
+                    let Some(r) = self.recall(&self.keys[e], &self.var[e], Some(self.row[e]))
+                    else {
                         return ([0.0; 2], 0.0);
                     };
                     let toss = label(self.row[e] as usize);
