@@ -52,9 +52,9 @@ fn score(
     Ok(e)
 }
 
-/// Per toss: whether its nearest match was its own object and grasp, and that match's d²
-/// (None: no match).
-type Recall = Option<(bool, f32)>;
+/// Per toss: whether its nearest match was its own object and grasp, that match's d², and
+/// whether the position and the orientation were recalled (None: no match).
+type Recall = Option<(bool, f32, [bool; 2])>;
 
 /// Fraction of `data`'s tosses whose nearest memory entry is a training toss of the same object
 /// and grasp, and how many matched at all.
@@ -91,7 +91,7 @@ fn recall_accuracy(
             .zip(data.grasp_object_in_gripper().row(i))
             .all(|(a, b)| (a - b).abs() < 1e-4);
         right += (same_object && same_grasp) as usize;
-        per[i] = Some((same_object && same_grasp, r.d2));
+        per[i] = Some((same_object && same_grasp, r.d2, [r.position, r.orientation]));
         if let Some(out) = dump.as_mut() {
             // Which match lent its inertia, and how many of the matches are this grasp.
             let same = |j: usize| {
@@ -192,11 +192,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut memory: Memory = memory;
     // RECALL_REFIT=N refits a cached memory's representatives' inertias (N iterations);
-    // RECALL_VALIDATE=1 (then) validates its release corrections.
+    // RECALL_VALIDATE=1 (then) validates its release corrections and the whole recall,
+    // RECALL_VALIDATE=parts its position and orientation apart.
     let refit: Option<usize> = std::env::var("RECALL_REFIT")
         .ok()
         .and_then(|v| v.parse().ok());
-    let validate = std::env::var("RECALL_VALIDATE").as_deref() == Ok("1");
+    let validate_env = std::env::var("RECALL_VALIDATE").ok();
+    let validate = validate_env.is_some();
+    if let Some(v) = &validate_env {
+        memory.settings.validate_parts = match v.as_str() {
+            "1" => false,
+            "parts" => true,
+            other => {
+                return Err(format!("RECALL_VALIDATE: '{other}' is neither 1 nor parts").into())
+            }
+        };
+    }
     if refit.is_some() || validate {
         let t = std::time::Instant::now();
         let before = memory.transfer_rms.clone();
@@ -246,6 +257,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         memory.recall_gain.iter().filter(|g| **g < 0.0).count(),
         memory.recall_gain.len()
     );
+    let part = |k: usize| memory.part_gain.iter().filter(|g| g[k] < 0.0).count();
+    println!(
+        "memory: the identified position better than the recall's for {} and orientation for {} of {} entries (part_gain < 0)",
+        part(0),
+        part(1),
+        memory.part_gain.len()
+    );
     println!(
         "memory: {} of {} training tosses inverted in {:.1} s; fit rms (σ units) {}",
         memory.len(),
@@ -267,8 +285,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             quantiles(
                 per.iter()
                     .flatten()
-                    .filter(|(r, _)| *r == want)
-                    .map(|(_, d)| *d as f64)
+                    .filter(|(r, _, _)| *r == want)
+                    .map(|(_, d, _)| *d as f64)
                     .collect(),
             )
         };
@@ -279,6 +297,37 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         run.memory = Some(memory.clone());
         let e_rc = score(&format!("{name}: recalled prior"), &run, data)?;
+        // Where each part was recalled: its ADE there, recalled and identified.
+        for (part, pname) in ["position", "orientation"].into_iter().enumerate() {
+            let idx: Vec<usize> = (0..data.len())
+                .filter(|&i| matches!(per[i], Some((_, _, p)) if p[part]))
+                .collect();
+            let f = |e: &tossnet_model::metrics::TossErrors| {
+                if part == 0 {
+                    e.ade_pos_m
+                } else {
+                    e.ade_rotvec_rad
+                }
+            };
+            let mean = |e: &[tossnet_model::metrics::TossErrors]| {
+                idx.iter().map(|&i| f(&e[i])).sum::<f64>() / idx.len().max(1) as f64
+            };
+            println!(
+                "{name}: {pname} recalled for {} tosses: ADE there {:.3e} recalled, {:.3e} identified; gain {}",
+                idx.len(),
+                mean(&e_rc),
+                mean(&e_id),
+                quantiles(idx.iter().map(|&i| f(&e_id[i]) - f(&e_rc[i])).collect())
+            );
+            if !memory.part_gain.is_empty() {
+                let g: Vec<f64> = memory.part_gain.iter().map(|g| g[part] as f64).collect();
+                println!(
+                    "memory: {pname} gains {}, mean {:.3e}",
+                    quantiles(g.clone()),
+                    g.iter().sum::<f64>() / g.len() as f64
+                );
+            }
+        }
         let names = data.manifest.object_names();
         println!("object | n | recalled right | identified pos / rot | recalled pos / rot | recalled-right pos / rot median | memory fit rms median");
         for (o, oname) in names.iter().enumerate() {
@@ -294,12 +343,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             };
             let rightn = idx
                 .iter()
-                .filter(|&&i| matches!(per[i], Some((true, _))))
+                .filter(|&&i| matches!(per[i], Some((true, _, _))))
                 .count();
             let right_of = |f: fn(&tossnet_model::metrics::TossErrors) -> f64| {
                 let mut v: Vec<f64> = idx
                     .iter()
-                    .filter(|&&i| matches!(per[i], Some((true, _))))
+                    .filter(|&&i| matches!(per[i], Some((true, _, _))))
                     .map(|&i| f(&e_rc[i]))
                     .collect();
                 v.sort_by(|a, b| a.total_cmp(b));

@@ -84,7 +84,9 @@ pub const ID_DIM: usize = 11;
 
 /// The head's static inputs per toss: the [`ID_DIM`] identification features, then 1 if the
 /// prior was recalled from the training tosses ([`super::recall`]) and the match's d² over the
-/// gate (0, 0 if not).
+/// gate (0, 0 if not); with the recall's parts validated
+/// (`recall::RecallSettings::validate_parts`), 1 if the orientation was recalled and 1 if the
+/// position was.
 pub const STATIC_DIM: usize = ID_DIM + 2;
 
 /// Context values per toss: [`TossContext::pack`], the prior θ₀ ([`PARAMS`]), and 1 if θ₀ was
@@ -119,7 +121,8 @@ pub fn contexts(f: &Features, t_sep_s: f64, priors: &[[f32; PARAMS]]) -> Vec<f32
         .collect()
 }
 
-/// Whether the statics row `s` (`recall::priors` applied) holds a recalled prior.
+/// Whether the statics row `s` (`recall::priors` applied) holds a recalled prior (with the
+/// parts validated: a recalled orientation, whose inertia the head then keeps).
 pub fn recalled(s: &[f32]) -> bool {
     s[ID_DIM] > 0.5
 }

@@ -92,6 +92,11 @@ pub struct PhysConfig {
     /// recalls (`recall::Memory::release_gain`); false: always, as runs saved before it did.
     #[config(default = true)]
     pub recall_validate_release: bool,
+    /// With `recall_validate_release`: validate a recall's position (CoM, δv) and orientation
+    /// (δω, inertia, axes) apart, each on its own outputs, and recall one without the other
+    /// (`recall::Memory::part_gain`); false: the whole recall, as runs saved before it did.
+    #[config(default = true)]
+    pub recall_validate_parts: bool,
 }
 
 impl PhysConfig {
@@ -107,6 +112,7 @@ impl PhysConfig {
             angular_velocity_prior_rad_s: self.recall_angular_velocity_prior_rad_s,
             refine_iterations: self.recall_refine_iterations,
             validate_release: self.recall_validate_release,
+            validate_parts: self.recall_validate_parts,
         }
     }
 }

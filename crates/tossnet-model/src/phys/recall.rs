@@ -67,6 +67,12 @@ pub struct RecallSettings {
     /// false: always kept (memories built before it, 2026-12-23).
     #[serde(default)]
     pub validate_release: bool,
+    /// With `validate_release`: judge the position (CoM, δv) and the orientation (δω, inertia,
+    /// axes) of a recall apart, each on its own outputs ([`Memory::part_gain`]), and recall
+    /// one without the other where only one helped the matches; false: the whole recall on
+    /// all outputs ([`Memory::recall_gain`]; memories built before it, 2026-12-23).
+    #[serde(default)]
+    pub validate_parts: bool,
 }
 
 impl RecallSettings {
@@ -92,6 +98,7 @@ impl Default for RecallSettings {
             angular_velocity_prior_rad_s: 5.0,
             refine_iterations: 5,
             validate_release: true,
+            validate_parts: true,
         }
     }
 }
@@ -174,7 +181,28 @@ impl Label<'_> {
         let rows = self.valid.iter().filter(|v| **v).count().max(1) * OUT;
         (2.0 * self.cost(p, out) / rows as f64).sqrt()
     }
+
+    /// The weighted root-mean-square residual of `p` over the valid position outputs (first)
+    /// and orientation outputs (second).
+    fn rms_parts(&self, p: &[f64; PARAMS], out: &mut [[f64; OUT]]) -> [f64; 2] {
+        residuals(p, self.ctx, self.grid, out);
+        let mut c = [0.0; 2];
+        for (j, o) in out.iter().enumerate() {
+            if self.valid[j] {
+                let y = &self.target[j * OUT..(j + 1) * OUT];
+                for (k, ((v, t), w)) in o.iter().zip(y).zip(self.w).enumerate() {
+                    c[k / 3] += ((v - *t as f64) * w).powi(2);
+                }
+            }
+        }
+        let rows = (self.valid.iter().filter(|v| **v).count().max(1) * OUT / 2) as f64;
+        c.map(|c| (c / rows).sqrt())
+    }
 }
+
+/// The parameters the position outputs depend on (the CoM and δv); the rest (δω, the inertia
+/// and the axes) are the orientation's.
+pub const POSITION_PARAMS: std::ops::Range<usize> = COM..DW;
 
 /// Fit θ to one toss's labelled flight with prior weights `pw` (about 0,
 /// [`RecallSettings::prior_weights`]), from `start` (its CoM is kept as the CoM start of every
@@ -368,6 +396,10 @@ pub struct Recalled {
     pub nearest: usize,
     /// The stored toss whose inertia and axes the prior took.
     pub lender: usize,
+    /// Whether the position's parameters (CoM, δv) are the recall's (else the identification's).
+    pub position: bool,
+    /// Whether the orientation's parameters (δω, inertia, axes) are the recall's.
+    pub orientation: bool,
 }
 
 /// The training tosses' keys and fitted parameters (`RUN/memory.json`).
@@ -418,6 +450,19 @@ pub struct Memory {
     /// against the identification's 1.5 mm). Empty: always recalled.
     #[serde(default)]
     pub recall_gain: Vec<f32>,
+    /// [`Memory::recall_gain`] per part of the flight, with `settings.validate_parts`: what
+    /// each entry's own recall gained over the identification's prior in the weighted rms of
+    /// its position outputs (first; the position depends only on the CoM and δv) and of its
+    /// orientation outputs (second; only on δω, the inertia and the axes), its release and CoM
+    /// choices judged on the same part ([`Memory::release_gain`]: δv on the position, δω on
+    /// the orientation; [`Memory::com_gain`] on the position). A recall keeps a part where the
+    /// sum over its matches is ≥ 0 and takes the identification's for the other; neither: no
+    /// recall. Why: where grasps scatter, the matches' spin and inertia can help (the object is
+    /// the same) while their CoM and push do not (2026-12-23, 1000 grasps per object: the
+    /// prior's position 2.90 mm against 3.96 mm with the whole recall validated). Empty: the
+    /// whole recall ([`Memory::recall_gain`]).
+    #[serde(default)]
+    pub part_gain: Vec<[f32; 2]>,
 }
 
 impl Memory {
@@ -469,6 +514,11 @@ impl Memory {
                 "release_gain",
                 self.release_gain.len(),
                 self.release_gain.iter().all(|g| finite(g)),
+            ),
+            (
+                "part_gain",
+                self.part_gain.len(),
+                self.part_gain.iter().all(|g| finite(g)),
             ),
             ("com_gain", self.com_gain.len(), finite(&self.com_gain)),
             (
@@ -546,6 +596,14 @@ impl Memory {
         if !self.recall_gain.is_empty() && over_matches(&self.recall_gain) < 0.0 {
             return None;
         }
+        let parts = if self.part_gain.is_empty() {
+            [true; 2]
+        } else {
+            [0, 1].map(|k| best.iter().map(|(_, i)| self.part_gain[*i][k]).sum::<f32>() >= 0.0)
+        };
+        if parts == [false; 2] {
+            return None;
+        }
         let nearest = best[0].1;
         // The inertia: of the match whose inertia carries over best (the nearest on ties).
         let shape = if self.transfer_rms.is_empty() {
@@ -585,12 +643,22 @@ impl Memory {
                 }
             }
         }
+        // A withdrawn part is the identification's (the decoder is separable: the position
+        // depends on the CoM and δv only, the orientation on the rest).
+        let id = identified_prior(&key[1..4]);
+        for (k, v) in theta.iter_mut().enumerate() {
+            if !parts[usize::from(!POSITION_PARAMS.contains(&k))] {
+                *v = id[k];
+            }
+        }
         Some(Recalled {
             theta,
             d2: best[0].0,
             matches: found,
             nearest,
             lender: shape,
+            position: parts[0],
+            orientation: parts[1],
         })
     }
 }
@@ -678,7 +746,30 @@ impl Memory {
         self.release_gain.clear();
         self.com_gain.clear();
         self.recall_gain.clear();
+        self.part_gain.clear();
         (self.release_gain, self.com_gain) = self.release_gains(label, tw);
+        if self.settings.validate_parts {
+            self.part_gain = (0..self.len())
+                .into_par_iter()
+                .map_init(
+                    || vec![[0.0; OUT]; tw],
+                    |buf, e| {
+                        let Some(r) = self.recall(&self.keys[e], &self.var[e], Some(self.row[e]))
+                        else {
+                            return [0.0; 2];
+                        };
+                        let toss = label(self.row[e] as usize);
+                        let id = identified_prior(&self.keys[e][1..4]).map(|v| v as f64);
+                        let (a, b) = (
+                            toss.rms_parts(&id, buf),
+                            toss.rms_parts(&r.theta.map(|v| v as f64), buf),
+                        );
+                        [(a[0] - b[0]) as f32, (a[1] - b[1]) as f32]
+                    },
+                )
+                .collect();
+            return;
+        }
         let gains: Vec<f32> = (0..self.len())
             .into_par_iter()
             .map_init(
@@ -716,18 +807,27 @@ impl Memory {
                         return ([0.0; 2], 0.0);
                     };
                     let toss = label(self.row[e] as usize);
+                    // Per part (position, orientation), or all outputs for both.
+                    let mut score = |q: &[f64; PARAMS]| {
+                        if self.settings.validate_parts {
+                            toss.rms_parts(q, buf)
+                        } else {
+                            [toss.rms(q, buf); 2]
+                        }
+                    };
                     let p: [f64; PARAMS] = r.theta.map(|v| v as f64);
-                    let with = toss.rms(&p, buf);
+                    let with = score(&p);
                     let release = [DV, DW].map(|idx| {
                         let mut q = p;
                         q[idx..idx + 3].fill(0.0);
-                        (toss.rms(&q, buf) - with) as f32
+                        let part = usize::from(idx == DW);
+                        (score(&q)[part] - with[part]) as f32
                     });
                     let mut q = p;
                     for (v, c) in q[COM..COM + 3].iter_mut().zip(&self.keys[e][1..4]) {
                         *v = *c as f64;
                     }
-                    (release, (toss.rms(&q, buf) - with) as f32)
+                    (release, (score(&q)[0] - with[0]) as f32)
                 },
             )
             .unzip()
@@ -925,7 +1025,9 @@ pub fn output_weights(target: &[f32], valid: &[bool]) -> [f64; OUT] {
 
 /// The priors θ₀ of tosses with identification features `statics` (`[n, STATIC_DIM]`), and
 /// their recall features set in place (`statics[.., 11]` = 1 if recalled, `[.., 12]` = the
-/// nearest d² over the gate): recalled where `memory` holds a match, else the identification's.
+/// nearest d² over the gate; with the parts validated, `[.., 11]` = 1 if the orientation was
+/// recalled, `[.., 12]` = 1 if the position was): recalled where `memory` holds a match, else
+/// the identification's.
 /// `own_rows`: `statics` are the memory's own training tosses (each recalls without itself).
 /// `drop`: the fraction of tosses that keep the identification's prior whatever the memory
 /// holds, chosen by a hash of the row and `seed` (training: so that the head also learns the
@@ -969,12 +1071,17 @@ pub fn prior_of(memory: Option<&Memory>, s: &mut [f32], exclude: Option<u32>) ->
     s[id + 1] = 0.0;
     let found = memory.and_then(|m| {
         let (key, var) = key_of(s, m.settings.width_std_m)?;
-        m.recall(&key, &var, exclude).map(|r| (r, m.settings.gate))
+        m.recall(&key, &var, exclude).map(|r| (r, m.settings))
     });
     match found {
-        Some((r, gate)) => {
+        Some((r, settings)) if settings.validate_release && settings.validate_parts => {
+            s[id] = f32::from(u8::from(r.orientation));
+            s[id + 1] = f32::from(u8::from(r.position));
+            r.theta
+        }
+        Some((r, settings)) => {
             s[id] = 1.0;
-            s[id + 1] = r.d2 / gate as f32;
+            s[id + 1] = r.d2 / settings.gate as f32;
             r.theta
         }
         None => identified_prior(&s[1..4]),
@@ -1085,6 +1192,7 @@ mod tests {
             release_gain: vec![],
             com_gain: vec![],
             recall_gain: vec![],
+            part_gain: vec![],
         }
     }
 
@@ -1321,12 +1429,14 @@ mod tests {
             gains[2][1] > 0.1 && gains[3][1] > 0.1,
             "B's spin medians help"
         );
-        // The gain of B's δω is what setting it to 0 costs: the recalled θ is B's own.
+        // The gain of B's δω is what setting it to 0 costs the orientation outputs (the only
+        // ones it moves): the recalled θ is B's own.
         let mut buf = vec![[0.0; OUT]; f.grid.t_s.len()];
         let mut zeroed = thetas[2].map(|v| v as f64);
         zeroed[DW..DW + 3].fill(0.0);
-        let own = lab(2).rms(&thetas[2].map(|v| v as f64), &mut buf);
-        let cost = lab(2).rms(&zeroed, &mut buf) - own;
+        let own = lab(2).rms_parts(&thetas[2].map(|v| v as f64), &mut buf);
+        let cost = lab(2).rms_parts(&zeroed, &mut buf)[1] - own[1];
+        assert!(own[1] < 1e-6, "B's own spin fits: {own:?}");
         assert!(
             (gains[2][1] as f64 - cost).abs() < 1e-5,
             "{} vs {cost}",
@@ -1344,8 +1454,10 @@ mod tests {
         assert_eq!(b.theta[DW..DW + 3], thetas[2][DW..DW + 3]);
         assert_eq!(a.theta[DV..DV + 3], thetas[0][DV..DV + 3]);
         assert_eq!(b.theta[DV..DV + 3], thetas[2][DV..DV + 3]);
-        // The whole recall is validated against the identification's prior: B's entries
-        // recall their own θ (rms ≈ 0), so they gain the identified prior's whole rms.
+        // The whole recall (the parts not apart) is validated against the identification's
+        // prior: B's entries recall their own θ (rms ≈ 0), so they gain the identified prior's
+        // whole rms.
+        m.settings.validate_parts = false;
         m.set_gains(&lab, f.grid.t_s.len());
         let id = identified_prior(&m.keys[2][1..4]).map(|v| v as f64);
         let want = lab(2).rms(&id, &mut buf);
@@ -1411,6 +1523,100 @@ mod tests {
         assert_eq!(b.theta[COM..COM + 3], [0.0307, 0.0, 0.05]);
     }
 
+    /// Position and orientation are recalled apart. Grasp A scatters: the entries' CoMs are
+    /// 1.5 mm apart and identified exactly, both spin the same way; grasp B repeats. Each
+    /// part's gain is what the recall gained over the identification's prior on that part's
+    /// outputs alone (the position's independent of the spin, the orientation's of the CoM);
+    /// a neighbourhood whose positions did worse recalls the orientation with the
+    /// identification's position, and the head sees which part it got.
+    #[test]
+    fn position_and_orientation_are_recalled_apart() {
+        let theta = |com_x: f32| {
+            let mut p = identified_prior(&[com_x, 0.0, 0.05]);
+            p[DV..DV + 3].copy_from_slice(&[0.01, -0.004, 0.006]);
+            p[DW..DW + 3].copy_from_slice(&[0.25, -0.2, 0.23]);
+            p[LOG_S..LOG_S + 3].copy_from_slice(&[0.4, -0.1, -0.3]);
+            p
+        };
+        let thetas = vec![theta(0.030), theta(0.0315), theta(0.010), theta(0.010)];
+        let f = Flights::of(&thetas);
+        let lab = |i: usize| f.label(i);
+        let keys = vec![
+            [0.5, 0.030, 0.0, 0.05, 0.06],
+            [0.5, 0.0315, 0.0, 0.05, 0.06],
+            [0.2, 0.0101, 0.0, 0.05, 0.04],
+            [0.2, 0.0099, 0.0, 0.05, 0.04],
+        ];
+        let mut m = one_match_memory(keys.clone(), &thetas);
+        m.set_gains(&lab, f.grid.t_s.len());
+        m.validate().unwrap();
+        assert!(m.recall_gain.is_empty(), "the parts replace the whole");
+        // Each part's gain, independently: the recall's θ for entry 0 is entry 1's with
+        // entry 0's own CoM (the median CoM hurt) and the shared δv, δω.
+        let mut buf = vec![[0.0; OUT]; f.grid.t_s.len()];
+        let r = m.recall(&keys[0], &KEY_VAR, Some(0)).unwrap();
+        assert_eq!(r.theta[COM..COM + 3], keys[0][1..4]);
+        let id = lab(0).rms_parts(
+            &identified_prior(&keys[0][1..4]).map(|v| v as f64),
+            &mut buf,
+        );
+        let rec = lab(0).rms_parts(&r.theta.map(|v| v as f64), &mut buf);
+        for k in 0..2 {
+            let want = id[k] - rec[k];
+            assert!(
+                (m.part_gain[0][k] as f64 - want).abs() < 1e-5 * want.abs().max(1.0),
+                "part {k}: {} vs {want}",
+                m.part_gain[0][k]
+            );
+        }
+        assert!(
+            m.part_gain.iter().all(|g| g[0] > 0.0 && g[1] > 0.0),
+            "{:?}",
+            m.part_gain
+        );
+        // The parts are separable: the spin moves no position output, the CoM no orientation.
+        let mut spun = thetas[0].map(|v| v as f64);
+        spun[DW] += 1.0;
+        let mut moved = thetas[0].map(|v| v as f64);
+        moved[COM] += 0.01;
+        let base = lab(0).rms_parts(&thetas[0].map(|v| v as f64), &mut buf);
+        let (a, b) = (
+            lab(0).rms_parts(&spun, &mut buf),
+            lab(0).rms_parts(&moved, &mut buf),
+        );
+        assert!(a[0] == base[0] && a[1] > 0.1, "{a:?}");
+        assert!(b[1] == base[1] && b[0] > 0.1, "{b:?}");
+        // A's positions did worse than the identification's, its orientations better.
+        m.part_gain = vec![[-1.0, 1.0], [-1.0, 1.0], [1.0, 1.0], [1.0, 1.0]];
+        let query = [0.5, 0.0307, 0.0, 0.05, 0.06];
+        let a = m.recall(&query, &KEY_VAR, None).unwrap();
+        assert!(!a.position && a.orientation);
+        let idq = identified_prior(&query[1..4]);
+        assert_eq!(a.theta[COM..DW], idq[COM..DW]);
+        assert_eq!(a.theta[DW..], thetas[a.nearest][DW..]);
+        // The head's recall features: 1 for the orientation, 0 for the position.
+        let mut s = [0.0f32; super::super::data::STATIC_DIM];
+        s[..4].copy_from_slice(&query[..4]);
+        s[4..8].fill(-6.9); // ln σ = ln 1e-3
+        s[8] = 1.0;
+        s[9..11].copy_from_slice(&[0.06, 1.0]);
+        let prior = prior_of(Some(&m), &mut s, None);
+        assert_eq!(prior, a.theta);
+        let id = super::super::data::ID_DIM;
+        assert_eq!(s[id..id + 2], [1.0, 0.0]);
+        assert!(
+            super::super::data::recalled(&s),
+            "the inertia is the recall's"
+        );
+        // Neither part helped: no recall.
+        m.part_gain[0] = [-1.0, -1.0];
+        m.part_gain[1] = [-1.0, -1.0];
+        assert!(m.recall(&query, &KEY_VAR, None).is_none());
+        let mut s2 = s;
+        assert_eq!(prior_of(Some(&m), &mut s2, None), idq);
+        assert_eq!(s2[id..id + 2], [0.0, 0.0]);
+    }
+
     /// The dropped rows are the asked fraction (binomial: 0.5 ± 3σ = 0.015 over 10 000), the
     /// same for the same seed, others for another.
     #[test]
@@ -1452,5 +1658,8 @@ mod tests {
         let mut m = memory();
         m.recall_gain = vec![0.0, f32::NAN, 0.0];
         assert!(m.validate().unwrap_err().contains("'recall_gain'"));
+        let mut m = memory();
+        m.part_gain = vec![[0.0, f32::NAN]; 3];
+        assert!(m.validate().unwrap_err().contains("'part_gain'"));
     }
 }

@@ -155,8 +155,9 @@ const LATER_MODEL_FIELDS: [(&str, &str); 3] = [
 /// Fields added to `model.phys` later, as [`LATER_FIELDS`]: runs saved before the recall prior
 /// (2026-12-23) start from the identification's prior; runs saved before the kept inertia and
 /// its refit (later that day) let the head move a recalled inertia and do not refit it; runs
-/// saved before the release validation (later still) keep every recalled median release.
-const LATER_PHYS_FIELDS: [(&str, &str); 12] = [
+/// saved before the release validation (later still) keep every recalled median release, and
+/// those before the parts' validation validate the whole recall.
+const LATER_PHYS_FIELDS: [(&str, &str); 13] = [
     ("recall", "false"),
     ("recall_neighbours", "32"),
     ("recall_gate", "0.0"),
@@ -169,6 +170,7 @@ const LATER_PHYS_FIELDS: [(&str, &str); 12] = [
     ("recall_keep_inertia", "false"),
     ("recall_refine_iterations", "0"),
     ("recall_validate_release", "false"),
+    ("recall_validate_parts", "false"),
 ];
 
 /// Fill the fields in `later` that `obj` lacks with their old-run values.
