@@ -121,10 +121,13 @@ pub fn contexts(f: &Features, t_sep_s: f64, priors: &[[f32; PARAMS]]) -> Vec<f32
         .collect()
 }
 
-/// Whether the statics row `s` (`recall::priors` applied) holds a recalled prior (with the
-/// parts validated: a recalled orientation, whose inertia the head then keeps).
+/// Whether the statics row `s` (`recall::priors` applied) holds a recalled prior, whole or in
+/// part (with the parts validated: its orientation or its position). The head keeps the
+/// prior's inertia then: where the orientation was withdrawn, the matches did as well with the
+/// identification's sphere (2026-12-23: a head free to move it on those tosses — the cubes',
+/// the balls' — learned from the unrecalled ones and made their orientation 4× worse).
 pub fn recalled(s: &[f32]) -> bool {
-    s[ID_DIM] > 0.5
+    s[ID_DIM] > 0.5 || s[ID_DIM + 1] > 0.5
 }
 
 /// One toss's context row: its release reference (through f32, as in the batched inputs),

@@ -1608,6 +1608,17 @@ mod tests {
             super::super::data::recalled(&s),
             "the inertia is the recall's"
         );
+        // Only the position: the head still keeps the prior's inertia (the identification's).
+        let mut only_position = m.clone();
+        only_position.part_gain = vec![[1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [1.0, 1.0]];
+        let mut s1 = s;
+        let p1 = prior_of(Some(&only_position), &mut s1, None);
+        assert_eq!(s1[id..id + 2], [0.0, 1.0]);
+        assert_eq!(p1[DW..], idq[DW..]);
+        assert!(
+            super::super::data::recalled(&s1),
+            "a part recalled keeps the inertia"
+        );
         // Neither part helped: no recall.
         m.part_gain[0] = [-1.0, -1.0];
         m.part_gain[1] = [-1.0, -1.0];
