@@ -10,7 +10,10 @@
 //! memory between runs. RECALL_ORACLE=inertia replaces every stored toss's fitted inertia and
 //! axes by its true ones (what a perfect inversion would store: the rest of the gap to the
 //! truth is the release correction, not the inertia); RECALL_ZERO=dw (or dv) stores no
-//! angular (linear) release correction, the rigid grasp's.
+//! angular (linear) release correction, the rigid grasp's. RECALL_VALIDATE=1 (the whole
+//! recall) or =parts (position and orientation apart) recomputes the memory's validation gains
+//! (RECALL_REFIT_OUT=FILE keeps the result); the check then prints, per part, the test tosses
+//! it was lent to and their ADE with and without it.
 
 use std::path::Path;
 use tossnet_data::loader::{Subset, TossData};

@@ -748,44 +748,40 @@ impl Memory {
         self.recall_gain.clear();
         self.part_gain.clear();
         (self.release_gain, self.com_gain) = self.release_gains(label, tw);
-        if self.settings.validate_parts {
-            self.part_gain = (0..self.len())
-                .into_par_iter()
-                .map_init(
-                    || vec![[0.0; OUT]; tw],
-                    |buf, e| {
-                        let Some(r) = self.recall(&self.keys[e], &self.var[e], Some(self.row[e]))
-                        else {
-                            return [0.0; 2];
-                        };
-                        let toss = label(self.row[e] as usize);
-                        let id = identified_prior(&self.keys[e][1..4]).map(|v| v as f64);
-                        let (a, b) = (
-                            toss.rms_parts(&id, buf),
-                            toss.rms_parts(&r.theta.map(|v| v as f64), buf),
-                        );
-                        [(a[0] - b[0]) as f32, (a[1] - b[1]) as f32]
-                    },
-                )
-                .collect();
-            return;
-        }
-        let gains: Vec<f32> = (0..self.len())
+        // Then each entry's recall, with those choices, against the identification's prior:
+        // per part, or on all outputs for both.
+        let parts = self.settings.validate_parts;
+        let gains: Vec<[f32; 2]> = (0..self.len())
             .into_par_iter()
             .map_init(
                 || vec![[0.0; OUT]; tw],
                 |buf, e| {
                     let Some(r) = self.recall(&self.keys[e], &self.var[e], Some(self.row[e]))
                     else {
-                        return 0.0;
+                        return [0.0; 2];
                     };
                     let toss = label(self.row[e] as usize);
-                    let id = identified_prior(&self.keys[e][1..4]).map(|v| v as f64);
-                    (toss.rms(&id, buf) - toss.rms(&r.theta.map(|v| v as f64), buf)) as f32
+                    let mut score = |p: &[f32; PARAMS]| {
+                        let p = p.map(|v| v as f64);
+                        if parts {
+                            toss.rms_parts(&p, buf)
+                        } else {
+                            [toss.rms(&p, buf); 2]
+                        }
+                    };
+                    let (a, b) = (
+                        score(&identified_prior(&self.keys[e][1..4])),
+                        score(&r.theta),
+                    );
+                    [(a[0] - b[0]) as f32, (a[1] - b[1]) as f32]
                 },
             )
             .collect();
-        self.recall_gain = gains;
+        if parts {
+            self.part_gain = gains;
+        } else {
+            self.recall_gain = gains.iter().map(|g| g[0]).collect();
+        }
     }
 
     /// Each entry's [`Memory::release_gain`] and [`Memory::com_gain`]: its own recall without
