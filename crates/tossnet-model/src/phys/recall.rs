@@ -198,6 +198,15 @@ impl Label<'_> {
         let rows = (self.valid.iter().filter(|v| **v).count().max(1) * OUT / 2) as f64;
         c.map(|c| (c / rows).sqrt())
     }
+
+    /// [`Label::rms_parts`] if `parts`, else the rms over all outputs for both.
+    fn score(&self, p: &[f64; PARAMS], parts: bool, out: &mut [[f64; OUT]]) -> [f64; 2] {
+        if parts {
+            self.rms_parts(p, out)
+        } else {
+            [self.rms(p, out); 2]
+        }
+    }
 }
 
 /// The parameters the position outputs depend on (the CoM and δv); the rest (δω, the inertia
@@ -646,10 +655,11 @@ impl Memory {
         // A withdrawn part is the identification's (the decoder is separable: the position
         // depends on the CoM and δv only, the orientation on the rest).
         let id = identified_prior(&key[1..4]);
-        for (k, v) in theta.iter_mut().enumerate() {
-            if !parts[usize::from(!POSITION_PARAMS.contains(&k))] {
-                *v = id[k];
-            }
+        if !parts[0] {
+            theta[POSITION_PARAMS].copy_from_slice(&id[POSITION_PARAMS]);
+        }
+        if !parts[1] {
+            theta[POSITION_PARAMS.end..].copy_from_slice(&id[POSITION_PARAMS.end..]);
         }
         Some(Recalled {
             theta,
@@ -761,18 +771,8 @@ impl Memory {
                         return [0.0; 2];
                     };
                     let toss = label(self.row[e] as usize);
-                    let mut score = |p: &[f32; PARAMS]| {
-                        let p = p.map(|v| v as f64);
-                        if parts {
-                            toss.rms_parts(&p, buf)
-                        } else {
-                            [toss.rms(&p, buf); 2]
-                        }
-                    };
-                    let (a, b) = (
-                        score(&identified_prior(&self.keys[e][1..4])),
-                        score(&r.theta),
-                    );
+                    let mut score = |p: [f32; PARAMS]| toss.score(&p.map(|v| v as f64), parts, buf);
+                    let (a, b) = (score(identified_prior(&self.keys[e][1..4])), score(r.theta));
                     [(a[0] - b[0]) as f32, (a[1] - b[1]) as f32]
                 },
             )
@@ -804,13 +804,8 @@ impl Memory {
                     };
                     let toss = label(self.row[e] as usize);
                     // Per part (position, orientation), or all outputs for both.
-                    let mut score = |q: &[f64; PARAMS]| {
-                        if self.settings.validate_parts {
-                            toss.rms_parts(q, buf)
-                        } else {
-                            [toss.rms(q, buf); 2]
-                        }
-                    };
+                    let mut score =
+                        |q: &[f64; PARAMS]| toss.score(q, self.settings.validate_parts, buf);
                     let p: [f64; PARAMS] = r.theta.map(|v| v as f64);
                     let with = score(&p);
                     let release = [DV, DW].map(|idx| {
