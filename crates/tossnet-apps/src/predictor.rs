@@ -90,6 +90,7 @@ fn baseline_flight(b: PhysicsBaseline, data: &TossData, i: usize) -> Trajectory 
         PhysicsBaseline::Ballistic => baseline::ballistic_of(data, i),
         PhysicsBaseline::Analytical => baseline::analytical(data, i),
         PhysicsBaseline::AnalyticalLatency => baseline::analytical_carried(data, i),
+        PhysicsBaseline::AnalyticalSensed => baseline::analytical_sensed(data, i),
         PhysicsBaseline::Identified | PhysicsBaseline::IdentifiedLatency => {
             let cfg = tossnet_model::identify::IdentifyConfig::default();
             let mut id = tossnet_model::identify::dataset::identifier(data, &cfg);

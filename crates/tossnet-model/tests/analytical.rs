@@ -160,3 +160,55 @@ fn carrying_through_the_gripper_latency_recovers_the_opening_release() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Analytical-latency from the sensed release state: with ideal sensors the robot stream is the
+/// realised motion sampled exactly, and the 16 ms line fit carries it to t = 0 to within its
+/// own truncation (measured: 0.17 mm of ADE on these tosses, 0.36 mm/s median velocity on the
+/// 400 unseen tosses), so the flight is the recorded-state one to a fraction of a millimetre;
+/// the joint noise of the default sensors adds to that (same tosses: only the readings differ).
+#[test]
+fn the_sensed_release_state_costs_only_what_the_stream_misses() {
+    use tossnet_model::baseline::{analytical_carried, analytical_sensed};
+    let ade = |data: &TossData, f: fn(&TossData, usize) -> tossnet_model::baseline::Trajectory| {
+        let mut worst = 0.0f64;
+        let mut sum = 0.0;
+        for i in 0..data.len() {
+            let (a, b) = (f(data, i), analytical_carried(data, i));
+            let d = a
+                .iter()
+                .zip(&b)
+                .map(|(p, q)| (p.0 - q.0).norm())
+                .sum::<f64>()
+                / a.len() as f64;
+            let r = a
+                .iter()
+                .zip(&b)
+                .map(|(p, q)| (p.1 - q.1).norm())
+                .fold(0.0, f64::max);
+            worst = worst.max(r);
+            sum += d;
+        }
+        (sum / data.len() as f64, worst)
+    };
+    let mut gaps = Vec::new();
+    for (name, sensor) in [
+        ("ideal", tossnet_sim::config::SensorConfig::ideal()),
+        ("default", tossnet_sim::config::SensorConfig::default()),
+    ] {
+        let dir = common::tmp(&format!("analytical-sensed-{name}"));
+        let mut sim = common::sim3();
+        sim.sensor = sensor;
+        let o = GenerateOptions::new(Preset::Ms, 8, dir.clone())
+            .with_seed(4)
+            .with_shard_size(8)
+            .with_sim(sim);
+        generate(&o, &|| {}).unwrap();
+        let data = TossData::load(&dir, Subset::All).unwrap();
+        let (pos, rot) = ade(&data, analytical_sensed);
+        eprintln!("{name} sensors: sensed vs recorded release state, mean ADE gap {pos:.2e} m, largest rotation gap {rot:.2e} rad");
+        gaps.push(pos);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    assert!(gaps[0] < 3e-4, "{gaps:?}");
+    assert!(gaps[1] > gaps[0], "{gaps:?}");
+}

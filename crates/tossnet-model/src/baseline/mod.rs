@@ -128,18 +128,39 @@ pub fn rigid_grasp_init(
     let tw = data.release_tcp_twist().row(i);
     let (p_tcp, r_tcp) = (v3(&tcp[..3]), quat_wxyz(&tcp[3..7]));
     let (v, w) = (v3(&tw[..3]), v3(&tw[3..6]));
-    let r_obj = r_tcp * quat_wxyz(&grasp[3..7]);
-    let origin = p_tcp + r_tcp * v3(&grasp[..3]);
-    let com = origin + r_obj * v3(data.com_in_object_m().row(i));
     (
-        FlightInit {
-            com_world: com,
-            com_velocity_world: v + w.cross(&(com - p_tcp)),
-            orientation_world: r_obj,
-            angular_velocity_world: w,
-        },
+        grasp_state(
+            &p_tcp,
+            &r_tcp,
+            &v,
+            &w,
+            grasp,
+            &v3(data.com_in_object_m().row(i)),
+        ),
         r_tcp,
     )
+}
+
+/// The state of an object held rigidly at `grasp` (object pose in the gripper frame, x y z qw
+/// qx qy qz), its CoM at `com_in_object_m`, by a TCP at `p_tcp`, `r_tcp` moving with `v`, `w`:
+/// the CoM at p + R·(g + R_g·c), moving with v + ω × (CoM − p), turning with ω.
+pub fn grasp_state(
+    p_tcp: &Vector3<f64>,
+    r_tcp: &UnitQuaternion<f64>,
+    v: &Vector3<f64>,
+    w: &Vector3<f64>,
+    grasp: &[f32],
+    com_in_object_m: &Vector3<f64>,
+) -> FlightInit {
+    let r_obj = r_tcp * quat_wxyz(&grasp[3..7]);
+    let origin = p_tcp + r_tcp * v3(&grasp[..3]);
+    let com = origin + r_obj * com_in_object_m;
+    FlightInit {
+        com_world: com,
+        com_velocity_world: v + w.cross(&(com - p_tcp)),
+        orientation_world: r_obj,
+        angular_velocity_world: *w,
+    }
 }
 
 /// The recorded (true) release state of row `i` and the TCP orientation.
@@ -235,6 +256,46 @@ pub fn carried_flight(
     );
     let mock = mock_frame_trajectory(&flight, &init.orientation_world, tcp_rotation);
     mock.position.into_iter().zip(mock.rotvec).collect()
+}
+
+/// The Analytical baseline carried through the gripper's latency from the release state the
+/// robot senses ([`sensed_release`]) instead of the recorded one: the true object at the nominal
+/// grasp, as [`analytical_carried`], on the TCP pose and twist every sensed predictor starts
+/// from. What a robot that knew its object exactly, and only its own state from its stream,
+/// would predict; its gap to [`analytical_carried`] is what the sensed release state costs.
+pub fn analytical_sensed(data: &TossData, i: usize) -> Trajectory {
+    let r = sensed_release(
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
+    );
+    let grasp = data.grasp_object_in_gripper().row(i);
+    let init = grasp_state(
+        &r.position,
+        &r.orientation,
+        &r.velocity,
+        &r.angular_velocity,
+        grasp,
+        &v3(data.com_in_object_m().row(i)),
+    );
+    carried_flight(
+        data,
+        &mass_properties(data, i),
+        &init,
+        &r.position,
+        &r.velocity,
+        &r.angular_velocity,
+        &r.orientation,
+        nominal_separation_s(data),
+    )
+}
+
+/// Errors of [`analytical_sensed`] on every toss of `data`.
+pub fn evaluate_analytical_sensed(data: &TossData) -> Vec<TossErrors> {
+    let pred: Vec<Trajectory> = (0..data.len())
+        .map(|i| analytical_sensed(data, i))
+        .collect();
+    score(data, &pred)
 }
 
 /// The Analytical baseline carried through the gripper's latency (see

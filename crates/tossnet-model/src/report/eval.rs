@@ -17,6 +17,9 @@ tossnet_sim::named! {
         Analytical = "analytical",
         /// Analytical, the object carried through the gripper's opening latency first.
         AnalyticalLatency = "analytical-latency",
+        /// Analytical-latency from the release state the robot senses (its stream's TCP pose
+        /// and twist, as every sensed predictor), not the recorded one.
+        AnalyticalSensed = "analytical-sensed",
         /// The flight of the object identified from the F/T window, from the sensed release
         /// state.
         Identified = "identified",
@@ -74,6 +77,7 @@ pub fn evaluate(
                 PhysicsBaseline::Ballistic => (b::evaluate_ballistic(&d), 0),
                 PhysicsBaseline::Analytical => (b::evaluate_analytical(&d), 0),
                 PhysicsBaseline::AnalyticalLatency => (b::evaluate_analytical_carried(&d), 0),
+                PhysicsBaseline::AnalyticalSensed => (b::evaluate_analytical_sensed(&d), 0),
                 PhysicsBaseline::Identified => b::evaluate_identified(&d, false),
                 PhysicsBaseline::IdentifiedLatency => b::evaluate_identified(&d, true),
             };

@@ -243,16 +243,18 @@ fn physics(data: &Path, subset: Subset) -> Result<Vec<Score>> {
         score(b::evaluate_ballistic(&d)),
         score(b::evaluate_analytical(&d)),
         score(b::evaluate_analytical_carried(&d)),
+        score(b::evaluate_analytical_sensed(&d)),
         score(b::evaluate_identified(&d, false).0),
         score(b::evaluate_identified(&d, true).0),
     ])
 }
 
 /// Row labels of the physics baselines.
-const PHYSICS_ROWS: [&str; 5] = [
+const PHYSICS_ROWS: [&str; 6] = [
     "ballistic",
     "Analytical (Sec. IV-B, nominal grasp)",
     "Analytical, carried through the gripper's latency",
+    "Analytical, carried, from the sensed release state",
     "Identified-Analytical (sensed object and release state)",
     "Identified-Analytical, carried through the latency",
 ];
