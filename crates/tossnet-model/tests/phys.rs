@@ -169,11 +169,15 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
     let data_dir = dataset("train", 96, Release::Open);
     let test = TossData::load(&data_dir, Subset::Test).unwrap();
 
-    // A zero head: the identified CoM carried through the gripper's latency, constant spin.
+    // A zero head: the identified CoM carried through the gripper's latency, constant spin;
+    // identified, as the encoders see the streams, from the run's 0.2 s window only.
     let all = TossData::load(&data_dir, Subset::All).unwrap();
     let untrained = PhysRun::untrained(&all, tiny(1), 1).unwrap();
     let pred = untrained.predict(&test).unwrap();
-    let cfg = tossnet_model::identify::IdentifyConfig::default();
+    let cfg = tossnet_model::identify::IdentifyConfig {
+        from_s: Some(-0.2),
+        ..Default::default()
+    };
     let mut id = tossnet_model::identify::dataset::identifier(&test, &cfg);
     let mut worst = (0.0f64, 0.0f64);
     for (i, p) in pred.iter().enumerate() {

@@ -22,13 +22,20 @@ const FIXTURE: &str = "tests/fixtures/training-curve.txt";
 const REL_TOL: f64 = 1e-4;
 
 fn config(variant: Variant) -> TrainConfig {
+    // phys-TossNet identifies the object from its window: 0.3 s holds enough samples for it
+    // (0.1 s, 50 robot samples, does not), so the pinned curve covers the identification too.
+    let window_s = if variant == Variant::PhysTossNet {
+        0.3
+    } else {
+        0.1
+    };
     TrainConfig::new(
         TossNetConfig::new(variant)
             .with_encoder_hidden(8)
             .with_embedding(8)
             .with_decoder_hidden(8),
     )
-    .with_window_s(0.1)
+    .with_window_s(window_s)
     .with_optimizer(
         OptimizerConfig::new()
             .with_batch_size(8)

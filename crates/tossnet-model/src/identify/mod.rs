@@ -80,6 +80,11 @@ pub struct IdentifyConfig {
     /// The inertia counts as observed when its parameters' largest standard deviation is below
     /// this fraction of the mean principal moment.
     pub inertia_observed_ratio: f64,
+    /// Samples of either stream timed before this [s, relative to release] are ignored: the
+    /// start of a predictor's input window shorter than the recorded streams, so that it
+    /// identifies from what it sees (None: every sample).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from_s: Option<f64>,
 }
 
 impl Default for IdentifyConfig {
@@ -93,6 +98,7 @@ impl Default for IdentifyConfig {
             huber_k: 1.5,
             min_samples: 50,
             inertia_observed_ratio: 0.3,
+            from_s: None,
         }
     }
 }
@@ -266,6 +272,9 @@ impl PayloadIdentifier {
             });
         }
         self.last_robot_t = t_s;
+        if self.cfg.from_s.is_some_and(|from| t_s < from) {
+            return Ok(());
+        }
         let q =
             UnitQuaternion::from_quaternion(Quaternion::new(pose[3], pose[4], pose[5], pose[6]));
         self.smoother.push_robot(
@@ -292,6 +301,9 @@ impl PayloadIdentifier {
             return Err(IdentifyError::NotIncreasing { stream: "ft", t_s });
         }
         self.last_ft_t = t_s;
+        if self.cfg.from_s.is_some_and(|from| t_s < from) {
+            return Ok(());
+        }
         // A channel at the range limit is clipped: flag the sample, do not use it.
         let lim = |i: usize| {
             if i < 2 {

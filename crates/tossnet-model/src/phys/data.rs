@@ -24,6 +24,11 @@ pub struct IdentifySetup {
     pub sensor: SensorConfig,
     /// The F/T reading's delay behind the robot stream [s].
     pub ft_delay_s: f64,
+    /// The run's input window where it is shorter than the recorded streams [s]: the
+    /// identification then uses only the samples within it, as the encoders do (None: every
+    /// sample; runs before 2026-12-24).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window_s: Option<f64>,
 }
 
 impl IdentifySetup {
@@ -34,12 +39,26 @@ impl IdentifySetup {
             tool: ToolModel::from_robot(&sim.robot),
             sensor: sim.sensor.clone(),
             ft_delay_s: SIM_FT_DELAY_S,
+            window_s: None,
         }
+    }
+
+    /// The setup of a dataset's robot and sensor for a run whose input window is `window_s`:
+    /// a window shorter than the recorded streams also bounds the identification.
+    pub fn with_window(data: &TossData, window_s: f64) -> Self {
+        let mut s = Self::of(data);
+        if window_s < s.sensor.window_s - 1e-9 {
+            s.window_s = Some(window_s);
+        }
+        s
     }
     /// A streaming identifier with the default settings.
     pub fn identifier(&self) -> PayloadIdentifier {
         PayloadIdentifier::new(
-            IdentifyConfig::default(),
+            IdentifyConfig {
+                from_s: self.window_s.map(|w| -w),
+                ..IdentifyConfig::default()
+            },
             &self.tool,
             &self.sensor,
             self.ft_delay_s,

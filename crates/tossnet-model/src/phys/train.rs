@@ -90,7 +90,7 @@ pub fn train(
         Begun::Finished(state) => return Ok(state),
         Begun::Start(s) => (s.state, s.train, s.val, s.window),
     };
-    let setup = IdentifySetup::of(&train_data);
+    let setup = IdentifySetup::with_window(&train_data, win.window_s);
     let mut ftr = features(&train_data, win, &setup)?;
     let mut fva = features(&val_data, win, &setup)?;
     let traj_t_s = train_data.traj_t_s.clone();
@@ -205,7 +205,7 @@ impl PhysRun {
             ft_tool: config.ft_tool(&data.manifest.sim_config.robot),
             release: config.release_estimate,
         };
-        let setup = IdentifySetup::of(data);
+        let setup = IdentifySetup::with_window(data, win.window_s);
         let mut f = features(data, win, &setup)?;
         priors(None, &mut f.statics, false, 0.0, 0);
         let frame = config.target_frame();
@@ -353,7 +353,7 @@ fn labelled_features(data: &TossData, cfg: &TrainConfig) -> Result<Features, Mod
         ft_tool: cfg.ft_tool(&data.manifest.sim_config.robot),
         release: cfg.release_estimate,
     };
-    let mut f = features(data, win, &IdentifySetup::of(data))?;
+    let mut f = features(data, win, &IdentifySetup::with_window(data, win.window_s))?;
     targets_to_frame(&mut f, &data.traj_t_s, cfg.target_frame());
     Ok(f)
 }
