@@ -274,3 +274,73 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
     let _ = std::fs::remove_dir_all(&run);
     let _ = std::fs::remove_dir_all(&data_dir);
 }
+
+/// The optional per-waypoint residual on top of the flight: zero at initialization (the
+/// untrained run is still its prior's flight, exactly), trained with the rest, saved and
+/// loaded with the run, and the streaming predictor adds it as the batched pass does.
+#[test]
+fn a_waypoint_residual_starts_at_zero_trains_and_streams() {
+    let data_dir = dataset("residual", 96, Release::Open);
+    let test = TossData::load(&data_dir, Subset::Test).unwrap();
+    let all = TossData::load(&data_dir, Subset::All).unwrap();
+    let with_residual = |epochs: usize| {
+        let mut cfg = tiny(epochs);
+        cfg.model.phys.waypoint_residual = true;
+        cfg.model.phys.recall = false;
+        cfg
+    };
+    let mut plain = tiny(1);
+    plain.model.phys.recall = false;
+    let a = PhysRun::untrained(&all, plain, 1).unwrap();
+    let b = PhysRun::untrained(&all, with_residual(1), 1).unwrap();
+    assert_eq!(a.predict(&test).unwrap(), b.predict(&test).unwrap());
+
+    let run = common::tmp("run-residual");
+    let state = train(
+        &data_dir,
+        &run,
+        &with_residual(12),
+        &mut |_, _, _| {},
+        &mut |_| {},
+    )
+    .unwrap();
+    let (first, last) = (
+        state.log.first().unwrap().train_loss,
+        state.log.last().unwrap().train_loss,
+    );
+    eprintln!("with the waypoint residual: train loss {first:.4} → {last:.4}");
+    assert!(last < 0.8 * first, "training did not lower the loss");
+    let r = PhysRun::load(&run).unwrap();
+    assert!(r.config.model.phys.waypoint_residual);
+    let pred = r.predict(&test).unwrap();
+    assert_eq!(pred, PhysRun::load(&run).unwrap().predict(&test).unwrap());
+    // The trained residual moved the prediction off the flight of the same θ.
+    let mut flight_only = PhysRun::load(&run).unwrap();
+    flight_only.model = flight_only.model.without_residual();
+    let base = flight_only.predict(&test).unwrap();
+    let moved = pred
+        .iter()
+        .zip(&base)
+        .flat_map(|(p, q)| p.iter().zip(q))
+        .map(|(p, q)| (p.0 - q.0).norm())
+        .fold(0.0, f64::max);
+    eprintln!("the residual moves waypoints by up to {moved:.2e} m");
+    assert!(moved > 1e-6, "{moved}");
+
+    let mut rt = RealtimePredictor::from_phys(&r).unwrap();
+    let mut worst = 0.0f64;
+    for (i, want) in pred.iter().enumerate() {
+        rt.reset();
+        let before = allocs();
+        feed(&mut rt, &test, i);
+        let got = rt.release().unwrap();
+        assert_eq!(allocs(), before, "the phys predictor allocated");
+        for (g, w) in got.iter().zip(want) {
+            worst = worst.max((g.0 - w.0).amax().max((g.1 - w.1).amax()));
+        }
+    }
+    eprintln!("streaming vs batched, with the residual: {worst:.2e}");
+    assert!(worst < 1e-5, "streaming differs by {worst:e}");
+    let _ = std::fs::remove_dir_all(&run);
+    let _ = std::fs::remove_dir_all(&data_dir);
+}

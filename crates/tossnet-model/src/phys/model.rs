@@ -97,6 +97,12 @@ pub struct PhysConfig {
     /// (`recall::Memory::part_gain`); false: the whole recall, as runs saved before it did.
     #[config(default = true)]
     pub recall_validate_parts: bool,
+    /// A learned per-waypoint residual on top of the flight (issue 17 §3's option): ŷ gains
+    /// W_r h + b_r, h the head's hidden layer, in the targets' normalized space; zero at
+    /// initialization, so an untrained run is still its prior's flight. False: the flight
+    /// alone, as runs saved before it (2026-12-24).
+    #[config(default = false)]
+    pub waypoint_residual: bool,
 }
 
 impl PhysConfig {
@@ -124,6 +130,8 @@ pub struct PhysTossNet {
     pub(crate) fusion: Linear,
     pub(crate) hidden: Linear,
     pub(crate) out: Linear,
+    /// The per-waypoint residual layer (`PhysConfig::waypoint_residual`): h → `[n·6]`.
+    pub(crate) residual: Option<Linear>,
     /// σ of θ = θ₀ + σ ⊙ (1 − r·f) ⊙ u.
     #[module(skip)]
     pub(crate) scale: [f32; PARAMS],
@@ -167,6 +175,11 @@ impl PhysConfig {
         let out = LinearConfig::new(self.head_hidden, PARAMS)
             .with_initializer(Initializer::Zeros)
             .init(device);
+        let residual = self.waypoint_residual.then(|| {
+            LinearConfig::new(self.head_hidden, grid.t_s.len() * OUT)
+                .with_initializer(Initializer::Zeros)
+                .init(device)
+        });
         let mut scale = [1.0f32; PARAMS];
         scale[COM..COM + 3].fill(self.com_scale_m as f32);
         scale[DV..DV + 3].fill(self.velocity_scale_m_s as f32);
@@ -181,6 +194,7 @@ impl PhysConfig {
             fusion,
             hidden,
             out,
+            residual,
             scale,
             frozen_when_recalled,
             grid,
@@ -199,10 +213,26 @@ pub(crate) fn prior(ctx_row: &[f32]) -> [f32; PARAMS] {
 }
 
 impl PhysTossNet {
+    /// Drop the per-waypoint residual: the trained θ's flight alone (an ablation of a run
+    /// trained with `PhysConfig::waypoint_residual`).
+    pub fn without_residual(mut self) -> Self {
+        self.residual = None;
+        self
+    }
+
     /// The decoder parameters θ `[B, PARAMS]` from the inputs (pose, twist, F/T `[B, T, F]`,
     /// identification features `[B, 1, STATIC_DIM]`, context `[B, 1, CONTEXT_DIM]`), and each
     /// toss's context.
-    pub fn parameters(&self, mut inputs: Vec<Tensor<3>>) -> (Tensor<2>, Vec<TossContext>) {
+    pub fn parameters(&self, inputs: Vec<Tensor<3>>) -> (Tensor<2>, Vec<TossContext>) {
+        let (theta, contexts, _) = self.parameters_and_hidden(inputs);
+        (theta, contexts)
+    }
+
+    /// [`PhysTossNet::parameters`] and the head's hidden layer h `[B, head_hidden]`.
+    fn parameters_and_hidden(
+        &self,
+        mut inputs: Vec<Tensor<3>>,
+    ) -> (Tensor<2>, Vec<TossContext>, Tensor<2>) {
         let context = inputs.pop().expect("context input");
         let statics = inputs.pop().expect("identification input");
         let [b, _, _] = context.dims();
@@ -234,21 +264,27 @@ impl PhysTossNet {
             .collect();
         let e = self.fusion.forward(Tensor::cat(finals, 1)).tanh();
         let z = Tensor::cat(vec![e, statics.reshape([b, STATIC_DIM])], 1);
-        let u = self.out.forward(self.hidden.forward(z).tanh());
-        (theta0 + u * reach, contexts)
+        let h = self.hidden.forward(z).tanh();
+        let u = self.out.forward(h.clone());
+        (theta0 + u * reach, contexts, h)
     }
 
     /// Normalized residuals `[B, n, 6]` (the targets' space) from the inputs.
     pub fn forward(&self, inputs: Vec<Tensor<3>>) -> Tensor<3> {
-        let (theta, contexts) = self.parameters(inputs);
+        let (theta, contexts, h) = self.parameters_and_hidden(inputs);
         let device = theta.device();
+        let [b, _] = theta.dims();
         let raw = super::op::flight(theta, &contexts, &self.grid);
         let row = |v: &[f32; OUT]| {
             Tensor::<1>::from_data(TensorData::new(v.to_vec(), [OUT]), &device)
                 .unsqueeze_dim::<2>(0)
                 .unsqueeze_dim::<3>(0)
         };
-        (raw - row(&self.target_mean)) / row(&self.target_std)
+        let y = (raw - row(&self.target_mean)) / row(&self.target_std);
+        match &self.residual {
+            Some(r) => y + r.forward(h).reshape([b, self.grid.t_s.len(), OUT]),
+            None => y,
+        }
     }
 }
 

@@ -477,6 +477,9 @@ struct PhysDecoder {
     statics: Normalizer,
     hidden: Dense,
     out: Dense,
+    /// The per-waypoint residual layer and its output `[n·6]` (normalized), with the targets'
+    /// σ that scales it to physical units.
+    residual: Option<(Dense, Vec<f32>, [f32; PHYS_OUT])>,
     scale: [f32; PARAMS],
     /// 1 where the head leaves a recalled prior's parameter as it is (the inertia).
     frozen: [f32; PARAMS],
@@ -572,6 +575,17 @@ impl RealtimePredictor {
         if hidden.n_in != emb + statics.mean.len() || out.b.len() != PARAMS {
             return Err("model.safetensors: fusion and head sizes disagree".into());
         }
+        let n = m.grid.t_s.len();
+        let residual = match &m.residual {
+            Some(l) => {
+                let d = Dense::from_linear(l);
+                if d.n_in != hidden.b.len() || d.b.len() != n * PHYS_OUT {
+                    return Err("model.safetensors: the waypoint residual's sizes disagree".into());
+                }
+                Some((d, vec![0.0; n * PHYS_OUT], m.target_std))
+            }
+            None => None,
+        };
         let phys = PhysDecoder {
             identifier: run.setup.identifier(),
             pose: None,
@@ -582,6 +596,7 @@ impl RealtimePredictor {
             hid: vec![0.0; hidden.b.len()],
             hidden,
             out,
+            residual,
             u: [0.0; PARAMS],
             scale: m.scale,
             frozen: m.frozen_when_recalled,
@@ -952,6 +967,15 @@ impl PhysDecoder {
         for (y, r) in y.chunks_exact_mut(PHYS_OUT).zip(&self.res) {
             for (a, b) in y.iter_mut().zip(r) {
                 *a = *b as f32;
+            }
+        }
+        // The learned per-waypoint residual, from the normalized space to physical units.
+        if let Some((layer, out, std)) = self.residual.as_mut() {
+            layer.apply(&self.hid, out);
+            for (y, o) in y.chunks_exact_mut(PHYS_OUT).zip(out.chunks_exact(PHYS_OUT)) {
+                for ((a, b), s) in y.iter_mut().zip(o).zip(std.iter()) {
+                    *a += b * s;
+                }
             }
         }
     }

@@ -157,7 +157,7 @@ const LATER_MODEL_FIELDS: [(&str, &str); 3] = [
 /// its refit (later that day) let the head move a recalled inertia and do not refit it; runs
 /// saved before the release validation (later still) keep every recalled median release, and
 /// those before the parts' validation validate the whole recall.
-const LATER_PHYS_FIELDS: [(&str, &str); 13] = [
+const LATER_PHYS_FIELDS: [(&str, &str); 14] = [
     ("recall", "false"),
     ("recall_neighbours", "32"),
     ("recall_gate", "0.0"),
@@ -171,6 +171,7 @@ const LATER_PHYS_FIELDS: [(&str, &str); 13] = [
     ("recall_refine_iterations", "0"),
     ("recall_validate_release", "false"),
     ("recall_validate_parts", "false"),
+    ("waypoint_residual", "false"),
 ];
 
 /// Fill the fields in `later` that `obj` lacks with their old-run values.
