@@ -71,6 +71,28 @@ fn feed(p: &mut RealtimePredictor, data: &TossData, i: usize) {
     }
 }
 
+/// The largest difference between the streaming predictor of `run`, fed each toss of `test`
+/// sample by sample, and the batched predictions `batched`; asserts it allocates nothing.
+fn streaming_vs_batched(
+    run: &PhysRun,
+    test: &TossData,
+    batched: &[Vec<(Vector3<f64>, Vector3<f64>)>],
+) -> f64 {
+    let mut rt = RealtimePredictor::from_phys(run).unwrap();
+    let mut worst = 0.0f64;
+    for (i, want) in batched.iter().enumerate() {
+        rt.reset();
+        let before = allocs();
+        feed(&mut rt, test, i);
+        let got = rt.release().unwrap();
+        assert_eq!(allocs(), before, "the phys predictor allocated");
+        for (g, w) in got.iter().zip(want) {
+            worst = worst.max((g.0 - w.0).amax().max((g.1 - w.1).amax()));
+        }
+    }
+    worst
+}
+
 fn dataset(name: &str, n: usize, release: Release) -> PathBuf {
     let dir = common::tmp(name);
     let mut sim = common::sim3();
@@ -246,18 +268,7 @@ fn untrained_is_identified_analytical_training_lowers_the_loss_and_reloads() {
     assert_eq!(moved, theta.len(), "the head corrects every release");
 
     // The streaming predictor: identification per sample, head and flight at release.
-    let mut rt = RealtimePredictor::from_phys(&b).unwrap();
-    let mut worst = 0.0f64;
-    for (i, want) in pb.iter().enumerate() {
-        rt.reset();
-        let before = allocs();
-        feed(&mut rt, &test, i);
-        let got = rt.release().unwrap();
-        assert_eq!(allocs(), before, "the phys predictor allocated");
-        for (g, w) in got.iter().zip(want) {
-            worst = worst.max((g.0 - w.0).amax().max((g.1 - w.1).amax()));
-        }
-    }
+    let worst = streaming_vs_batched(&b, &test, &pb);
     eprintln!("streaming vs batched: {worst:.2e}");
     assert!(worst < 1e-5, "streaming differs by {worst:e}");
     let s = summarize(&a.evaluate(&data_dir, Subset::Test).unwrap());
@@ -327,18 +338,7 @@ fn a_waypoint_residual_starts_at_zero_trains_and_streams() {
     eprintln!("the residual moves waypoints by up to {moved:.2e} m");
     assert!(moved > 1e-6, "{moved}");
 
-    let mut rt = RealtimePredictor::from_phys(&r).unwrap();
-    let mut worst = 0.0f64;
-    for (i, want) in pred.iter().enumerate() {
-        rt.reset();
-        let before = allocs();
-        feed(&mut rt, &test, i);
-        let got = rt.release().unwrap();
-        assert_eq!(allocs(), before, "the phys predictor allocated");
-        for (g, w) in got.iter().zip(want) {
-            worst = worst.max((g.0 - w.0).amax().max((g.1 - w.1).amax()));
-        }
-    }
+    let worst = streaming_vs_batched(&r, &test, &pred);
     eprintln!("streaming vs batched, with the residual: {worst:.2e}");
     assert!(worst < 1e-5, "streaming differs by {worst:e}");
     let _ = std::fs::remove_dir_all(&run);
