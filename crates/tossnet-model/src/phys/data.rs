@@ -113,8 +113,8 @@ pub const STATIC_DIM: usize = ID_DIM + 2;
 pub const CONTEXT_DIM: usize = CONTEXT + PARAMS + 1;
 
 /// The identification features `[n, STATIC_DIM]` of every toss of `data` (default
-/// identification settings, the whole recorded streams, the robot of `setup`), computed in
-/// parallel; the result does not depend on the thread count.
+/// identification settings, the streams within `setup.window_s` or whole, the robot of
+/// `setup`), computed in parallel; the result does not depend on the thread count.
 pub fn identification(data: &TossData, setup: &IdentifySetup) -> Vec<f32> {
     let width = data.gripper_width_m();
     let rows: Vec<[f32; STATIC_DIM]> = (0..data.len())
