@@ -264,11 +264,7 @@ pub fn carried_flight(
 /// from. What a robot that knew its object exactly, and only its own state from its stream,
 /// would predict; its gap to [`analytical_carried`] is what the sensed release state costs.
 pub fn analytical_sensed(data: &TossData, i: usize) -> Trajectory {
-    let r = sensed_release(
-        data.robot_t_s().row(i),
-        data.robot_pose().row(i),
-        data.robot_twist().row(i),
-    );
+    let r = sensed_release_of(data, i);
     let grasp = data.grasp_object_in_gripper().row(i);
     let init = grasp_state(
         &r.position,
@@ -340,6 +336,15 @@ pub fn sensed_release(
     )
 }
 
+/// [`sensed_release`] of toss row `i` of `data`.
+pub fn sensed_release_of(data: &TossData, i: usize) -> crate::data::features::Reference {
+    sensed_release(
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
+    )
+}
+
 /// The Identified-Analytical trajectory of row `i` (`id` is reset and run on the row's
 /// streams), or why the object could not be identified; with `carry` the object rides the
 /// follow-through until [`nominal_separation_s`].
@@ -350,11 +355,7 @@ pub fn identified(
     carry: bool,
 ) -> Result<Trajectory, crate::identify::IdentifyError> {
     let est = crate::identify::dataset::identify_row(id, data, i)?;
-    let r = sensed_release(
-        data.robot_t_s().row(i),
-        data.robot_pose().row(i),
-        data.robot_twist().row(i),
-    );
+    let r = sensed_release_of(data, i);
     // The object frame is taken as the TCP frame at release; without an observed inertia the
     // object spins at constant ω (an isotropic inertia).
     let c_tcp = Vector3::from(est.com_in_tcp_m);

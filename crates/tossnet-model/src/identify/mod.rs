@@ -252,6 +252,12 @@ impl PayloadIdentifier {
         self.last_ft_t = f64::NEG_INFINITY;
     }
 
+    /// Whether a sample at `t_s` lies before the window's start (`IdentifyConfig::from_s`):
+    /// checked for order like any sample, then ignored.
+    fn before_window(&self, t_s: f64) -> bool {
+        self.cfg.from_s.is_some_and(|from| t_s < from)
+    }
+
     /// Add a robot sample: TCP pose (x y z qw qx qy qz, world) and twist (v, ω; world).
     pub fn push_robot(
         &mut self,
@@ -272,7 +278,7 @@ impl PayloadIdentifier {
             });
         }
         self.last_robot_t = t_s;
-        if self.cfg.from_s.is_some_and(|from| t_s < from) {
+        if self.before_window(t_s) {
             return Ok(());
         }
         let q =
@@ -301,7 +307,7 @@ impl PayloadIdentifier {
             return Err(IdentifyError::NotIncreasing { stream: "ft", t_s });
         }
         self.last_ft_t = t_s;
-        if self.cfg.from_s.is_some_and(|from| t_s < from) {
+        if self.before_window(t_s) {
             return Ok(());
         }
         // A channel at the range limit is clipped: flag the sample, do not use it.
