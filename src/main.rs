@@ -60,6 +60,9 @@ enum Cmd {
     Identify(cli::identify::Args),
     /// Score a trained run or a physics baseline on a dataset split: rooted ADE and FDE.
     Eval(cli::eval::Args),
+    /// Compare two predictors' `eval --json` files on the same tosses: paired mean differences,
+    /// their 95 % bootstrap intervals, and whether the split tells the two apart.
+    Compare(cli::compare::Args),
     /// A deep ensemble of trained runs: its σ scale fitted on the validation split, its
     /// 1σ/2σ coverage on the test split; writes the ensemble.json `juggle`/`pitch` take.
     Ensemble(cli::ensemble::Args),
@@ -128,6 +131,7 @@ fn main() {
         Cmd::Live(a) => cli::live::run(a),
         Cmd::CalibrateTool(a) => cli::calibrate::run(a),
         Cmd::ExportExcitation(a) => cli::calibrate::run_export(a),
+        Cmd::Compare(a) => cli::compare::run(a),
         Cmd::Ensemble(a) => cli::ensemble::run(a),
         Cmd::Juggle(a) => cli::juggle::run(&ctx, a),
         Cmd::Pitch(a) => cli::pitch::run(&ctx, a),

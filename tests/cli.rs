@@ -252,9 +252,44 @@ fn folds_eval_predict_and_report_end_to_end() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(phys.join("identification.json").exists());
-    let (code, out, err) = tossnet(&["eval", "--data", &s(&data), "--run", &s(&phys)]);
+    let (ep, eb, eall) = (
+        root.join("e-phys.json"),
+        root.join("e-ball.json"),
+        root.join("e-all.json"),
+    );
+    let (code, out, err) = tossnet(&[
+        "eval",
+        "--data",
+        &s(&data),
+        "--run",
+        &s(&phys),
+        "--json",
+        &s(&ep),
+    ]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("phys-tossnet"), "{out}");
+    // Two predictors on the same tosses, paired; another split is refused.
+    let (code, _, err) = tossnet(&["eval", "--data", &s(&data), "--json", &s(&eb)]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = tossnet(&["compare", &s(&ep), &s(&eb), "--by-object"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("| position ADE [m] |") && out.contains("| cuboid |"),
+        "{out}"
+    );
+    let (code, _, err) = tossnet(&[
+        "eval",
+        "--data",
+        &s(&data),
+        "--split",
+        "all",
+        "--json",
+        &s(&eall),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = tossnet(&["compare", &s(&ep), &s(&eall)]);
+    assert_ne!(code, 0);
+    assert_one_line_error(&err, "scores the all split");
     let (pa, prec, pb) = (
         root.join("pa.json"),
         root.join("prec.json"),

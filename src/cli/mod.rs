@@ -6,6 +6,7 @@
 pub mod apps;
 pub mod bench;
 pub mod calibrate;
+pub mod compare;
 pub mod config;
 pub mod demo;
 pub mod ensemble;

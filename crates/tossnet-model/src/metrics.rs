@@ -7,10 +7,10 @@
 //! predicted and true rotations. Tables report mean (std) over tosses.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Per-toss errors.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TossErrors {
     /// Position ADE [m].
     pub ade_pos_m: f64,
@@ -68,7 +68,7 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 }
 
 /// Mean (std) of every error over a set of tosses.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ErrorSummary {
     /// Tosses.
     pub n: usize,

@@ -38,7 +38,7 @@ pub enum Predictor {
 }
 
 /// One predictor's errors on a split.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Evaluation {
     /// The dataset directory.
     pub dataset: PathBuf,

@@ -12,6 +12,7 @@
 //! (Table IX). A run is either one directory or `fold-k`
 //! subdirectories from `train --folds K` (cells are then mean (std) across folds).
 
+pub mod compare;
 pub mod eval;
 
 pub use eval::{evaluate, Evaluation, Predictor};
