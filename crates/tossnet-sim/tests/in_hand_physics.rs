@@ -610,3 +610,86 @@ fn the_reading_after_the_command_carries_the_object_until_it_leaves_then_the_gri
         }
     }
 }
+
+#[test]
+fn a_held_object_moves_with_the_hand_to_within_what_the_identification_resolves() {
+    // The payload identification (tossnet-model's identify/) models the held object as rigidly
+    // attached to the hand. The object's Newton–Euler wrench about the sensor, from its
+    // simulated motion, against that of the same object rigidly carried by the hand, in
+    // 41-tick (41 ms, the identification's ±20 ms smoothing) means, through a whole sampled
+    // toss: what is left is the contact solver's rattle, not averaged out at 41 ms (measured
+    // 2026-12-24: at most 0.35 mN·m and 2 mN on this 0.24 kg block, mostly 0.02–0.2 mN·m,
+    // with no trend through the throw), against ~3 mN·m per mm of CoM under the throw's
+    // 10–15 m/s². A softer grasp, or a solver that lets the object turn in the hand, fails.
+    let cfg = SimConfig::default();
+    let tool = ToolStack::from_config(&cfg.robot);
+    let arm = Arm::from_config(&cfg.robot);
+    let obj = block(0.8);
+    let mut rng = Rng::new(5);
+    let motion = loop {
+        let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
+        if let Ok(m) = realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
+            break m;
+        }
+    };
+    let run = run_in_hand(&cfg, &obj, &centred_grasp(), 50.0, motion);
+    let m = &run.motion;
+    let dt = m.dt_s;
+    let k0 = (cfg.grasp.settle_s / dt) as usize;
+    let in_hand = m.tcp_pose[k0].inverse() * run.object[k0].pose_world;
+    let com_in_tcp = in_hand * nalgebra::Point3::from(obj.mass.com_in_object_m);
+    // The rigid CoM's velocity at tick j (its acceleration over a step is the velocity change,
+    // as rapier's is for the simulated object).
+    let rigid_com = |j: usize| m.tcp_pose[j] * com_in_tcp;
+    let rigid_velocity = |j: usize| {
+        let w = m.tcp_twist[j].fixed_rows::<3>(3).into_owned();
+        m.tcp_twist[j].fixed_rows::<3>(0).into_owned()
+            + w.cross(&(rigid_com(j).coords - m.tcp_pose[j].translation.vector))
+    };
+    let mut diff = Vec::new();
+    let mut max_turn: f64 = 0.0;
+    for k in k0 + 1..m.len() {
+        let (o, o0) = (&run.object[k], &run.object[k - 1]);
+        let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
+        let w0 = m.tcp_twist[k - 1].fixed_rows::<3>(3).into_owned();
+        let rigid = BodyMotion {
+            com: rigid_com(k).coords,
+            acceleration: (rigid_velocity(k) - rigid_velocity(k - 1)) / dt,
+            angular_velocity: w,
+            angular_acceleration: (w - w0) / dt,
+            inertia_world: inertia_world(&obj, &(m.tcp_pose[k].rotation * in_hand.rotation)),
+            mass_kg: obj.mass.mass_kg,
+        };
+        let simulated = BodyMotion {
+            com: o.com_world,
+            acceleration: (o.com_velocity_world - o0.com_velocity_world) / dt,
+            angular_velocity: o.angular_velocity_world,
+            angular_acceleration: (o.angular_velocity_world - o0.angular_velocity_world) / dt,
+            inertia_world: inertia_world(&obj, &o.pose_world.rotation),
+            mass_kg: obj.mass.mass_kg,
+        };
+        let s = (m.tcp_pose[k] * tool.sensor_in_tcp()).translation.vector;
+        let about_sensor = |b: &BodyMotion| {
+            let (f, t) = b.required_wrench();
+            let t = t + (b.com - s).cross(&f);
+            Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z)
+        };
+        diff.push(about_sensor(&simulated) - about_sensor(&rigid));
+        let rel = (m.tcp_pose[k] * in_hand).inverse() * o.pose_world;
+        max_turn = max_turn.max(rel.rotation.angle());
+    }
+    let (mut worst_f, mut worst_t): (f64, f64) = (0.0, 0.0);
+    for w in diff.windows(41) {
+        let mean = w.iter().sum::<Vector6<f64>>() / 41.0;
+        worst_f = worst_f.max(mean.fixed_rows::<3>(0).norm());
+        worst_t = worst_t.max(mean.fixed_rows::<3>(3).norm());
+    }
+    eprintln!(
+        "held vs rigid, 41 ms means: force {worst_f:.2e} N, torque {:.3} mN·m; turn in the hand {:.3} mrad",
+        1e3 * worst_t,
+        1e3 * max_turn
+    );
+    assert!(worst_t < 5e-4, "torque {worst_t} N·m off a rigid carry");
+    assert!(worst_f < 5e-3, "force {worst_f} N off a rigid carry");
+    assert!(max_turn < 2e-3, "turned {max_turn} rad in the hand");
+}
