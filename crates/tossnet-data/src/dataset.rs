@@ -231,6 +231,13 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// The simulator's physics revision that made the dataset (from `generator`, "…, physics
+    /// revision N"); None for data the simulator did not make (an imported recording).
+    pub fn physics_revision(&self) -> Option<u32> {
+        let (_, tail) = self.generator.rsplit_once("physics revision ")?;
+        tail.trim().parse().ok()
+    }
+
     /// The manifest of tosses of `objects` (in object_id order, with their verified grasp
     /// sets) made with `sim`: no shards yet, seed 0, "incomplete". [`generate`] fills in the
     /// rest; the applications describe their in-memory tosses with it.

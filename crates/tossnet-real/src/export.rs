@@ -508,6 +508,15 @@ pub fn export_recording(
         robot_description: Some(FILES[5].into()),
         ft: crate::config::FtSettings {
             clock: o.ft_clock,
+            // The simulated sensor's own latency, known here (a real set-up calibrates it):
+            // from physics revision 4 its filter's, run at the physics step; before, the
+            // import's default (a continuous filter's) was within 0.05 ms of it.
+            latency_s: manifest.physics_revision().filter(|r| *r >= 4).map(|_| {
+                tossnet_model::identify::lowpass_delay_s(
+                    sim.sensor.ft_lowpass_hz,
+                    Some(sim.grasp.dt_s),
+                )
+            }),
             ..Default::default()
         },
         mocap: MocapSettings {

@@ -109,9 +109,10 @@ fn exact_session_reads_back_the_simulated_tosses() {
     let r = import_with(&session, &out, known_clocks).unwrap();
     assert_eq!((r.events, r.written), (8, 8));
     assert_eq!(r.clocks.ft.offset_from, "config");
-    // The stream after the command, and its load drop: one physics step before the first
-    // free tick (the last contact's step carries the load; 0.2 ms for the filter's
-    // discretization), or earlier where an opening pad dragged the object on.
+    // The stream after the command, and its load drop: at the last loaded entry of the true
+    // series, the midpoint of the step before the first free tick, 1.5 physics steps before
+    // it (0.25 ms for the filter's discretization), or earlier where an opening pad dragged
+    // the object on.
     let shard = tossnet_data::npz::read_npz(&data.join("shard_00000.npz")).unwrap();
     let sep = shard["separation_t_s"].as_f64().unwrap().to_vec();
     let dt = 1e-3;
@@ -119,7 +120,7 @@ fn exact_session_reads_back_the_simulated_tosses() {
         let d = q.load_drop.unwrap();
         assert!(d.t_s < s + 5e-4, "{d:?} {s}");
         if s <= 0.0115 {
-            assert!((d.t_s - (s - dt)).abs() < 2e-4, "{d:?} {s}");
+            assert!((d.t_s - (s - 1.5 * dt)).abs() < 2.5e-4, "{d:?} {s}");
         }
     }
     let ia = tossnet_data::npz::read_npz(&out.join("shard_00000.npz")).unwrap();
@@ -392,7 +393,9 @@ fn the_load_drop_dates_a_coarsely_logged_release() {
     let (_, session) = default_session(dir.path(), 8);
     let exact = import_with(&session, &dir.path().join("exact"), known_clocks).unwrap();
     let delay = exact.load_drop_delay_median_s.unwrap();
-    assert!((delay - 0.0101).abs() < 5e-4, "{delay}");
+    // The opening's 10 ms latency, then the fingers' travel; the load drop dated at the last
+    // loaded step's midpoint (physics revision 4; 10.1 ms with revision 3's step ends).
+    assert!((delay - 0.0096).abs() < 5e-4, "{delay}");
     let late = broken(dir.path(), &session, "late", "gripper.csv", |l| {
         let head: Vec<&str> = l[0].split(',').map(str::trim).collect();
         let (ct, cp) = (

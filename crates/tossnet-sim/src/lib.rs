@@ -35,4 +35,9 @@ pub use error::SimError;
 ///   finger, rounded pad edges, warm-started joints).
 /// - 3 (2026-12-20): sharp pad edges against objects made of boxes and hulls only
 ///   (`grasp.polyhedron_pad_edge_radius_m`); tosses of objects with a curved part are as in 2.
-pub const PHYSICS_REVISION: u32 = 3;
+/// - 4 (2026-12-24): the true F/T reading of a physics step is the wrench at the step's
+///   midpoint throughout (`toss::true_ft_series`); until 3 it rotated the held object's
+///   step-mean force, half a step old, into the sensor frame of the step's end, which no latency
+///   of a rigid-payload model fits. The tosses, grasps and flights are those of revision 3;
+///   only the F/T streams differ.
+pub const PHYSICS_REVISION: u32 = 4;

@@ -357,8 +357,19 @@ fn quantize(x: f64, step: f64) -> f64 {
     }
 }
 
-/// True F/T reading at every physics tick: gripper inertial wrench + the object's Newton–Euler
+/// True F/T reading of every physics step: gripper inertial wrench + the object's Newton–Euler
 /// wrench from its simulated motion (so slip shows up), in the sensor frame.
+///
+/// Entry k (k ≥ 1) is the wrench at the midpoint t_k − dt/2 of the step ending at tick k, every
+/// part of it at that one instant: rapier's velocity change over the step is the object's
+/// acceleration at the midpoint (to O(dt²)), so the hand's pose, the lever arms, the angular
+/// velocities and the rotation into the sensor frame are taken there too (the TCP's
+/// accelerations are its own velocity changes over the step). Entry 0 is the grasp at rest
+/// holding the object's weight. The series' times are therefore t0 − dt/2 + k·dt
+/// ([`FT_SERIES_OFFSET_STEPS`]). Why: a reading that rotates a force of t − dt/2 into the sensor
+/// frame of t is no instant's wrench; a linear identification of the held object cannot fit it
+/// with any latency (revision 3: ideal sensors gave a median CoM error of 0.66 mm on the unseen
+/// objects, 0.11 mm once consistent, 2026-12-24).
 pub fn true_ft_series(tool: &ToolStack, object: &ObjectSpec, run: &InHandRun) -> Vec<Vector6<f64>> {
     let m = &run.motion;
     let dt = m.dt_s;
@@ -366,39 +377,70 @@ pub fn true_ft_series(tool: &ToolStack, object: &ObjectSpec, run: &InHandRun) ->
     let sensor_in_tcp = tool.sensor_in_tcp();
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
-        let tcp = &m.tcp_pose[k];
-        let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
+        if k == 0 {
+            // At rest before the first step: the grasp holds the object's weight.
+            let tcp = &m.tcp_pose[0];
+            let w = m.tcp_twist[0].fixed_rows::<3>(3).into_owned();
+            let gripper = tool.gripper_motion(
+                tcp,
+                &w,
+                &m.tcp_acceleration[0],
+                &m.tcp_angular_acceleration[0],
+            );
+            let held = (
+                -object.mass.mass_kg * gravity_world(),
+                Vector3::zeros(),
+                run.object[0].com_world,
+            );
+            out.push(true_reading(&(tcp * sensor_in_tcp), &gripper, Some(held)));
+            continue;
+        }
+        let (p0, p1) = (&m.tcp_pose[k - 1], &m.tcp_pose[k]);
+        let tcp = midpoint_pose(p0, p1);
+        let w = 0.5 * (m.tcp_twist[k - 1].fixed_rows::<3>(3) + m.tcp_twist[k].fixed_rows::<3>(3));
         let gripper = tool.gripper_motion(
-            tcp,
+            &tcp,
             &w,
             &m.tcp_acceleration[k],
             &m.tcp_angular_acceleration[k],
         );
-        // The object's mean acceleration over the step ending at tick k (rapier's update).
-        let kk = k.max(1);
-        let (s0, s1) = (&run.object[kk - 1], &run.object[kk]);
-        let obj = BodyMotion {
-            com: s1.com_world,
-            acceleration: (s1.com_velocity_world - s0.com_velocity_world) / dt,
-            angular_velocity: s1.angular_velocity_world,
-            angular_acceleration: (s1.angular_velocity_world - s0.angular_velocity_world) / dt,
-            inertia_world: inertia_world(object, &s1.pose_world.rotation),
-            mass_kg: object.mass.mass_kg,
-        };
-        let (fo, to) = if k == 0 {
-            // At rest before the first step: the grasp holds the object's weight.
-            (-object.mass.mass_kg * gravity_world(), Vector3::zeros())
-        } else {
-            obj.required_wrench()
-        };
-        let sensor_pose = tcp * sensor_in_tcp;
+        let obj = midpoint_motion(object, &run.object[k - 1], &run.object[k], dt);
+        let (fo, to) = obj.required_wrench();
         out.push(true_reading(
-            &sensor_pose,
+            &(tcp * sensor_in_tcp),
             &gripper,
-            Some((fo, to, s1.com_world)),
+            Some((fo, to, obj.com)),
         ));
     }
     out
+}
+
+/// Where the true F/T series of [`true_ft_series`] stands on the physics ticks: entry k is the
+/// wrench at t0 + (k + this)·dt.
+pub const FT_SERIES_OFFSET_STEPS: f64 = -0.5;
+
+/// The pose halfway between two ticks' poses (translation averaged, rotation slerped).
+fn midpoint_pose(p0: &Isometry3<f64>, p1: &Isometry3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        (0.5 * (p0.translation.vector + p1.translation.vector)).into(),
+        p0.rotation.slerp(&p1.rotation, 0.5),
+    )
+}
+
+/// The object's motion at the midpoint of the step from state `s0` to `s1`: its accelerations
+/// the velocity changes over the step, its CoM, angular velocity and orientation halfway.
+fn midpoint_motion(object: &ObjectSpec, s0: &BodyState, s1: &BodyState, dt: f64) -> BodyMotion {
+    BodyMotion {
+        com: 0.5 * (s0.com_world + s1.com_world),
+        acceleration: (s1.com_velocity_world - s0.com_velocity_world) / dt,
+        angular_velocity: 0.5 * (s0.angular_velocity_world + s1.angular_velocity_world),
+        angular_acceleration: (s1.angular_velocity_world - s0.angular_velocity_world) / dt,
+        inertia_world: inertia_world(
+            object,
+            &s0.pose_world.rotation.slerp(&s1.pose_world.rotation, 0.5),
+        ),
+        mass_kg: object.mass.mass_kg,
+    }
 }
 
 /// The F/T sample times after the open command: the window's sample grid continued (its
@@ -418,8 +460,9 @@ fn ft_after_times(window_t: &[f64], sc: &crate::config::SensorConfig, rng: &mut 
         .collect()
 }
 
-/// The true F/T reading at the physics ticks after the open command, k·dt for k = 1 … until
-/// `sensor.ft_after_s` (and a tick beyond, for the interpolation): the gripper on the hand's
+/// The true F/T reading of the physics steps after the open command, each at its midpoint
+/// (k − ½)·dt for k = 1 … until `sensor.ft_after_s` (and a step beyond, for the
+/// interpolation), continuing [`true_ft_series`]: the gripper on the hand's
 /// follow-through (a constant twist: the TCP origin unaccelerated, the gripper's CoM
 /// centripetally), and the object's Newton–Euler wrench while a pad still held it — from its
 /// states in the opening hand — then nothing. The fingers' own motion as they open is not in
@@ -448,21 +491,13 @@ pub fn true_ft_after(
     };
     (1..=ticks)
         .map(|k| {
-            let tcp = follow_through(&release, &twist, k as f64 * dt);
+            // The step's midpoint, as in the window's series.
+            let tcp = follow_through(&release, &twist, (k as f64 - 0.5) * dt);
             let gripper = tool.gripper_motion(&tcp, &w, &Vector3::zeros(), &Vector3::zeros());
             let held = (k < sep_tick).then(|| {
-                let (s0, s1) = (state(k - 1), state(k));
-                let obj = BodyMotion {
-                    com: s1.com_world,
-                    acceleration: (s1.com_velocity_world - s0.com_velocity_world) / dt,
-                    angular_velocity: s1.angular_velocity_world,
-                    angular_acceleration: (s1.angular_velocity_world - s0.angular_velocity_world)
-                        / dt,
-                    inertia_world: inertia_world(object, &s1.pose_world.rotation),
-                    mass_kg: object.mass.mass_kg,
-                };
+                let obj = midpoint_motion(object, state(k - 1), state(k), dt);
                 let (fo, to) = obj.required_wrench();
-                (fo, to, s1.com_world)
+                (fo, to, obj.com)
             });
             true_reading(&(tcp * sensor_in_tcp), &gripper, held)
         })
@@ -501,7 +536,9 @@ fn record(
     let sensor = FtSensor::new(sc, rng);
     let ft_t = sample_times(sc.window_s, sc.ft_rate_hz, sc.ft_jitter_s, rng);
     let tare_ticks = 1..settle_ticks.max(2);
-    let ft = sensor.measure(&truth, m.t0_s, m.dt_s, &ft_t, tare_ticks.clone(), rng);
+    // The series' entries stand half a step before the ticks (see `true_ft_series`).
+    let series_t0 = m.t0_s + FT_SERIES_OFFSET_STEPS * m.dt_s;
+    let ft = sensor.measure(&truth, series_t0, m.dt_s, &ft_t, tare_ticks.clone(), rng);
     // The stream after the command, from its own generator (forked without advancing `rng`,
     // so every other draw of the toss is what it was before the stream was recorded on).
     let (ft_after_t_s, ft_after) = {
@@ -511,7 +548,7 @@ fn record(
         let mut all = truth.clone();
         all.extend(after_truth);
         let t = ft_after_times(&ft_t, sc, &mut after_rng);
-        let w = sensor.measure(&all, m.t0_s, m.dt_s, &t, tare_ticks, &mut after_rng);
+        let w = sensor.measure(&all, series_t0, m.dt_s, &t, tare_ticks, &mut after_rng);
         (t, w)
     };
     let sync_t = sync_times(sc.window_s, sc.sync_rate_hz);

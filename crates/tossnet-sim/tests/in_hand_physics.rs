@@ -191,8 +191,13 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
     let mut sim = Vec::new();
     let mut model = Vec::new();
     for k in k0 + 1..m.len() {
-        let tcp = &m.tcp_pose[k];
-        let w = m.tcp_twist[k].fixed_rows::<3>(3).into_owned();
+        // Entry k of the series is the wrench at the step's midpoint (`true_ft_series`).
+        let (p0, p1) = (&m.tcp_pose[k - 1], &m.tcp_pose[k]);
+        let tcp = &Isometry3::from_parts(
+            (0.5 * (p0.translation.vector + p1.translation.vector)).into(),
+            p0.rotation.slerp(&p1.rotation, 0.5),
+        );
+        let w = 0.5 * (m.tcp_twist[k - 1].fixed_rows::<3>(3) + m.tcp_twist[k].fixed_rows::<3>(3));
         let (a, alpha) = (m.tcp_acceleration[k], m.tcp_angular_acceleration[k]);
         let body = |r: Vector3<f64>, mass: f64, inertia: Matrix3<f64>| BodyMotion {
             com: tcp.translation.vector + r,
@@ -221,7 +226,7 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
         );
         sim.push(ft[k]);
         model.push(expect);
-        let rel = tcp.inverse() * run.object[k].pose_world;
+        let rel = m.tcp_pose[k].inverse() * run.object[k].pose_world;
         max_slip = max_slip.max((rel.translation.vector - in_hand.translation.vector).norm());
     }
     // Compare 10 ms means: the contact solver adds kHz chatter (the object rattles by microns

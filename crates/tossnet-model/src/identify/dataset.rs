@@ -11,14 +11,25 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use serde::Serialize;
 use tossnet_data::loader::TossData;
 
-/// How much the simulator's F/T reading lags its robot stream [s], calibrated: a grid over
-/// 0.3–0.9 ms on ideal-sensor O_s tosses (docs/results/2026-12-16-identification.md) puts the
-/// CoM error's minimum at 0.6 ms. From the simulator's code one would expect 0.9 ms — its
-/// discrete 200 Hz filter at the 1 ms physics step delays by 0.4 ms, and its accelerations are
-/// backward differences half a step late — which gives the best mass (0.05 %) but a 60 %
-/// larger CoM error; the gap is not understood. A real set-up calibrates its own latency
-/// (`IdentifyConfig::delay_s`).
+/// How much the F/T reading of datasets of physics revision 3 and before lags their robot
+/// stream [s], calibrated: a grid over 0.3–0.9 ms on ideal-sensor O_s tosses
+/// (docs/results/2026-12-16-identification.md) put the CoM error's minimum at 0.6 ms, and the
+/// mass's at 0.9–1.0 ms. Those revisions' true reading rotated a force of half a step earlier
+/// into the sensor frame of the step's end, which no one latency fits (revision 4 fixed it;
+/// docs/results/2026-12-24-ft-reading-timing.md).
 pub const SIM_FT_DELAY_S: f64 = 0.0006;
+
+/// How much a simulated dataset's F/T reading lags its robot stream [s]: from revision 4 the
+/// sensor's discrete low-pass alone, run at the physics step ([`super::lowpass_delay_s`];
+/// 0.40 ms for 200 Hz at 1 ms), before it [`SIM_FT_DELAY_S`] (as for data the simulator did not
+/// make, whose latency a real set-up calibrates: `IdentifyConfig::delay_s`).
+pub fn sim_ft_delay_s(data: &TossData) -> f64 {
+    let sim = &data.manifest.sim_config;
+    match data.manifest.physics_revision() {
+        Some(r) if r >= 4 => super::lowpass_delay_s(sim.sensor.ft_lowpass_hz, Some(sim.grasp.dt_s)),
+        _ => SIM_FT_DELAY_S,
+    }
+}
 
 /// The identifier of a dataset's tool and sensor.
 pub fn identifier(data: &TossData, cfg: &IdentifyConfig) -> PayloadIdentifier {
@@ -27,7 +38,7 @@ pub fn identifier(data: &TossData, cfg: &IdentifyConfig) -> PayloadIdentifier {
         *cfg,
         &ToolModel::from_robot(&sim.robot),
         &sim.sensor,
-        SIM_FT_DELAY_S,
+        sim_ft_delay_s(data),
         0.0,
     )
 }

@@ -5,7 +5,7 @@
 use super::flight::{TossContext, CONTEXT, PARAMS};
 use crate::data::compensation::ToolModel;
 use crate::data::features::Features;
-use crate::identify::dataset::{identify_row, SIM_FT_DELAY_S};
+use crate::identify::dataset::{identify_row, sim_ft_delay_s};
 use crate::identify::{IdentifyConfig, IdentifyError, PayloadEstimate, PayloadIdentifier};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -38,7 +38,7 @@ impl IdentifySetup {
         Self {
             tool: ToolModel::from_robot(&sim.robot),
             sensor: sim.sensor.clone(),
-            ft_delay_s: SIM_FT_DELAY_S,
+            ft_delay_s: sim_ft_delay_s(data),
             window_s: None,
         }
     }
