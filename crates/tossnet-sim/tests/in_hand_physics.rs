@@ -70,6 +70,19 @@ fn carried_at(v: Vector3<f64>, n: usize, dt: f64) -> RealizedMotion {
     motion
 }
 
+/// The arm motion of the first toss the default sampler draws with `seed` that the arm can
+/// track.
+fn sampled_toss_motion(cfg: &SimConfig, seed: u64) -> RealizedMotion {
+    let arm = Arm::from_config(&cfg.robot);
+    let mut rng = Rng::new(seed);
+    loop {
+        let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
+        if let Ok(m) = realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
+            return m;
+        }
+    }
+}
+
 /// Gripper pose with its approach axis (z) pointing straight down.
 fn approach_down() -> Isometry3<f64> {
     Isometry3::from_parts(
@@ -171,15 +184,8 @@ fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
     // gripper and the object moving rigidly with the hand, computed here from the arm motion only.
     let cfg = SimConfig::default();
     let tool = ToolStack::from_config(&cfg.robot);
-    let arm = Arm::from_config(&cfg.robot);
     let obj = block(3.0);
-    let mut rng = Rng::new(5);
-    let motion = loop {
-        let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
-        if let Ok(m) = realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
-            break m;
-        }
-    };
+    let motion = sampled_toss_motion(&cfg, 5);
     let run = run_in_hand(&cfg, &obj, &centred_grasp(), 200.0, motion);
     let ft = true_ft_series(&tool, &obj, &run);
     let m = &run.motion;
@@ -628,15 +634,8 @@ fn a_held_object_moves_with_the_hand_to_within_what_the_identification_resolves(
     // 10–15 m/s². A softer grasp, or a solver that lets the object turn in the hand, fails.
     let cfg = SimConfig::default();
     let tool = ToolStack::from_config(&cfg.robot);
-    let arm = Arm::from_config(&cfg.robot);
     let obj = block(0.8);
-    let mut rng = Rng::new(5);
-    let motion = loop {
-        let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
-        if let Ok(m) = realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) {
-            break m;
-        }
-    };
+    let motion = sampled_toss_motion(&cfg, 5);
     let run = run_in_hand(&cfg, &obj, &centred_grasp(), 50.0, motion);
     let m = &run.motion;
     let dt = m.dt_s;
