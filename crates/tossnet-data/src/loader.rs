@@ -127,6 +127,18 @@ pub enum Subset {
 }
 
 impl Subset {
+    /// The subset of the default split named `name` (`test`, `val`, `train`, `all`: the names
+    /// `tossnet eval --split` and its `--json` files use); None for another name.
+    pub fn named(name: &str) -> Option<Self> {
+        Some(match name {
+            "test" => Subset::Test,
+            "val" => Subset::Val(None),
+            "train" => Subset::Train(None),
+            "all" => Subset::All,
+            _ => return None,
+        })
+    }
+
     /// Global indices of this subset for a dataset of `n` tosses made with `seed`.
     pub fn indices(&self, n: usize, seed: u64) -> Vec<usize> {
         let split = |fold: Option<usize>| -> Split {

@@ -33,16 +33,10 @@ fn err(e: impl std::fmt::Display) -> PyErr {
 }
 
 fn subset(split: &str) -> PyResult<Subset> {
-    Ok(match split {
-        "all" => Subset::All,
-        "train" => Subset::Train(None),
-        "val" => Subset::Val(None),
-        "test" => Subset::Test,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "unknown split '{other}': expected one of all, train, val, test"
-            )))
-        }
+    Subset::named(split).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "unknown split '{split}': expected one of all, train, val, test"
+        ))
     })
 }
 

@@ -511,12 +511,7 @@ pub fn export_recording(
             // The simulated sensor's own latency, known here (a real set-up calibrates it):
             // from physics revision 4 its filter's, run at the physics step; before, the
             // import's default (a continuous filter's) was within 0.05 ms of it.
-            latency_s: manifest.physics_revision().filter(|r| *r >= 4).map(|_| {
-                tossnet_model::identify::lowpass_delay_s(
-                    sim.sensor.ft_lowpass_hz,
-                    Some(sim.grasp.dt_s),
-                )
-            }),
+            latency_s: tossnet_model::identify::dataset::sim_ft_latency_s(&manifest),
             ..Default::default()
         },
         mocap: MocapSettings {

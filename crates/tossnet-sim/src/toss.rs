@@ -376,25 +376,24 @@ pub fn true_ft_series(tool: &ToolStack, object: &ObjectSpec, run: &InHandRun) ->
     let n = m.len();
     let sensor_in_tcp = tool.sensor_in_tcp();
     let mut out = Vec::with_capacity(n);
-    for k in 0..n {
-        if k == 0 {
-            // At rest before the first step: the grasp holds the object's weight.
-            let tcp = &m.tcp_pose[0];
-            let w = m.tcp_twist[0].fixed_rows::<3>(3).into_owned();
-            let gripper = tool.gripper_motion(
-                tcp,
-                &w,
-                &m.tcp_acceleration[0],
-                &m.tcp_angular_acceleration[0],
-            );
-            let held = (
-                -object.mass.mass_kg * gravity_world(),
-                Vector3::zeros(),
-                run.object[0].com_world,
-            );
-            out.push(true_reading(&(tcp * sensor_in_tcp), &gripper, Some(held)));
-            continue;
-        }
+    // At rest before the first step: the grasp holds the object's weight.
+    let gripper = tool.gripper_motion(
+        &m.tcp_pose[0],
+        &m.tcp_twist[0].fixed_rows::<3>(3).into_owned(),
+        &m.tcp_acceleration[0],
+        &m.tcp_angular_acceleration[0],
+    );
+    let held = (
+        -object.mass.mass_kg * gravity_world(),
+        Vector3::zeros(),
+        run.object[0].com_world,
+    );
+    out.push(true_reading(
+        &(m.tcp_pose[0] * sensor_in_tcp),
+        &gripper,
+        Some(held),
+    ));
+    for k in 1..n {
         let (p0, p1) = (&m.tcp_pose[k - 1], &m.tcp_pose[k]);
         let tcp = midpoint_pose(p0, p1);
         let w = 0.5 * (m.tcp_twist[k - 1].fixed_rows::<3>(3) + m.tcp_twist[k].fixed_rows::<3>(3));

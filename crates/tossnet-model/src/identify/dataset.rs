@@ -10,6 +10,7 @@ use crate::data::features::quat_wxyz;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use serde::Serialize;
 use tossnet_data::loader::TossData;
+use tossnet_data::Manifest;
 
 /// How much the F/T reading of datasets of physics revision 3 and before lags their robot
 /// stream [s], calibrated: a grid over 0.3–0.9 ms on ideal-sensor O_s tosses
@@ -19,16 +20,23 @@ use tossnet_data::loader::TossData;
 /// docs/results/2026-12-24-ft-reading-timing.md).
 pub const SIM_FT_DELAY_S: f64 = 0.0006;
 
-/// How much a simulated dataset's F/T reading lags its robot stream [s]: from revision 4 the
-/// sensor's discrete low-pass alone, run at the physics step ([`super::lowpass_delay_s`];
-/// 0.40 ms for 200 Hz at 1 ms), before it [`SIM_FT_DELAY_S`] (as for data the simulator did not
-/// make, whose latency a real set-up calibrates: `IdentifyConfig::delay_s`).
+/// How much a simulated dataset's F/T reading lags its robot stream [s], where the simulator
+/// knows it: from physics revision 4 the sensor's discrete low-pass alone, run at the physics
+/// step ([`super::lowpass_delay_s`]; 0.40 ms for 200 Hz at 1 ms). None before revision 4 and
+/// for data the simulator did not make.
+pub fn sim_ft_latency_s(manifest: &Manifest) -> Option<f64> {
+    let sim = &manifest.sim_config;
+    manifest
+        .physics_revision()
+        .filter(|r| *r >= 4)
+        .map(|_| super::lowpass_delay_s(sim.sensor.ft_lowpass_hz, Some(sim.grasp.dt_s)))
+}
+
+/// The F/T delay the identification of `data` uses [s]: [`sim_ft_latency_s`], else
+/// [`SIM_FT_DELAY_S`] (as for data the simulator did not make, whose latency a real set-up
+/// calibrates: `IdentifyConfig::delay_s`).
 pub fn sim_ft_delay_s(data: &TossData) -> f64 {
-    let sim = &data.manifest.sim_config;
-    match data.manifest.physics_revision() {
-        Some(r) if r >= 4 => super::lowpass_delay_s(sim.sensor.ft_lowpass_hz, Some(sim.grasp.dt_s)),
-        _ => SIM_FT_DELAY_S,
-    }
+    sim_ft_latency_s(&data.manifest).unwrap_or(SIM_FT_DELAY_S)
 }
 
 /// The identifier of a dataset's tool and sensor.

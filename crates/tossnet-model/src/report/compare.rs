@@ -173,18 +173,15 @@ pub fn read_evaluation(path: &Path) -> Result<Evaluation, ModelError> {
 /// The object of every toss of `e`, from its dataset (whose split must hold exactly `e`'s
 /// tosses).
 fn toss_objects(e: &Evaluation, file: &Path) -> Result<Vec<String>, ModelError> {
-    let subset = match e.split.as_str() {
-        "test" => Subset::Test,
-        "val" => Subset::Val(None),
-        "train" => Subset::Train(None),
-        "all" => Subset::All,
-        other => {
-            return Err(ModelError::file(
-                file,
-                format!("'split' is '{other}': per object needs test, val, train or all"),
-            ))
-        }
-    };
+    let subset = Subset::named(&e.split).ok_or_else(|| {
+        ModelError::file(
+            file,
+            format!(
+                "'split' is '{}': per object needs test, val, train or all",
+                e.split
+            ),
+        )
+    })?;
     let data = TossData::load(&e.dataset, subset)?;
     if data.indices != e.tosses {
         return Err(ModelError::file(
