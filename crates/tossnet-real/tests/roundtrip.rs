@@ -170,10 +170,12 @@ fn exact_session_reads_back_the_simulated_tosses() {
         "{pa} {pb} {oa} {ob}"
     );
     // (Analytical-latency flies the nominal grasp: the simulator's planned one, the import's
-    // measured at the window's start, after the object settled in the pads: 15 % apart here.)
+    // measured by motion capture at the window's start, to the millimetre asserted above.
+    // Revision 5 holds the object at its planned grasp to micrometres, so the simulator's
+    // score is 7e-5 m and the import's, 4.5e-4 m, is the capture's grasp error.)
     let (pa, _) = ade(&data, PhysicsBaseline::AnalyticalLatency);
     let (pb, _) = ade(&out, PhysicsBaseline::AnalyticalLatency);
-    assert!((pa - pb).abs() < 0.2 * pa, "{pa} {pb}");
+    assert!((pa - pb).abs() < 0.2 * pa + 1e-3, "{pa} {pb}");
     // The manifest says what a recording lacks.
     let m = tossnet_data::Manifest::load(&out).unwrap();
     assert_eq!(m.preset, Preset::Recording);
@@ -351,8 +353,9 @@ fn clocks_are_estimated_from_the_session() {
         PhysicsBaseline::Ballistic,
         PhysicsBaseline::AnalyticalLatency,
     ] {
+        // (Analytical-latency: the captured grasp's millimetre, as in the test above.)
         let ((pa, _), (pb, _)) = (ade(&data, kind), ade(&out, kind));
-        assert!((pa - pb).abs() < 0.2 * pa, "{kind:?}: {pa} {pb}");
+        assert!((pa - pb).abs() < 0.2 * pa + 1e-3, "{kind:?}: {pa} {pb}");
     }
     // A toss whose streams disagree with the session's clock is rejected, not used: the
     // fourth toss's F/T stamps moved 3 ms.

@@ -180,15 +180,17 @@ impl Default for TossConfig {
 pub struct GraspConfig {
     /// Physics step of the contact phase.
     pub dt_s: f64,
-    /// Solver sub-steps per step (rapier's `num_solver_iterations`). The in-hand velocity error
-    /// of a rigidly held object is first order in the sub-step down to a floor: 12 per 1 ms
-    /// step is the cheapest setting at it, a median release error of cubes and balls of
-    /// 0.18 mm/s and 4 mrad/s (docs/simulator.md §3). Datasets before 2026-12-16: 4.
+    /// Solver sub-steps per step of the in-hand phase (rapier's `num_solver_iterations`). In
+    /// the world frame the in-hand velocity error of a rigidly held object is first order in
+    /// the sub-step down to a floor that 12 per 1 ms step reaches (physics revisions 3–4); in
+    /// the hand frame ([`InHandFrame::Hand`]) 4 leave it 100× smaller, with F/T chatter in
+    /// 0.6 % of O_s tosses (docs/simulator.md §3). Datasets before 2026-12-16: 4 (world).
     pub solver_iterations: usize,
-    /// Natural frequency of rapier's soft contacts (stiffness ∝ effective mass · ω²). The 30 Hz
-    /// default lets a light finger sink in; 10 kHz (datasets before 2026-12-16) made the held
-    /// object rattle at the 1 ms step; 2 kHz holds every object without that chatter, 1 kHz lets
-    /// some slip out.
+    /// Natural frequency of rapier's soft contacts in the in-hand phase (stiffness ∝ effective
+    /// mass · ω²). The 30 Hz default lets a light finger sink in; 10 kHz (datasets before
+    /// 2026-12-16) made the held object rattle at the 1 ms step; in the world frame 2 kHz holds
+    /// every object without that chatter (revisions 3–4). In the hand frame at 4 sub-steps 1
+    /// kHz (k ≈ 8·10⁶ N/m for 0.2 kg) has the least chatter; 2 kHz makes the hammer rattle.
     pub contact_frequency_hz: f64,
     /// Grip force pushing the moving finger.
     pub grip_force_n: Range,
@@ -253,6 +255,30 @@ pub struct GraspConfig {
     /// mm/s; default its maximum).
     #[serde(default)]
     pub open_speed_m_s: f64,
+    /// The frame rapier integrates the in-hand phase in (datasets made before this option:
+    /// world).
+    #[serde(default)]
+    pub frame: InHandFrame,
+    /// Solver sub-steps of the world-frame impact worlds (the catching hand, the cup). None:
+    /// `solver_iterations` (datasets made before this option).
+    #[serde(default)]
+    pub impact_solver_iterations: Option<usize>,
+    /// Contact natural frequency of the impact worlds [Hz]. None: `contact_frequency_hz`.
+    #[serde(default)]
+    pub impact_contact_frequency_hz: Option<f64>,
+}
+
+/// The frame the in-hand phase is integrated in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InHandFrame {
+    /// The world: the gripper is a kinematic body moved between the ticks' poses.
+    #[default]
+    World,
+    /// The gripper's own (accelerating, rotating) frame: the gripper stands still and the
+    /// object and finger feel gravity and the frame's inertial forces, from the hand's exact
+    /// motion (docs/simulator.md §3).
+    Hand,
 }
 
 /// How the object leaves the hand.
@@ -272,8 +298,8 @@ impl Default for GraspConfig {
     fn default() -> Self {
         Self {
             dt_s: 0.001,
-            solver_iterations: 12,
-            contact_frequency_hz: 2000.0,
+            solver_iterations: 6,
+            contact_frequency_hz: 1000.0,
             grip_force_n: Range::new(25.0, 80.0),
             settle_s: 0.05,
             pad_width_m: 0.022,
@@ -293,6 +319,10 @@ impl Default for GraspConfig {
             release: Release::Open,
             open_latency_s: 0.01,
             open_speed_m_s: 0.15,
+            frame: InHandFrame::Hand,
+            // The catch and the cup keep the settings they were validated at (revisions 3–4).
+            impact_solver_iterations: Some(12),
+            impact_contact_frequency_hz: Some(2000.0),
         }
     }
 }
@@ -537,8 +567,8 @@ impl SimConfig {
             ));
         }
         pos(g.dt_s, "grasp.dt_s", &mut e);
-        if g.solver_iterations == 0 {
-            e.push("grasp.solver_iterations: must be >= 1".into());
+        if g.solver_iterations == 0 || g.impact_solver_iterations == Some(0) {
+            e.push("grasp.solver_iterations, impact_solver_iterations: must be >= 1".into());
         }
         for (v, n) in [
             (g.pad_width_m, "grasp.pad_width_m"),
@@ -553,6 +583,9 @@ impl SimConfig {
             (g.verify_hold_s, "grasp.verify_hold_s"),
         ] {
             pos(v, n, &mut e);
+        }
+        if let Some(f) = g.impact_contact_frequency_hz {
+            pos(f, "grasp.impact_contact_frequency_hz", &mut e);
         }
         nonneg(g.settle_s, "grasp.settle_s", &mut e);
         nonneg(g.pad_edge_radius_m, "grasp.pad_edge_radius_m", &mut e);
@@ -703,6 +736,30 @@ mod tests {
         assert_eq!(new.grasp.polyhedron_pad_edge_radius_m, Some(0.0));
         let text = toml::to_string(&new).unwrap();
         assert_eq!(toml::from_str::<SimConfig>(&text).unwrap(), new);
+    }
+
+    #[test]
+    fn configs_written_before_the_hand_frame_read_as_world_frame_with_one_contact_setting() {
+        let mut v = serde_json::to_value(SimConfig::default()).unwrap();
+        let g = v["grasp"].as_object_mut().unwrap();
+        for f in [
+            "frame",
+            "impact_solver_iterations",
+            "impact_contact_frequency_hz",
+        ] {
+            g.remove(f);
+        }
+        let old: SimConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(old.grasp.frame, InHandFrame::World);
+        assert_eq!(old.grasp.impact_solver_iterations, None);
+        assert_eq!(old.grasp.impact_contact_frequency_hz, None);
+        let new = SimConfig::default();
+        assert_eq!(new.grasp.frame, InHandFrame::Hand);
+        let text = toml::to_string(&new).unwrap();
+        assert_eq!(toml::from_str::<SimConfig>(&text).unwrap(), new);
+        let mut bad = SimConfig::default();
+        bad.grasp.impact_solver_iterations = Some(0);
+        assert!(bad.validate().is_err());
     }
 
     #[test]

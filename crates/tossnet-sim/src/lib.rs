@@ -40,4 +40,9 @@ pub use error::SimError;
 ///   step-mean force, half a step old, into the sensor frame of the step's end, which no latency
 ///   of a rigid-payload model fits. The tosses, grasps and flights are those of revision 3;
 ///   only the F/T streams differ.
-pub const PHYSICS_REVISION: u32 = 4;
+/// - 5 (2026-12-24): the in-hand phase is integrated in the hand's own frame
+///   (`grasp.frame = "hand"`: the gripper stands still, the object feels gravity and the
+///   frame's inertial forces from the hand's exact motion), at 4 sub-steps and 1 kHz contacts:
+///   a rigidly held object's release defect is ~100× smaller and the in-hand phase 2.8× as
+///   fast. The catching hand and the cup keep revision 4's contact settings.
+pub const PHYSICS_REVISION: u32 = 5;

@@ -697,3 +697,63 @@ fn a_held_object_moves_with_the_hand_to_within_what_the_identification_resolves(
     assert!(worst_f < 5e-3, "force {worst_f} N off a rigid carry");
     assert!(max_turn < 2e-3, "turned {max_turn} rad in the hand");
 }
+
+#[test]
+fn a_free_object_integrated_in_the_moving_hand_frame_stays_an_inertial_free_fall() {
+    // With the pads gone, the hand frame's inertial forces alone move the object: it must
+    // follow the world's free fall (at rest at the start: no turn, c0 + ½·g·t²) while the hand
+    // accelerates and turns through a whole sampled toss, first order in the step.
+    let mut cfg = SimConfig::default();
+    cfg.grasp.frame = tossnet_sim::config::InHandFrame::Hand;
+    let obj = block(0.8);
+    let motion = sampled_toss_motion(&cfg, 5);
+    let n = motion.len().min(400);
+    let errors = |steps_per_tick: usize| {
+        let mut c = cfg.clone();
+        c.grasp.dt_s = motion.dt_s / steps_per_tick as f64;
+        let mut sim = InHandSim::new(&obj, &centred_grasp(), 50.0, &c.grasp, &motion.tcp_pose[0]);
+        let start = sim.object_state();
+        sim.release();
+        for k in 1..n {
+            // Sub-ticks on the motion's straight-line / slerp interpolation and linear twist.
+            for j in 1..=steps_per_tick {
+                let s = j as f64 / steps_per_tick as f64;
+                let (p0, p1) = (&motion.tcp_pose[k - 1], &motion.tcp_pose[k]);
+                let pose = Isometry3::from_parts(
+                    (p0.translation.vector.lerp(&p1.translation.vector, s)).into(),
+                    p0.rotation.slerp(&p1.rotation, s),
+                );
+                let twist = motion.tcp_twist[k - 1].lerp(&motion.tcp_twist[k], s);
+                sim.step_with_twist(&pose, &twist);
+            }
+        }
+        let end = sim.object_state();
+        let t = (n - 1) as f64 * motion.dt_s;
+        let com = start.com_world + 0.5 * gravity_world() * t * t;
+        (
+            (end.com_world - com).norm(),
+            (end.com_velocity_world - gravity_world() * t).norm(),
+            end.angular_velocity_world.norm(),
+            end.pose_world.rotation.angle_to(&start.pose_world.rotation),
+        )
+    };
+    let (e1, e2) = (errors(1), errors(2));
+    eprintln!("1 ms: {e1:?}; 0.5 ms: {e2:?}");
+    // The hand moved far and turned: the object left it by much more than the errors.
+    let travel =
+        (motion.tcp_pose[n - 1].translation.vector - motion.tcp_pose[0].translation.vector).norm();
+    assert!(travel > 0.05, "hand moved only {travel} m");
+    // Measured 2026-12-24: 0.29 mm, 1.8 mm/s, 0.5 mrad/s, 0.07 mrad at 1 ms; half the
+    // position and velocity error at 0.5 ms; the spin stays at rapier's f32 floor (~1 mrad/s)
+    // while the object turns relative to the hand at the hand's rate.
+    for e in [e1, e2] {
+        assert!(
+            e.0 < 1e-3 && e.1 < 5e-3 && e.2 < 5e-3 && e.3 < 1e-3,
+            "free fall off: {e:?}"
+        );
+    }
+    assert!(
+        e2.0 < 0.6 * e1.0 && e2.1 < 0.6 * e1.1,
+        "not first order: {e1:?} then {e2:?}"
+    );
+}

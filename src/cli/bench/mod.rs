@@ -25,6 +25,9 @@ pub enum Cmd {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Simulator configuration (TOML, as `simulate --config`) instead of the defaults.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
     },
     /// Real-time predictor timing (per-sample update, release) beside burn's batched forward
     /// pass and the PyTorch peer in bench/ (when torch is importable).
@@ -78,7 +81,12 @@ pub enum Cmd {
 /// Run `tossnet bench …`.
 pub fn run(ctx: &Ctx, cmd: Cmd) -> Result<()> {
     match cmd {
-        Cmd::Sim { n, reps, threads } => sim::run(ctx, n, reps, threads),
+        Cmd::Sim {
+            n,
+            reps,
+            threads,
+            config,
+        } => sim::run(ctx, n, reps, threads, &config),
         Cmd::Infer {
             data,
             run,

@@ -17,9 +17,15 @@ use tossnet_sim::toss::run_in_hand;
 use tossnet_sim::SimConfig;
 
 /// Generation throughput: `reps` O_s datasets of `n` tosses, then the peer comparison.
-pub fn run(ctx: &Ctx, n: usize, reps: usize, threads: Option<usize>) -> Result<()> {
+pub fn run(
+    ctx: &Ctx,
+    n: usize,
+    reps: usize,
+    threads: Option<usize>,
+    config: &Option<PathBuf>,
+) -> Result<()> {
     let lib = ctx.library()?;
-    let sim = SimConfig::default();
+    let sim = crate::cli::sim_config(config)?;
     let pool = pool(threads)?;
     let threads = pool.current_num_threads();
     let dir = std::env::temp_dir().join(format!("tossnet-bench-{}", std::process::id()));
@@ -96,9 +102,10 @@ fn in_hand_beside_pybullet(
     let ours = median(&mut ours);
     let steps = motion.len() - 1;
     println!(
-        "in-hand phase of one M_s toss ({steps} steps of {:.1} ms, {} sub-steps): {:.1} ms (median of {reps}, one thread)",
+        "in-hand phase of one M_s toss ({steps} steps of {:.1} ms, {} sub-steps, {:?} frame): {:.1} ms (median of {reps}, one thread)",
         sim.grasp.dt_s * 1e3,
         sim.grasp.solver_iterations,
+        sim.grasp.frame,
         ours * 1e3
     );
     let g = &sim.grasp;

@@ -41,7 +41,7 @@
 use crate::config::GraspConfig;
 use crate::flight::FlightInit;
 use crate::grasp::in_hand::{
-    contact_world, from_pose, insert_object, pad_collider, pad_edge_radius_m, patch_torque_max_nm,
+    from_pose, impact_world, insert_object, pad_collider, pad_edge_radius_m, patch_torque_max_nm,
     patch_torsion, pushes,
 };
 use crate::math::gravity_world;
@@ -430,7 +430,7 @@ pub fn simulate_catch(
     t_start_s: f64,
 ) -> CatchOutcome {
     let dt = grasp.dt_s;
-    let mut world = contact_world(grasp);
+    let mut world = impact_world(grasp);
     let groups = |g: Group, f: Group| InteractionGroups::new(g, f, InteractionTestMode::And);
     let hand0 = motion.state(t_start_s).pose;
     let palm = world.insert_body(

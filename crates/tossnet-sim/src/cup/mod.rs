@@ -10,7 +10,7 @@
 
 use crate::config::GraspConfig;
 use crate::flight::{Flight, FlightInit};
-use crate::grasp::in_hand::{contact_world, insert_object};
+use crate::grasp::in_hand::{impact_world, insert_object};
 use crate::object::{to_rapier_pose, ObjectSpec};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
@@ -182,7 +182,7 @@ pub fn land(
     object: &ObjectSpec,
     start: &FlightInit,
 ) -> LandingOutcome {
-    let mut world = contact_world(grasp);
+    let mut world = impact_world(grasp);
     let body = world.insert_body(RigidBodyBuilder::fixed().pose(to_rapier_pose(
         &Isometry3::translation(cup.base_world.x, cup.base_world.y, cup.base_world.z),
     )));

@@ -36,7 +36,7 @@
 //! object keeps its motion relative to the hand as rapier computed it, carried by the hand's
 //! exact twist.
 
-use crate::config::GraspConfig;
+use crate::config::{GraspConfig, InHandFrame};
 use crate::object::{to_rapier_pose, ObjectSpec};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 use rapier3d::prelude::*;
@@ -116,14 +116,23 @@ pub struct InHandSim {
     inertia_com_object_kg_m2: Matrix3<f64>,
     /// Set by [`Self::step_with_twist`], cleared by [`Self::step`].
     carry: Option<CarryCorrection>,
-    /// The finger's prismatic joint (its velocity motor opens it).
-    finger_joint: ImpulseJointHandle,
+    /// The finger's prismatic joint in the world frame (its velocity motor opens it); in the
+    /// hand frame the finger body itself slides along y only.
+    finger_joint: Option<ImpulseJointHandle>,
     /// The fixed pad's centre along the gripper's y when closed [m].
     pad_a_closed_y_m: f32,
     /// Once opening: (finger speed [m/s], distance each finger has moved away so far [m]).
     opening: Option<(f32, f32)>,
     /// Pad thickness along the closing axis [m].
     pad_thickness_m: f32,
+    /// Which frame rapier integrates in.
+    frame: InHandFrame,
+    /// In the hand frame: the hand's pose at the current tick (world), exact.
+    hand_pose_world: Isometry3<f64>,
+    /// In the hand frame: the hand's twist [v; ω] at the current tick (world; v of the TCP).
+    hand_twist_world: Vector6<f64>,
+    /// Object mass [kg].
+    mass_kg: f64,
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -154,6 +163,17 @@ impl InHandSim {
         gripper_pose_world: &Isometry3<f64>,
     ) -> Self {
         let mut world = contact_world(cfg);
+        // In the hand frame the gripper stands at the origin and gravity is one of the
+        // inertial forces applied to the object (module docs, "Hand frame").
+        let hand = cfg.frame == InHandFrame::Hand;
+        let sim_pose = if hand {
+            world.gravity = Vector::ZERO;
+            Isometry3::identity()
+        } else {
+            *gripper_pose_world
+        };
+        let gripper_pose_world_in = gripper_pose_world;
+        let gripper_pose_world = &sim_pose;
 
         let half_w = 0.5 * grasp.width_m as f32;
         let (px, pz, pt) = (
@@ -179,23 +199,37 @@ impl InHandSim {
         let finger_pose = gripper_pose_world * Translation3::new(0.0, (half_w + pt) as f64, 0.0);
         let fm = cfg.finger_mass_kg as f32;
         let finger_inertia = fm / 12.0 * (4.0 * (px * px + pz * pz));
-        let finger = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .pose(to_rapier_pose(&finger_pose))
-                .gravity_scale(0.0)
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    Vector::ZERO,
-                    fm,
-                    Vector::splat(finger_inertia),
-                )),
-        );
+        let finger_body = RigidBodyBuilder::dynamic()
+            .pose(to_rapier_pose(&finger_pose))
+            .gravity_scale(0.0)
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(
+                Vector::ZERO,
+                fm,
+                Vector::splat(finger_inertia),
+            ));
+        let finger_joint = if hand {
+            // In the hand frame the finger's slide is the world's y axis: its other degrees of
+            // freedom are locked on the body itself, with no joint for the solver.
+            let finger = world.insert_body(
+                finger_body
+                    .enabled_translations(false, true, false)
+                    .lock_rotations(),
+            );
+            (finger, None)
+        } else {
+            let finger = world.insert_body(finger_body);
+            let joint = PrismaticJointBuilder::new(Vector::Y)
+                .local_anchor1(Vector::new(0.0, half_w + pt, 0.0))
+                .local_anchor2(Vector::ZERO)
+                .limits([-2.0 * half_w - 0.005, cfg.stroke_m as f32]);
+            (
+                finger,
+                Some(world.insert_impulse_joint(gripper, finger, joint)),
+            )
+        };
+        let (finger, finger_joint) = finger_joint;
         let pad_b = world.insert_collider(pad(), Some(finger));
-        let joint = PrismaticJointBuilder::new(Vector::Y)
-            .local_anchor1(Vector::new(0.0, half_w + pt, 0.0))
-            .local_anchor2(Vector::ZERO)
-            .limits([-2.0 * half_w - 0.005, cfg.stroke_m as f32]);
-        let finger_joint = world.insert_impulse_joint(gripper, finger, joint);
 
         let object_pose = gripper_pose_world * grasp.object_in_gripper;
         let obj = insert_object(
@@ -223,6 +257,10 @@ impl InHandSim {
             pad_thickness_m: cfg.pad_thickness_m as f32,
             pad_a_closed_y_m: -half_w - pt,
             opening: None,
+            frame: cfg.frame,
+            hand_pose_world: *gripper_pose_world_in,
+            hand_twist_world: Vector6::zeros(),
+            mass_kg: object.mass.mass_kg,
         }
     }
 
@@ -230,6 +268,20 @@ impl InHandSim {
     /// object's state reads as rapier left it (carried by the hand's mean twist over the step).
     pub fn step(&mut self, next_gripper_pose_world: &Isometry3<f64>) {
         self.carry = None;
+        if self.frame == InHandFrame::Hand {
+            // The mean twist over the step stands for the hand's twist at the next tick.
+            let dt = self.dt_s as f64;
+            let now = &self.hand_pose_world;
+            let mut twist = Vector6::zeros();
+            twist.fixed_rows_mut::<3>(0).copy_from(
+                &((next_gripper_pose_world.translation.vector - now.translation.vector) / dt),
+            );
+            twist.fixed_rows_mut::<3>(3).copy_from(
+                &((next_gripper_pose_world.rotation * now.rotation.inverse()).scaled_axis() / dt),
+            );
+            self.advance_in_hand_frame(next_gripper_pose_world, &twist);
+            return;
+        }
         self.advance(next_gripper_pose_world);
     }
 
@@ -241,6 +293,10 @@ impl InHandSim {
         next_gripper_pose_world: &Isometry3<f64>,
         gripper_twist_world: &Vector6<f64>,
     ) {
+        if self.frame == InHandFrame::Hand {
+            self.advance_in_hand_frame(next_gripper_pose_world, gripper_twist_world);
+            return;
+        }
         // The poses rapier moves between, in its own f32.
         let now = from_pose(self.world.bodies[self.gripper].position());
         let next = from_pose(&to_rapier_pose(next_gripper_pose_world));
@@ -284,6 +340,83 @@ impl InHandSim {
         self.world.step();
     }
 
+    /// One step in the hand frame, the hand moving from its current tick's pose and twist to
+    /// `next_pose_world` with exact twist `next_twist_world`. The frame's inertial forces are
+    /// those of the step's midpoint (the hand's accelerations its twist's changes over the
+    /// step), applied to the object as a force at its CoM and a torque (module docs).
+    fn advance_in_hand_frame(
+        &mut self,
+        next_pose_world: &Isometry3<f64>,
+        next_twist_world: &Vector6<f64>,
+    ) {
+        let dt = self.dt_s as f64;
+        let (t0, t1) = (self.hand_twist_world, *next_twist_world);
+        let r_mid = self
+            .hand_pose_world
+            .rotation
+            .slerp(&next_pose_world.rotation, 0.5);
+        let to_hand = r_mid.inverse();
+        let accel = to_hand * ((t1.fixed_rows::<3>(0) - t0.fixed_rows::<3>(0)) / dt);
+        let omega = to_hand * (0.5 * (t0.fixed_rows::<3>(3) + t1.fixed_rows::<3>(3)));
+        let alpha = to_hand * ((t1.fixed_rows::<3>(3) - t0.fixed_rows::<3>(3)) / dt);
+        let gravity = to_hand * crate::math::gravity_world();
+        let b = &self.world.bodies[self.object];
+        let r = from_pose(b.position()).rotation.to_rotation_matrix();
+        let inertia = r.matrix() * self.inertia_com_object_kg_m2 * r.matrix().transpose();
+        let (com, v, w) = (v3(b.center_of_mass()), v3(b.linvel()), v3(b.angvel()));
+        let (force, torque) = hand_frame_loads(
+            self.mass_kg,
+            &inertia,
+            &com,
+            &v,
+            &w,
+            &gravity,
+            &accel,
+            &omega,
+            &alpha,
+        );
+        let b = &mut self.world.bodies[self.object];
+        // Forces and torques both stay applied until cleared.
+        b.reset_forces(false);
+        b.reset_torques(false);
+        b.add_force(
+            Vector::new(force.x as f32, force.y as f32, force.z as f32),
+            true,
+        );
+        b.add_torque(
+            Vector::new(torque.x as f32, torque.y as f32, torque.z as f32),
+            true,
+        );
+        // The finger: the grip force alone (its own inertial force along the joint is what the
+        // world frame's feed-forward cancels; across the joint the hand takes it).
+        let f = &mut self.world.bodies[self.finger];
+        f.reset_forces(false);
+        if let Some((speed, opened)) = &mut self.opening {
+            *opened += *speed * self.dt_s;
+            let y = self.pad_a_closed_y_m - *opened;
+            self.world.colliders[self.pads[0]]
+                .set_position_wrt_parent(Pose::from_translation(Vector::new(0.0, y, 0.0)));
+        } else {
+            f.add_force(-Vector::Y * self.grip_force_n, true);
+        }
+        let held = self.world.colliders[self.pads[0]].is_enabled() && self.opening.is_none();
+        if held && self.spin_torque_max_nm > 0.0 {
+            let still = Isometry3::identity();
+            patch_torsion(
+                &mut self.world,
+                self.object,
+                &self.inertia_com_object_kg_m2,
+                &still,
+                &still,
+                dt,
+                self.spin_torque_max_nm,
+            );
+        }
+        self.world.step();
+        self.hand_pose_world = *next_pose_world;
+        self.hand_twist_world = t1;
+    }
+
     /// Torsional friction of the pads' contact patches: a torque impulse about the closing axis
     /// that makes the object spin with the gripper over the coming step, limited by Coulomb's
     /// bound (sliding beyond it). rapier's point contacts resist no spin about their normal.
@@ -303,6 +436,21 @@ impl InHandSim {
     /// Current object state (carried by the hand's exact twist after [`Self::step_with_twist`]).
     pub fn object_state(&self) -> BodyState {
         let b = &self.world.bodies[self.object];
+        if self.frame == InHandFrame::Hand {
+            // The hand-frame state carried by the hand's exact pose and twist.
+            let h = &self.hand_pose_world;
+            let (v_hand, w_hand) = (
+                self.hand_twist_world.fixed_rows::<3>(0).into_owned(),
+                self.hand_twist_world.fixed_rows::<3>(3).into_owned(),
+            );
+            let lever = h.rotation * v3(b.center_of_mass());
+            return BodyState {
+                pose_world: h * from_pose(b.position()),
+                com_world: h.translation.vector + lever,
+                com_velocity_world: v_hand + w_hand.cross(&lever) + h.rotation * v3(b.linvel()),
+                angular_velocity_world: w_hand + h.rotation * v3(b.angvel()),
+            };
+        }
         let com_world = v3(b.center_of_mass());
         let (mut v, mut w) = (v3(b.linvel()), v3(b.angvel()));
         if let Some(c) = &self.carry {
@@ -367,7 +515,14 @@ impl InHandSim {
     pub fn open(&mut self, speed_m_s: f64) {
         let speed = speed_m_s as f32;
         self.opening = Some((speed, 0.0));
-        if let Some(j) = self.world.impulse_joints.get_mut(self.finger_joint, true) {
+        let Some(joint) = self.finger_joint else {
+            // The hand frame: the finger moves at the set speed whatever pushes on it.
+            let f = &mut self.world.bodies[self.finger];
+            f.set_body_type(RigidBodyType::KinematicVelocityBased, true);
+            f.set_linvel(Vector::Y * speed, true);
+            return;
+        };
+        if let Some(j) = self.world.impulse_joints.get_mut(joint, true) {
             // Velocity control, stiff enough that the finger moves at the set speed.
             j.data
                 .set_motor_velocity(JointAxis::LinX, speed, 1.0e4)
@@ -408,15 +563,37 @@ impl InHandSim {
 
 /// A rapier world with the contact settings of the in-hand phase (module docs): Coulomb
 /// friction, no contact recycling, warm-started joints, stiff critically damped contacts, and
-/// tolerances scaled to centimetre objects. The catching hand and the cup use it too.
+/// tolerances scaled to centimetre objects. The catching hand and the cup use it with their
+/// own sub-steps and contact frequency ([`impact_world`]).
 pub(crate) fn contact_world(cfg: &GraspConfig) -> PhysicsWorld {
+    world_with(cfg, cfg.solver_iterations, cfg.contact_frequency_hz)
+}
+
+/// The world of the impacts in the world frame (the catching hand, the cup): the in-hand
+/// phase's settings but its own sub-steps and contact frequency
+/// (`grasp.impact_solver_iterations`, `impact_contact_frequency_hz`).
+pub(crate) fn impact_world(cfg: &GraspConfig) -> PhysicsWorld {
+    world_with(
+        cfg,
+        cfg.impact_solver_iterations
+            .unwrap_or(cfg.solver_iterations),
+        cfg.impact_contact_frequency_hz
+            .unwrap_or(cfg.contact_frequency_hz),
+    )
+}
+
+fn world_with(
+    cfg: &GraspConfig,
+    solver_iterations: usize,
+    contact_frequency_hz: f64,
+) -> PhysicsWorld {
     let mut world = PhysicsWorld {
         gravity: Vector::new(0.0, 0.0, -crate::math::G_M_S2 as f32),
         ..Default::default()
     };
     let ip = &mut world.integration_parameters;
     ip.dt = cfg.dt_s as f32;
-    ip.num_solver_iterations = cfg.solver_iterations;
+    ip.num_solver_iterations = solver_iterations;
     ip.friction_model = FrictionModel::Coulomb;
     ip.contact_recycling = false;
     ip.warmstart_joints = true;
@@ -425,7 +602,7 @@ pub(crate) fn contact_world(cfg: &GraspConfig) -> PhysicsWorld {
     // Rapier's contacts are springs whose stiffness scales with the effective mass (k = m ω²):
     // at the default 30 Hz a 20 g finger pressing with 40 N sinks ~5 cm into the object.
     // A stiff (2 kHz), critically damped contact keeps penetration to ~0.1 mm.
-    ip.contact_softness = SpringCoefficients::new(cfg.contact_frequency_hz as f32, 1.0);
+    ip.contact_softness = SpringCoefficients::new(contact_frequency_hz as f32, 1.0);
     ip.static_contact_softness = ip.contact_softness;
     world
 }
@@ -571,6 +748,41 @@ pub(crate) fn patch_torque_max_nm(
     } else {
         0.0
     }
+}
+
+/// The inertial loads on a body in a frame whose origin accelerates at `accel` and which turns
+/// at `omega` with angular acceleration `alpha` (all in the frame's axes; `gravity` too): the
+/// force at the CoM and the torque about it that make rapier's integration in the frame,
+/// I·ẇ + w × I·w = τ_contact + τ (its gyroscopic term included), the inertial Newton–Euler
+/// equations. Body CoM `com`, velocity `v` and angular velocity `w` relative to the frame.
+///
+/// Force: m·(g − a − α × c − Ω × (Ω × c) − 2 Ω × v). Torque, from d/dt (I (Ω + w)) taken in
+/// the inertial frame, with İ = [w]× I − I [w]× in the frame:
+/// −(w × I Ω − I (w × Ω) + I α + Ω × I Ω + Ω × I w).
+#[allow(clippy::too_many_arguments)]
+pub fn hand_frame_loads(
+    mass_kg: f64,
+    inertia: &Matrix3<f64>,
+    com: &Vector3<f64>,
+    v: &Vector3<f64>,
+    w: &Vector3<f64>,
+    gravity: &Vector3<f64>,
+    accel: &Vector3<f64>,
+    omega: &Vector3<f64>,
+    alpha: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let force = mass_kg
+        * (gravity
+            - accel
+            - alpha.cross(com)
+            - omega.cross(&omega.cross(com))
+            - 2.0 * omega.cross(v));
+    let iw = inertia * omega;
+    let torque = -(w.cross(&iw) - inertia * w.cross(omega)
+        + inertia * alpha
+        + omega.cross(&iw)
+        + omega.cross(&(inertia * w)));
+    (force, torque)
 }
 
 /// Object inertia about its CoM in world axes, for orientation `r_object_world`.
