@@ -586,6 +586,7 @@ pub fn simulate_catch(
                 &next,
                 dt,
                 spin_max_nm,
+                &Vector3::zeros(),
             );
         }
         world.step();

@@ -410,6 +410,7 @@ impl InHandSim {
                 &still,
                 dt,
                 self.spin_torque_max_nm,
+                &torque,
             );
         }
         self.world.step();
@@ -430,6 +431,7 @@ impl InHandSim {
             next_gripper_pose_world,
             self.dt_s as f64,
             self.spin_torque_max_nm,
+            &Vector3::zeros(),
         );
     }
 
@@ -704,7 +706,9 @@ pub(crate) fn pushes(world: &PhysicsWorld, h: ColliderHandle) -> bool {
 /// Torsional friction of two pads' contact patches on `object`: a torque impulse about the
 /// closing axis (the hand's y) that makes the object spin with the hand, moving from `now` to
 /// `next` in `dt_s`, over the coming step, limited by Coulomb's bound `max_nm` (sliding beyond
-/// it). rapier's point contacts resist no spin about their normal.
+/// it). rapier's point contacts resist no spin about their normal. `applied_torque` is what
+/// else turns the object over the step (the hand frame's inertial torque; zero in the world).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn patch_torsion(
     world: &mut PhysicsWorld,
     object: RigidBodyHandle,
@@ -713,6 +717,7 @@ pub(crate) fn patch_torsion(
     next: &Isometry3<f64>,
     dt_s: f64,
     max_nm: f64,
+    applied_torque: &Vector3<f64>,
 ) {
     let omega_hand = (next.rotation * now.rotation.inverse()).scaled_axis() / dt_s;
     let axis = next.rotation * Vector3::y();
@@ -722,7 +727,7 @@ pub(crate) fn patch_torsion(
     let Some(inv) = inertia.try_inverse() else {
         return;
     };
-    let spin = (v3(b.angvel()) - omega_hand).dot(&axis);
+    let spin = (v3(b.angvel()) + inv * applied_torque * dt_s - omega_hand).dot(&axis);
     // Impulse j about the axis changes the spin by (aᵀ I⁻¹ a)·j.
     let j_stick = -spin / axis.dot(&(inv * axis));
     let j_max = max_nm * dt_s;
