@@ -182,14 +182,15 @@ pub struct GraspConfig {
     pub dt_s: f64,
     /// Solver sub-steps per step of the in-hand phase (rapier's `num_solver_iterations`). In
     /// the world frame the in-hand velocity error of a rigidly held object is first order in
-    /// the sub-step down to a floor that 12 per 1 ms step reaches (physics revisions 3–4); in
-    /// the hand frame ([`InHandFrame::Hand`]) 4 leave it 100× smaller, with F/T chatter in
-    /// 0.6 % of O_s tosses (docs/simulator.md §3). Datasets before 2026-12-16: 4 (world).
+    /// the sub-step down to a floor that 12 per 1 ms step reaches (physics revisions 2–4); in
+    /// the hand frame ([`InHandFrame::Hand`]) 6 leave it ~50× smaller, with F/T chatter in
+    /// 0.5 % of O_s tosses (4: 0.6 %, and a held cylinder off by 1.5 mm/s;
+    /// docs/simulator.md §3). Datasets before 2026-12-16: 4 (world).
     pub solver_iterations: usize,
     /// Natural frequency of rapier's soft contacts in the in-hand phase (stiffness ∝ effective
     /// mass · ω²). The 30 Hz default lets a light finger sink in; 10 kHz (datasets before
     /// 2026-12-16) made the held object rattle at the 1 ms step; in the world frame 2 kHz holds
-    /// every object without that chatter (revisions 3–4). In the hand frame at 4 sub-steps 1
+    /// every object without that chatter (revisions 3–4). In the hand frame at 4–6 sub-steps 1
     /// kHz (k ≈ 8·10⁶ N/m for 0.2 kg) has the least chatter; 2 kHz makes the hammer rattle.
     pub contact_frequency_hz: f64,
     /// Grip force pushing the moving finger.

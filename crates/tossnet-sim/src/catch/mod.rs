@@ -41,8 +41,8 @@
 use crate::config::GraspConfig;
 use crate::flight::FlightInit;
 use crate::grasp::in_hand::{
-    from_pose, impact_world, insert_object, pad_collider, pad_edge_radius_m, patch_torque_max_nm,
-    patch_torsion, pushes,
+    finger_body, from_pose, impact_world, insert_object, pad_collider, pad_edge_radius_m,
+    patch_torque_max_nm, patch_torsion, pushes,
 };
 use crate::math::gravity_world;
 use crate::object::{to_rapier_pose, ObjectSpec};
@@ -440,12 +440,6 @@ pub fn simulate_catch(
     );
     let pt = 0.5 * grasp.pad_thickness_m;
     let half_gap = 0.5 * motion.intercept.gap_m;
-    let fm = grasp.finger_mass_kg as f32;
-    let (px, pz) = (
-        0.5 * grasp.pad_width_m as f32,
-        0.5 * grasp.pad_length_m as f32,
-    );
-    let finger_inertia = fm / 12.0 * (4.0 * (px * px + pz * pz));
     let mut pads = Vec::new();
     let mut joints = Vec::new();
     for side in [1.0_f64, -1.0] {
@@ -454,17 +448,11 @@ pub fn simulate_catch(
         // Carried open by the hand (kinematic) until the close command makes it a finger on
         // its motor-driven joint (a locked joint let a light finger drift under the hand's
         // accelerations).
-        let finger = world.insert_body(
-            RigidBodyBuilder::kinematic_position_based()
-                .pose(to_rapier_pose(&pose))
-                .gravity_scale(0.0)
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    Vector::ZERO,
-                    fm,
-                    Vector::splat(finger_inertia),
-                )),
-        );
+        let finger = world.insert_body(finger_body(
+            RigidBodyBuilder::kinematic_position_based(),
+            &pose,
+            grasp,
+        ));
         pads.push(
             world.insert_collider(
                 pad_collider(grasp, pad_edge_radius_m(grasp, object))

@@ -1,40 +1,52 @@
-//! The in-hand phase in rapier3d: a kinematic gripper holds the object with two rubber pads.
+//! The in-hand phase in rapier3d: a gripper holds the object with two rubber pads.
 //!
-//! One pad is fixed to the kinematic gripper body; the other rides a free prismatic joint and is
-//! pushed toward the object by exactly the grip force (an applied force, plus the feed-forward
-//! m_finger·a_gripper that cancels the finger's own inertia in the accelerating hand), so the
-//! normal force is the configured grip force. Friction is Coulomb with per-part coefficients;
-//! contact recycling is off (it froze contact normals and inflated the grip force).
+//! One pad is fixed to the gripper body; the other rides a finger that slides along the closing
+//! axis and is pushed toward the object by exactly the grip force, so the normal force is the
+//! configured grip force. Friction is Coulomb with per-part coefficients; contact recycling is
+//! off (it froze contact normals and inflated the grip force).
+//!
+//! **Hand frame** (`grasp.frame = "hand"`, physics revision 5). rapier integrates in the TCP
+//! frame: the gripper stands still at the origin and the finger's slide is the y axis (its
+//! other degrees of freedom locked on the body). The object feels gravity and the inertial
+//! forces of the moving frame, from the hand's exact twist at the step's midpoint
+//! ([`hand_frame_loads`]), and its state is read back carried by the hand's exact pose and
+//! twist. A held object is then at rest under a slowly changing load, which the solve meets in
+//! a few sub-steps: a rigidly held cube or ball leaves within ~0.005 mm/s and 0.2 mrad/s of the
+//! hand's carry at 6 sub-steps, where the world frame needed 12 for 0.2 mm/s and 4 mrad/s.
+//!
+//! **World frame** (`"world"`, revisions 2–4). The gripper is a kinematic body moved between
+//! the ticks' poses; the finger is on a free prismatic joint, its applied force the grip force
+//! plus the feed-forward m_finger·a_gripper that cancels its own inertia in the accelerating
+//! hand. rapier moves a kinematic body by finite differences, at the mean velocity of the step,
+//! so an object held rigidly would leave with v(t − dt/2): the state read back after
+//! [`InHandSim::step_with_twist`] adds the difference between the hand's exact twist at the
+//! tick and the step's mean twist, as a rigid velocity field of the hand.
 //!
 //! **Release.** [`InHandSim::release`] disables the pad colliders (the instant release);
 //! [`InHandSim::open`] opens the gripper as a 2F-85 does: the grip force is withdrawn and both
-//! fingers move away from the object at the opening speed (the moving finger on its joint's
-//! velocity motor, the fixed pad's collider stepped outward on the hand), so the contact ends
+//! fingers move away from the object at the opening speed (the moving finger at a set
+//! velocity, the fixed pad's collider stepped outward on the hand), so the contact ends
 //! when the geometry says so, and a pad can still drag or touch the object while they part.
 //!
-//! **Contact settings, from a convergence study** (docs/simulator.md §3,
+//! **Contact settings, from convergence studies** (docs/simulator.md §3,
 //! `experiments/contact_study.sh`):
-//! - Contacts are stiff springs (`grasp.contact_frequency_hz`, 2 kHz): rapier's default soft
-//!   contacts (30 Hz, stiffness ∝ effective mass) let a light finger sink through the object,
-//!   while near-rigid ones (10 kHz) make the held object rattle between the pads at the 1 kHz
-//!   step, the F/T "chatter" of earlier datasets.
-//! - 12 solver sub-steps per 1 ms step: the in-hand velocity error of a rigidly held object is
-//!   first order in the sub-step (4 → 8 → 16 halve it each time), down to a floor that 12
-//!   reaches and 16, 24 or 32 sub-steps do not lower.
+//! - Contacts are stiff springs (`grasp.contact_frequency_hz`): rapier's default soft contacts
+//!   (30 Hz, stiffness ∝ effective mass) let a light finger sink through the object, while
+//!   near-rigid ones (10 kHz) make the held object rattle between the pads at the 1 kHz step,
+//!   the F/T "chatter" of earlier datasets. World frame: 2 kHz; hand frame: 1 kHz (2 kHz made
+//!   the hammer rattle at 4–6 sub-steps).
+//! - Sub-steps per 1 ms step: in the world frame the in-hand velocity error of a rigidly held
+//!   object is first order in the sub-step (4 → 8 → 16 halve it each time), down to a floor
+//!   that 12 reach; in the hand frame 6 leave it two orders of magnitude below that floor
+//!   with O_s chatter under 1 %.
 //! - Rounded pad edges (`grasp.pad_edge_radius_m`, 0.2 mm): with sharp cuboid pads parry's
 //!   contact manifold against curved or compound parts came back empty for one step now and
 //!   then, the object fell 0.1 mm into the far pad and was struck back (a 30–100 N impulse);
 //!   a rounded pad keeps the shapes' cores apart, where the closest-point query is robust. A
 //!   large radius (1–2 mm) makes a polyhedron's face alternate between one and four contact
 //!   points instead: O_s chatter is least at 0.1–0.3 mm.
-//! - Joint impulses are warm-started from step to step (the finger's joint holds its load).
-//!
-//! **Exact carry.** rapier moves a kinematic body by finite differences, at the mean velocity
-//! of the step, so an object held rigidly leaves with v(t − dt/2) instead of v(t). The state
-//! read back after [`InHandSim::step_with_twist`] adds the difference between the hand's exact
-//! twist at the tick and the step's mean twist, as a rigid velocity field of the hand: the
-//! object keeps its motion relative to the hand as rapier computed it, carried by the hand's
-//! exact twist.
+//! - Joint impulses are warm-started from step to step (the world frame's finger joint holds
+//!   its load).
 
 use crate::config::{GraspConfig, InHandFrame};
 use crate::object::{to_rapier_pose, ObjectSpec};
@@ -166,24 +178,19 @@ impl InHandSim {
         // In the hand frame the gripper stands at the origin and gravity is one of the
         // inertial forces applied to the object (module docs, "Hand frame").
         let hand = cfg.frame == InHandFrame::Hand;
-        let sim_pose = if hand {
+        // The gripper's pose in rapier's frame.
+        let gripper_in_sim = if hand {
             world.gravity = Vector::ZERO;
             Isometry3::identity()
         } else {
             *gripper_pose_world
         };
-        let gripper_pose_world_in = gripper_pose_world;
-        let gripper_pose_world = &sim_pose;
 
         let half_w = 0.5 * grasp.width_m as f32;
-        let (px, pz, pt) = (
-            0.5 * cfg.pad_width_m as f32,
-            0.5 * cfg.pad_length_m as f32,
-            0.5 * cfg.pad_thickness_m as f32,
-        );
+        let pt = 0.5 * cfg.pad_thickness_m as f32;
         let gripper = world.insert_body(
             RigidBodyBuilder::kinematic_position_based()
-                .pose(to_rapier_pose(gripper_pose_world))
+                .pose(to_rapier_pose(&gripper_in_sim))
                 .can_sleep(false),
         );
         let groups = |g: Group, f: Group| InteractionGroups::new(g, f, InteractionTestMode::And);
@@ -196,18 +203,9 @@ impl InHandSim {
         // Motor-driven finger: starts touching the object; its motor pushes along −y with exactly
         // the grip force (a velocity motor saturated at its force limit).
         let finger_anchor = Vector::new(0.0, half_w + pt, 0.0);
-        let finger_pose = gripper_pose_world * Translation3::new(0.0, (half_w + pt) as f64, 0.0);
+        let finger_pose = gripper_in_sim * Translation3::new(0.0, (half_w + pt) as f64, 0.0);
         let fm = cfg.finger_mass_kg as f32;
-        let finger_inertia = fm / 12.0 * (4.0 * (px * px + pz * pz));
-        let finger_body = RigidBodyBuilder::dynamic()
-            .pose(to_rapier_pose(&finger_pose))
-            .gravity_scale(0.0)
-            .can_sleep(false)
-            .additional_mass_properties(MassProperties::new(
-                Vector::ZERO,
-                fm,
-                Vector::splat(finger_inertia),
-            ));
+        let finger_body = finger_body(RigidBodyBuilder::dynamic(), &finger_pose, cfg);
         let finger_joint = if hand {
             // In the hand frame the finger's slide is the world's y axis: its other degrees of
             // freedom are locked on the body itself, with no joint for the solver.
@@ -231,7 +229,7 @@ impl InHandSim {
         let (finger, finger_joint) = finger_joint;
         let pad_b = world.insert_collider(pad(), Some(finger));
 
-        let object_pose = gripper_pose_world * grasp.object_in_gripper;
+        let object_pose = gripper_in_sim * grasp.object_in_gripper;
         let obj = insert_object(
             &mut world,
             object,
@@ -258,7 +256,7 @@ impl InHandSim {
             pad_a_closed_y_m: -half_w - pt,
             opening: None,
             frame: cfg.frame,
-            hand_pose_world: *gripper_pose_world_in,
+            hand_pose_world: *gripper_pose_world,
             hand_twist_world: Vector6::zeros(),
             mass_kg: object.mass.mass_kg,
         }
@@ -320,17 +318,7 @@ impl InHandSim {
         let accel = (p2 - 2.0 * p1 + p0) / (self.dt_s * self.dt_s);
         self.history = [p1, p2];
         let feed_forward = closing * closing.dot(accel) * self.finger_mass_kg;
-        let f = &mut self.world.bodies[self.finger];
-        f.reset_forces(false);
-        if let Some((speed, opened)) = &mut self.opening {
-            // The finger follows its motor; the fixed pad steps outward on the hand.
-            *opened += *speed * self.dt_s;
-            let y = self.pad_a_closed_y_m - *opened;
-            self.world.colliders[self.pads[0]]
-                .set_position_wrt_parent(Pose::from_translation(Vector::new(0.0, y, 0.0)));
-        } else {
-            f.add_force(-closing * self.grip_force_n + feed_forward, true);
-        }
+        self.drive_finger(-closing * self.grip_force_n + feed_forward);
         // The pads' colliders are disabled at an instant release, and an opening hand presses
         // no more: no patch friction then.
         let held = self.world.colliders[self.pads[0]].is_enabled() && self.opening.is_none();
@@ -387,18 +375,9 @@ impl InHandSim {
             Vector::new(torque.x as f32, torque.y as f32, torque.z as f32),
             true,
         );
-        // The finger: the grip force alone (its own inertial force along the joint is what the
-        // world frame's feed-forward cancels; across the joint the hand takes it).
-        let f = &mut self.world.bodies[self.finger];
-        f.reset_forces(false);
-        if let Some((speed, opened)) = &mut self.opening {
-            *opened += *speed * self.dt_s;
-            let y = self.pad_a_closed_y_m - *opened;
-            self.world.colliders[self.pads[0]]
-                .set_position_wrt_parent(Pose::from_translation(Vector::new(0.0, y, 0.0)));
-        } else {
-            f.add_force(-Vector::Y * self.grip_force_n, true);
-        }
+        // The finger: the grip force alone (its own inertial force along the slide is what the
+        // world frame's feed-forward cancels; across the slide the hand takes it).
+        self.drive_finger(-Vector::Y * self.grip_force_n);
         let held = self.world.colliders[self.pads[0]].is_enabled() && self.opening.is_none();
         if held && self.spin_torque_max_nm > 0.0 {
             let still = Isometry3::identity();
@@ -416,6 +395,21 @@ impl InHandSim {
         self.world.step();
         self.hand_pose_world = *next_pose_world;
         self.hand_twist_world = t1;
+    }
+
+    /// The finger over the coming step: pushed with `push` while the hand grips; once opening
+    /// it follows its set speed and the fixed pad steps outward on the hand.
+    fn drive_finger(&mut self, push: Vector) {
+        let f = &mut self.world.bodies[self.finger];
+        f.reset_forces(false);
+        if let Some((speed, opened)) = &mut self.opening {
+            *opened += *speed * self.dt_s;
+            let y = self.pad_a_closed_y_m - *opened;
+            self.world.colliders[self.pads[0]]
+                .set_position_wrt_parent(Pose::from_translation(Vector::new(0.0, y, 0.0)));
+        } else {
+            f.add_force(push, true);
+        }
     }
 
     /// Torsional friction of the pads' contact patches: a torque impulse about the closing axis
@@ -622,6 +616,26 @@ pub fn pad_edge_radius_m(cfg: &GraspConfig, object: &ObjectSpec) -> f64 {
         Some(r) if polyhedral => r,
         _ => cfg.pad_edge_radius_m,
     }
+}
+
+/// A 2F-85 finger body of `builder`'s type at `pose`: `grasp.finger_mass_kg`, the inertia of
+/// a pad-sized plate, no gravity (its weight is the hand's), never asleep.
+pub(crate) fn finger_body(
+    builder: RigidBodyBuilder,
+    pose: &Isometry3<f64>,
+    cfg: &GraspConfig,
+) -> RigidBodyBuilder {
+    let fm = cfg.finger_mass_kg as f32;
+    let (px, pz) = (0.5 * cfg.pad_width_m as f32, 0.5 * cfg.pad_length_m as f32);
+    builder
+        .pose(to_rapier_pose(pose))
+        .gravity_scale(0.0)
+        .can_sleep(false)
+        .additional_mass_properties(MassProperties::new(
+            Vector::ZERO,
+            fm,
+            Vector::splat(fm / 12.0 * (4.0 * (px * px + pz * pz))),
+        ))
 }
 
 /// One 2F-85 pad: a massless rubber cuboid (friction 1.0, combined by product), its edges
