@@ -166,7 +166,8 @@ const PADS: Group = Group::GROUP_1;
 const OBJECT: Group = Group::GROUP_2;
 
 impl InHandSim {
-    /// Build the world with the gripper at `gripper_pose_world` holding `object` per `grasp`.
+    /// Build the world with the gripper at `gripper_pose_world` holding `object` per `grasp`,
+    /// hand and object at rest (as a realised motion starts, in its static hold).
     pub fn new(
         object: &ObjectSpec,
         grasp: &Grasp,
