@@ -757,3 +757,98 @@ fn a_free_object_integrated_in_the_moving_hand_frame_stays_an_inertial_free_fall
         "not first order: {e1:?} then {e2:?}"
     );
 }
+
+#[test]
+fn the_hand_frames_inertial_loads_turn_rapiers_equations_into_the_inertial_newton_euler_ones() {
+    // An independent check of `hand_frame_loads`: a body under a contact force F and torque τ
+    // obeys m c̈ = F + m g and d/dt(I ω) = τ in the world. Seen from a frame that accelerates and
+    // turns (origin o(t), rotation R(t), both smooth and arbitrary), its CoM c' = Rᵀ(c − o) and
+    // relative spin w = Rᵀ(ω − Ω) change, by central differences of the world motion, exactly
+    // as rapier's equations in the frame say with the loads added:
+    // m c̈' = Rᵀ F + force and I' ẇ + w × I' w = Rᵀ τ + torque.
+    use tossnet_sim::grasp::in_hand::hand_frame_loads;
+    let m = 0.37;
+    let i_body = Matrix3::new(
+        2.1e-3, 0.3e-3, -0.2e-3, 0.3e-3, 1.4e-3, 0.1e-3, -0.2e-3, 0.1e-3, 0.9e-3,
+    );
+    let q0 = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.7, 0.4));
+    let (c0, v0) = (
+        Vector3::new(0.41, -0.12, 0.55),
+        Vector3::new(1.3, 0.4, -0.8),
+    );
+    let w0 = Vector3::new(2.0, -5.0, 3.0);
+    let (f, tau) = (
+        Vector3::new(3.0, -1.0, 7.0),
+        Vector3::new(0.02, 0.05, -0.03),
+    );
+    // The frame: origin on a curve, rotation a product of two turns at different rates (its
+    // angular velocity and acceleration are not parallel).
+    let origin = |t: f64| {
+        Vector3::new(
+            0.4 + 1.5 * t + 4.0 * t * t,
+            0.1 - 2.0 * t * t * t,
+            0.5 + 0.7 * t,
+        )
+    };
+    let rot = |t: f64| {
+        UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.2 + 3.0 * t + 10.0 * t * t))
+            * UnitQuaternion::from_scaled_axis(Vector3::new(0.5 + 4.0 * t, 0.0, 0.0))
+    };
+    let h = 1e-4;
+    let d = |g: &dyn Fn(f64) -> Vector3<f64>| (g(h) - g(-h)) / (2.0 * h);
+    let dd = |g: &dyn Fn(f64) -> Vector3<f64>| (g(h) - 2.0 * g(0.0) + g(-h)) / (h * h);
+    // The frame's twist from its motion: Ω from Ṙ Rᵀ, α from Ω's change.
+    let omega_at = |t: f64| {
+        let e = 1e-6;
+        (rot(t + e) * rot(t - e).inverse()).scaled_axis() / (2.0 * e)
+    };
+    let (a, om, al) = (dd(&origin), omega_at(0.0), d(&omega_at));
+    // The world motion to second order about t = 0.
+    let i_w = |q: &UnitQuaternion<f64>| {
+        q.to_rotation_matrix().matrix() * i_body * q.to_rotation_matrix().matrix().transpose()
+    };
+    let w_dot = i_w(&q0).try_inverse().unwrap() * (tau - w0.cross(&(i_w(&q0) * w0)));
+    let c_acc = f / m + gravity_world();
+    let c = |t: f64| c0 + v0 * t + 0.5 * c_acc * t * t;
+    let omega_world = |t: f64| w0 + w_dot * t;
+    // In the frame.
+    let c_rel = |t: f64| rot(t).inverse() * (c(t) - origin(t));
+    let w_rel = |t: f64| rot(t).inverse() * (omega_world(t) - omega_at(t));
+    let r0 = rot(0.0).inverse();
+    let i_rel =
+        r0.to_rotation_matrix().matrix() * i_w(&q0) * r0.to_rotation_matrix().matrix().transpose();
+    let (force, torque) = hand_frame_loads(
+        m,
+        &i_rel,
+        &c_rel(0.0),
+        &d(&c_rel),
+        &w_rel(0.0),
+        &(r0 * gravity_world()),
+        &(r0 * a),
+        &(r0 * om),
+        &(r0 * al),
+    );
+    let lin = m * dd(&c_rel) - (r0 * f + force);
+    let w = w_rel(0.0);
+    let ang = i_rel * d(&w_rel) + w.cross(&(i_rel * w)) - (r0 * tau + torque);
+    eprintln!(
+        "residual force {:.2e} N, torque {:.2e} N·m",
+        lin.norm(),
+        ang.norm()
+    );
+    assert!(lin.norm() < 1e-5 * (m * 9.81), "force residual {lin:?}");
+    assert!(ang.norm() < 1e-5 * tau.norm(), "torque residual {ang:?}");
+    // And a wrong sign of any term fails: e.g. without the Coriolis force.
+    let (wrong, _) = hand_frame_loads(
+        m,
+        &i_rel,
+        &c_rel(0.0),
+        &Vector3::zeros(),
+        &w,
+        &(r0 * gravity_world()),
+        &(r0 * a),
+        &(r0 * om),
+        &(r0 * al),
+    );
+    assert!((m * dd(&c_rel) - (r0 * f + wrong)).norm() > 1e-2);
+}
