@@ -207,7 +207,7 @@ impl InHandSim {
         let finger_pose = gripper_in_sim * Translation3::new(0.0, (half_w + pt) as f64, 0.0);
         let fm = cfg.finger_mass_kg as f32;
         let finger_body = finger_body(RigidBodyBuilder::dynamic(), &finger_pose, cfg);
-        let finger_joint = if hand {
+        let (finger, finger_joint) = if hand {
             // In the hand frame the finger's slide is the world's y axis: its other degrees of
             // freedom are locked on the body itself, with no joint for the solver.
             let finger = world.insert_body(
@@ -227,7 +227,6 @@ impl InHandSim {
                 Some(world.insert_impulse_joint(gripper, finger, joint)),
             )
         };
-        let (finger, finger_joint) = finger_joint;
         let pad_b = world.insert_collider(pad(), Some(finger));
 
         let object_pose = gripper_in_sim * grasp.object_in_gripper;
@@ -269,14 +268,10 @@ impl InHandSim {
         self.carry = None;
         if self.frame == InHandFrame::Hand {
             // The mean twist over the step stands for the hand's twist at the next tick.
-            let dt = self.dt_s as f64;
-            let now = &self.hand_pose_world;
-            let mut twist = Vector6::zeros();
-            twist.fixed_rows_mut::<3>(0).copy_from(
-                &((next_gripper_pose_world.translation.vector - now.translation.vector) / dt),
-            );
-            twist.fixed_rows_mut::<3>(3).copy_from(
-                &((next_gripper_pose_world.rotation * now.rotation.inverse()).scaled_axis() / dt),
+            let twist = mean_twist(
+                &self.hand_pose_world,
+                next_gripper_pose_world,
+                self.dt_s as f64,
             );
             self.advance_in_hand_frame(next_gripper_pose_world, &twist);
             return;
@@ -299,13 +294,11 @@ impl InHandSim {
         // The poses rapier moves between, in its own f32.
         let now = from_pose(self.world.bodies[self.gripper].position());
         let next = from_pose(&to_rapier_pose(next_gripper_pose_world));
-        let dt = self.dt_s as f64;
-        let mean_v = (next.translation.vector - now.translation.vector) / dt;
-        let mean_w = (next.rotation * now.rotation.inverse()).scaled_axis() / dt;
+        let dv = gripper_twist_world - mean_twist(&now, &next, self.dt_s as f64);
         self.carry = Some(CarryCorrection {
             origin: next.translation.vector,
-            dv: gripper_twist_world.fixed_rows::<3>(0) - mean_v,
-            dw: gripper_twist_world.fixed_rows::<3>(3) - mean_w,
+            dv: dv.fixed_rows::<3>(0).into_owned(),
+            dw: dv.fixed_rows::<3>(3).into_owned(),
         });
         self.advance(next_gripper_pose_world);
     }
@@ -320,10 +313,7 @@ impl InHandSim {
         self.history = [p1, p2];
         let feed_forward = closing * closing.dot(accel) * self.finger_mass_kg;
         self.drive_finger(-closing * self.grip_force_n + feed_forward);
-        // The pads' colliders are disabled at an instant release, and an opening hand presses
-        // no more: no patch friction then.
-        let held = self.world.colliders[self.pads[0]].is_enabled() && self.opening.is_none();
-        if held && self.spin_torque_max_nm > 0.0 {
+        if self.patches_press() {
             self.torsional_friction(next_gripper_pose_world);
         }
         self.world.step();
@@ -379,8 +369,7 @@ impl InHandSim {
         // The finger: the grip force alone (its own inertial force along the slide is what the
         // world frame's feed-forward cancels; across the slide the hand takes it).
         self.drive_finger(-Vector::Y * self.grip_force_n);
-        let held = self.world.colliders[self.pads[0]].is_enabled() && self.opening.is_none();
-        if held && self.spin_torque_max_nm > 0.0 {
+        if self.patches_press() {
             let still = Isometry3::identity();
             patch_torsion(
                 &mut self.world,
@@ -396,6 +385,15 @@ impl InHandSim {
         self.world.step();
         self.hand_pose_world = *next_pose_world;
         self.hand_twist_world = t1;
+    }
+
+    /// Whether the pads' patches resist spin over the coming step: not once the pad colliders
+    /// are disabled (an instant release) or the hand opens (it presses no more), nor with no
+    /// patches.
+    fn patches_press(&self) -> bool {
+        self.world.colliders[self.pads[0]].is_enabled()
+            && self.opening.is_none()
+            && self.spin_torque_max_nm > 0.0
     }
 
     /// The finger over the coming step: pushed with `push` while the hand grips; once opening
@@ -770,6 +768,14 @@ pub(crate) fn patch_torque_max_nm(
     }
 }
 
+/// The mean twist [v; ω] (world; v of the origin) that moves a body from `now` to `next` in
+/// `dt_s`.
+fn mean_twist(now: &Isometry3<f64>, next: &Isometry3<f64>, dt_s: f64) -> Vector6<f64> {
+    let v = (next.translation.vector - now.translation.vector) / dt_s;
+    let w = (next.rotation * now.rotation.inverse()).scaled_axis() / dt_s;
+    Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
+}
+
 /// The inertial loads on a body in a frame whose origin accelerates at `accel` and which turns
 /// at `omega` with angular acceleration `alpha` (all in the frame's axes; `gravity` too): the
 /// force at the CoM and the torque about it that make rapier's integration in the frame,
@@ -797,10 +803,10 @@ pub fn hand_frame_loads(
             - alpha.cross(com)
             - omega.cross(&omega.cross(com))
             - 2.0 * omega.cross(v));
-    let iw = inertia * omega;
-    let torque = -(w.cross(&iw) - inertia * w.cross(omega)
+    let i_omega = inertia * omega;
+    let torque = -(w.cross(&i_omega) - inertia * w.cross(omega)
         + inertia * alpha
-        + omega.cross(&iw)
+        + omega.cross(&i_omega)
         + omega.cross(&(inertia * w)));
     (force, torque)
 }
