@@ -36,12 +36,19 @@ pub struct Args {
     /// Trials per object.
     #[arg(long, default_value_t = 20)]
     trials: usize,
-    /// Search; repeat for several (each executes its own result). Default: both.
+    /// Search; repeat for several (each executes its own result). Default: all three
+    /// (bisection, nelder-mead, fit).
     #[arg(long = "search", value_parser = named::<Search>())]
     searches: Vec<Search>,
-    /// Most mocked throws per search.
+    /// Most mocked throws per search (per Nelder–Mead for `fit`).
     #[arg(long, default_value_t = 30)]
     max_mocked: usize,
+    /// `fit`: hand rolls screened, evenly spaced over the full turn.
+    #[arg(long, default_value_t = 8)]
+    fit_rolls: usize,
+    /// `fit`: how many of the narrowest rolls get a Nelder–Mead.
+    #[arg(long, default_value_t = 3)]
+    fit_tries: usize,
     /// Closed loop: release instants within ± this of the planned one [s]; 0 turns it off.
     #[arg(long, default_value_t = 0.03)]
     window_s: f64,
@@ -77,8 +84,15 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         window_s: a.window_s,
         exec_speed_sigma: a.exec_speed_sigma,
         sigma_reject: a.sigma_reject,
+        fit_rolls_rad: (0..a.fit_rolls)
+            .map(|k| std::f64::consts::TAU * k as f64 / a.fit_rolls as f64)
+            .collect(),
+        fit_tries: a.fit_tries,
         ..PitchConfig::default()
     };
+    if a.fit_rolls == 0 || a.fit_tries == 0 {
+        anyhow::bail!("--fit-rolls and --fit-tries: at least 1");
+    }
     if !a.searches.is_empty() {
         cfg.searches = a.searches.clone();
     }
@@ -116,12 +130,12 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         walls.get(walls.len() / 2).copied().unwrap_or(f64::NAN)
     );
     let mut csv = String::from(
-        "object,trial,predictor,search,mocked_throws,converged,exec_speed_error,open_predicted_miss_m,open_inside,open_entry_offset_m,closed_release_s,closed_inside,closed_entry_offset_m,open_reason\n",
+        "object,trial,predictor,search,mocked_throws,converged,exec_speed_error,open_predicted_miss_m,open_predicted_clearance_m,open_inside,open_entry_offset_m,closed_release_s,closed_inside,closed_entry_offset_m,open_reason\n",
     );
     let f = |v: Option<f64>| v.map(|x| format!("{x:.6e}")).unwrap_or_default();
     for p in &report.pitches {
         csv += &format!(
-            "{},{},{},{},{},{},{:.5},{:.6e},{},{},{},{},{},\"{}\"\n",
+            "{},{},{},{},{},{},{:.5},{:.6e},{},{},{},{},{},{},\"{}\"\n",
             p.object,
             p.trial,
             p.predictor,
@@ -130,6 +144,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             p.converged,
             p.exec_speed_error,
             p.open.predicted_miss_m,
+            f(p.open.predicted_clearance_m),
             p.open.inside,
             f(p.open.entry_offset_m),
             p.closed

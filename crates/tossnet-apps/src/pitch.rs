@@ -13,7 +13,18 @@
 //! which says where the CoM comes down through the rim plane. [`Search::Bisection`] is the
 //! paper's: bisection on s, the heading set geometrically from the TCP's own free flight;
 //! [`Search::NelderMead`] minimizes the predicted miss over (s, ψ) and so also corrects the
-//! sideways miss of a CoM away from the TCP and of the spin.
+//! sideways miss of a CoM away from the TCP and of the spin. [`Search::Fit`] also uses the
+//! predicted *orientation*, as the paper says pitching must ("accommodate both the position
+//! and orientation of the target container"): an object about the cup's size only goes in
+//! narrow side down. It turns the hand about its approach axis ([`TossPlan::rolled`], the
+//! UR5's last joint: no joint speed changes), screens eight rolls with one mocked throw each
+//! by the radius of the predicted outline (seen from above, about the CoM) where the CoM
+//! passes the rim plane, and runs Nelder–Mead on the miss for the narrowest few. The planner
+//! knows the object's shape (the paper's knew its bounding box) and the grasp it chose; the
+//! outline is the shape in the predicted mock frame b′ times the grasp's rotation, about the
+//! shape's centroid ([`tossnet_sim::cup::outline_radius_m`]). The score is the miss plus
+//! [`PitchConfig::fit_weight`] times the shortfall of the opening's clearance below
+//! [`PitchConfig::fit_margin_m`].
 //!
 //! **Execution.** The chosen throw runs with the opening gripper, with an execution error of
 //! the arm's speed (the release twist scaled by 1 + ε, ε ~ N(0, [`PitchConfig::exec_speed_sigma`])),
@@ -43,6 +54,9 @@ tossnet_sim::named! {
         Bisection = "bisection",
         /// Nelder–Mead over speed and heading, on the predicted miss.
         NelderMead = "nelder-mead",
+        /// The hand's roll about its approach axis picked so that the predicted pose fits
+        /// through the opening, then Nelder–Mead over speed and heading.
+        Fit = "fit",
     }
 }
 
@@ -80,6 +94,15 @@ pub struct PitchConfig {
     /// Reject candidates whose predicted 2σ disc at the rim leaves the cup (predictors with
     /// an uncertainty only); a trial with no candidate left is declined, not thrown.
     pub sigma_reject: bool,
+    /// [`Search::Fit`]: the hand rolls screened ([`TossPlan::rolled`]) [rad].
+    pub fit_rolls_rad: Vec<f64>,
+    /// [`Search::Fit`]: how many of the best-fitting rolls get a Nelder–Mead (each of at most
+    /// `max_mocked` throws).
+    pub fit_tries: usize,
+    /// [`Search::Fit`]: the opening's clearance a candidate must keep to count as fitting [m].
+    pub fit_margin_m: f64,
+    /// [`Search::Fit`]: metres of objective per metre the clearance falls short of the margin.
+    pub fit_weight: f64,
 }
 
 impl Default for PitchConfig {
@@ -88,7 +111,7 @@ impl Default for PitchConfig {
             trials_per_object: 20,
             seed: 0,
             cup: CupConfig::default(),
-            searches: vec![Search::Bisection, Search::NelderMead],
+            searches: vec![Search::Bisection, Search::NelderMead, Search::Fit],
             elevation_rad: Range::new(0.9, 1.25),
             entry_s: Range::new(0.35, 0.5),
             cup_turn_rad: 0.15,
@@ -100,6 +123,12 @@ impl Default for PitchConfig {
             traces: 2,
             max_draws: 50,
             sigma_reject: false,
+            fit_rolls_rad: (0..8)
+                .map(|k| k as f64 * std::f64::consts::FRAC_PI_4)
+                .collect(),
+            fit_tries: 3,
+            fit_margin_m: 0.002,
+            fit_weight: 3.0,
         }
     }
 }
@@ -111,6 +140,9 @@ pub struct Landed {
     pub release_s: f64,
     /// The predicted miss of the release chosen [m].
     pub predicted_miss_m: f64,
+    /// [`Search::Fit`]: the predicted clearance of the opening at the rim plane [m].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_clearance_m: Option<f64>,
     /// At rest inside the cup.
     pub inside: bool,
     /// The true CoM's distance from the cup axis at the rim plane [m].
@@ -288,6 +320,10 @@ struct Evaluator<'a> {
     count: usize,
     /// With the uncertainty rule: the radius the 2σ disc must stay inside [m].
     reject_outside_m: Option<f64>,
+    /// [`Search::Fit`]'s scoring: (margin, weight) of the opening's clearance.
+    fit: Option<(f64, f64)>,
+    cup_cfg: &'a tossnet_sim::cup::CupConfig,
+    tolerance_m: f64,
 }
 
 /// The predicted outcome of a mocked throw.
@@ -299,6 +335,14 @@ struct Predicted {
     path: Vec<[f64; 3]>,
     /// Not rejected by the uncertainty rule (always true without it).
     safe: bool,
+    /// With the fit scoring: the opening's clearance of the predicted pose at the rim [m].
+    clearance: Option<f64>,
+    /// With the fit scoring: the predicted outline's radius about the CoM at the rim [m].
+    outline: Option<f64>,
+    /// What the search minimizes: the miss, plus the fit's shortfall when scored.
+    score: f64,
+    /// Good enough to stop: miss within the tolerance (and fitting, when scored).
+    good: bool,
 }
 
 impl Evaluator<'_> {
@@ -333,12 +377,58 @@ impl Evaluator<'_> {
                 (Some(r), Some(sigma)) => miss.norm() + 2.0 * sigma <= r,
                 _ => true,
             };
+            let fitted = self.fit.map(|_| self.clearance_at(&p, t, &c));
+            let (clearance, outline) = (fitted.map(|f| f.0), fitted.map(|f| f.1));
+            let (score, good) = match (self.fit, clearance) {
+                (Some((margin, weight)), Some(cl)) => (
+                    miss.norm() + weight * (margin - cl).max(0.0),
+                    miss.norm() < self.tolerance_m && cl >= margin,
+                ),
+                _ => (miss.norm(), miss.norm() < self.tolerance_m),
+            };
             Predicted {
                 miss,
                 path: p.com_world.iter().map(|v| [v.x, v.y, v.z]).collect(),
                 safe,
+                clearance,
+                outline,
+                score,
+                good,
             }
         }))
+    }
+
+    /// The opening's clearance of the object in its predicted pose when the CoM passes the
+    /// rim plane at `t` at `com`, and the radius of its outline about the CoM. The planner knows the shape of the object (as the paper's
+    /// knew its bounding box) and the grasp it chose, not its mass distribution: the object's
+    /// orientation is the predicted mock frame b′ (the gripper's at release, carried with the
+    /// object) times the grasp's rotation, and the CoM is put at the shape's centroid.
+    fn clearance_at(
+        &self,
+        p: &crate::predictor::Predicted,
+        t: f64,
+        com: &Vector3<f64>,
+    ) -> (f64, f64) {
+        let object = &self.scene.objects[self.setup.object_id];
+        let grasp = &self.scene.grasps[self.setup.object_id].grasps[self.setup.grasp_id];
+        let j = p
+            .t_s
+            .partition_point(|&tj| tj < t)
+            .clamp(1, p.t_s.len() - 1);
+        let (t0, t1) = (p.t_s[j - 1], p.t_s[j]);
+        let u = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        let frame = p.frame_world[j - 1].slerp(&p.frame_world[j], u);
+        let q = frame * grasp.object_in_gripper.rotation;
+        let pose = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::from(com - q * object.shape_centroid_in_object_m()),
+            q,
+        );
+        (
+            self.setup
+                .cup
+                .opening_clearance_m(self.cup_cfg, object, &pose),
+            tossnet_sim::cup::outline_radius_m(object, &pose, com),
+        )
     }
 
     /// The heading that puts the TCP's own free flight over the cup for speed scale `s`.
@@ -362,6 +452,10 @@ pub struct Found {
     pub plan: TossPlan,
     /// Its predicted miss at the rim plane [m].
     pub miss_m: f64,
+    /// Its predicted clearance of the opening (fit scoring only) [m].
+    pub clearance_m: Option<f64>,
+    /// What the search minimized (the miss, or the fit's score).
+    pub score: f64,
     /// Its predicted CoM path [m].
     pub path: Vec<[f64; 3]>,
     /// The miss is within the tolerance.
@@ -388,10 +482,17 @@ pub fn search(
         seed,
         count: 0,
         reject_outside_m: cfg.sigma_reject.then(|| cfg.cup.inner_radius_m()),
+        fit: (search == Search::Fit).then_some((cfg.fit_margin_m, cfg.fit_weight)),
+        cup_cfg: &cfg.cup,
+        tolerance_m: cfg.tolerance_m,
     };
     let found = match search {
         Search::Bisection => bisection(&mut ev, cfg)?,
-        Search::NelderMead => nelder_mead(&mut ev, cfg)?,
+        Search::NelderMead => {
+            let base = setup.template.clone();
+            nelder_mead(&mut ev, cfg, &base, None, None)?.0
+        }
+        Search::Fit => fit(&mut ev, cfg)?,
     };
     Ok((found, ev.count))
 }
@@ -410,15 +511,16 @@ pub fn execute_plan(
 
 const INFEASIBLE_M: f64 = 10.0;
 
-/// Keep `plan` as the search's best when it is safe and predicted closer than the best so far.
-fn keep_best(best: &mut Option<Found>, plan: &TossPlan, p: &Predicted, tolerance_m: f64) {
-    let m = p.miss.norm();
-    if p.safe && best.as_ref().is_none_or(|b| m < b.miss_m) {
+/// Keep `plan` as the search's best when it is safe and scores better than the best so far.
+fn keep_best(best: &mut Option<Found>, plan: &TossPlan, p: &Predicted) {
+    if p.safe && best.as_ref().is_none_or(|b| p.score < b.score) {
         *best = Some(Found {
             plan: plan.clone(),
-            miss_m: m,
+            miss_m: p.miss.norm(),
+            clearance_m: p.clearance,
+            score: p.score,
             path: p.path.clone(),
-            converged: m < tolerance_m,
+            converged: p.good,
         });
     }
 }
@@ -436,7 +538,7 @@ fn bisection(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, App
         let r = ev.eval(&plan)?;
         Ok::<_, AppError>(r.map(|p| {
             let a = along(ev, &plan, &p.miss);
-            keep_best(best, &plan, &p, cfg.tolerance_m);
+            keep_best(best, &plan, &p);
             a
         }))
     };
@@ -493,14 +595,27 @@ fn bisection(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, App
     Ok(best)
 }
 
-fn nelder_mead(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
+/// Nelder–Mead on the predicted miss over (speed scale, heading) of `base`, from
+/// `start` (default: no change of speed, the geometric heading) until a safe candidate is
+/// within the tolerance or `max_count` mocked throws in all (default `cfg.max_mocked`). The
+/// best candidate by the evaluator's score, and the simplex's best point.
+fn nelder_mead(
+    ev: &mut Evaluator,
+    cfg: &PitchConfig,
+    base: &TossPlan,
+    start: Option<[f64; 2]>,
+    max_count: Option<usize>,
+) -> Result<(Option<Found>, Option<[f64; 2]>), AppError> {
+    let max_count = max_count.unwrap_or(cfg.max_mocked);
     let mut best: Option<Found> = None;
-    let f = |ev: &mut Evaluator, best: &mut Option<Found>, x: [f64; 2]| {
-        let plan = ev.setup.template.aimed(x[1], x[0]);
+    let mut hit = false;
+    let f = |ev: &mut Evaluator, best: &mut Option<Found>, hit: &mut bool, x: [f64; 2]| {
+        let plan = base.aimed(x[1], x[0]);
         Ok::<f64, AppError>(match ev.eval(&plan)? {
             Some(p) => {
+                keep_best(best, &plan, &p);
                 let m = p.miss.norm();
-                keep_best(best, &plan, &p, cfg.tolerance_m);
+                *hit |= p.safe && m < cfg.tolerance_m;
                 // A rejected candidate counts as a miss at the cup's wall at least.
                 if p.safe {
                     m
@@ -511,29 +626,32 @@ fn nelder_mead(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, A
             None => INFEASIBLE_M,
         })
     };
-    let y0 = ev.geometric_yaw(1.0);
+    // From a previous level's best, a smaller simplex.
+    let (x0, ds, dy) = match start {
+        Some(x) => (x, 0.02, 0.01),
+        None => ([1.0, ev.geometric_yaw(1.0)], 0.06, 0.04),
+    };
     let mut simplex: Vec<([f64; 2], f64)> = Vec::new();
-    for x in [[1.0, y0], [1.06, y0], [1.0, y0 + 0.04]] {
-        let v = f(ev, &mut best, x)?;
+    for x in [x0, [x0[0] + ds, x0[1]], [x0[0], x0[1] + dy]] {
+        let v = f(ev, &mut best, &mut hit, x)?;
         simplex.push((x, v));
     }
-    let done = |best: &Option<Found>| best.as_ref().is_some_and(|b| b.converged);
-    while ev.count < cfg.max_mocked && !done(&best) {
+    while ev.count < max_count && !hit {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
         let (b, g, w) = (simplex[0], simplex[1], simplex[2]);
         let c = [0.5 * (b.0[0] + g.0[0]), 0.5 * (b.0[1] + g.0[1])];
         let at = |t: f64| [c[0] + t * (w.0[0] - c[0]), c[1] + t * (w.0[1] - c[1])];
         let xr = at(-1.0);
-        let fr = f(ev, &mut best, xr)?;
+        let fr = f(ev, &mut best, &mut hit, xr)?;
         if fr < b.1 {
             let xe = at(-2.0);
-            let fe = f(ev, &mut best, xe)?;
+            let fe = f(ev, &mut best, &mut hit, xe)?;
             simplex[2] = if fe < fr { (xe, fe) } else { (xr, fr) };
         } else if fr < g.1 {
             simplex[2] = (xr, fr);
         } else {
             let xc = if fr < w.1 { at(-0.5) } else { at(0.5) };
-            let fc = f(ev, &mut best, xc)?;
+            let fc = f(ev, &mut best, &mut hit, xc)?;
             if fc < fr.min(w.1) {
                 simplex[2] = (xc, fc);
             } else {
@@ -543,9 +661,43 @@ fn nelder_mead(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, A
                         b.0[0] + 0.5 * (vertex.0[0] - b.0[0]),
                         b.0[1] + 0.5 * (vertex.0[1] - b.0[1]),
                     ];
-                    let v = f(ev, &mut best, x)?;
+                    let v = f(ev, &mut best, &mut hit, x)?;
                     *vertex = (x, v);
                 }
+            }
+        }
+    }
+    simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let at = (simplex[0].1 < INFEASIBLE_M).then_some(simplex[0].0);
+    Ok((best, at))
+}
+
+/// [`Search::Fit`]: screen the hand's rolls with one mocked throw each (the geometric heading,
+/// no change of speed), rank them by the predicted outline's radius about the CoM where it
+/// passes the rim plane (how narrow the object comes down, whatever the miss), and run
+/// Nelder–Mead on the miss for the `fit_tries` narrowest; the best candidate by the fit's
+/// score, stopping at the first on target that fits.
+fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
+    let mut best: Option<Found> = None;
+    let y0 = ev.geometric_yaw(1.0);
+    let mut ranked: Vec<(f64, f64)> = Vec::new();
+    for &roll in &cfg.fit_rolls_rad {
+        let plan = ev.setup.template.rolled(roll).aimed(y0, 1.0);
+        if let Some(p) = ev.eval(&plan)? {
+            keep_best(&mut best, &plan, &p);
+            ranked.push((p.outline.unwrap_or(f64::INFINITY), roll));
+        }
+    }
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for &(_, roll) in ranked.iter().take(cfg.fit_tries) {
+        if best.as_ref().is_some_and(|b| b.converged) {
+            break;
+        }
+        let base = ev.setup.template.rolled(roll);
+        let budget = ev.count + cfg.max_mocked;
+        if let (Some(f), _) = nelder_mead(ev, cfg, &base, None, Some(budget))? {
+            if best.as_ref().is_none_or(|b| f.score < b.score) {
+                best = Some(f);
             }
         }
     }
@@ -586,13 +738,15 @@ fn execute(
 
 fn landed(
     release_s: f64,
-    predicted_miss_m: f64,
+    predicted: (f64, Option<f64>),
     r: &Result<(LandingOutcome, Vec<[f64; 3]>), String>,
 ) -> Landed {
+    let (predicted_miss_m, predicted_clearance_m) = predicted;
     match r {
         Ok((o, _)) => Landed {
             release_s,
             predicted_miss_m,
+            predicted_clearance_m,
             inside: o.inside,
             entry_offset_m: o.entry_offset_m,
             reason: o.reason.clone(),
@@ -600,6 +754,7 @@ fn landed(
         Err(e) => Landed {
             release_s,
             predicted_miss_m,
+            predicted_clearance_m,
             inside: false,
             entry_offset_m: None,
             reason: format!("the executed throw failed: {e}"),
@@ -634,6 +789,7 @@ pub fn pitch_trial(
             let none = Landed {
                 release_s: 0.0,
                 predicted_miss_m: f64::NAN,
+                predicted_clearance_m: None,
                 inside: false,
                 entry_offset_m: None,
                 reason: if cfg.sigma_reject {
@@ -661,11 +817,12 @@ pub fn pitch_trial(
         let executed = found.plan.aimed(0.0, 1.0 + eps);
         let exec_seed = trial_seed ^ 0xE8EC;
         let open_run = execute(scene, setup, &exec, cfg, &executed, exec_seed);
-        let open = landed(0.0, found.miss_m, &open_run);
+        let open = landed(0.0, (found.miss_m, found.clearance_m), &open_run);
         let closed = if cfg.window_s > 0.0 {
             // Re-predict from the executed throw's streams at every 10 ms in the window.
             let n = (cfg.window_s / 0.01).round() as i64;
-            let mut best: Option<(f64, f64)> = None;
+            // The instant is chosen by the search's own score (the fit's, for `fit`).
+            let mut best: Option<(f64, f64, f64, Option<f64>)> = None;
             let mut seen = Evaluator {
                 scene,
                 predictor,
@@ -675,19 +832,21 @@ pub fn pitch_trial(
                 seed: exec_seed,
                 count: 0,
                 reject_outside_m: None,
+                fit: (*search == Search::Fit).then_some((cfg.fit_margin_m, cfg.fit_weight)),
+                cup_cfg: &cfg.cup,
+                tolerance_m: cfg.tolerance_m,
             };
             for i in -n..=n {
                 let t_r = i as f64 * 0.01;
                 let Some(p) = seen.eval(&executed.released_at(t_r))? else {
                     continue;
                 };
-                let m = p.miss.norm();
-                if best.is_none_or(|b| m < b.1) {
-                    best = Some((t_r, m));
+                if best.is_none_or(|b| p.score < b.1) {
+                    best = Some((t_r, p.score, p.miss.norm(), p.clearance));
                 }
             }
             Some(match best {
-                Some((t_r, m)) => {
+                Some((t_r, _, m, cl)) => {
                     let r = execute(
                         scene,
                         setup,
@@ -696,7 +855,7 @@ pub fn pitch_trial(
                         &executed.released_at(t_r),
                         exec_seed,
                     );
-                    landed(t_r, m, &r)
+                    landed(t_r, (m, cl), &r)
                 }
                 None => open.clone(),
             })

@@ -153,6 +153,66 @@ fn the_true_solution_lands_in_the_cup_and_20_percent_slower_does_not() {
     );
 }
 
+#[test]
+fn the_fit_search_predicts_the_opening_clearance_its_throw_then_has() {
+    // A 30 × 40 × 70 mm block only passes a 70 mm rim nearly upright. With the recorded flight
+    // as predictor the clearance the fit search predicts for its throw is the throw's own:
+    // the mock frame b′ times the grasp's rotation is the block, the shape's centroid its CoM.
+    let scene = scene(&["cuboid_aluminium"], Preset::Unseen);
+    let cfg = PitchConfig {
+        exec_speed_sigma: 0.0,
+        fit_tries: 1,
+        max_mocked: 15,
+        ..PitchConfig::default()
+    };
+    let object = &scene.objects[0];
+    let mut checked = 0;
+    for trial in 0..4 {
+        let setup = draw(&scene, &cfg, 0, trial).unwrap();
+        let (found, mocked) =
+            search(&scene, &Predictor::Truth, &cfg, &setup, Search::Fit, 5).unwrap();
+        assert!(
+            mocked <= cfg.fit_rolls_rad.len() + cfg.fit_tries * (cfg.max_mocked + 3),
+            "{mocked}"
+        );
+        let Some(found) = found else { continue };
+        let predicted = found.clearance_m.unwrap();
+        assert_eq!(
+            found.converged,
+            predicted >= cfg.fit_margin_m && found.miss_m < cfg.tolerance_m
+        );
+        let rec = tossnet_sim::toss::simulate_planned_toss(
+            &scene.sim,
+            object,
+            &scene.grasps[0].grasps[setup.grasp_id],
+            setup.force_n,
+            found.plan.clone(),
+            &mut tossnet_sim::rng::Rng::new(3),
+        )
+        .unwrap();
+        let f = &rec.flight;
+        let rim = setup.cup.rim_center(&cfg.cup);
+        let (t, com) = tossnet_sim::cup::rim_crossing(&f.t_s, &f.com_world, rim.z).unwrap();
+        let j = f.t_s.partition_point(|&tj| tj < t);
+        let u = (t - f.t_s[j - 1]) / (f.t_s[j] - f.t_s[j - 1]);
+        let q = f.orientation_world[j - 1].slerp(&f.orientation_world[j], u);
+        let pose = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::from(com - q * object.mass.com_in_object_m),
+            q,
+        );
+        let actual = setup.cup.opening_clearance_m(&cfg.cup, object, &pose);
+        assert!(
+            (actual - predicted).abs() < 1e-3,
+            "trial {trial}: predicted clearance {predicted}, the throw's {actual}"
+        );
+        checked += 1;
+    }
+    assert!(
+        checked >= 3,
+        "the fit search found a throw on {checked} of 4"
+    );
+}
+
 fn tiny_data() -> PathBuf {
     let data = tmp("os");
     let o = GenerateOptions::new(Preset::Os, 120, data.clone())
@@ -246,6 +306,8 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
                 trials_per_object: 1,
                 max_mocked: 6,
                 window_s: 0.01,
+                fit_rolls_rad: vec![0.0, std::f64::consts::PI],
+                fit_tries: 1,
                 ..PitchConfig::default()
             },
             &|| {},
@@ -253,10 +315,20 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
         .unwrap()
     };
     let p = tiny_pitch();
-    assert_eq!(p.pitches.len(), 2 * 2);
+    // Two predictors, the three default searches.
+    assert_eq!(p.pitches.len(), 2 * 3);
     for r in &p.pitches {
-        assert!(r.mocked_throws >= 1 && r.mocked_throws <= 8, "{r:?}");
+        // The fit search screens its two rolls before its Nelder–Mead.
+        let most = if r.search == "fit" { 2 + 6 + 3 } else { 8 };
+        assert!(r.mocked_throws >= 1 && r.mocked_throws <= most, "{r:?}");
         assert!(r.closed.is_some());
+        // Only the fit search predicts the opening's clearance, whenever it found a throw.
+        let found = r.open.predicted_miss_m.is_finite();
+        assert_eq!(
+            r.open.predicted_clearance_m.is_some(),
+            r.search == "fit" && found,
+            "{r:?}"
+        );
     }
     // The ensemble with the uncertainty rule: every pitch either converged on a safe
     // candidate, or was thrown anyway with its best safe one, or was declined.
@@ -268,6 +340,7 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
             max_mocked: 6,
             window_s: 0.0,
             sigma_reject: true,
+            searches: vec![Search::Bisection, Search::NelderMead],
             ..PitchConfig::default()
         },
         &|| {},

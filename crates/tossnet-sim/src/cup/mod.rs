@@ -102,6 +102,46 @@ impl Cup {
     }
 }
 
+/// Horizontal directions the opening's clearance is measured along (every 2.5°).
+const CLEARANCE_DIRECTIONS: usize = 144;
+
+impl Cup {
+    /// How far the object at `object_pose_world` stays inside the cup's opening [m]: the
+    /// inner radius minus the largest horizontal distance of a point of the object from the
+    /// cup's axis (negative: the object's outline, seen from above, leaves the opening). That
+    /// distance is max over horizontal unit d of (h(d) − a·d), h the object's support function
+    /// and a the axis, sampled every 2.5° (exact where the outline's farthest point lies on a
+    /// sampled direction, at most r·(1 − cos 1.25°) ≈ 2.4e-4·r short of it elsewhere). The pitching
+    /// search reads it at the moment the CoM passes the rim plane: an object comes into a cup
+    /// it barely fits only with its narrow side down.
+    pub fn opening_clearance_m(
+        &self,
+        cfg: &CupConfig,
+        object: &ObjectSpec,
+        object_pose_world: &Isometry3<f64>,
+    ) -> f64 {
+        let farthest = outline_radius_m(object, object_pose_world, &self.base_world);
+        cfg.inner_radius_m() - farthest
+    }
+}
+
+/// The radius of the object's outline seen from above about the vertical line through
+/// `centre` [m]: max over horizontal unit d of (h(d) − centre·d), h the object's support
+/// function at `object_pose_world`, sampled every 2.5°.
+pub fn outline_radius_m(
+    object: &ObjectSpec,
+    object_pose_world: &Isometry3<f64>,
+    centre: &Vector3<f64>,
+) -> f64 {
+    (0..CLEARANCE_DIRECTIONS)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / CLEARANCE_DIRECTIONS as f64;
+            let d = Vector3::new(a.cos(), a.sin(), 0.0);
+            object.support_world_m(object_pose_world, &d) - centre.dot(&d)
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 /// Where a trajectory comes down through the rim plane: the first waypoint interval whose CoM
 /// height falls through it, linearly interpolated. Returns (t [s], CoM there).
 pub fn rim_crossing(

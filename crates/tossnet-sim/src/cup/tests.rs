@@ -92,3 +92,44 @@ fn the_rim_crossing_interpolates_the_descending_pass() {
     assert!((tc - 0.25).abs() < 1e-12 && (pc.x - 0.25).abs() < 1e-12);
     assert!(rim_crossing(&t, &p, 0.5).is_none());
 }
+
+#[test]
+fn the_openings_clearance_is_the_inner_radius_minus_the_outlines_farthest_reach() {
+    let lib = ObjectLibrary::builtin();
+    let cfg = CupConfig::default();
+    let cup = Cup {
+        base_world: Vector3::new(0.6, -0.2, 0.3),
+    };
+    let axis = cup.rim_center(&cfg);
+    let r = cfg.inner_radius_m();
+    // A 60 mm ball whose centre is 2 mm off the axis: r − 30 mm − 2 mm.
+    let ball = lib.get("ball_oak").unwrap();
+    let rho = ball.bounding_radius_m();
+    let centre = axis + Vector3::new(-0.002, 0.0, 0.01) - ball.mass.com_in_object_m;
+    let pose = Isometry3::translation(centre.x, centre.y, centre.z);
+    let c = cup.opening_clearance_m(&cfg, ball, &pose);
+    assert!((c - (r - rho - 0.002)).abs() < 1e-9, "{c}");
+    // A 30 × 40 × 70 mm block on the axis: with its long side vertical the outline is a
+    // 30 × 40 rectangle (half-diagonal 25 mm); lying with its 40 mm side vertical, 30 × 70
+    // (38.1 mm, it does not fit); turned about the vertical, the same outline.
+    let block = lib.get("cuboid_aluminium").unwrap();
+    let com = block.mass.com_in_object_m;
+    let at = |q: UnitQuaternion<f64>| {
+        Isometry3::from_parts(nalgebra::Translation3::from(axis - q * com), q)
+    };
+    let upright = cup.opening_clearance_m(&cfg, block, &at(UnitQuaternion::identity()));
+    assert!((upright - (r - 0.025)).abs() < 1e-5, "{upright}");
+    let lying = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+    let flat = cup.opening_clearance_m(&cfg, block, &at(lying));
+    let half_diag = (0.035_f64.powi(2) + 0.015_f64.powi(2)).sqrt();
+    assert!((flat - (r - half_diag)).abs() < 1e-5, "{flat}");
+    assert!(
+        flat < 0.0,
+        "a block lying flat does not fit a 70 mm opening"
+    );
+    let turned = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.7) * lying;
+    let c = cup.opening_clearance_m(&cfg, block, &at(turned));
+    assert!((c - flat).abs() < 1e-5, "{c} vs {flat}");
+    // The volume's centre of a one-material object is its centre of mass.
+    assert!((block.shape_centroid_in_object_m() - com).norm() < 1e-12);
+}

@@ -906,6 +906,31 @@ impl ObjectSpec {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// The support function of the object's solid at `object_pose_world`: the largest
+    /// `x · d` over its points x, world frame (exact per primitive; `d` need not be unit).
+    pub fn support_world_m(&self, object_pose_world: &Isometry3<f64>, d: &Vector3<f64>) -> f64 {
+        self.parts
+            .iter()
+            .map(|p| part_support(p, &(object_pose_world * p.pose_in_object), d))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The centre of the object's volume (every part at one density), object frame (m): where
+    /// a planner that knows the shape, not the mass distribution, puts the centre of mass.
+    pub fn shape_centroid_in_object_m(&self) -> Vector3<f64> {
+        let uniform: Vec<Part> = self
+            .parts
+            .iter()
+            .map(|p| Part {
+                density_kg_m3: 1.0,
+                ..p.clone()
+            })
+            .collect();
+        mass::compound_mass_properties(&uniform)
+            .map(|m| m.com_in_object_m)
+            .unwrap_or(self.mass.com_in_object_m)
+    }
+
     /// Largest distance of the object's surface from its centre of mass (m).
     pub fn bounding_radius_m(&self) -> f64 {
         let com = self.mass.com_in_object_m;

@@ -177,6 +177,23 @@ impl TossPlan {
         }
     }
 
+    /// The same toss with the hand turned by `roll_rad` about its own approach axis (the TCP's
+    /// z) throughout: every TCP orientation becomes R·Rz(roll), positions, velocities and the
+    /// angular velocity stay. On the UR5 that is the last joint offset by a constant (the TCP
+    /// lies on its axis), so no joint speed changes. The held object turns with the hand: how
+    /// it comes down is what the pitching search's fit changes with it.
+    pub fn rolled(&self, roll_rad: f64) -> Self {
+        let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll_rad);
+        let roll =
+            |pose: &Isometry3<f64>| Isometry3::from_parts(pose.translation, pose.rotation * rz);
+        Self {
+            release_pose_world: roll(&self.release_pose_world),
+            start_pose_world: roll(&self.start_pose_world),
+            windup_pose_world: roll(&self.windup_pose_world),
+            ..self.clone()
+        }
+    }
+
     /// The same motion with the release moved to `t_s` (earlier when negative, later when
     /// positive; within the throw): up to the new release the arm moves exactly as before,
     /// since the throw's cubics are the only cubics from rest at the wind-up pose to the state
@@ -372,6 +389,44 @@ mod tests {
         // The scaled throw still starts and ends its segments at rest / at the release twist.
         let w = aimed.state(-aimed.throw_duration_s);
         assert!(w.velocity.norm() < 1e-12 && w.angular_velocity.norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_rolled_toss_turns_the_hand_about_its_approach_axis_and_keeps_the_joint_speeds() {
+        let cfg = TossConfig::default();
+        let arm = Arm::ur5(nalgebra::Isometry3::identity());
+        let mut rng = Rng::new(6);
+        let plan = TossPlan::sample(&cfg, &arm, &mut rng).aimed(0.2, 1.05);
+        let roll = 0.9;
+        let rolled = plan.rolled(roll);
+        let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
+        let mut solved = 0;
+        for t in [
+            -plan.duration_s,
+            -0.6,
+            -plan.throw_duration_s,
+            -0.2,
+            -0.05,
+            0.0,
+        ] {
+            let (a, b) = (plan.state(t), rolled.state(t));
+            assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-12);
+            assert!((a.velocity - b.velocity).norm() < 1e-12);
+            assert!((a.angular_velocity - b.angular_velocity).norm() < 1e-12);
+            assert!((a.acceleration - b.acceleration).norm() < 1e-12);
+            assert!(b.pose.rotation.angle_to(&(a.pose.rotation * rz)) < 1e-12);
+            // The UR5 makes it with the last joint offset by the roll and the others as they
+            // were: the same TCP positions, the same joint speeds.
+            if let Ok(q) = arm.ik_near(&a.pose, &cfg.release_joint_center_rad) {
+                let mut q_rolled = q;
+                q_rolled[5] += roll;
+                let p = arm.tcp_pose(&q_rolled);
+                assert!((p.translation.vector - b.pose.translation.vector).norm() < 1e-9);
+                assert!(p.rotation.angle_to(&b.pose.rotation) < 1e-9);
+                solved += 1;
+            }
+        }
+        assert!(solved >= 3, "IK solved {solved} of 6 poses");
     }
 
     #[test]
