@@ -49,6 +49,10 @@ pub struct Args {
     /// `fit`: how many of the narrowest rolls get a Nelder–Mead.
     #[arg(long, default_value_t = 3)]
     fit_tries: usize,
+    /// `fit`: also screen every roll with the hand tilted by ± this about its own x axis
+    /// [rad]; 0: rolls only.
+    #[arg(long, default_value_t = 0.3)]
+    fit_tilt_rad: f64,
     /// Closed loop: release instants within ± this of the planned one [s]; 0 turns it off.
     #[arg(long, default_value_t = 0.03)]
     window_s: f64,
@@ -88,8 +92,16 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             .map(|k| std::f64::consts::TAU * k as f64 / a.fit_rolls as f64)
             .collect(),
         fit_tries: a.fit_tries,
+        fit_tilts_rad: if a.fit_tilt_rad == 0.0 {
+            vec![0.0]
+        } else {
+            vec![0.0, a.fit_tilt_rad, -a.fit_tilt_rad]
+        },
         ..PitchConfig::default()
     };
+    if !(a.fit_tilt_rad.is_finite() && a.fit_tilt_rad.abs() < 1.0) {
+        anyhow::bail!("--fit-tilt-rad: {} is not in (-1, 1)", a.fit_tilt_rad);
+    }
     if a.fit_rolls == 0 || a.fit_tries == 0 {
         anyhow::bail!("--fit-rolls and --fit-tries: at least 1");
     }

@@ -17,8 +17,9 @@
 //! predicted *orientation*, as the paper says pitching must ("accommodate both the position
 //! and orientation of the target container"): an object about the cup's size only goes in
 //! narrow side down. It turns the hand about its approach axis ([`TossPlan::rolled`], the
-//! UR5's last joint: no joint speed changes), screens eight rolls with one mocked throw each
-//! by the radius of the predicted outline (seen from above, about the CoM) where the CoM
+//! UR5's last joint: no joint speed changes) and tilts it about its x axis
+//! ([`TossPlan::turned_in_hand`]), screens eight rolls × three tilts with one mocked throw
+//! each by the radius of the predicted outline (seen from above, about the CoM) where the CoM
 //! passes the rim plane, and runs Nelder–Mead on the miss for the narrowest few. The planner
 //! knows the object's shape (the paper's knew its bounding box) and the grasp it chose; the
 //! outline is the shape in the predicted mock frame b′ times the grasp's rotation, about the
@@ -96,6 +97,9 @@ pub struct PitchConfig {
     pub sigma_reject: bool,
     /// [`Search::Fit`]: the hand rolls screened ([`TossPlan::rolled`]) [rad].
     pub fit_rolls_rad: Vec<f64>,
+    /// [`Search::Fit`]: tilts of the hand about its own x axis screened with every roll
+    /// ([`TossPlan::turned_in_hand`] by Rz(roll)·Rx(tilt)) [rad]; `[0]`: rolls only.
+    pub fit_tilts_rad: Vec<f64>,
     /// [`Search::Fit`]: how many of the best-fitting rolls get a Nelder–Mead (each of at most
     /// `max_mocked` throws).
     pub fit_tries: usize,
@@ -127,6 +131,7 @@ impl Default for PitchConfig {
                 .map(|k| k as f64 * std::f64::consts::FRAC_PI_4)
                 .collect(),
             fit_tries: 3,
+            fit_tilts_rad: vec![0.0, 0.3, -0.3],
             fit_margin_m: 0.002,
             fit_weight: 3.0,
         }
@@ -672,30 +677,41 @@ fn nelder_mead(
     Ok((best, at))
 }
 
-/// [`Search::Fit`]: screen the hand's rolls with one mocked throw each (the geometric heading,
-/// no change of speed), rank them by the predicted outline's radius about the CoM where it
+/// [`Search::Fit`]: screen the hand's rolls and tilts with one mocked throw each (the geometric
+/// heading, no change of speed), rank them by the predicted outline's radius about the CoM where it
 /// passes the rim plane (how narrow the object comes down, whatever the miss), and run
 /// Nelder–Mead on the miss for the `fit_tries` narrowest; the best candidate by the fit's
 /// score, stopping at the first on target that fits.
 fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
     let mut best: Option<Found> = None;
     let y0 = ev.geometric_yaw(1.0);
-    let mut ranked: Vec<(f64, f64)> = Vec::new();
-    for &roll in &cfg.fit_rolls_rad {
-        let plan = ev.setup.template.rolled(roll).aimed(y0, 1.0);
-        if let Some(p) = ev.eval(&plan)? {
-            keep_best(&mut best, &plan, &p);
-            ranked.push((p.outline.unwrap_or(f64::INFINITY), roll));
+    let turn = |roll: f64, tilt: f64| {
+        let rz = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
+        if tilt == 0.0 {
+            ev.setup.template.rolled(roll)
+        } else {
+            let rx = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt);
+            ev.setup.template.turned_in_hand(&(rz * rx))
+        }
+    };
+    let mut ranked: Vec<(f64, TossPlan)> = Vec::new();
+    for &tilt in &cfg.fit_tilts_rad {
+        for &roll in &cfg.fit_rolls_rad {
+            let base = turn(roll, tilt);
+            let plan = base.aimed(y0, 1.0);
+            if let Some(p) = ev.eval(&plan)? {
+                keep_best(&mut best, &plan, &p);
+                ranked.push((p.outline.unwrap_or(f64::INFINITY), base));
+            }
         }
     }
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for &(_, roll) in ranked.iter().take(cfg.fit_tries) {
+    for (_, base) in ranked.iter().take(cfg.fit_tries) {
         if best.as_ref().is_some_and(|b| b.converged) {
             break;
         }
-        let base = ev.setup.template.rolled(roll);
         let budget = ev.count + cfg.max_mocked;
-        if let (Some(f), _) = nelder_mead(ev, cfg, &base, None, Some(budget))? {
+        if let (Some(f), _) = nelder_mead(ev, cfg, base, None, Some(budget))? {
             if best.as_ref().is_none_or(|b| f.score < b.score) {
                 best = Some(f);
             }

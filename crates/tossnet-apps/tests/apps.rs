@@ -172,7 +172,9 @@ fn the_fit_search_predicts_the_opening_clearance_its_throw_then_has() {
         let (found, mocked) =
             search(&scene, &Predictor::Truth, &cfg, &setup, Search::Fit, 5).unwrap();
         assert!(
-            mocked <= cfg.fit_rolls_rad.len() + cfg.fit_tries * (cfg.max_mocked + 3),
+            mocked
+                <= cfg.fit_rolls_rad.len() * cfg.fit_tilts_rad.len()
+                    + cfg.fit_tries * (cfg.max_mocked + 3),
             "{mocked}"
         );
         let Some(found) = found else { continue };
@@ -307,6 +309,7 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
                 max_mocked: 6,
                 window_s: 0.01,
                 fit_rolls_rad: vec![0.0, std::f64::consts::PI],
+                fit_tilts_rad: vec![0.0],
                 fit_tries: 1,
                 ..PitchConfig::default()
             },

@@ -178,18 +178,27 @@ impl TossPlan {
     }
 
     /// The same toss with the hand turned by `roll_rad` about its own approach axis (the TCP's
-    /// z) throughout: every TCP orientation becomes R·Rz(roll), positions, velocities and the
-    /// angular velocity stay. On the UR5 that is the last joint offset by a constant (the TCP
-    /// lies on its axis), so no joint speed changes. The held object turns with the hand: how
-    /// it comes down is what the pitching search's fit changes with it.
+    /// z) throughout: [`Self::turned_in_hand`] by Rz(roll). On the UR5 that is the last joint
+    /// offset by a constant (the TCP lies on its axis), so no joint speed changes. The held
+    /// object turns with the hand: how it comes down is what the pitching search's fit
+    /// changes with it.
     pub fn rolled(&self, roll_rad: f64) -> Self {
-        let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll_rad);
-        let roll =
-            |pose: &Isometry3<f64>| Isometry3::from_parts(pose.translation, pose.rotation * rz);
+        self.turned_in_hand(&UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            roll_rad,
+        ))
+    }
+
+    /// The same toss with every TCP orientation R turned in the hand's own frame to R·`turn`;
+    /// positions, velocities and the angular velocity stay (a turn about any axis but the
+    /// approach axis moves the wrist, so the tracker decides whether the arm can make it).
+    pub fn turned_in_hand(&self, turn: &UnitQuaternion<f64>) -> Self {
+        let rot =
+            |pose: &Isometry3<f64>| Isometry3::from_parts(pose.translation, pose.rotation * turn);
         Self {
-            release_pose_world: roll(&self.release_pose_world),
-            start_pose_world: roll(&self.start_pose_world),
-            windup_pose_world: roll(&self.windup_pose_world),
+            release_pose_world: rot(&self.release_pose_world),
+            start_pose_world: rot(&self.start_pose_world),
+            windup_pose_world: rot(&self.windup_pose_world),
             ..self.clone()
         }
     }
@@ -427,6 +436,15 @@ mod tests {
             }
         }
         assert!(solved >= 3, "IK solved {solved} of 6 poses");
+        // Any turn in the hand's frame: the same positions and twists, R·turn throughout.
+        let turn = UnitQuaternion::from_euler_angles(0.3, -0.2, 0.5);
+        let turned = plan.turned_in_hand(&turn);
+        for t in [-plan.duration_s, -plan.throw_duration_s, -0.1, 0.0] {
+            let (a, b) = (plan.state(t), turned.state(t));
+            assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-12);
+            assert!((a.angular_velocity - b.angular_velocity).norm() < 1e-12);
+            assert!(b.pose.rotation.angle_to(&(a.pose.rotation * turn)) < 1e-12);
+        }
     }
 
     #[test]
