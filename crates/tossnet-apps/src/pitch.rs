@@ -791,16 +791,11 @@ pub fn pitch_trial(
     let trial_seed = cfg.seed ^ ((setup.object_id as u64) << 40) ^ ((trial as u64) << 20);
     let eps = Rng::derive(trial_seed, 7).normal() * cfg.exec_speed_sigma;
     let mut out = Vec::new();
-    for (k, search) in cfg.searches.iter().enumerate() {
+    for search in &cfg.searches {
         let start = std::time::Instant::now();
-        let (found, mocked) = self::search(
-            scene,
-            predictor,
-            cfg,
-            setup,
-            *search,
-            trial_seed ^ (k as u64 + 1),
-        )?;
+        // Every search's mocked throws draw the same sensor noise: a paired comparison, and
+        // a search's results do not depend on which others run beside it.
+        let (found, mocked) = self::search(scene, predictor, cfg, setup, *search, trial_seed ^ 1)?;
         let Some(found) = found else {
             let none = Landed {
                 release_s: 0.0,
