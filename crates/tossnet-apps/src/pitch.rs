@@ -103,6 +103,11 @@ pub struct PitchConfig {
     /// [`Search::Fit`]: how many of the best-fitting rolls get a Nelder–Mead (each of at most
     /// `max_mocked` throws).
     pub fit_tries: usize,
+    /// [`Search::Fit`]: mocked throws of the Nelder–Mead over (roll, tilt) on the outline that
+    /// refines each tried orientation (0: none).
+    pub fit_refine: usize,
+    /// [`Search::Fit`]: the largest tilt the refinement may choose [rad].
+    pub fit_max_tilt_rad: f64,
     /// [`Search::Fit`]: the opening's clearance a candidate must keep to count as fitting [m].
     pub fit_margin_m: f64,
     /// [`Search::Fit`]: metres of objective per metre the clearance falls short of the margin.
@@ -132,6 +137,8 @@ impl Default for PitchConfig {
                 .collect(),
             fit_tries: 3,
             fit_tilts_rad: vec![0.0, 0.3, -0.3],
+            fit_refine: 0,
+            fit_max_tilt_rad: 0.5,
             fit_margin_m: 0.002,
             fit_weight: 3.0,
         }
@@ -495,7 +502,7 @@ pub fn search(
         Search::Bisection => bisection(&mut ev, cfg)?,
         Search::NelderMead => {
             let base = setup.template.clone();
-            nelder_mead(&mut ev, cfg, &base, None, None)?.0
+            nelder_mead(&mut ev, cfg, &base, None)?
         }
         Search::Fit => fit(&mut ev, cfg)?,
     };
@@ -600,63 +607,46 @@ fn bisection(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, App
     Ok(best)
 }
 
-/// Nelder–Mead on the predicted miss over (speed scale, heading) of `base`, from
-/// `start` (default: no change of speed, the geometric heading) until a safe candidate is
-/// within the tolerance or `max_count` mocked throws in all (default `cfg.max_mocked`). The
-/// best candidate by the evaluator's score, and the simplex's best point.
-fn nelder_mead(
-    ev: &mut Evaluator,
-    cfg: &PitchConfig,
-    base: &TossPlan,
-    start: Option<[f64; 2]>,
-    max_count: Option<usize>,
-) -> Result<(Option<Found>, Option<[f64; 2]>), AppError> {
-    let max_count = max_count.unwrap_or(cfg.max_mocked);
-    let mut best: Option<Found> = None;
-    let mut hit = false;
-    let f = |ev: &mut Evaluator, best: &mut Option<Found>, hit: &mut bool, x: [f64; 2]| {
-        let plan = base.aimed(x[1], x[0]);
-        Ok::<f64, AppError>(match ev.eval(&plan)? {
-            Some(p) => {
-                keep_best(best, &plan, &p);
-                let m = p.miss.norm();
-                *hit |= p.safe && m < cfg.tolerance_m;
-                // A rejected candidate counts as a miss at the cup's wall at least.
-                if p.safe {
-                    m
-                } else {
-                    m.max(cfg.cup.inner_radius_m())
-                }
-            }
-            None => INFEASIBLE_M,
-        })
-    };
-    // From a previous level's best, a smaller simplex.
-    let (x0, ds, dy) = match start {
-        Some(x) => (x, 0.02, 0.01),
-        None => ([1.0, ev.geometric_yaw(1.0)], 0.06, 0.04),
+/// A plain Nelder–Mead over two parameters: the simplex `x0`, `x0 + (d₀, 0)`, `x0 + (0, d₁)`,
+/// reflection, expansion, contraction (outside or inside) and shrink, until `f` says stop or
+/// `evals` evaluations. `f` gives (value, stop). Returns the simplex's best point and value.
+fn nelder_mead_2d<F>(
+    mut f: F,
+    x0: [f64; 2],
+    d: [f64; 2],
+    evals: usize,
+) -> Result<([f64; 2], f64), AppError>
+where
+    F: FnMut([f64; 2]) -> Result<(f64, bool), AppError>,
+{
+    let (mut count, mut stop) = (0, false);
+    let mut eval = |x: [f64; 2], count: &mut usize, stop: &mut bool| {
+        *count += 1;
+        let (v, s) = f(x)?;
+        *stop |= s;
+        Ok::<f64, AppError>(v)
     };
     let mut simplex: Vec<([f64; 2], f64)> = Vec::new();
-    for x in [x0, [x0[0] + ds, x0[1]], [x0[0], x0[1] + dy]] {
-        let v = f(ev, &mut best, &mut hit, x)?;
+    for x in [x0, [x0[0] + d[0], x0[1]], [x0[0], x0[1] + d[1]]] {
+        let v = eval(x, &mut count, &mut stop)?;
         simplex.push((x, v));
     }
-    while ev.count < max_count && !hit {
+    while count < evals && !stop {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
         let (b, g, w) = (simplex[0], simplex[1], simplex[2]);
         let c = [0.5 * (b.0[0] + g.0[0]), 0.5 * (b.0[1] + g.0[1])];
         let at = |t: f64| [c[0] + t * (w.0[0] - c[0]), c[1] + t * (w.0[1] - c[1])];
         let xr = at(-1.0);
-        let fr = f(ev, &mut best, &mut hit, xr)?;
+        let fr = eval(xr, &mut count, &mut stop)?;
         if fr < b.1 {
             let xe = at(-2.0);
-            let fe = f(ev, &mut best, &mut hit, xe)?;
+            let fe = eval(xe, &mut count, &mut stop)?;
             simplex[2] = if fe < fr { (xe, fe) } else { (xr, fr) };
         } else if fr < g.1 {
             simplex[2] = (xr, fr);
         } else {
             let xc = if fr < w.1 { at(-0.5) } else { at(0.5) };
-            let fc = f(ev, &mut best, &mut hit, xc)?;
+            let fc = eval(xc, &mut count, &mut stop)?;
             if fc < fr.min(w.1) {
                 simplex[2] = (xc, fc);
             } else {
@@ -666,52 +656,119 @@ fn nelder_mead(
                         b.0[0] + 0.5 * (vertex.0[0] - b.0[0]),
                         b.0[1] + 0.5 * (vertex.0[1] - b.0[1]),
                     ];
-                    let v = f(ev, &mut best, &mut hit, x)?;
+                    let v = eval(x, &mut count, &mut stop)?;
                     *vertex = (x, v);
                 }
             }
         }
     }
     simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let at = (simplex[0].1 < INFEASIBLE_M).then_some(simplex[0].0);
-    Ok((best, at))
+    Ok(simplex[0])
+}
+
+/// Nelder–Mead on the predicted miss over (speed scale, heading) of `base`, from the geometric
+/// heading at no change of speed, until a safe candidate is within the tolerance or
+/// `max_count` mocked throws in all (default `cfg.max_mocked`): the best candidate by the
+/// evaluator's score.
+fn nelder_mead(
+    ev: &mut Evaluator,
+    cfg: &PitchConfig,
+    base: &TossPlan,
+    max_count: Option<usize>,
+) -> Result<Option<Found>, AppError> {
+    let max_count = max_count.unwrap_or(cfg.max_mocked);
+    let mut best: Option<Found> = None;
+    let x0 = [1.0, ev.geometric_yaw(1.0)];
+    let evals = max_count.saturating_sub(ev.count);
+    nelder_mead_2d(
+        |x| {
+            let plan = base.aimed(x[1], x[0]);
+            Ok(match ev.eval(&plan)? {
+                Some(p) => {
+                    keep_best(&mut best, &plan, &p);
+                    let m = p.miss.norm();
+                    let hit = p.safe && m < cfg.tolerance_m;
+                    // A rejected candidate counts as a miss at the cup's wall at least.
+                    let v = if p.safe {
+                        m
+                    } else {
+                        m.max(cfg.cup.inner_radius_m())
+                    };
+                    (v, hit)
+                }
+                None => (INFEASIBLE_M, false),
+            })
+        },
+        x0,
+        [0.06, 0.04],
+        evals,
+    )?;
+    Ok(best)
 }
 
 /// [`Search::Fit`]: screen the hand's rolls and tilts with one mocked throw each (the geometric
-/// heading, no change of speed), rank them by the predicted outline's radius about the CoM where it
-/// passes the rim plane (how narrow the object comes down, whatever the miss), and run
-/// Nelder–Mead on the miss for the `fit_tries` narrowest; the best candidate by the fit's
-/// score, stopping at the first on target that fits.
+/// heading, no change of speed), rank them by the predicted outline's radius about the CoM
+/// where it passes the rim plane (how narrow the object comes down, whatever the miss), refine
+/// each of the `fit_tries` narrowest by a Nelder–Mead over (roll, tilt) on that radius
+/// (`fit_refine` throws; tilts within ±`fit_max_tilt_rad`), then run Nelder–Mead on the miss;
+/// the best candidate by the fit's score, stopping at the first on target that fits.
 fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
     let mut best: Option<Found> = None;
     let y0 = ev.geometric_yaw(1.0);
+    let template = ev.setup.template.clone();
     let turn = |roll: f64, tilt: f64| {
         let rz = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
         if tilt == 0.0 {
-            ev.setup.template.rolled(roll)
+            template.rolled(roll)
         } else {
             let rx = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt);
-            ev.setup.template.turned_in_hand(&(rz * rx))
+            template.turned_in_hand(&(rz * rx))
         }
     };
-    let mut ranked: Vec<(f64, TossPlan)> = Vec::new();
+    let mut ranked: Vec<(f64, [f64; 2])> = Vec::new();
     for &tilt in &cfg.fit_tilts_rad {
         for &roll in &cfg.fit_rolls_rad {
-            let base = turn(roll, tilt);
-            let plan = base.aimed(y0, 1.0);
+            let plan = turn(roll, tilt).aimed(y0, 1.0);
             if let Some(p) = ev.eval(&plan)? {
                 keep_best(&mut best, &plan, &p);
-                ranked.push((p.outline.unwrap_or(f64::INFINITY), base));
+                ranked.push((p.outline.unwrap_or(f64::INFINITY), [roll, tilt]));
             }
         }
     }
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (_, base) in ranked.iter().take(cfg.fit_tries) {
+    for &(_, at) in ranked.iter().take(cfg.fit_tries) {
+        if best.as_ref().is_some_and(|b| b.converged) {
+            break;
+        }
+        let at = if cfg.fit_refine > 0 {
+            let max_tilt = cfg.fit_max_tilt_rad;
+            nelder_mead_2d(
+                |x| {
+                    if x[1].abs() > max_tilt {
+                        return Ok((INFEASIBLE_M, false));
+                    }
+                    let plan = turn(x[0], x[1]).aimed(y0, 1.0);
+                    Ok(match ev.eval(&plan)? {
+                        Some(p) => {
+                            keep_best(&mut best, &plan, &p);
+                            (p.outline.unwrap_or(INFEASIBLE_M), p.good)
+                        }
+                        None => (INFEASIBLE_M, false),
+                    })
+                },
+                at,
+                [0.2, 0.15],
+                cfg.fit_refine,
+            )?
+            .0
+        } else {
+            at
+        };
         if best.as_ref().is_some_and(|b| b.converged) {
             break;
         }
         let budget = ev.count + cfg.max_mocked;
-        if let (Some(f), _) = nelder_mead(ev, cfg, base, None, Some(budget))? {
+        if let Some(f) = nelder_mead(ev, cfg, &turn(at[0], at[1]), Some(budget))? {
             if best.as_ref().is_none_or(|b| f.score < b.score) {
                 best = Some(f);
             }
