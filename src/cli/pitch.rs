@@ -53,10 +53,6 @@ pub struct Args {
     /// [rad]; 0: rolls only.
     #[arg(long, default_value_t = 0.3)]
     fit_tilt_rad: f64,
-    /// `fit`: mocked throws refining each tried orientation by Nelder–Mead over (roll, tilt)
-    /// on the predicted outline; 0: none.
-    #[arg(long, default_value_t = 0)]
-    fit_refine: usize,
     /// Closed loop: release instants within ± this of the planned one [s]; 0 turns it off.
     #[arg(long, default_value_t = 0.03)]
     window_s: f64,
@@ -96,7 +92,6 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             .map(|k| std::f64::consts::TAU * k as f64 / a.fit_rolls as f64)
             .collect(),
         fit_tries: a.fit_tries,
-        fit_refine: a.fit_refine,
         fit_tilts_rad: if a.fit_tilt_rad == 0.0 {
             vec![0.0]
         } else {

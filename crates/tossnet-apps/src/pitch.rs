@@ -103,11 +103,6 @@ pub struct PitchConfig {
     /// [`Search::Fit`]: how many of the best-fitting rolls get a Nelder–Mead (each of at most
     /// `max_mocked` throws).
     pub fit_tries: usize,
-    /// [`Search::Fit`]: mocked throws of the Nelder–Mead over (roll, tilt) on the outline that
-    /// refines each tried orientation (0: none).
-    pub fit_refine: usize,
-    /// [`Search::Fit`]: the largest tilt the refinement may choose [rad].
-    pub fit_max_tilt_rad: f64,
     /// [`Search::Fit`]: the opening's clearance a candidate must keep to count as fitting [m].
     pub fit_margin_m: f64,
     /// [`Search::Fit`]: metres of objective per metre the clearance falls short of the margin.
@@ -137,8 +132,6 @@ impl Default for PitchConfig {
                 .collect(),
             fit_tries: 3,
             fit_tilts_rad: vec![0.0, 0.3, -0.3],
-            fit_refine: 0,
-            fit_max_tilt_rad: 0.5,
             fit_margin_m: 0.002,
             fit_weight: 3.0,
         }
@@ -708,10 +701,9 @@ fn nelder_mead(
 
 /// [`Search::Fit`]: screen the hand's rolls and tilts with one mocked throw each (the geometric
 /// heading, no change of speed), rank them by the predicted outline's radius about the CoM
-/// where it passes the rim plane (how narrow the object comes down, whatever the miss), refine
-/// each of the `fit_tries` narrowest by a Nelder–Mead over (roll, tilt) on that radius
-/// (`fit_refine` throws; tilts within ±`fit_max_tilt_rad`), then run Nelder–Mead on the miss;
-/// the best candidate by the fit's score, stopping at the first on target that fits.
+/// where it passes the rim plane (how narrow the object comes down, whatever the miss), and run
+/// Nelder–Mead on the miss for the `fit_tries` narrowest; the best candidate by the fit's
+/// score, stopping at the first on target that fits.
 fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
     let mut best: Option<Found> = None;
     let y0 = ev.geometric_yaw(1.0);
@@ -737,33 +729,6 @@ fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError>
     }
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     for &(_, at) in ranked.iter().take(cfg.fit_tries) {
-        if best.as_ref().is_some_and(|b| b.converged) {
-            break;
-        }
-        let at = if cfg.fit_refine > 0 {
-            let max_tilt = cfg.fit_max_tilt_rad;
-            nelder_mead_2d(
-                |x| {
-                    if x[1].abs() > max_tilt {
-                        return Ok((INFEASIBLE_M, false));
-                    }
-                    let plan = turn(x[0], x[1]).aimed(y0, 1.0);
-                    Ok(match ev.eval(&plan)? {
-                        Some(p) => {
-                            keep_best(&mut best, &plan, &p);
-                            (p.outline.unwrap_or(INFEASIBLE_M), p.good)
-                        }
-                        None => (INFEASIBLE_M, false),
-                    })
-                },
-                at,
-                [0.2, 0.15],
-                cfg.fit_refine,
-            )?
-            .0
-        } else {
-            at
-        };
         if best.as_ref().is_some_and(|b| b.converged) {
             break;
         }

@@ -162,7 +162,6 @@ fn the_fit_search_predicts_the_opening_clearance_its_throw_then_has() {
     let cfg = PitchConfig {
         exec_speed_sigma: 0.0,
         fit_tries: 1,
-        fit_refine: 4,
         max_mocked: 15,
         ..PitchConfig::default()
     };
@@ -175,7 +174,7 @@ fn the_fit_search_predicts_the_opening_clearance_its_throw_then_has() {
         assert!(
             mocked
                 <= cfg.fit_rolls_rad.len() * cfg.fit_tilts_rad.len()
-                    + cfg.fit_tries * (cfg.fit_refine + 3 + cfg.max_mocked + 3),
+                    + cfg.fit_tries * (cfg.max_mocked + 3),
             "{mocked}"
         );
         let Some(found) = found else { continue };
