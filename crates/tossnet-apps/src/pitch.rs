@@ -16,9 +16,8 @@
 //! sideways miss of a CoM away from the TCP and of the spin. [`Search::Fit`] also uses the
 //! predicted *orientation*, as the paper says pitching must ("accommodate both the position
 //! and orientation of the target container"): an object about the cup's size only goes in
-//! narrow side down. It turns the hand about its approach axis ([`TossPlan::rolled`], the
-//! UR5's last joint: no joint speed changes) and tilts it about its x axis
-//! ([`TossPlan::turned_in_hand`]), screens eight rolls × three tilts with one mocked throw
+//! narrow side down. It turns the hand about its approach axis (the UR5's last joint: no
+//! joint speed changes) and tilts it about its x axis ([`TossPlan::turned_in_hand`]), screens eight rolls × three tilts with one mocked throw
 //! each by the radius of the predicted outline (seen from above, about the CoM) where the CoM
 //! passes the rim plane, and runs Nelder–Mead on the miss for the narrowest few. The planner
 //! knows the object's shape (the paper's knew its bounding box) and the grasp it chose; the
@@ -55,8 +54,8 @@ tossnet_sim::named! {
         Bisection = "bisection",
         /// Nelder–Mead over speed and heading, on the predicted miss.
         NelderMead = "nelder-mead",
-        /// The hand's roll about its approach axis picked so that the predicted pose fits
-        /// through the opening, then Nelder–Mead over speed and heading.
+        /// The hand's roll and tilt picked so that the predicted pose fits through the
+        /// opening, then Nelder–Mead over speed and heading.
         Fit = "fit",
     }
 }
@@ -95,13 +94,13 @@ pub struct PitchConfig {
     /// Reject candidates whose predicted 2σ disc at the rim leaves the cup (predictors with
     /// an uncertainty only); a trial with no candidate left is declined, not thrown.
     pub sigma_reject: bool,
-    /// [`Search::Fit`]: the hand rolls screened ([`TossPlan::rolled`]) [rad].
+    /// [`Search::Fit`]: the hand's rolls about its approach axis screened [rad].
     pub fit_rolls_rad: Vec<f64>,
     /// [`Search::Fit`]: tilts of the hand about its own x axis screened with every roll
     /// ([`TossPlan::turned_in_hand`] by Rz(roll)·Rx(tilt)) [rad]; `[0]`: rolls only.
     pub fit_tilts_rad: Vec<f64>,
-    /// [`Search::Fit`]: how many of the best-fitting rolls get a Nelder–Mead (each of at most
-    /// `max_mocked` throws).
+    /// [`Search::Fit`]: how many of the narrowest orientations get a Nelder–Mead (each of at
+    /// most `max_mocked` throws).
     pub fit_tries: usize,
     /// [`Search::Fit`]: the opening's clearance a candidate must keep to count as fitting [m].
     pub fit_margin_m: f64,
@@ -325,10 +324,10 @@ struct Evaluator<'a> {
     count: usize,
     /// With the uncertainty rule: the radius the 2σ disc must stay inside [m].
     reject_outside_m: Option<f64>,
-    /// [`Search::Fit`]'s scoring: (margin, weight) of the opening's clearance.
-    fit: Option<(f64, f64)>,
-    cup_cfg: &'a tossnet_sim::cup::CupConfig,
-    tolerance_m: f64,
+    cfg: &'a PitchConfig,
+    /// [`Search::Fit`]'s scoring: the shape's centroid in the object frame (where the planner
+    /// puts the CoM) when the opening's clearance is scored.
+    fit_centroid_in_object_m: Option<Vector3<f64>>,
 }
 
 /// The predicted outcome of a mocked throw.
@@ -350,7 +349,32 @@ struct Predicted {
     good: bool,
 }
 
-impl Evaluator<'_> {
+impl<'a> Evaluator<'a> {
+    /// The evaluator of `search`'s candidates on trial `setup`.
+    fn new(
+        scene: &'a Scene,
+        predictor: &'a Predictor,
+        setup: &'a Setup,
+        cfg: &'a PitchConfig,
+        search: Search,
+        seed: u64,
+        reject_outside_m: Option<f64>,
+    ) -> Self {
+        Self {
+            scene,
+            predictor,
+            setup,
+            mock: sims(scene, predictor).0,
+            rim: setup.cup.rim_center(&cfg.cup),
+            seed,
+            count: 0,
+            reject_outside_m,
+            cfg,
+            fit_centroid_in_object_m: (search == Search::Fit)
+                .then(|| scene.objects[setup.object_id].shape_centroid_in_object_m()),
+        }
+    }
+
     /// Mock `plan` and predict where it crosses the rim plane (None: the arm cannot make it,
     /// the grasp drops, or the prediction never comes down through the rim).
     fn eval(&mut self, plan: &TossPlan) -> Result<Option<Predicted>, AppError> {
@@ -382,14 +406,17 @@ impl Evaluator<'_> {
                 (Some(r), Some(sigma)) => miss.norm() + 2.0 * sigma <= r,
                 _ => true,
             };
-            let fitted = self.fit.map(|_| self.clearance_at(&p, t, &c));
+            let fitted = self
+                .fit_centroid_in_object_m
+                .map(|centroid| self.clearance_at(&p, t, &c, &centroid));
             let (clearance, outline) = (fitted.map(|f| f.0), fitted.map(|f| f.1));
-            let (score, good) = match (self.fit, clearance) {
-                (Some((margin, weight)), Some(cl)) => (
-                    miss.norm() + weight * (margin - cl).max(0.0),
-                    miss.norm() < self.tolerance_m && cl >= margin,
+            let (margin, tolerance) = (self.cfg.fit_margin_m, self.cfg.tolerance_m);
+            let (score, good) = match clearance {
+                Some(cl) => (
+                    miss.norm() + self.cfg.fit_weight * (margin - cl).max(0.0),
+                    miss.norm() < tolerance && cl >= margin,
                 ),
-                _ => (miss.norm(), miss.norm() < self.tolerance_m),
+                None => (miss.norm(), miss.norm() < tolerance),
             };
             Predicted {
                 miss,
@@ -404,15 +431,17 @@ impl Evaluator<'_> {
     }
 
     /// The opening's clearance of the object in its predicted pose when the CoM passes the
-    /// rim plane at `t` at `com`, and the radius of its outline about the CoM. The planner knows the shape of the object (as the paper's
-    /// knew its bounding box) and the grasp it chose, not its mass distribution: the object's
-    /// orientation is the predicted mock frame b′ (the gripper's at release, carried with the
-    /// object) times the grasp's rotation, and the CoM is put at the shape's centroid.
+    /// rim plane at `t` at `com`, and the radius of its outline about the CoM. The planner
+    /// knows the shape of the object (as the paper's knew its bounding box) and the grasp it
+    /// chose, not its mass distribution: the object's orientation is the predicted mock frame
+    /// b′ (the gripper's at release, carried with the object) times the grasp's rotation, and
+    /// the CoM is put at the shape's centroid `centroid` (object frame).
     fn clearance_at(
         &self,
         p: &crate::predictor::Predicted,
         t: f64,
         com: &Vector3<f64>,
+        centroid: &Vector3<f64>,
     ) -> (f64, f64) {
         let object = &self.scene.objects[self.setup.object_id];
         let grasp = &self.scene.grasps[self.setup.object_id].grasps[self.setup.grasp_id];
@@ -424,14 +453,12 @@ impl Evaluator<'_> {
         let u = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
         let frame = p.frame_world[j - 1].slerp(&p.frame_world[j], u);
         let q = frame * grasp.object_in_gripper.rotation;
-        let pose = nalgebra::Isometry3::from_parts(
-            nalgebra::Translation3::from(com - q * object.shape_centroid_in_object_m()),
-            q,
-        );
+        let pose =
+            nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(com - q * centroid), q);
         (
             self.setup
                 .cup
-                .opening_clearance_m(self.cup_cfg, object, &pose),
+                .opening_clearance_m(&self.cfg.cup, object, &pose),
             tossnet_sim::cup::outline_radius_m(object, &pose, com),
         )
     }
@@ -477,20 +504,8 @@ pub fn search(
     search: Search,
     seed: u64,
 ) -> Result<(Option<Found>, usize), AppError> {
-    let (mock, _) = sims(scene, predictor);
-    let mut ev = Evaluator {
-        scene,
-        predictor,
-        setup,
-        mock,
-        rim: setup.cup.rim_center(&cfg.cup),
-        seed,
-        count: 0,
-        reject_outside_m: cfg.sigma_reject.then(|| cfg.cup.inner_radius_m()),
-        fit: (search == Search::Fit).then_some((cfg.fit_margin_m, cfg.fit_weight)),
-        cup_cfg: &cfg.cup,
-        tolerance_m: cfg.tolerance_m,
-    };
+    let reject = cfg.sigma_reject.then(|| cfg.cup.inner_radius_m());
+    let mut ev = Evaluator::new(scene, predictor, setup, cfg, search, seed, reject);
     let found = match search {
         Search::Bisection => bisection(&mut ev, cfg)?,
         Search::NelderMead => {
@@ -710,12 +725,8 @@ fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError>
     let template = ev.setup.template.clone();
     let turn = |roll: f64, tilt: f64| {
         let rz = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
-        if tilt == 0.0 {
-            template.rolled(roll)
-        } else {
-            let rx = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt);
-            template.turned_in_hand(&(rz * rx))
-        }
+        let rx = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt);
+        template.turned_in_hand(&(rz * rx))
     };
     let mut ranked: Vec<(f64, [f64; 2])> = Vec::new();
     for &tilt in &cfg.fit_tilts_rad {
@@ -808,8 +819,7 @@ pub fn pitch_trial(
     setup: &Setup,
     trial: usize,
 ) -> Result<Vec<Pitch>, AppError> {
-    let (mock, exec) = sims(scene, predictor);
-    let rim = setup.cup.rim_center(&cfg.cup);
+    let (_, exec) = sims(scene, predictor);
     let trial_seed = cfg.seed ^ ((setup.object_id as u64) << 40) ^ ((trial as u64) << 20);
     let eps = Rng::derive(trial_seed, 7).normal() * cfg.exec_speed_sigma;
     let mut out = Vec::new();
@@ -856,19 +866,7 @@ pub fn pitch_trial(
             let n = (cfg.window_s / 0.01).round() as i64;
             // The instant is chosen by the search's own score (the fit's, for `fit`).
             let mut best: Option<(f64, f64, f64, Option<f64>)> = None;
-            let mut seen = Evaluator {
-                scene,
-                predictor,
-                setup,
-                mock: mock.clone(),
-                rim,
-                seed: exec_seed,
-                count: 0,
-                reject_outside_m: None,
-                fit: (*search == Search::Fit).then_some((cfg.fit_margin_m, cfg.fit_weight)),
-                cup_cfg: &cfg.cup,
-                tolerance_m: cfg.tolerance_m,
-            };
+            let mut seen = Evaluator::new(scene, predictor, setup, cfg, *search, exec_seed, None);
             for i in -n..=n {
                 let t_r = i as f64 * 0.01;
                 let Some(p) = seen.eval(&executed.released_at(t_r))? else {

@@ -100,20 +100,15 @@ impl Cup {
         let d = p - self.base_world;
         d.xy().norm() < cfg.inner_radius_m() && d.z > cfg.wall_m && d.z < cfg.height_m
     }
-}
 
-/// Horizontal directions the opening's clearance is measured along (every 2.5°).
-const CLEARANCE_DIRECTIONS: usize = 144;
-
-impl Cup {
     /// How far the object at `object_pose_world` stays inside the cup's opening [m]: the
     /// inner radius minus the largest horizontal distance of a point of the object from the
     /// cup's axis (negative: the object's outline, seen from above, leaves the opening). That
     /// distance is max over horizontal unit d of (h(d) − a·d), h the object's support function
     /// and a the axis, sampled every 2.5° (exact where the outline's farthest point lies on a
-    /// sampled direction, at most r·(1 − cos 1.25°) ≈ 2.4e-4·r short of it elsewhere). The pitching
-    /// search reads it at the moment the CoM passes the rim plane: an object comes into a cup
-    /// it barely fits only with its narrow side down.
+    /// sampled direction, at most r·(1 − cos 1.25°) ≈ 2.4e-4·r short of it elsewhere). The
+    /// pitching search reads it at the moment the CoM passes the rim plane: an object comes
+    /// into a cup it barely fits only with its narrow side down.
     pub fn opening_clearance_m(
         &self,
         cfg: &CupConfig,
@@ -124,6 +119,9 @@ impl Cup {
         cfg.inner_radius_m() - farthest
     }
 }
+
+/// Horizontal directions the opening's clearance is measured along (every 2.5°).
+const CLEARANCE_DIRECTIONS: usize = 144;
 
 /// The radius of the object's outline seen from above about the vertical line through
 /// `centre` [m]: max over horizontal unit d of (h(d) − centre·d), h the object's support

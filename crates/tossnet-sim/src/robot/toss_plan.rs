@@ -177,21 +177,12 @@ impl TossPlan {
         }
     }
 
-    /// The same toss with the hand turned by `roll_rad` about its own approach axis (the TCP's
-    /// z) throughout: [`Self::turned_in_hand`] by Rz(roll). On the UR5 that is the last joint
-    /// offset by a constant (the TCP lies on its axis), so no joint speed changes. The held
-    /// object turns with the hand: how it comes down is what the pitching search's fit
-    /// changes with it.
-    pub fn rolled(&self, roll_rad: f64) -> Self {
-        self.turned_in_hand(&UnitQuaternion::from_axis_angle(
-            &Vector3::z_axis(),
-            roll_rad,
-        ))
-    }
-
     /// The same toss with every TCP orientation R turned in the hand's own frame to R·`turn`;
-    /// positions, velocities and the angular velocity stay (a turn about any axis but the
-    /// approach axis moves the wrist, so the tracker decides whether the arm can make it).
+    /// positions, velocities and the angular velocity stay. A turn about the approach axis
+    /// (the TCP's z) is, on the UR5, the last joint offset by a constant (the TCP lies on its
+    /// axis), so no joint speed changes; about any other axis the wrist moves and the tracker
+    /// decides whether the arm can make it. The held object turns with the hand: how it comes
+    /// down is what the pitching search's fit changes with it.
     pub fn turned_in_hand(&self, turn: &UnitQuaternion<f64>) -> Self {
         let rot =
             |pose: &Isometry3<f64>| Isometry3::from_parts(pose.translation, pose.rotation * turn);
@@ -407,8 +398,8 @@ mod tests {
         let mut rng = Rng::new(6);
         let plan = TossPlan::sample(&cfg, &arm, &mut rng).aimed(0.2, 1.05);
         let roll = 0.9;
-        let rolled = plan.rolled(roll);
         let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
+        let rolled = plan.turned_in_hand(&rz);
         let mut solved = 0;
         for t in [
             -plan.duration_s,
