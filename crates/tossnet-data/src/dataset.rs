@@ -194,6 +194,11 @@ pub struct ShardInfo {
     pub count: usize,
 }
 
+fn recorded_sim_config<'de, D: serde::Deserializer<'de>>(d: D) -> Result<SimConfig, D::Error> {
+    let value = serde_json::Value::deserialize(d)?;
+    SimConfig::from_recorded(value).map_err(serde::de::Error::custom)
+}
+
 /// `manifest.json`: everything needed to interpret (and regenerate) the dataset.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Manifest {
@@ -211,7 +216,9 @@ pub struct Manifest {
     pub shard_size: usize,
     /// "complete" or "incomplete" (generation interrupted; re-run the same command).
     pub status: String,
-    /// Simulator parameters.
+    /// Simulator parameters (fields added since read as the simulator did before them:
+    /// [`SimConfig::from_recorded`]).
+    #[serde(deserialize_with = "recorded_sim_config")]
     pub sim_config: SimConfig,
     /// Objects of the preset in object_id order, with their computed mass properties.
     pub objects: serde_json::Value,

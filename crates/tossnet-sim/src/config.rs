@@ -226,14 +226,12 @@ pub struct GraspConfig {
     /// axis, at most 2·(2/3)·μ·F_grip·a for two uniformly pressed disc patches. rapier's point
     /// contacts have none, so a ball spins freely between the pads. 0: off (datasets made
     /// before this option read as 0).
-    #[serde(default)]
     pub pad_patch_radius_m: f64,
     /// Radius of the pads' rounded edges (the faces stay in place). With sharp cuboid pads the
     /// contact manifold against curved and compound parts came back empty for single steps (an
     /// impulse of 30–100 N when the object fell into the far pad and was struck back); at 1–2 mm
     /// polyhedra chatter instead; 0.2 mm has the least (docs/simulator.md §3). 0: sharp
     /// (datasets made before this option read as 0).
-    #[serde(default)]
     pub pad_edge_radius_m: f64,
     /// The pads' edge radius against objects made of boxes and hulls only. Two sharp flat
     /// shapes meet in parry's polygon clipping, which keeps a face's contact points from step
@@ -243,30 +241,29 @@ pub struct GraspConfig {
     /// 6.7 % → 0 % with sharp pads; curved objects chatter more with them (dumbbell 0 → 13 %),
     /// so `pad_edge_radius_m` stays theirs. None: `pad_edge_radius_m` for every object
     /// (datasets made before this option).
-    #[serde(default)]
     pub polyhedron_pad_edge_radius_m: Option<f64>,
     /// How the object leaves the hand at t = 0 (datasets made before this option: instant).
-    #[serde(default)]
     pub release: Release,
     /// Opening release: time from the open command (t = 0) to the fingers starting to move
     /// [s]. The arm follows through at its release twist meanwhile.
-    #[serde(default)]
     pub open_latency_s: f64,
     /// Opening release: speed of each finger moving away from the object [m/s] (2F-85: 20–150
     /// mm/s; default its maximum).
-    #[serde(default)]
     pub open_speed_m_s: f64,
     /// The frame rapier integrates the in-hand phase in (datasets made before this option:
     /// world).
-    #[serde(default)]
     pub frame: InHandFrame,
     /// Solver sub-steps of the world-frame impact worlds (the catching hand, the cup). None:
     /// `solver_iterations` (datasets made before this option).
-    #[serde(default)]
     pub impact_solver_iterations: Option<usize>,
     /// Contact natural frequency of the impact worlds [Hz]. None: `contact_frequency_hz`.
-    #[serde(default)]
     pub impact_contact_frequency_hz: Option<f64>,
+    /// Stick fast path of the hand frame (physics revision 6): while the held object is at
+    /// rest in the hand and the load the pads must carry is inside this fraction of what
+    /// their friction can carry (Coulomb on each pad, the patches' torsional friction), rapier
+    /// is not stepped and the object is carried rigidly (docs/simulator.md §3). 0: rapier on
+    /// every step (datasets made before this option read as 0).
+    pub stick_margin: f64,
 }
 
 /// The frame the in-hand phase is integrated in.
@@ -324,6 +321,7 @@ impl Default for GraspConfig {
             // The catch and the cup keep the settings they were validated at (revisions 3–4).
             impact_solver_iterations: Some(12),
             impact_contact_frequency_hz: Some(2000.0),
+            stick_margin: 0.5,
         }
     }
 }
@@ -489,7 +487,38 @@ pub struct SimConfig {
     pub sensor: SensorConfig,
 }
 
+/// The `[grasp]` fields added after the first datasets, with what a configuration recorded
+/// before each means (a dataset manifest's `sim_config` lacks them). A configuration a user
+/// writes takes the current defaults for whatever it leaves out instead.
+fn recorded_grasp_legacy() -> [(&'static str, serde_json::Value); 10] {
+    use serde_json::Value;
+    [
+        ("pad_patch_radius_m", 0.0.into()),
+        ("pad_edge_radius_m", 0.0.into()),
+        ("polyhedron_pad_edge_radius_m", Value::Null),
+        ("release", "instant".into()),
+        ("open_latency_s", 0.0.into()),
+        ("open_speed_m_s", 0.0.into()),
+        ("frame", "world".into()),
+        ("impact_solver_iterations", Value::Null),
+        ("impact_contact_frequency_hz", Value::Null),
+        ("stick_margin", 0.0.into()),
+    ]
+}
+
 impl SimConfig {
+    /// A configuration recorded with a dataset (its manifest's `sim_config`): fields added
+    /// since read as what the simulator did before them ([`GraspConfig`]'s field docs), not
+    /// as today's defaults.
+    pub fn from_recorded(mut value: serde_json::Value) -> Result<Self, serde_json::Error> {
+        if let Some(grasp) = value.get_mut("grasp").and_then(|g| g.as_object_mut()) {
+            for (key, old) in recorded_grasp_legacy() {
+                grasp.entry(key).or_insert(old);
+            }
+        }
+        serde_json::from_value(value)
+    }
+
     /// Check the configuration; Err lists every bad field.
     pub fn validate(&self) -> Result<(), crate::SimError> {
         self.check().map_err(crate::SimError::Config)
@@ -590,6 +619,12 @@ impl SimConfig {
         }
         nonneg(g.settle_s, "grasp.settle_s", &mut e);
         nonneg(g.pad_edge_radius_m, "grasp.pad_edge_radius_m", &mut e);
+        if !(0.0..1.0).contains(&g.stick_margin) {
+            e.push(format!(
+                "grasp.stick_margin: a fraction of the friction limits in [0, 1), got {}",
+                g.stick_margin
+            ));
+        }
         if g.release == Release::Open {
             nonneg(g.open_latency_s, "grasp.open_latency_s", &mut e);
             if !(g.open_speed_m_s > 0.0 && g.open_speed_m_s <= 0.15) {
@@ -696,6 +731,33 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_users_partial_config_takes_todays_defaults_for_what_it_leaves_out() {
+        // `[grasp] grasps_per_object = 1000` changes that field only: the hand frame, the
+        // patches, the opening gripper and the stick fast path stay today's.
+        let cfg: SimConfig = toml::from_str("[grasp]\ngrasps_per_object = 1000\n").unwrap();
+        let want = GraspConfig {
+            grasps_per_object: 1000,
+            ..GraspConfig::default()
+        };
+        assert_eq!(cfg.grasp, want);
+        // A recorded configuration missing the same fields reads them as before they existed.
+        let mut v = serde_json::to_value(&cfg).unwrap();
+        for (key, _) in recorded_grasp_legacy() {
+            v["grasp"].as_object_mut().unwrap().remove(key);
+        }
+        let old = SimConfig::from_recorded(v).unwrap();
+        assert_eq!(old.grasp.frame, InHandFrame::World);
+        assert_eq!(old.grasp.stick_margin, 0.0);
+        assert_eq!(old.grasp.grasps_per_object, 1000);
+        // And a complete one reads back unchanged.
+        let full = serde_json::to_value(SimConfig::default()).unwrap();
+        assert_eq!(
+            SimConfig::from_recorded(full).unwrap(),
+            SimConfig::default()
+        );
+    }
+
+    #[test]
     fn configs_written_before_pad_patches_read_without_torsional_friction() {
         // A dataset manifest's sim_config from before the option: the field is absent.
         let mut v = serde_json::to_value(SimConfig::default()).unwrap();
@@ -703,7 +765,7 @@ mod tests {
             .as_object_mut()
             .unwrap()
             .remove("pad_patch_radius_m");
-        let old: SimConfig = serde_json::from_value(v).unwrap();
+        let old = SimConfig::from_recorded(v).unwrap();
         assert_eq!(old.grasp.pad_patch_radius_m, 0.0);
         // New configs have 3 mm patches, and a written config reads back unchanged.
         let new = SimConfig::default();
@@ -719,7 +781,7 @@ mod tests {
             .as_object_mut()
             .unwrap()
             .remove("pad_edge_radius_m");
-        let old: SimConfig = serde_json::from_value(v).unwrap();
+        let old = SimConfig::from_recorded(v).unwrap();
         assert_eq!(old.grasp.pad_edge_radius_m, 0.0);
         assert_eq!(SimConfig::default().grasp.pad_edge_radius_m, 0.0002);
     }
@@ -731,7 +793,7 @@ mod tests {
             .as_object_mut()
             .unwrap()
             .remove("polyhedron_pad_edge_radius_m");
-        let old: SimConfig = serde_json::from_value(v).unwrap();
+        let old = SimConfig::from_recorded(v).unwrap();
         assert_eq!(old.grasp.polyhedron_pad_edge_radius_m, None);
         let new = SimConfig::default();
         assert_eq!(new.grasp.polyhedron_pad_edge_radius_m, Some(0.0));
@@ -750,7 +812,7 @@ mod tests {
         ] {
             g.remove(f);
         }
-        let old: SimConfig = serde_json::from_value(v).unwrap();
+        let old = SimConfig::from_recorded(v).unwrap();
         assert_eq!(old.grasp.frame, InHandFrame::World);
         assert_eq!(old.grasp.impact_solver_iterations, None);
         assert_eq!(old.grasp.impact_contact_frequency_hz, None);
@@ -770,7 +832,7 @@ mod tests {
         for f in ["release", "open_latency_s", "open_speed_m_s"] {
             g.remove(f);
         }
-        let old: SimConfig = serde_json::from_value(v).unwrap();
+        let old = SimConfig::from_recorded(v).unwrap();
         assert_eq!(old.grasp.release, Release::Instant);
         assert!(old.validate().is_ok());
         assert_eq!(SimConfig::default().grasp.release, Release::Open);

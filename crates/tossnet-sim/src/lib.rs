@@ -45,4 +45,10 @@ pub use error::SimError;
 ///   frame's inertial forces from the hand's exact motion), at 4 sub-steps and 1 kHz contacts:
 ///   a rigidly held object's release defect is ~100× smaller and the in-hand phase 2.8× as
 ///   fast. The catching hand and the cup keep revision 4's contact settings.
-pub const PHYSICS_REVISION: u32 = 5;
+/// - 6 (2026-12-24): the stick fast path (`grasp.stick_margin`, 0.5): while the held object
+///   is at rest in the hand and its load is inside half of what the pads' friction can carry,
+///   rapier is not stepped and the object is carried rigidly (87 % of O_s's in-hand steps).
+///   The same tosses as revision 5 (same grasps, motions and noise); a toss's flight differs by
+///   a median 0.6 µm / 19 µrad, the tosses that slip or rock by more (rapier's solve is
+///   chaotic there); O_s is made 2.1× as fast.
+pub const PHYSICS_REVISION: u32 = 6;

@@ -4,6 +4,7 @@
 use crate::config::{Release, SimConfig};
 use crate::flight::{Flight, FlightInit, FlightIntegrator};
 use crate::grasp::in_hand::{inertia_world, BodyState, Grasp, InHandSim};
+use crate::grasp::StepCounts;
 use crate::math::gravity_world;
 use crate::object::ObjectSpec;
 use crate::rng::Rng;
@@ -110,6 +111,8 @@ pub struct InHandRun {
     /// The pads' inner-face distance at the open command [m] (the object's width across the
     /// grasp, as the gripper's finger position shows it).
     pub finger_gap_m: f64,
+    /// Physics steps (motion and opening) rapier solved and the stick fast path carried.
+    pub steps: StepCounts,
 }
 
 /// The object leaving the hand: at the command (instant release) or when the opening
@@ -302,6 +305,7 @@ fn simulate_in_hand(
         object: states,
         separation,
         finger_gap_m,
+        steps: sim.step_counts(),
     })
 }
 

@@ -83,6 +83,17 @@ fn sampled_toss_motion(cfg: &SimConfig, seed: u64) -> RealizedMotion {
     }
 }
 
+/// The defaults (the stick fast path carries a held object while its load is well inside the
+/// pads' friction) and the same with rapier solving every step: a physics test holds for both.
+fn both_paths() -> [(&'static str, SimConfig); 2] {
+    let mut every_step = SimConfig::default();
+    every_step.grasp.stick_margin = 0.0;
+    [
+        ("stick fast path", SimConfig::default()),
+        ("rapier every step", every_step),
+    ]
+}
+
 /// Gripper pose with its approach axis (z) pointing straight down.
 fn approach_down() -> Isometry3<f64> {
     Isometry3::from_parts(
@@ -93,7 +104,14 @@ fn approach_down() -> Isometry3<f64> {
 
 #[test]
 fn object_held_still_reads_its_weight() {
-    let cfg = SimConfig::default();
+    for (path, cfg) in both_paths() {
+        eprintln!("{path}:");
+        object_held_still_reads_its_weight_with(&cfg);
+    }
+}
+
+fn object_held_still_reads_its_weight_with(cfg: &SimConfig) {
+    let cfg = cfg.clone();
     let tool = ToolStack::from_config(&cfg.robot);
     let obj = block(0.8);
     // A tilted hold so that force and torque have components on every sensor axis.
@@ -148,9 +166,16 @@ fn object_held_still_reads_its_weight() {
 
 #[test]
 fn slip_starts_when_required_friction_exceeds_mu_times_grip() {
+    for (path, cfg) in both_paths() {
+        eprintln!("{path}:");
+        slip_starts_when_required_friction_exceeds_mu_times_grip_with(&cfg);
+    }
+}
+
+fn slip_starts_when_required_friction_exceeds_mu_times_grip_with(cfg: &SimConfig) {
     // Hanging from the pads (approach down): friction on two pads must carry the weight m·g.
     // Coulomb capacity is 2·μ·F_grip. Below it the object slides out; above it holds.
-    let cfg = SimConfig::default();
+    let cfg = cfg.clone();
     let mu = 0.5;
     let obj = block(mu);
     let weight = obj.mass.mass_kg * 9.80665;
@@ -180,9 +205,16 @@ fn slip_starts_when_required_friction_exceeds_mu_times_grip() {
 
 #[test]
 fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object() {
+    for (path, cfg) in both_paths() {
+        eprintln!("{path}:");
+        rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object_with(&cfg);
+    }
+}
+
+fn rigid_grasp_ft_equals_newton_euler_of_gripper_plus_object_with(cfg: &SimConfig) {
     // With a grip that cannot slip, the simulated F/T must equal the Newton–Euler wrench of the
     // gripper and the object moving rigidly with the hand, computed here from the arm motion only.
-    let cfg = SimConfig::default();
+    let cfg = cfg.clone();
     let tool = ToolStack::from_config(&cfg.robot);
     let obj = block(3.0);
     let motion = sampled_toss_motion(&cfg, 5);
@@ -290,77 +322,80 @@ fn torsional_pad_friction_sticks_below_its_bound_and_slides_at_it() {
     let (mu, grip, alpha) = (0.8, 20.0, 100.0);
     let base = approach_down();
     let axis = base.rotation * Vector3::y();
-    let spin_rate = |a_m: f64| {
-        let mut cfg = SimConfig::default();
-        cfg.grasp.pad_patch_radius_m = a_m;
-        let dt = cfg.grasp.dt_s;
-        let mut motion = hold(base, 201, dt);
-        for k in 0..motion.tcp_pose.len() {
-            let t = k as f64 * dt;
-            let turn = UnitQuaternion::from_axis_angle(
-                &nalgebra::Unit::new_normalize(axis),
-                0.5 * alpha * t * t,
-            );
-            motion.tcp_pose[k] = Isometry3::from_parts(base.translation, turn * base.rotation);
-            let w = axis * alpha * t;
-            motion.tcp_twist[k] = Vector6::new(0.0, 0.0, 0.0, w.x, w.y, w.z);
-            motion.tcp_angular_acceleration[k] = axis * alpha;
-        }
-        let grasp = Grasp {
-            object_in_gripper: Isometry3::identity(),
-            width_m: 0.07,
+    for (path, base_cfg) in both_paths() {
+        let spin_rate = |a_m: f64| {
+            let mut cfg = base_cfg.clone();
+            cfg.grasp.pad_patch_radius_m = a_m;
+            let dt = cfg.grasp.dt_s;
+            let mut motion = hold(base, 201, dt);
+            for k in 0..motion.tcp_pose.len() {
+                let t = k as f64 * dt;
+                let turn = UnitQuaternion::from_axis_angle(
+                    &nalgebra::Unit::new_normalize(axis),
+                    0.5 * alpha * t * t,
+                );
+                motion.tcp_pose[k] = Isometry3::from_parts(base.translation, turn * base.rotation);
+                let w = axis * alpha * t;
+                motion.tcp_twist[k] = Vector6::new(0.0, 0.0, 0.0, w.x, w.y, w.z);
+                motion.tcp_angular_acceleration[k] = axis * alpha;
+            }
+            let grasp = Grasp {
+                object_in_gripper: Isometry3::identity(),
+                width_m: 0.07,
+            };
+            let run = run_in_hand(&cfg, &obj, &grasp, grip, motion);
+            // Least-squares slope of the ball's spin over the last 150 ms.
+            let pts: Vec<(f64, f64)> = (50..run.object.len())
+                .map(|k| {
+                    (
+                        k as f64 * dt,
+                        run.object[k].angular_velocity_world.dot(&axis),
+                    )
+                })
+                .collect();
+            let n = pts.len() as f64;
+            let (mt, mw) = pts
+                .iter()
+                .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+            let num: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - mw)).sum();
+            let den: f64 = pts.iter().map(|p| (p.0 - mt).powi(2)).sum();
+            let held = (run.object.last().unwrap().com_world - run.object[0].com_world).norm();
+            (num / den, held)
         };
-        let run = run_in_hand(&cfg, &obj, &grasp, grip, motion);
-        // Least-squares slope of the ball's spin over the last 150 ms.
-        let pts: Vec<(f64, f64)> = (50..run.object.len())
-            .map(|k| {
-                (
-                    k as f64 * dt,
-                    run.object[k].angular_velocity_world.dot(&axis),
-                )
-            })
-            .collect();
-        let n = pts.len() as f64;
-        let (mt, mw) = pts
-            .iter()
-            .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
-        let num: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - mw)).sum();
-        let den: f64 = pts.iter().map(|p| (p.0 - mt).powi(2)).sum();
-        let held = (run.object.last().unwrap().com_world - run.object[0].com_world).norm();
-        (num / den, held)
-    };
-    let bound = |a_m: f64| 2.0 * (2.0 / 3.0) * mu * grip * a_m / inertia;
-    let (off, _) = spin_rate(0.0);
-    let (stick, held) = spin_rate(0.003);
-    let sliding_a = 0.0003;
-    let (slide, _) = spin_rate(sliding_a);
-    eprintln!(
-        "spin-up of the ball [rad/s²]: no patch {off:.2}, a = 3 mm {stick:.2} (gripper {alpha}), \
+        let bound = |a_m: f64| 2.0 * (2.0 / 3.0) * mu * grip * a_m / inertia;
+        let (off, _) = spin_rate(0.0);
+        let (stick, held) = spin_rate(0.003);
+        let sliding_a = 0.0003;
+        let (slide, _) = spin_rate(sliding_a);
+        eprintln!(
+        "{path}: spin-up of the ball [rad/s²]: no patch {off:.2}, a = 3 mm {stick:.2} (gripper {alpha}), \
          a = 0.3 mm {slide:.2} (τ_max/I = {:.2}); CoM moved {held:.1e} m",
         bound(sliding_a)
     );
-    assert!(bound(0.003) > alpha && bound(sliding_a) < 0.8 * alpha);
-    assert!(
-        off.abs() < 0.02 * alpha,
-        "point contacts turned the ball at {off}"
-    );
-    assert!(
-        (stick - alpha).abs() < 0.01 * alpha,
-        "sticking ball spun up at {stick}"
-    );
-    assert!(
-        (slide - bound(sliding_a)).abs() < 0.03 * bound(sliding_a),
-        "sliding ball spun up at {slide}, Coulomb bound {}",
-        bound(sliding_a)
-    );
-    assert!(held < 5e-4, "the ball's CoM moved {held} m");
+        assert!(bound(0.003) > alpha && bound(sliding_a) < 0.8 * alpha);
+        assert!(
+            off.abs() < 0.02 * alpha,
+            "point contacts turned the ball at {off}"
+        );
+        assert!(
+            (stick - alpha).abs() < 0.01 * alpha,
+            "sticking ball spun up at {stick}"
+        );
+        assert!(
+            (slide - bound(sliding_a)).abs() < 0.03 * bound(sliding_a),
+            "sliding ball spun up at {slide}, Coulomb bound {}",
+            bound(sliding_a)
+        );
+        assert!(held < 5e-4, "the ball's CoM moved {held} m");
+    }
 }
 
 #[test]
 fn each_pad_presses_with_the_grip_force_at_rest() {
     // Statics with the closing axis horizontal: friction carries the weight, and each pad's
-    // normal force, read back from the contact impulses, is the grip force.
-    let cfg = SimConfig::default();
+    // normal force, read back from the contact impulses, is the grip force. rapier solves
+    // every step (the fast path would leave the impulses of the step before it).
+    let [_, (_, cfg)] = both_paths();
     for grip in [25.0, 80.0] {
         let mut sim = InHandSim::new(
             &block(0.8),
@@ -428,9 +463,16 @@ fn cylinder_grasp() -> Grasp {
 
 #[test]
 fn a_rigidly_held_object_leaves_with_the_hands_analytic_twist() {
+    for (path, cfg) in both_paths() {
+        eprintln!("{path}:");
+        a_rigidly_held_object_leaves_with_the_hands_analytic_twist_with(&cfg);
+    }
+}
+
+fn a_rigidly_held_object_leaves_with_the_hands_analytic_twist_with(cfg: &SimConfig) {
     // rapier moves the kinematic hand at each step's mean twist, v(t − dt/2); the object must
     // still leave with the hand's exact twist carried to its CoM: v + ω × (c − p), ω.
-    let cfg = SimConfig::default();
+    let cfg = cfg.clone();
     let dt = cfg.grasp.dt_s;
     let a = Vector3::new(12.0, -5.0, 20.0);
     let alpha = 25.0;
@@ -473,10 +515,19 @@ fn a_rigidly_held_object_leaves_with_the_hands_analytic_twist() {
 
 #[test]
 fn a_held_cylinder_gives_a_smooth_ft_reading_under_a_constant_acceleration_carry() {
+    for (path, cfg) in both_paths() {
+        eprintln!("{path}:");
+        a_held_cylinder_gives_a_smooth_ft_reading_under_a_constant_acceleration_carry_with(&cfg);
+    }
+}
+
+fn a_held_cylinder_gives_a_smooth_ft_reading_under_a_constant_acceleration_carry_with(
+    cfg: &SimConfig,
+) {
     // A constant-acceleration carry: once the start's transient has died out the true wrench
     // is constant, so consecutive 1 kHz readings may differ by no more than a sensor's noise
     // (σ 0.06 N); near-rigid 10 kHz contacts made jumps of ~110 N on this cylinder.
-    let cfg = SimConfig::default();
+    let cfg = cfg.clone();
     let tool = ToolStack::from_config(&cfg.robot);
     let obj = wood_cylinder();
     let a = Vector3::new(12.0, -5.0, 20.0);
@@ -624,6 +675,15 @@ fn the_reading_after_the_command_carries_the_object_until_it_leaves_then_the_gri
 
 #[test]
 fn a_held_object_moves_with_the_hand_to_within_what_the_identification_resolves() {
+    for (path, cfg) in both_paths() {
+        eprintln!("{path}:");
+        a_held_object_moves_with_the_hand_to_within_what_the_identification_resolves_with(&cfg);
+    }
+}
+
+fn a_held_object_moves_with_the_hand_to_within_what_the_identification_resolves_with(
+    cfg: &SimConfig,
+) {
     // The payload identification (tossnet-model's identify/) models the held object as rigidly
     // attached to the hand. The object's Newton–Euler wrench about the sensor, from its
     // simulated motion, against that of the same object rigidly carried by the hand, in
@@ -632,7 +692,7 @@ fn a_held_object_moves_with_the_hand_to_within_what_the_identification_resolves(
     // 2026-12-24: at most 0.35 mN·m and 2 mN on this 0.24 kg block, mostly 0.02–0.2 mN·m,
     // with no trend through the throw), against ~3 mN·m per mm of CoM under the throw's
     // 10–15 m/s². A softer grasp, or a solver that lets the object turn in the hand, fails.
-    let cfg = SimConfig::default();
+    let cfg = cfg.clone();
     let tool = ToolStack::from_config(&cfg.robot);
     let obj = block(0.8);
     let motion = sampled_toss_motion(&cfg, 5);
@@ -851,4 +911,57 @@ fn the_hand_frames_inertial_loads_turn_rapiers_equations_into_the_inertial_newto
         &(r0 * al),
     );
     assert!((m * dd(&c_rel) - (r0 * f + wrong)).norm() > 1e-2);
+}
+
+#[test]
+fn the_stick_fast_path_carries_a_firm_grasp_as_rapier_does_and_hands_a_slip_to_rapier() {
+    // A firmly held block on a sampled toss: the fast path carries nearly every step, and the
+    // object's states and F/T match rapier solving every step (which holds it rigidly too).
+    let [(_, fast), (_, every)] = both_paths();
+    let tool = ToolStack::from_config(&fast.robot);
+    let obj = block(1.0);
+    let motion = sampled_toss_motion(&fast, 5);
+    let a = run_in_hand(&fast, &obj, &centred_grasp(), 80.0, motion.clone());
+    let b = run_in_hand(&every, &obj, &centred_grasp(), 80.0, motion);
+    let share = a.steps.stuck as f64 / (a.steps.stuck + a.steps.rapier) as f64;
+    assert_eq!(b.steps.stuck, 0);
+    let (mut dv, mut dw, mut dp): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for (s, r) in a.object.iter().zip(&b.object) {
+        dv = dv.max((s.com_velocity_world - r.com_velocity_world).norm());
+        dw = dw.max((s.angular_velocity_world - r.angular_velocity_world).norm());
+        dp = dp.max((s.com_world - r.com_world).norm());
+    }
+    let (fa, fb) = (
+        true_ft_series(&tool, &obj, &a),
+        true_ft_series(&tool, &obj, &b),
+    );
+    let df = fa
+        .iter()
+        .zip(&fb)
+        .skip(1)
+        .map(|(x, y)| (x - y).fixed_rows::<3>(0).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "fast path: {:.1} % of steps carried; largest differences to rapier: CoM {:.2e} m, \
+         v {:.2e} m/s, ω {:.2e} rad/s, force {df:.3} N",
+        100.0 * share,
+        dp,
+        dv,
+        dw
+    );
+    assert!(share > 0.9, "carried only {share} of the steps");
+    assert!(dp < 1e-5 && dv < 1e-4 && dw < 1e-3, "{dp} {dv} {dw}");
+    assert!(df < 0.05, "F/T differs by {df} N");
+    // Hanging from the pads with 0.8× the friction it needs, the block slides: rapier solves
+    // those steps (the fast path's bound is not met), as the slip test above measures.
+    let weight = obj.mass.mass_kg * 9.80665;
+    let grip = 0.8 * weight / 2.0;
+    let run = run_in_hand(
+        &fast,
+        &obj,
+        &centred_grasp(),
+        grip,
+        hold(approach_down(), 301, fast.grasp.dt_s),
+    );
+    assert_eq!(run.steps.stuck, 0, "{:?}", run.steps);
 }

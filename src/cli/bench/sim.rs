@@ -92,21 +92,43 @@ fn in_hand_beside_pybullet(
     // The M_s cuboid held across its 40 mm faces, centred on its CoM, at M_s's grip force.
     let grasp = Grasp::across_object_x(0.04);
     let grip = 0.5 * (sim.grasp.grip_force_n.lo + sim.grasp.grip_force_n.hi);
-    let mut ours = Vec::with_capacity(reps);
-    for _ in 0..reps {
-        let t0 = Instant::now();
-        let run = run_in_hand(sim, obj, &grasp, grip, motion.clone());
-        ours.push(t0.elapsed().as_secs_f64());
-        std::hint::black_box(run);
-    }
-    let ours = median(&mut ours);
+    // The peer solves every step: so does rapier here (no stick fast path); the configured
+    // run, with the fast path where it is on, is timed beside it.
+    let every_step = SimConfig {
+        grasp: tossnet_sim::config::GraspConfig {
+            stick_margin: 0.0,
+            ..sim.grasp.clone()
+        },
+        ..sim.clone()
+    };
+    let time = |cfg: &SimConfig| {
+        let mut t = Vec::with_capacity(reps);
+        let mut steps = Default::default();
+        for _ in 0..reps {
+            let t0 = Instant::now();
+            let run = run_in_hand(cfg, obj, &grasp, grip, motion.clone());
+            t.push(t0.elapsed().as_secs_f64());
+            steps = run.steps;
+            std::hint::black_box(run);
+        }
+        (median(&mut t), steps)
+    };
+    let (ours, _) = time(&every_step);
+    let (fast, counts): (f64, tossnet_sim::grasp::StepCounts) = time(sim);
     let steps = motion.len() - 1;
     println!(
-        "in-hand phase of one M_s toss ({steps} steps of {:.1} ms, {} sub-steps, {:?} frame): {:.1} ms (median of {reps}, one thread)",
+        "in-hand phase of one M_s toss ({steps} steps of {:.1} ms, {} sub-steps, {:?} frame), rapier every step: {:.1} ms (median of {reps}, one thread)",
         sim.grasp.dt_s * 1e3,
         sim.grasp.solver_iterations,
         sim.grasp.frame,
         ours * 1e3
+    );
+    println!(
+        "the same with the configured stick margin {}: {:.2} ms, {} of {} steps carried by the stick fast path",
+        sim.grasp.stick_margin,
+        fast * 1e3,
+        counts.stuck,
+        counts.stuck + counts.rapier
     );
     let g = &sim.grasp;
     let toss = serde_json::json!({

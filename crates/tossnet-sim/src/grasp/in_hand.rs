@@ -14,6 +14,21 @@
 //! a few sub-steps: a rigidly held cube or ball leaves within ~0.005 mm/s and 0.2 mrad/s of the
 //! hand's carry at 6 sub-steps, where the world frame needed 12 for 0.2 mm/s and 4 mrad/s.
 //!
+//! **Stick fast path** (`grasp.stick_margin`, physics revision 6). A held object at rest in
+//! the hand frame stays at rest there for as long as the pads' friction carries its load: the
+//! rigid carry is then the exact solution of the contact problem, and stepping rapier only
+//! adds its solver's residual (microns, µrad/s). So once rapier has left the object at rest
+//! for three steps (CoM under 0.1 mm/s and under 1 mrad/s relative to the hand), each step
+//! checks the load of the object at rest in the hand (gravity and the inertial forces,
+//! [`hand_frame_loads`]) against a sufficient condition for stick ([`StickLimits::holds`]):
+//! split over the two contacts, each contact's tangential force and torsion inside
+//! `stick_margin` of Coulomb's bound, the fixed pad still pressed. Where it holds, rapier is
+//! not stepped and the object's (and finger's) velocity in the hand is zero: the object is
+//! carried by the hand's exact pose and twist. Where it does not, rapier solves the step as
+//! before, from the frozen contact state. The torsion levers come from the contact points
+//! rapier used before the object came to rest (at least the modelled patch's (2/3)·a). The
+//! opening hand always runs in rapier. Grasp verification never uses the fast path.
+//!
 //! **World frame** (`"world"`, revisions 2–4). The gripper is a kinematic body moved between
 //! the ticks' poses; the finger is on a free prismatic joint, its applied force the grip force
 //! plus the feed-forward m_finger·a_gripper that cancels its own inertia in the accelerating
@@ -145,6 +160,77 @@ pub struct InHandSim {
     hand_twist_world: Vector6<f64>,
     /// Object mass [kg].
     mass_kg: f64,
+    /// The stick fast path (hand frame): its margin, 0 = off ([`GraspConfig::stick_margin`]).
+    stick: StickLimits,
+    /// rapier steps in a row after which the object has been at rest in the hand.
+    rest_steps: u32,
+    /// Steps taken by rapier and by the stick fast path.
+    steps: StepCounts,
+}
+
+/// What the pads' friction can carry, for the stick fast path (module docs, "Stick fast
+/// path").
+#[derive(Clone, Copy, Debug)]
+struct StickLimits {
+    margin: f64,
+    /// Coulomb coefficient pad × the object's least slippery part.
+    mu: f64,
+    /// Half the grasp width: the contacts lie at (0, ±w/2, 0) in the hand frame [m].
+    half_width_m: f64,
+    /// Torsion lever of each contact [fixed pad, finger's pad] [m]: the torque about the
+    /// closing axis that friction resists per newton of normal force and per unit μ.
+    lever_m: [f64; 2],
+    /// The modelled patch's lever, (2/3)·a: the least `lever_m` (a point contact).
+    patch_lever_m: f64,
+    /// Normal force of the finger's pad [N].
+    grip_force_n: f64,
+}
+
+/// Steps of one in-hand run: solved by rapier or carried rigidly by the stick fast path.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepCounts {
+    /// Steps rapier solved.
+    pub rapier: u64,
+    /// Steps the object was carried rigidly (the stick fast path).
+    pub stuck: u64,
+}
+
+/// rapier steps at rest in a row before the stick fast path may carry the object.
+const STICK_REST_STEPS: u32 = 3;
+/// At rest in the hand: CoM speed [m/s] and angular speed [rad/s] relative to the hand below
+/// these (a creep of 0.1 mm/s is 0.1 mm of slip over a toss).
+const STICK_REST_M_S: f64 = 1.0e-4;
+const STICK_REST_RAD_S: f64 = 1.0e-3;
+
+impl StickLimits {
+    /// Whether the pads carry the load by friction within the margin: force `f` at the CoM
+    /// `com` and torque `t` about it (hand frame), the object at rest in the hand.
+    ///
+    /// The contacts lie on the closing axis at (0, ±w/2, 0) (the sampler centres the TCP
+    /// between them). The finger's pad (+y) presses with the grip force N_b, the fixed pad
+    /// (−y) with N_a = N_b − f_y. With τ the load's moment about the TCP (t + com × f), the
+    /// pads' tangential forces T_a + T_b = −f_xz and (w/2)·ŷ × (T_b − T_a) = −τ_xz give
+    /// T_b − T_a = (2/w)·ŷ × τ_xz; the torsion τ_y is shared in proportion to the contacts'
+    /// capacities μ·N_i·r_i. Each contact's force and torsion must lie inside the diamond
+    /// |T_i|/(μ N_i) + |τ_i|/(μ N_i r_i) ≤ margin, which is inside Coulomb's limit surface of
+    /// the contact (convex, through those two corners). Sufficient for stick, with
+    /// N_a ≥ (1 − margin)·N_b; the pressure's shift across a pad face, which also carries
+    /// τ_xz, is left out.
+    fn holds(&self, com: &Vector3<f64>, f: &Vector3<f64>, t: &Vector3<f64>) -> bool {
+        let k = self.margin;
+        let n = [self.grip_force_n - f.y, self.grip_force_n];
+        if k <= 0.0 || n[0] < (1.0 - k) * n[1] {
+            return false;
+        }
+        let tau = t + com.cross(f);
+        let tau_xz = Vector3::new(tau.x, 0.0, tau.z);
+        let f_xz = Vector3::new(f.x, 0.0, f.z);
+        let d = Vector3::y().cross(&tau_xz) / self.half_width_m;
+        let tangential = [0.5 * (-f_xz - d), 0.5 * (-f_xz + d)];
+        let capacity = self.mu * (n[0] * self.lever_m[0] + n[1] * self.lever_m[1]);
+        let torsion_use = tau.y.abs() / capacity;
+        (0..2).all(|i| tangential[i].norm() / (self.mu * n[i]) + torsion_use <= k)
+    }
 }
 
 pub(crate) fn from_pose(p: &Pose) -> Isometry3<f64> {
@@ -259,7 +345,22 @@ impl InHandSim {
             hand_pose_world: *gripper_pose_world,
             hand_twist_world: Vector6::zeros(),
             mass_kg: object.mass.mass_kg,
+            stick: StickLimits {
+                margin: if hand { cfg.stick_margin } else { 0.0 },
+                mu: least_friction(object),
+                half_width_m: 0.5 * grasp.width_m,
+                lever_m: [0.0; 2],
+                patch_lever_m: (2.0 / 3.0) * cfg.pad_patch_radius_m,
+                grip_force_n,
+            },
+            rest_steps: 0,
+            steps: StepCounts::default(),
         }
+    }
+
+    /// Steps so far solved by rapier and carried by the stick fast path.
+    pub fn step_counts(&self) -> StepCounts {
+        self.steps
     }
 
     /// Advance one physics step with the gripper moving to `next_gripper_pose_world`; the
@@ -343,6 +444,32 @@ impl InHandSim {
         let r = from_pose(b.position()).rotation.to_rotation_matrix();
         let inertia = r.matrix() * self.inertia_com_object_kg_m2 * r.matrix().transpose();
         let (com, v, w) = (v3(b.center_of_mass()), v3(b.linvel()), v3(b.angvel()));
+        if self.rest_steps >= STICK_REST_STEPS && self.patches_press() {
+            // Stick fast path (module docs): the load of the object at rest in the hand.
+            let zero = Vector3::zeros();
+            let (f, t) = hand_frame_loads(
+                self.mass_kg,
+                &inertia,
+                &com,
+                &zero,
+                &zero,
+                &gravity,
+                &accel,
+                &omega,
+                &alpha,
+            );
+            if self.stick.holds(&com, &f, &t) {
+                for h in [self.object, self.finger] {
+                    let b = &mut self.world.bodies[h];
+                    b.set_linvel(Vector::ZERO, false);
+                    b.set_angvel(Vector::ZERO, false);
+                }
+                self.steps.stuck += 1;
+                self.hand_pose_world = *next_pose_world;
+                self.hand_twist_world = t1;
+                return;
+            }
+        }
         let (force, torque) = hand_frame_loads(
             self.mass_kg,
             &inertia,
@@ -383,6 +510,17 @@ impl InHandSim {
             );
         }
         self.world.step();
+        self.steps.rapier += 1;
+        let b = &self.world.bodies[self.object];
+        let at_rest =
+            v3(b.linvel()).norm() < STICK_REST_M_S && v3(b.angvel()).norm() < STICK_REST_RAD_S;
+        self.rest_steps = if at_rest { self.rest_steps + 1 } else { 0 };
+        if self.rest_steps >= STICK_REST_STEPS && self.stick.margin > 0.0 {
+            // The contacts the fast path freezes: their torsion levers.
+            self.stick.lever_m = self
+                .pads
+                .map(|h| torsion_lever_m(&self.world, h).max(self.stick.patch_lever_m));
+        }
         self.hand_pose_world = *next_pose_world;
         self.hand_twist_world = t1;
     }
@@ -701,6 +839,41 @@ pub(crate) fn insert_object(
     obj
 }
 
+/// The torsion lever of pad `h`'s contact in the last step [m]: half the mean distance of its
+/// solver contact points from their centroid, across the closing axis (the pad's y). A
+/// uniformly pressed patch resists spin with μ·N times its area's mean distance from the
+/// centre; the manifold's points are the contact polygon's corners, and half their mean
+/// distance is below the area's (a square: 0.35 against 0.38 of its side). 0 for a point.
+fn torsion_lever_m(world: &PhysicsWorld, h: ColliderHandle) -> f64 {
+    let pad = world.colliders[h].position();
+    let mut points = [Vector3::zeros(); 16];
+    let mut n = 0;
+    for pair in world.narrow_phase.contact_pairs_with(h) {
+        let first = pair.collider1 == h;
+        for m in pair.solver_manifolds() {
+            for c in &m.data.solver_contacts {
+                let p = &m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize];
+                if n < points.len() {
+                    // Contact point on the pad, in the pad's frame, then the hand's.
+                    let local = if first { p.local_p1 } else { p.local_p2 };
+                    points[n] = v3(pad.rotation * local + pad.translation);
+                    n += 1;
+                }
+            }
+        }
+    }
+    if n < 2 {
+        return 0.0;
+    }
+    let pts = &points[..n];
+    let centroid = pts.iter().sum::<Vector3<f64>>() / n as f64;
+    let across = |p: &Vector3<f64>| {
+        let d = p - centroid;
+        (d.x * d.x + d.z * d.z).sqrt()
+    };
+    0.5 * pts.iter().map(across).sum::<f64>() / n as f64
+}
+
 /// Whether collider `h` pushed on anything in the last step: a solver contact with a normal
 /// impulse (rapier also keeps speculative contacts across gaps up to ~1 mm).
 pub(crate) fn pushes(world: &PhysicsWorld, h: ColliderHandle) -> bool {
@@ -756,16 +929,21 @@ pub(crate) fn patch_torque_max_nm(
     grip_force_n: f64,
     patch_radius_m: f64,
 ) -> f64 {
-    let mu = object
-        .parts
-        .iter()
-        .map(|p| p.friction)
-        .fold(f64::INFINITY, f64::min);
+    let mu = least_friction(object);
     if mu.is_finite() {
         2.0 * (2.0 / 3.0) * mu * grip_force_n * patch_radius_m
     } else {
         0.0
     }
+}
+
+/// The Coulomb coefficient of the pads (1.0) on `object`'s least slippery part (∞ with no parts).
+fn least_friction(object: &ObjectSpec) -> f64 {
+    object
+        .parts
+        .iter()
+        .map(|p| p.friction)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The mean twist [v; ω] (world; v of the origin) that moves a body from `now` to `next` in
@@ -815,4 +993,113 @@ pub fn hand_frame_loads(
 pub fn inertia_world(object: &ObjectSpec, r_object_world: &UnitQuaternion<f64>) -> Matrix3<f64> {
     let r = r_object_world.to_rotation_matrix();
     r.matrix() * object.mass.inertia_com_object_kg_m2 * r.matrix().transpose()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> StickLimits {
+        StickLimits {
+            margin: 0.5,
+            mu: 0.8,
+            half_width_m: 0.02,
+            lever_m: [0.004, 0.006],
+            patch_lever_m: 0.002,
+            grip_force_n: 40.0,
+        }
+    }
+
+    /// Whether `holds` flips between 0.99 and 1.01 of a load `at` times `unit`.
+    fn bound_is(l: &StickLimits, unit: &Vector3<f64>, torque: bool, at: f64) -> bool {
+        let load = |s: f64| {
+            let (f, t) = if torque {
+                (Vector3::zeros(), unit * s)
+            } else {
+                (unit * s, Vector3::zeros())
+            };
+            l.holds(&Vector3::zeros(), &f, &t)
+        };
+        load(0.99 * at) && !load(1.01 * at)
+    }
+
+    #[test]
+    fn the_stick_bound_is_coulombs_on_each_pad_scaled_by_the_margin() {
+        let l = limits();
+        let (k, mu, n, w) = (0.5, 0.8, 40.0, 0.04);
+        // A force across the closing axis: half on each pad, |T| ≤ k·μ·N each.
+        assert!(bound_is(&l, &Vector3::x(), false, 2.0 * k * mu * n));
+        assert!(bound_is(&l, &Vector3::z(), false, 2.0 * k * mu * n));
+        // Toward the finger the fixed pad unloads: N − f_y ≥ (1 − k)·N.
+        assert!(bound_is(&l, &Vector3::y(), false, k * n));
+        // Toward the fixed pad it presses harder, and that alone never slips.
+        assert!(l.holds(
+            &Vector3::zeros(),
+            &(-Vector3::y() * 10.0 * n),
+            &Vector3::zeros()
+        ));
+        // Torsion about the closing axis: k·μ·N·(r_a + r_b).
+        assert!(bound_is(
+            &l,
+            &Vector3::y(),
+            true,
+            k * mu * n * (0.004 + 0.006)
+        ));
+        // A moment across it is a couple of opposite friction forces w apart: τ/w ≤ k·μ·N.
+        assert!(bound_is(&l, &Vector3::x(), true, k * mu * n * w));
+        // A force at a lever arm is that force and its moment about the TCP.
+        let com = Vector3::new(0.0, 0.0, 0.05);
+        let f = Vector3::x() * 5.0; // moment about y: 0.25 N·m, far above torsion's 0.16
+        assert!(!l.holds(&com, &f, &Vector3::zeros()));
+        assert!(l.holds(&Vector3::zeros(), &f, &Vector3::zeros()));
+        // Margin 0 is off.
+        let off = StickLimits { margin: 0.0, ..l };
+        assert!(!off.holds(&Vector3::zeros(), &Vector3::zeros(), &Vector3::zeros()));
+    }
+
+    #[test]
+    fn a_load_the_stick_bound_accepts_has_contact_forces_inside_coulombs_cones() {
+        // Statics of the accepted loads: the split `holds` assumes balances the load and each
+        // contact's force and torsion lie within Coulomb's limits (margin 1: the cones).
+        let l = limits();
+        let mut rng = crate::rng::Rng::new(3);
+        let mut accepted = 0;
+        for _ in 0..2000 {
+            let v = |rng: &mut crate::rng::Rng, s: f64| {
+                Vector3::new(rng.range(-s, s), rng.range(-s, s), rng.range(-s, s))
+            };
+            let (com, f, t) = (v(&mut rng, 0.01), v(&mut rng, 20.0), v(&mut rng, 0.1));
+            if !l.holds(&com, &f, &t) {
+                continue;
+            }
+            accepted += 1;
+            let (w2, n_b) = (l.half_width_m, l.grip_force_n);
+            let n_a = n_b - f.y;
+            let tau = t + com.cross(&f);
+            let d = Vector3::y().cross(&Vector3::new(tau.x, 0.0, tau.z)) / w2;
+            let f_xz = Vector3::new(f.x, 0.0, f.z);
+            let (t_a, t_b) = (0.5 * (-f_xz - d), 0.5 * (-f_xz + d));
+            let cap = [n_a * l.lever_m[0], n_b * l.lever_m[1]];
+            let spin = [
+                -tau.y * cap[0] / (cap[0] + cap[1]),
+                -tau.y * cap[1] / (cap[0] + cap[1]),
+            ];
+            // Contact forces on the object at (0, ∓w/2, 0) and their moments about the TCP.
+            let (r_a, r_b) = (-Vector3::y() * w2, Vector3::y() * w2);
+            let (p_a, p_b) = (Vector3::y() * n_a + t_a, -Vector3::y() * n_b + t_b);
+            let force = p_a + p_b + f;
+            let moment =
+                r_a.cross(&p_a) + r_b.cross(&p_b) + Vector3::y() * (spin[0] + spin[1]) + tau;
+            assert!(
+                force.norm() < 1e-9 && moment.norm() < 1e-9,
+                "{force} {moment}"
+            );
+            for (i, (tt, n)) in [(t_a, n_a), (t_b, n_b)].into_iter().enumerate() {
+                assert!(n > 0.0);
+                let use_ = tt.norm() / (l.mu * n) + spin[i].abs() / (l.mu * n * l.lever_m[i]);
+                assert!(use_ <= l.margin + 1e-12, "pad {i}: friction use {use_}");
+            }
+        }
+        assert!(accepted > 100, "only {accepted} of 2000 loads accepted");
+    }
 }

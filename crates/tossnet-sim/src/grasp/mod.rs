@@ -4,5 +4,5 @@ pub mod in_hand;
 pub mod quality;
 pub mod sampler;
 
-pub use in_hand::{Grasp, InHandSim};
+pub use in_hand::{Grasp, InHandSim, StepCounts};
 pub use sampler::{sample_grasps, GraspSet};

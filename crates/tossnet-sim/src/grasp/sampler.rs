@@ -229,6 +229,11 @@ pub fn holds_statically(object: &ObjectSpec, grasp: &Grasp, cfg: &GraspConfig) -
         crate::math::rotation_between(&Vector3::x(), &down),
     ];
     let steps = (cfg.verify_hold_s / cfg.dt_s).round() as usize;
+    // rapier decides every step: the stick fast path's bound is sufficient, not necessary.
+    let cfg = &GraspConfig {
+        stick_margin: 0.0,
+        ..cfg.clone()
+    };
     orientations.iter().all(|r| {
         let gripper = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.0), *r);
         let mut sim = InHandSim::new(object, grasp, cfg.grip_force_n.lo, cfg, &gripper);
