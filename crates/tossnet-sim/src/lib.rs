@@ -50,5 +50,5 @@ pub use error::SimError;
 ///   rapier is not stepped and the object is carried rigidly (87 % of O_s's in-hand steps).
 ///   The same tosses as revision 5 (same grasps, motions and noise); a toss's flight differs by
 ///   a median 0.6 µm / 19 µrad, the tosses that slip or rock by more (rapier's solve is
-///   chaotic there); O_s is made 2.1× as fast.
+///   chaotic there); 20 000 O_s tosses take 96 s instead of 242 s.
 pub const PHYSICS_REVISION: u32 = 6;

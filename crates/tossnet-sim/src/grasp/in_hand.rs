@@ -418,6 +418,7 @@ impl InHandSim {
             self.torsional_friction(next_gripper_pose_world);
         }
         self.world.step();
+        self.steps.rapier += 1;
     }
 
     /// One step in the hand frame, the hand moving from its current tick's pose and twist to
