@@ -53,10 +53,6 @@ pub struct Args {
     /// [rad]; 0: rolls only.
     #[arg(long, default_value_t = 0.3)]
     fit_tilt_rad: f64,
-    /// `fit`: scales of the hand's spin screened with every roll and tilt (repeat the flag;
-    /// default 1: the drawn toss's spin only).
-    #[arg(long = "fit-spin-scale")]
-    fit_spin_scales: Vec<f64>,
     /// Closed loop: release instants within ± this of the planned one [s]; 0 turns it off.
     #[arg(long, default_value_t = 0.03)]
     window_s: f64,
@@ -103,16 +99,6 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         },
         ..PitchConfig::default()
     };
-    if !a.fit_spin_scales.is_empty() {
-        if let Some(bad) = a
-            .fit_spin_scales
-            .iter()
-            .find(|k| !(k.is_finite() && (0.0..=2.0).contains(*k)))
-        {
-            anyhow::bail!("--fit-spin-scale: {bad} is not in [0, 2]");
-        }
-        cfg.fit_spin_scales = a.fit_spin_scales.clone();
-    }
     if !(a.fit_tilt_rad.is_finite() && a.fit_tilt_rad.abs() < 1.0) {
         anyhow::bail!("--fit-tilt-rad: {} is not in (-1, 1)", a.fit_tilt_rad);
     }

@@ -99,9 +99,6 @@ pub struct PitchConfig {
     /// [`Search::Fit`]: tilts of the hand about its own x axis screened with every roll
     /// ([`TossPlan::turned_in_hand`] by Rz(roll)·Rx(tilt)) [rad]; `[0]`: rolls only.
     pub fit_tilts_rad: Vec<f64>,
-    /// [`Search::Fit`]: scales of the hand's spin screened with every roll and tilt
-    /// ([`TossPlan::with_spin_scaled`]); `[1]`: the drawn toss's spin only.
-    pub fit_spin_scales: Vec<f64>,
     /// [`Search::Fit`]: how many of the narrowest orientations get a Nelder–Mead (each of at
     /// most `max_mocked` throws).
     pub fit_tries: usize,
@@ -134,7 +131,6 @@ impl Default for PitchConfig {
                 .collect(),
             fit_tries: 3,
             fit_tilts_rad: vec![0.0, 0.3, -0.3],
-            fit_spin_scales: vec![1.0],
             fit_margin_m: 0.002,
             fit_weight: 3.0,
         }
@@ -727,20 +723,18 @@ fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError>
     let mut best: Option<Found> = None;
     let y0 = ev.geometric_yaw(1.0);
     let template = ev.setup.template.clone();
-    let turn = |[roll, tilt, spin]: [f64; 3]| {
+    let turn = |roll: f64, tilt: f64| {
         let rz = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
         let rx = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt);
-        template.with_spin_scaled(spin).turned_in_hand(&(rz * rx))
+        template.turned_in_hand(&(rz * rx))
     };
-    let mut ranked: Vec<(f64, [f64; 3])> = Vec::new();
-    for &spin in &cfg.fit_spin_scales {
-        for &tilt in &cfg.fit_tilts_rad {
-            for &roll in &cfg.fit_rolls_rad {
-                let plan = turn([roll, tilt, spin]).aimed(y0, 1.0);
-                if let Some(p) = ev.eval(&plan)? {
-                    keep_best(&mut best, &plan, &p);
-                    ranked.push((p.outline.unwrap_or(f64::INFINITY), [roll, tilt, spin]));
-                }
+    let mut ranked: Vec<(f64, [f64; 2])> = Vec::new();
+    for &tilt in &cfg.fit_tilts_rad {
+        for &roll in &cfg.fit_rolls_rad {
+            let plan = turn(roll, tilt).aimed(y0, 1.0);
+            if let Some(p) = ev.eval(&plan)? {
+                keep_best(&mut best, &plan, &p);
+                ranked.push((p.outline.unwrap_or(f64::INFINITY), [roll, tilt]));
             }
         }
     }
@@ -750,7 +744,7 @@ fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError>
             break;
         }
         let budget = ev.count + cfg.max_mocked;
-        if let Some(f) = nelder_mead(ev, cfg, &turn(at), Some(budget))? {
+        if let Some(f) = nelder_mead(ev, cfg, &turn(at[0], at[1]), Some(budget))? {
             if best.as_ref().is_none_or(|b| f.score < b.score) {
                 best = Some(f);
             }

@@ -173,7 +173,7 @@ fn the_fit_search_predicts_the_opening_clearance_its_throw_then_has() {
             search(&scene, &Predictor::Truth, &cfg, &setup, Search::Fit, 5).unwrap();
         assert!(
             mocked
-                <= cfg.fit_rolls_rad.len() * cfg.fit_tilts_rad.len() * cfg.fit_spin_scales.len()
+                <= cfg.fit_rolls_rad.len() * cfg.fit_tilts_rad.len()
                     + cfg.fit_tries * (cfg.max_mocked + 3),
             "{mocked}"
         );

@@ -177,36 +177,6 @@ impl TossPlan {
         }
     }
 
-    /// The same toss with the hand's spin scaled by `spin_scale`: the release angular velocity
-    /// and the throw's turn about its axis scaled, the wind-up orientation (and the start's,
-    /// relative to it) turned back accordingly; positions, the release pose and the release
-    /// velocity stay. 0 throws without turning the hand. The joints move otherwise than in the
-    /// sampled toss, so the tracker decides whether the arm can make it.
-    pub fn with_spin_scaled(&self, spin_scale: f64) -> Self {
-        let w = self.release_angular_velocity_world;
-        let r = self.release_pose_world.rotation;
-        let angle = self.rotation_angle_rad * spin_scale;
-        let windup_rot = if w.norm() > 1e-12 {
-            UnitQuaternion::from_axis_angle(&Unit::new_normalize(w), -angle) * r
-        } else {
-            r
-        };
-        let start_rel = self.start_pose_world.rotation * self.windup_pose_world.rotation.inverse();
-        Self {
-            release_angular_velocity_world: w * spin_scale,
-            rotation_angle_rad: angle,
-            windup_pose_world: crate::math::iso(
-                self.windup_pose_world.translation.vector,
-                windup_rot,
-            ),
-            start_pose_world: crate::math::iso(
-                self.start_pose_world.translation.vector,
-                start_rel * windup_rot,
-            ),
-            ..self.clone()
-        }
-    }
-
     /// The same toss with every TCP orientation R turned in the hand's own frame to R·`turn`;
     /// positions, velocities and the angular velocity stay. A turn about the approach axis
     /// (the TCP's z) is, on the UR5, the last joint offset by a constant (the TCP lies on its
@@ -465,42 +435,6 @@ mod tests {
             assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-12);
             assert!((a.angular_velocity - b.angular_velocity).norm() < 1e-12);
             assert!(b.pose.rotation.angle_to(&(a.pose.rotation * turn)) < 1e-12);
-        }
-    }
-
-    #[test]
-    fn a_toss_with_its_spin_scaled_keeps_its_path_and_turns_by_the_scaled_angle() {
-        let cfg = TossConfig::default();
-        let arm = Arm::ur5(nalgebra::Isometry3::identity());
-        let mut rng = Rng::new(8);
-        let plan = TossPlan::sample(&cfg, &arm, &mut rng);
-        for k in [1.0, 0.5, 0.0] {
-            let spun = plan.with_spin_scaled(k);
-            for t in [-plan.duration_s, -0.6, -plan.throw_duration_s, -0.1, 0.0] {
-                let (a, b) = (plan.state(t), spun.state(t));
-                // The path and its velocity are the toss's.
-                assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-12);
-                assert!((a.velocity - b.velocity).norm() < 1e-12);
-            }
-            // The release pose is kept, its spin scaled; over the throw the hand turns by k
-            // times the toss's angle, and it starts the throw at rest.
-            let r = spun.state(0.0);
-            assert!(r.pose.rotation.angle_to(&plan.release_pose_world.rotation) < 1e-12);
-            assert!((r.angular_velocity - plan.release_angular_velocity_world * k).norm() < 1e-12);
-            let w = spun.state(-plan.throw_duration_s);
-            assert!(w.angular_velocity.norm() < 1e-12);
-            let turned = r.pose.rotation.angle_to(&w.pose.rotation);
-            assert!(
-                (turned - k * plan.rotation_angle_rad).abs() < 1e-9,
-                "{turned}"
-            );
-        }
-        // Spin 0: the hand keeps its release orientation through the whole throw.
-        let still = plan.with_spin_scaled(0.0);
-        for t in [-plan.throw_duration_s, -0.1, -0.02, 0.0] {
-            let s = still.state(t);
-            assert!(s.angular_velocity.norm() < 1e-12);
-            assert!(s.pose.rotation.angle_to(&plan.release_pose_world.rotation) < 1e-12);
         }
     }
 
