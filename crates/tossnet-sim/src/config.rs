@@ -755,6 +755,13 @@ mod tests {
             SimConfig::from_recorded(full).unwrap(),
             SimConfig::default()
         );
+        // The stick margin is a fraction of the friction limits.
+        for bad in [1.0, -0.1, f64::NAN] {
+            let mut c = SimConfig::default();
+            c.grasp.stick_margin = bad;
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("grasp.stick_margin"), "{e}");
+        }
     }
 
     #[test]
