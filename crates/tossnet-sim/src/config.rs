@@ -765,6 +765,32 @@ mod tests {
     }
 
     #[test]
+    fn the_contact_experiments_change_only_the_fields_they_set() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments");
+        let read = |f: &str| {
+            let text = std::fs::read_to_string(dir.join(f)).unwrap();
+            let cfg: SimConfig = toml::from_str(&text).unwrap();
+            cfg.validate().unwrap();
+            cfg
+        };
+        let r5 = read("revision-5-contacts.toml");
+        let want5 = GraspConfig {
+            stick_margin: 0.0,
+            ..GraspConfig::default()
+        };
+        assert_eq!(r5.grasp, want5);
+        let r4 = read("revision-4-contacts.toml");
+        let want4 = GraspConfig {
+            frame: InHandFrame::World,
+            solver_iterations: 12,
+            contact_frequency_hz: 2000.0,
+            ..GraspConfig::default()
+        };
+        assert_eq!(r4.grasp, want4);
+        assert_eq!(read("scattered-grasps.toml").grasp.release, Release::Open);
+    }
+
+    #[test]
     fn configs_written_before_pad_patches_read_without_torsional_friction() {
         // A dataset manifest's sim_config from before the option: the field is absent.
         let mut v = serde_json::to_value(SimConfig::default()).unwrap();
