@@ -612,22 +612,9 @@ impl InHandSim {
         let dt = self.world.integration_parameters.dt as f64;
         let closing = v3(self.world.bodies[self.gripper].position().rotation * Vector::Y);
         self.pads.map(|h| {
-            let mut impulse = Vector3::zeros();
-            for pair in self.world.narrow_phase.contact_pairs_with(h) {
-                for m in pair.solver_manifolds() {
-                    let used: f32 = m
-                        .data
-                        .solver_contacts
-                        .iter()
-                        .map(|c| {
-                            m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize]
-                                .data
-                                .impulse
-                        })
-                        .sum();
-                    impulse += v3(m.data.normal * used);
-                }
-            }
+            let impulse: Vector3<f64> = solver_points(&self.world, h)
+                .map(|(_, normal, p)| v3(normal * p.data.impulse))
+                .sum();
             impulse.dot(&closing).abs() / dt
         })
     }
@@ -849,19 +836,11 @@ fn torsion_lever_m(world: &PhysicsWorld, h: ColliderHandle) -> f64 {
     let pad = world.colliders[h].position();
     let mut points = [Vector3::zeros(); 16];
     let mut n = 0;
-    for pair in world.narrow_phase.contact_pairs_with(h) {
-        let first = pair.collider1 == h;
-        for m in pair.solver_manifolds() {
-            for c in &m.data.solver_contacts {
-                let p = &m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize];
-                if n < points.len() {
-                    // Contact point on the pad, in the pad's frame, then the hand's.
-                    let local = if first { p.local_p1 } else { p.local_p2 };
-                    points[n] = v3(pad.rotation * local + pad.translation);
-                    n += 1;
-                }
-            }
-        }
+    for (first, _, p) in solver_points(world, h).take(points.len()) {
+        // Contact point on the pad, in the pad's frame, then the hand's.
+        let local = if first { p.local_p1 } else { p.local_p2 };
+        points[n] = v3(pad.rotation * local + pad.translation);
+        n += 1;
     }
     if n < 2 {
         return 0.0;
@@ -878,16 +857,31 @@ fn torsion_lever_m(world: &PhysicsWorld, h: ColliderHandle) -> f64 {
 /// Whether collider `h` pushed on anything in the last step: a solver contact with a normal
 /// impulse (rapier also keeps speculative contacts across gaps up to ~1 mm).
 pub(crate) fn pushes(world: &PhysicsWorld, h: ColliderHandle) -> bool {
-    world.narrow_phase.contact_pairs_with(h).any(|pair| {
-        pair.solver_manifolds().iter().any(|m| {
-            m.data.solver_contacts.iter().any(|c| {
-                m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize]
-                    .data
-                    .impulse
-                    > 0.0
+    solver_points(world, h).any(|(_, _, p)| p.data.impulse > 0.0)
+}
+
+/// The manifold points the solver used on collider `h` in the last step, each with whether `h`
+/// is its pair's first collider and its manifold's normal. Only these count: rapier keeps the
+/// impulse of a manifold point that dropped out of the solve.
+fn solver_points(
+    world: &PhysicsWorld,
+    h: ColliderHandle,
+) -> impl Iterator<Item = (bool, Vector, &Contact)> {
+    world
+        .narrow_phase
+        .contact_pairs_with(h)
+        .flat_map(move |pair| {
+            let first = pair.collider1 == h;
+            pair.solver_manifolds().iter().flat_map(move |m| {
+                m.data.solver_contacts.iter().map(move |c| {
+                    (
+                        first,
+                        m.data.normal,
+                        &m.points[(c.contact_id[0] & !NEW_CONTACT_BIT) as usize],
+                    )
+                })
             })
         })
-    })
 }
 
 /// Torsional friction of two pads' contact patches on `object`: a torque impulse about the
