@@ -36,8 +36,8 @@ pub struct Args {
     /// Trials per object.
     #[arg(long, default_value_t = 20)]
     trials: usize,
-    /// Search; repeat for several (each executes its own result). Default: all three
-    /// (bisection, nelder-mead, fit).
+    /// Search; repeat for several (each executes its own result). Default: all four
+    /// (bisection, nelder-mead, fit, land).
     #[arg(long = "search", value_parser = named::<Search>())]
     searches: Vec<Search>,
     /// Most mocked throws per search (per Nelder–Mead for `fit`).
@@ -53,6 +53,17 @@ pub struct Args {
     /// [rad]; 0: rolls only.
     #[arg(long, default_value_t = 0.3)]
     fit_tilt_rad: f64,
+    /// `land`: the arm's speed errors each candidate's landing is simulated at, in units of
+    /// --exec-speed-sigma (comma-separated).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [0.0, -1.0, 1.0])]
+    land_sigmas: Vec<f64>,
+    /// `land`: how many of the narrowest orientations get a Nelder–Mead.
+    #[arg(long, default_value_t = 6)]
+    land_tries: usize,
+    /// `land`: candidates predicted within this of the cup's axis get their landing
+    /// simulated [m].
+    #[arg(long, default_value_t = 0.01)]
+    land_check_m: f64,
     /// Closed loop: release instants within ± this of the planned one [s]; 0 turns it off.
     #[arg(long, default_value_t = 0.03)]
     window_s: f64,
@@ -92,6 +103,9 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             .map(|k| std::f64::consts::TAU * k as f64 / a.fit_rolls as f64)
             .collect(),
         fit_tries: a.fit_tries,
+        land_sigmas: a.land_sigmas.clone(),
+        land_check_m: a.land_check_m,
+        land_tries: a.land_tries,
         fit_tilts_rad: if a.fit_tilt_rad == 0.0 {
             vec![0.0]
         } else {
@@ -102,8 +116,8 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     if !(a.fit_tilt_rad.is_finite() && a.fit_tilt_rad.abs() < 1.0) {
         anyhow::bail!("--fit-tilt-rad: {} is not in (-1, 1)", a.fit_tilt_rad);
     }
-    if a.fit_rolls == 0 || a.fit_tries == 0 {
-        anyhow::bail!("--fit-rolls and --fit-tries: at least 1");
+    if a.fit_rolls == 0 || a.fit_tries == 0 || a.land_tries == 0 {
+        anyhow::bail!("--fit-rolls, --fit-tries and --land-tries: at least 1");
     }
     if !a.searches.is_empty() {
         cfg.searches = a.searches.clone();
@@ -111,6 +125,19 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     cfg.cup.inner_diameter_m = a.cup_diameter_m;
     cfg.cup.height_m = a.cup_height_m;
     cfg.cup.validate().map_err(anyhow::Error::msg)?;
+    if a.land_sigmas.is_empty()
+        || a.land_sigmas
+            .iter()
+            .any(|k| !(k.is_finite() && k.abs() <= 5.0))
+    {
+        anyhow::bail!(
+            "--land-sigmas: {:?}: one to several numbers within ±5",
+            a.land_sigmas
+        );
+    }
+    if !(a.land_check_m.is_finite() && a.land_check_m > 0.0) {
+        anyhow::bail!("--land-check-m: {} is not positive", a.land_check_m);
+    }
     for (name, v) in [
         ("--window-s", a.window_s),
         ("--exec-speed-sigma", a.exec_speed_sigma),
@@ -142,12 +169,12 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         walls.get(walls.len() / 2).copied().unwrap_or(f64::NAN)
     );
     let mut csv = String::from(
-        "object,trial,predictor,search,mocked_throws,converged,exec_speed_error,open_predicted_miss_m,open_predicted_clearance_m,open_inside,open_entry_offset_m,closed_release_s,closed_inside,closed_entry_offset_m,open_reason\n",
+        "object,trial,predictor,search,mocked_throws,converged,exec_speed_error,open_predicted_miss_m,open_predicted_clearance_m,open_predicted_landings_inside,open_inside,open_entry_offset_m,closed_release_s,closed_inside,closed_entry_offset_m,open_reason\n",
     );
     let f = |v: Option<f64>| v.map(|x| format!("{x:.6e}")).unwrap_or_default();
     for p in &report.pitches {
         csv += &format!(
-            "{},{},{},{},{},{},{:.5},{:.6e},{},{},{},{},{},{},\"{}\"\n",
+            "{},{},{},{},{},{},{:.5},{:.6e},{},{},{},{},{},{},{},\"{}\"\n",
             p.object,
             p.trial,
             p.predictor,
@@ -157,6 +184,10 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             p.exec_speed_error,
             p.open.predicted_miss_m,
             f(p.open.predicted_clearance_m),
+            p.open
+                .predicted_landings
+                .map(|[i, n]| format!("{i}/{n}"))
+                .unwrap_or_default(),
             p.open.inside,
             f(p.open.entry_offset_m),
             p.closed

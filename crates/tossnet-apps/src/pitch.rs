@@ -24,7 +24,15 @@
 //! outline is the shape in the predicted mock frame b′ times the grasp's rotation, about the
 //! shape's centroid ([`tossnet_sim::cup::outline_radius_m`]). The score is the miss plus
 //! [`PitchConfig::fit_weight`] times the shortfall of the opening's clearance below
-//! [`PitchConfig::fit_margin_m`].
+//! [`PitchConfig::fit_margin_m`]. [`Search::Land`] screens and searches as `fit` does, but
+//! scores a candidate whose predicted CoM comes down within [`PitchConfig::land_check_m`] of
+//! the axis by what the outline cannot tell (an object can touch the rim and still drop in, or
+//! fit the opening and bounce out): the predicted flight's landing, simulated in rapier as the
+//! executed throw's is, with the planner's model of the object ([`ObjectSpec::shape_model`]:
+//! its shape and surfaces at one density, a homogeneous object's own mass properties) at the
+//! planned speed and at the arm's speed errors [`PitchConfig::land_sigmas`]. It minimizes the
+//! miss plus [`LAND_PENALTY_M`] times the share of those landings that fail, and stops at the
+//! first candidate all of whose landings come to rest inside.
 //!
 //! **Execution.** The chosen throw runs with the opening gripper, with an execution error of
 //! the arm's speed (the release twist scaled by 1 + ε, ε ~ N(0, [`PitchConfig::exec_speed_sigma`])),
@@ -36,11 +44,13 @@
 use crate::predictor::Predictor;
 use crate::scene::{tcp_ballistic, yaw_between, Scene};
 use crate::AppError;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 use tossnet_sim::config::{Range, Release};
-use tossnet_sim::cup::{simulate_landing, Cup, CupConfig, LandingOutcome};
+use tossnet_sim::cup::{land, simulate_landing, Cup, CupConfig, LandingOutcome};
+use tossnet_sim::flight::FlightInit;
+use tossnet_sim::object::ObjectSpec;
 use tossnet_sim::rng::Rng;
 use tossnet_sim::robot::arm::Arm;
 use tossnet_sim::robot::toss_plan::TossPlan;
@@ -57,6 +67,10 @@ tossnet_sim::named! {
         /// The hand's roll and tilt picked so that the predicted pose fits through the
         /// opening, then Nelder–Mead over speed and heading.
         Fit = "fit",
+        /// As `fit`, but a candidate near the target is scored by its predicted flight's
+        /// landing, simulated in rapier with the planner's model of the object, under the
+        /// arm's speed error.
+        Land = "land",
     }
 }
 
@@ -106,6 +120,15 @@ pub struct PitchConfig {
     pub fit_margin_m: f64,
     /// [`Search::Fit`]: metres of objective per metre the clearance falls short of the margin.
     pub fit_weight: f64,
+    /// [`Search::Land`]: candidates predicted to come down within this of the cup's axis get
+    /// their landing simulated [m].
+    pub land_check_m: f64,
+    /// [`Search::Land`]: how many of the narrowest orientations get a Nelder–Mead (as
+    /// `fit_tries`; a failed landing is a reason to try the next orientation).
+    pub land_tries: usize,
+    /// [`Search::Land`]: the arm's speed errors each candidate's landing is simulated at, in
+    /// units of `exec_speed_sigma` (only the planned speed when that is 0).
+    pub land_sigmas: Vec<f64>,
 }
 
 impl Default for PitchConfig {
@@ -114,7 +137,12 @@ impl Default for PitchConfig {
             trials_per_object: 20,
             seed: 0,
             cup: CupConfig::default(),
-            searches: vec![Search::Bisection, Search::NelderMead, Search::Fit],
+            searches: vec![
+                Search::Bisection,
+                Search::NelderMead,
+                Search::Fit,
+                Search::Land,
+            ],
             elevation_rad: Range::new(0.9, 1.25),
             entry_s: Range::new(0.35, 0.5),
             cup_turn_rad: 0.15,
@@ -133,6 +161,9 @@ impl Default for PitchConfig {
             fit_tilts_rad: vec![0.0, 0.3, -0.3],
             fit_margin_m: 0.002,
             fit_weight: 3.0,
+            land_check_m: 0.01,
+            land_tries: 6,
+            land_sigmas: vec![0.0, -1.0, 1.0],
         }
     }
 }
@@ -147,6 +178,10 @@ pub struct Landed {
     /// [`Search::Fit`]: the predicted clearance of the opening at the rim plane [m].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub predicted_clearance_m: Option<f64>,
+    /// [`Search::Land`]: of the landings simulated for the release chosen (the planned speed
+    /// and ± the arm's speed error), how many came to rest inside, and how many ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_landings: Option<[usize; 2]>,
     /// At rest inside the cup.
     pub inside: bool,
     /// The true CoM's distance from the cup axis at the rim plane [m].
@@ -328,7 +363,17 @@ struct Evaluator<'a> {
     /// [`Search::Fit`]'s scoring: the shape's centroid in the object frame (where the planner
     /// puts the CoM) when the opening's clearance is scored.
     fit_centroid_in_object_m: Option<Vector3<f64>>,
+    /// [`Search::Land`]'s scoring: the planner's model of the object (its shape at one
+    /// density, [`ObjectSpec::shape_model`]) whose landings are simulated.
+    land_model: Option<ObjectSpec>,
+    /// The streams are the executed throw's (the closed loop): its speed error is in them,
+    /// so a landing is simulated at the predicted speed only.
+    speed_observed: bool,
 }
+
+/// [`Search::Land`]: metres of objective for a candidate all of whose simulated landings fail
+/// (a share of it per failed landing), more than any miss that can still go in.
+const LAND_PENALTY_M: f64 = 0.05;
 
 /// The predicted outcome of a mocked throw.
 #[derive(Clone, Debug)]
@@ -343,6 +388,9 @@ struct Predicted {
     clearance: Option<f64>,
     /// With the fit scoring: the predicted outline's radius about the CoM at the rim [m].
     outline: Option<f64>,
+    /// With the landing scoring, for a candidate near the target: simulated landings inside,
+    /// and simulated.
+    landings: Option<[usize; 2]>,
     /// What the search minimizes: the miss, plus the fit's shortfall when scored.
     score: f64,
     /// Good enough to stop: miss within the tolerance (and fitting, when scored).
@@ -370,8 +418,13 @@ impl<'a> Evaluator<'a> {
             count: 0,
             reject_outside_m,
             cfg,
-            fit_centroid_in_object_m: (search == Search::Fit)
+            fit_centroid_in_object_m: matches!(search, Search::Fit | Search::Land)
                 .then(|| scene.objects[setup.object_id].shape_centroid_in_object_m()),
+            land_model: (search == Search::Land).then(|| {
+                let object = &scene.objects[setup.object_id];
+                object.shape_model(object.mass.mass_kg)
+            }),
+            speed_observed: false,
         }
     }
 
@@ -411,12 +464,21 @@ impl<'a> Evaluator<'a> {
                 .map(|centroid| self.clearance_at(&p, t, &c, &centroid));
             let (clearance, outline) = (fitted.map(|f| f.0), fitted.map(|f| f.1));
             let (margin, tolerance) = (self.cfg.fit_margin_m, self.cfg.tolerance_m);
-            let (score, good) = match clearance {
-                Some(cl) => (
-                    miss.norm() + self.cfg.fit_weight * (margin - cl).max(0.0),
-                    miss.norm() < tolerance && cl >= margin,
+            let landings = match &self.land_model {
+                Some(model) if miss.norm() < self.cfg.land_check_m => {
+                    Some(self.landings(&p, t, model))
+                }
+                _ => None,
+            };
+            let fit_score = |cl: f64| miss.norm() + self.cfg.fit_weight * (margin - cl).max(0.0);
+            let (score, good) = match (&self.land_model, landings, clearance) {
+                (Some(_), Some([inside, ran]), _) => (
+                    miss.norm() + LAND_PENALTY_M * (ran - inside) as f64 / ran.max(1) as f64,
+                    inside == ran,
                 ),
-                None => (miss.norm(), miss.norm() < tolerance),
+                (Some(_), None, cl) => (fit_score(cl.unwrap_or(margin)) + LAND_PENALTY_M, false),
+                (None, _, Some(cl)) => (fit_score(cl), miss.norm() < tolerance && cl >= margin),
+                (None, _, None) => (miss.norm(), miss.norm() < tolerance),
             };
             Predicted {
                 miss,
@@ -424,10 +486,76 @@ impl<'a> Evaluator<'a> {
                 safe,
                 clearance,
                 outline,
+                landings,
                 score,
                 good,
             }
         }))
+    }
+
+    /// [`Search::Land`]: simulate the landing of the predicted flight `p`, whose CoM passes
+    /// the rim plane at `t_cross`, with the planner's `model` of the object, at the planned
+    /// speed and at ± the arm's speed error σ (`exec_speed_sigma`; only the planned one when
+    /// it is 0): the landings that came to rest inside, and how many ran.
+    ///
+    /// rapier takes over from the predicted state at the last waypoint at least
+    /// [`CupConfig::lead_s`] before the crossing, as for the executed throw; past the
+    /// prediction's horizon, from the last waypoint carried on as free flight (constant spin)
+    /// to that instant. The object's pose is the mock frame b′ times the grasp's rotation,
+    /// the model's CoM on the predicted one. A speed error ε scales
+    /// the release twist, so to first order it moves the state at time t after release by
+    /// ε·v₀·t (v₀ = v − g·t the release velocity), its velocity by ε·v₀, its attitude by
+    /// exp(ε·ω·t) and its spin by (1 + ε).
+    fn landings(
+        &self,
+        p: &crate::predictor::Predicted,
+        t_cross: f64,
+        model: &ObjectSpec,
+    ) -> [usize; 2] {
+        let grasp = &self.scene.grasps[self.setup.object_id].grasps[self.setup.grasp_id];
+        let g = tossnet_sim::math::gravity_world();
+        let t0 = t_cross - self.cfg.cup.lead_s;
+        let j = p.t_s.iter().rposition(|&t| t <= t0).unwrap_or(1);
+        let s = p.state(j);
+        let tau = if j + 1 == p.t_s.len() {
+            (t0 - s.t_s).max(0.0)
+        } else {
+            0.0
+        };
+        let com = s.com_world + s.velocity_world * tau + g * (0.5 * tau * tau);
+        let v = s.velocity_world + g * tau;
+        let w = s.angular_velocity_world;
+        let q = UnitQuaternion::from_scaled_axis(w * tau) * s.frame_world;
+        let t = s.t_s + tau;
+        let v0 = v - g * t;
+        let sigma = self.cfg.exec_speed_sigma;
+        let errors: Vec<f64> = if sigma > 0.0 && !self.speed_observed {
+            self.cfg.land_sigmas.iter().map(|k| k * sigma).collect()
+        } else {
+            vec![0.0]
+        };
+        let inside = errors
+            .iter()
+            .filter(|&&eps| {
+                let start = FlightInit {
+                    com_world: com + v0 * (eps * t),
+                    com_velocity_world: v + v0 * eps,
+                    orientation_world: UnitQuaternion::from_scaled_axis(w * (eps * t))
+                        * q
+                        * grasp.object_in_gripper.rotation,
+                    angular_velocity_world: w * (1.0 + eps),
+                };
+                land(
+                    &self.scene.sim.grasp,
+                    &self.cfg.cup,
+                    &self.setup.cup,
+                    model,
+                    &start,
+                )
+                .inside
+            })
+            .count();
+        [inside, errors.len()]
     }
 
     /// The opening's clearance of the object in its predicted pose when the CoM passes the
@@ -486,6 +614,8 @@ pub struct Found {
     pub miss_m: f64,
     /// Its predicted clearance of the opening (fit scoring only) [m].
     pub clearance_m: Option<f64>,
+    /// Its simulated landings inside, and simulated (landing scoring only).
+    pub landings: Option<[usize; 2]>,
     /// What the search minimized (the miss, or the fit's score).
     pub score: f64,
     /// Its predicted CoM path [m].
@@ -512,7 +642,7 @@ pub fn search(
             let base = setup.template.clone();
             nelder_mead(&mut ev, cfg, &base, None)?
         }
-        Search::Fit => fit(&mut ev, cfg)?,
+        Search::Fit | Search::Land => fit(&mut ev, cfg)?,
     };
     Ok((found, ev.count))
 }
@@ -538,6 +668,7 @@ fn keep_best(best: &mut Option<Found>, plan: &TossPlan, p: &Predicted) {
             plan: plan.clone(),
             miss_m: p.miss.norm(),
             clearance_m: p.clearance,
+            landings: p.landings,
             score: p.score,
             path: p.path.clone(),
             converged: p.good,
@@ -694,8 +825,13 @@ fn nelder_mead(
             Ok(match ev.eval(&plan)? {
                 Some(p) => {
                     keep_best(&mut best, &plan, &p);
-                    let m = p.miss.norm();
-                    let hit = p.safe && m < cfg.tolerance_m;
+                    // The landing scoring is what the search minimizes; otherwise the miss.
+                    let (m, good) = if ev.land_model.is_some() {
+                        (p.score, p.good)
+                    } else {
+                        (p.miss.norm(), p.miss.norm() < cfg.tolerance_m)
+                    };
+                    let hit = p.safe && good;
                     // A rejected candidate counts as a miss at the cup's wall at least.
                     let v = if p.safe {
                         m
@@ -718,7 +854,8 @@ fn nelder_mead(
 /// heading, no change of speed), rank them by the predicted outline's radius about the CoM
 /// where it passes the rim plane (how narrow the object comes down, whatever the miss), and run
 /// Nelder–Mead on the miss for the `fit_tries` narrowest; the best candidate by the fit's
-/// score, stopping at the first on target that fits.
+/// score, stopping at the first on target that fits. [`Search::Land`]: the same, with the
+/// landing scoring minimized and `land_tries` orientations.
 fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError> {
     let mut best: Option<Found> = None;
     let y0 = ev.geometric_yaw(1.0);
@@ -739,7 +876,12 @@ fn fit(ev: &mut Evaluator, cfg: &PitchConfig) -> Result<Option<Found>, AppError>
         }
     }
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for &(_, at) in ranked.iter().take(cfg.fit_tries) {
+    let tries = if ev.land_model.is_some() {
+        cfg.land_tries
+    } else {
+        cfg.fit_tries
+    };
+    for &(_, at) in ranked.iter().take(tries) {
         if best.as_ref().is_some_and(|b| b.converged) {
             break;
         }
@@ -785,17 +927,21 @@ fn execute(
     Ok((out, path))
 }
 
+/// What the search predicted for the release chosen: miss, clearance, landings.
+type Prediction = (f64, Option<f64>, Option<[usize; 2]>);
+
 fn landed(
     release_s: f64,
-    predicted: (f64, Option<f64>),
+    predicted: Prediction,
     r: &Result<(LandingOutcome, Vec<[f64; 3]>), String>,
 ) -> Landed {
-    let (predicted_miss_m, predicted_clearance_m) = predicted;
+    let (predicted_miss_m, predicted_clearance_m, predicted_landings) = predicted;
     match r {
         Ok((o, _)) => Landed {
             release_s,
             predicted_miss_m,
             predicted_clearance_m,
+            predicted_landings,
             inside: o.inside,
             entry_offset_m: o.entry_offset_m,
             reason: o.reason.clone(),
@@ -804,6 +950,7 @@ fn landed(
             release_s,
             predicted_miss_m,
             predicted_clearance_m,
+            predicted_landings,
             inside: false,
             entry_offset_m: None,
             reason: format!("the executed throw failed: {e}"),
@@ -833,6 +980,7 @@ pub fn pitch_trial(
                 release_s: 0.0,
                 predicted_miss_m: f64::NAN,
                 predicted_clearance_m: None,
+                predicted_landings: None,
                 inside: false,
                 entry_offset_m: None,
                 reason: if cfg.sigma_reject {
@@ -860,24 +1008,29 @@ pub fn pitch_trial(
         let executed = found.plan.aimed(0.0, 1.0 + eps);
         let exec_seed = trial_seed ^ 0xE8EC;
         let open_run = execute(scene, setup, &exec, cfg, &executed, exec_seed);
-        let open = landed(0.0, (found.miss_m, found.clearance_m), &open_run);
+        let open = landed(
+            0.0,
+            (found.miss_m, found.clearance_m, found.landings),
+            &open_run,
+        );
         let closed = if cfg.window_s > 0.0 {
             // Re-predict from the executed throw's streams at every 10 ms in the window.
             let n = (cfg.window_s / 0.01).round() as i64;
             // The instant is chosen by the search's own score (the fit's, for `fit`).
-            let mut best: Option<(f64, f64, f64, Option<f64>)> = None;
+            let mut best: Option<(f64, f64, Prediction)> = None;
             let mut seen = Evaluator::new(scene, predictor, setup, cfg, *search, exec_seed, None);
+            seen.speed_observed = true;
             for i in -n..=n {
                 let t_r = i as f64 * 0.01;
                 let Some(p) = seen.eval(&executed.released_at(t_r))? else {
                     continue;
                 };
                 if best.is_none_or(|b| p.score < b.1) {
-                    best = Some((t_r, p.score, p.miss.norm(), p.clearance));
+                    best = Some((t_r, p.score, (p.miss.norm(), p.clearance, p.landings)));
                 }
             }
             Some(match best {
-                Some((t_r, _, m, cl)) => {
+                Some((t_r, _, predicted)) => {
                     let r = execute(
                         scene,
                         setup,
@@ -886,7 +1039,7 @@ pub fn pitch_trial(
                         &executed.released_at(t_r),
                         exec_seed,
                     );
-                    landed(t_r, (m, cl), &r)
+                    landed(t_r, predicted, &r)
                 }
                 None => open.clone(),
             })

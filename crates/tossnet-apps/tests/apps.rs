@@ -215,6 +215,43 @@ fn the_fit_search_predicts_the_opening_clearance_its_throw_then_has() {
     );
 }
 
+#[test]
+fn the_land_search_predicts_the_landing_its_throw_then_has() {
+    // With the recorded flight as predictor and no speed error, the landing the land search
+    // simulates for its throw (from the predicted state, with the object's shape model: a
+    // homogeneous object's own mass properties) is the executed throw's landing.
+    let scene = scene(&["capsule_aluminium", "cuboid_aluminium"], Preset::Unseen);
+    let cfg = PitchConfig {
+        exec_speed_sigma: 0.0,
+        fit_tries: 1,
+        max_mocked: 15,
+        ..PitchConfig::default()
+    };
+    let mut checked = 0;
+    for (object, trial) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+        let setup = draw(&scene, &cfg, object, trial).unwrap();
+        let (found, _) = search(&scene, &Predictor::Truth, &cfg, &setup, Search::Land, 5).unwrap();
+        let Some(found) = found else { continue };
+        let Some([inside, ran]) = found.landings else {
+            continue;
+        };
+        // No speed error: one landing, at the planned speed.
+        assert_eq!(ran, 1);
+        assert_eq!(found.converged, inside == 1);
+        let executed = execute_plan(&scene, &setup, &cfg, &found.plan, 9).unwrap();
+        assert_eq!(
+            executed.inside,
+            inside == 1,
+            "object {object} trial {trial}: predicted {inside}/{ran} inside, executed {executed:?}"
+        );
+        checked += 1;
+    }
+    assert!(
+        checked >= 3,
+        "only {checked} of 4 searches simulated a landing"
+    );
+}
+
 fn tiny_data() -> PathBuf {
     let data = tmp("os");
     let o = GenerateOptions::new(Preset::Os, 120, data.clone())
@@ -311,6 +348,7 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
                 fit_rolls_rad: vec![0.0, std::f64::consts::PI],
                 fit_tilts_rad: vec![0.0],
                 fit_tries: 1,
+                land_tries: 1,
                 ..PitchConfig::default()
             },
             &|| {},
@@ -318,20 +356,26 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
         .unwrap()
     };
     let p = tiny_pitch();
-    // Two predictors, the three default searches.
-    assert_eq!(p.pitches.len(), 2 * 3);
+    // Two predictors, the four default searches.
+    assert_eq!(p.pitches.len(), 2 * 4);
     for r in &p.pitches {
-        // The fit search screens its two rolls before its Nelder–Mead.
-        let most = if r.search == "fit" { 2 + 6 + 3 } else { 8 };
+        // The fit and land searches screen their two rolls before their Nelder–Mead.
+        let screens = r.search == "fit" || r.search == "land";
+        let most = if screens { 2 + 6 + 3 } else { 8 };
         assert!(r.mocked_throws >= 1 && r.mocked_throws <= most, "{r:?}");
         assert!(r.closed.is_some());
-        // Only the fit search predicts the opening's clearance, whenever it found a throw.
+        // Only the fit and land searches predict the opening's clearance, whenever they
+        // found a throw; only land simulates landings (of a throw within its check radius,
+        // at the planned speed and ± 1σ).
         let found = r.open.predicted_miss_m.is_finite();
         assert_eq!(
             r.open.predicted_clearance_m.is_some(),
-            r.search == "fit" && found,
+            screens && found,
             "{r:?}"
         );
+        if let Some([_, ran]) = r.open.predicted_landings {
+            assert_eq!((r.search.as_str(), ran), ("land", 3), "{r:?}");
+        }
     }
     // The ensemble with the uncertainty rule: every pitch either converged on a safe
     // candidate, or was thrown anyway with its best safe one, or was declined.

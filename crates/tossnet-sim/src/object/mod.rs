@@ -918,17 +918,37 @@ impl ObjectSpec {
     /// The centre of the object's volume (every part at one density), object frame (m): where
     /// a planner that knows the shape, not the mass distribution, puts the centre of mass.
     pub fn shape_centroid_in_object_m(&self) -> Vector3<f64> {
-        let uniform: Vec<Part> = self
-            .parts
-            .iter()
-            .map(|p| Part {
-                density_kg_m3: 1.0,
-                ..p.clone()
-            })
-            .collect();
-        mass::compound_mass_properties(&uniform)
-            .map(|m| m.com_in_object_m)
-            .unwrap_or(self.mass.com_in_object_m)
+        self.shape_model(self.mass.mass_kg).mass.com_in_object_m
+    }
+
+    /// The object as a planner that knows its shape and surfaces but not its mass
+    /// distribution models it: every part at one density, `mass_kg` in all (the mass
+    /// properties of the volume; a homogeneous object's own). Where that cannot be computed
+    /// (a degenerate part), the object itself.
+    pub fn shape_model(&self, mass_kg: f64) -> ObjectSpec {
+        let at = |density: f64| -> Vec<Part> {
+            self.parts
+                .iter()
+                .map(|p| Part {
+                    density_kg_m3: density,
+                    ..p.clone()
+                })
+                .collect()
+        };
+        let volume_m3 = match mass::compound_mass_properties(&at(1.0)) {
+            Ok(m) => m.mass_kg,
+            Err(_) => return self.clone(),
+        };
+        let parts = at(mass_kg / volume_m3);
+        match mass::compound_mass_properties(&parts) {
+            Ok(mass) => ObjectSpec {
+                parts,
+                mass,
+                homogeneous: true,
+                ..self.clone()
+            },
+            Err(_) => self.clone(),
+        }
     }
 
     /// Largest distance of the object's surface from its centre of mass (m).
@@ -1025,6 +1045,35 @@ mod tests {
             assert!(lib.materials.contains_key(m), "missing material {m}");
         }
         assert!(lib.get("hammer").is_ok());
+    }
+
+    #[test]
+    fn the_shape_model_fills_the_volume_at_one_density() {
+        let lib = ObjectLibrary::builtin();
+        // A homogeneous object is its own shape model.
+        let block = lib.get("cuboid_aluminium").unwrap();
+        let model = block.shape_model(block.mass.mass_kg);
+        assert!((model.mass.mass_kg - block.mass.mass_kg).abs() < 1e-12);
+        assert!((model.mass.com_in_object_m - block.mass.com_in_object_m).norm() < 1e-12);
+        let di = model.mass.inertia_com_object_kg_m2 - block.mass.inertia_com_object_kg_m2;
+        assert!(di.norm() < 1e-12 * block.mass.inertia_com_object_kg_m2.norm());
+        // A 30 × 40 × 70 mm box of 1 kg: I_z = m (a² + b²) / 12 in closed form.
+        let kg = block.shape_model(1.0);
+        let iz = (0.03f64.powi(2) + 0.04f64.powi(2)) / 12.0;
+        assert!((kg.mass.inertia_com_object_kg_m2[(2, 2)] - iz).abs() < 1e-12);
+        // The hammer's aluminium head pulls its CoM toward the head; its shape model's sits
+        // at the volume's centroid: handle 28 × 200 mm, head 25 × 25 × 100 mm at z = 112.5 mm.
+        let hammer = lib.get("hammer").unwrap();
+        assert!(!hammer.homogeneous);
+        let model = hammer.shape_model(0.3);
+        let v_handle = PI * 0.014f64.powi(2) * 0.2;
+        let v_head = 0.1 * 0.025 * 0.025;
+        let z = v_head * 0.1125 / (v_handle + v_head);
+        assert!(model.homogeneous && (model.mass.mass_kg - 0.3).abs() < 1e-12);
+        assert!((model.mass.com_in_object_m - Vector3::new(0.0, 0.0, z)).norm() < 1e-12);
+        assert!(hammer.mass.com_in_object_m.z > z + 0.01);
+        assert_eq!(model.parts.len(), hammer.parts.len());
+        assert_eq!(model.parts[1].friction, hammer.parts[1].friction);
     }
 
     #[test]
