@@ -43,6 +43,8 @@ pub struct EstimatorConfig {
     /// Prior standard deviation of the bias (force [N], torque [N·m]), e.g. the tare's
     /// accuracy; 0 pins that part at zero.
     pub bias_prior: [f64; 2],
+    /// Weight of the bias prior against the rows (1: its precision 1/σ_b² as it stands).
+    pub bias_prior_weight: f64,
     /// Forgetting factor per sample (1: the whole window counts equally).
     pub forgetting: f64,
     /// Huber threshold in residual standard deviations (0: plain least squares).
@@ -191,7 +193,7 @@ impl Estimator {
         }
         // The rows overcount their information by their overlap κ, so a prior of precision
         // 1/σ_b² enters the normal equations as κ·σ̂²/σ_b².
-        let kappa = self.cfg.rows_per_sample.max(1.0) * row_variance;
+        let kappa = self.cfg.rows_per_sample.max(1.0) * row_variance * self.cfg.bias_prior_weight;
         for j in 0..N_UNKNOWNS {
             if j < n {
                 info[(j, j)] += 1e-12 * max_diag;
@@ -291,5 +293,77 @@ impl RawEstimate {
         (4..N_PARAMS)
             .map(|j| self.covariance[(j, j)].max(0.0).sqrt())
             .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identify::regressor::params;
+    use tossnet_sim::rng::Rng;
+
+    fn config(widen: f64, weight: f64) -> EstimatorConfig {
+        EstimatorConfig {
+            force_sigma_n: 0.06,
+            torque_sigma_nm: 0.0015,
+            rows_per_sample: 10.0,
+            estimate_bias: true,
+            bias_prior: [0.01 * widen, 2e-4 * widen],
+            bias_prior_weight: weight,
+            forgetting: 1.0,
+            huber_k: 0.0,
+        }
+    }
+
+    /// A held object's readings while the sensor tilts a little and accelerates: weight and
+    /// bias are hard to tell apart, so the bias prior matters.
+    fn fit(cfg: EstimatorConfig) -> RawEstimate {
+        let tool = params(0.9, &Vector3::new(0.0, 0.0, 0.06), &Matrix3::identity());
+        let phi = params(
+            0.2,
+            &Vector3::new(0.01, -0.005, 0.16),
+            &(Matrix3::identity() * 1e-4),
+        );
+        let bias = Vector6::new(0.012, -0.008, 0.015, 1e-4, -2e-4, 1e-4);
+        let mut est = Estimator::new(cfg, tool);
+        let mut rng = Rng::new(7);
+        for k in 0..500 {
+            let t = k as f64 * 0.002;
+            let a_minus_g = Vector3::new(0.4 * (3.0 * t).sin(), 0.3 * t, 9.81 + 2.0 * t * t);
+            let w = Vector3::new(0.2 * t, -0.1, 0.3 * (2.0 * t).cos());
+            let alpha = Vector3::new(0.2, 0.0, -0.6 * (2.0 * t).sin());
+            let motion = SensorMotion::instant(a_minus_g, w, alpha);
+            let a = regressor_from_outer(&motion.a_minus_g, &motion.alpha, &motion.w_outer);
+            let noise = Vector6::from_fn(|r, _| rng.gauss(if r < 3 { 0.02 } else { 5e-4 }));
+            let reading = -(a * (phi + tool)) + bias + noise;
+            est.push(&motion, &reading);
+        }
+        est.estimate().unwrap()
+    }
+
+    /// The prior's weight scales its precision: a weight w with spread σ_b is the spread
+    /// σ_b/√w taken at face value, to rounding. The stiffer the prior, the closer to zero the
+    /// fitted bias.
+    #[test]
+    fn the_bias_priors_weight_scales_its_precision() {
+        let weighted = fit(config(1.0, 0.35));
+        let widened = fit(config(1.0 / 0.35f64.sqrt(), 1.0));
+        let d = (weighted.phi - widened.phi).norm() + (weighted.bias - widened.bias).norm();
+        assert!(d < 1e-9 * weighted.phi.norm(), "{d}");
+        let stiff = fit(config(1.0, 1e4));
+        let loose = fit(config(1.0, 1e-4));
+        let fz = |e: &RawEstimate| e.bias[2].abs();
+        assert!(
+            fz(&stiff) < 0.1 * fz(&weighted),
+            "{} {}",
+            fz(&stiff),
+            fz(&weighted)
+        );
+        assert!(
+            fz(&weighted) < fz(&loose),
+            "{} {}",
+            fz(&weighted),
+            fz(&loose)
+        );
     }
 }

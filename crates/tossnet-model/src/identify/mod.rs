@@ -71,6 +71,11 @@ pub struct IdentifyConfig {
     /// Fit the residual F/T bias too (6 more unknowns), with the sensor's residual-bias
     /// spread (`sensor.ft_bias_*`) as its prior.
     pub estimate_bias: bool,
+    /// Weight of that prior against the regression rows: 1 takes the spread at face value,
+    /// less lets the fitted bias take up more of what stays constant over a toss. Default
+    /// 0.35, chosen on O_s's validation split (docs/identification.md): slow errors of the
+    /// quantized, filtered reading look like bias too.
+    pub bias_prior_weight: f64,
     /// Forgetting factor per F/T sample (1: none; 0.998 at 1 kHz ≈ a 0.5 s memory).
     pub forgetting: f64,
     /// Huber threshold in residual standard deviations (0: plain weighted least squares).
@@ -94,6 +99,7 @@ impl Default for IdentifyConfig {
             delay_s: None,
             acceleration_lag_s: None,
             estimate_bias: true,
+            bias_prior_weight: 0.35,
             forgetting: 1.0,
             huber_k: 1.5,
             min_samples: 50,
@@ -119,6 +125,7 @@ impl IdentifyConfig {
             rows_per_sample: self.half_window_s * sensor.robot_rate_hz,
             estimate_bias: self.estimate_bias,
             bias_prior: [sensor.ft_bias_force_n, sensor.ft_bias_torque_nm],
+            bias_prior_weight: self.bias_prior_weight,
             forgetting: self.forgetting,
             huber_k: self.huber_k,
         }

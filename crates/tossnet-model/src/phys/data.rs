@@ -29,6 +29,10 @@ pub struct IdentifySetup {
     /// sample; runs before 2026-12-24).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window_s: Option<f64>,
+    /// The identification's [`IdentifyConfig::bias_prior_weight`] (None: runs made before it
+    /// existed, which identified with 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bias_prior_weight: Option<f64>,
 }
 
 impl IdentifySetup {
@@ -40,6 +44,7 @@ impl IdentifySetup {
             sensor: sim.sensor.clone(),
             ft_delay_s: sim_ft_delay_s(data),
             window_s: None,
+            bias_prior_weight: Some(IdentifyConfig::default().bias_prior_weight),
         }
     }
 
@@ -52,13 +57,19 @@ impl IdentifySetup {
         }
         s
     }
-    /// A streaming identifier with the default settings.
+    /// The identification's settings: the defaults, with the run's window and prior weight.
+    pub fn identify_config(&self) -> IdentifyConfig {
+        IdentifyConfig {
+            from_s: self.window_s.map(|w| -w),
+            bias_prior_weight: self.bias_prior_weight.unwrap_or(1.0),
+            ..IdentifyConfig::default()
+        }
+    }
+
+    /// A streaming identifier with [`Self::identify_config`].
     pub fn identifier(&self) -> PayloadIdentifier {
         PayloadIdentifier::new(
-            IdentifyConfig {
-                from_s: self.window_s.map(|w| -w),
-                ..IdentifyConfig::default()
-            },
+            self.identify_config(),
             &self.tool,
             &self.sensor,
             self.ft_delay_s,
@@ -162,4 +173,35 @@ pub fn context_row(
     row[CONTEXT..CONTEXT + PARAMS].copy_from_slice(prior);
     row[CONTEXT + PARAMS] = recalled as u8 as f32;
     row
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run saved before the bias prior had a weight identifies as it did then (weight 1);
+    /// a new run keeps the weight it was trained with.
+    #[test]
+    fn a_runs_identification_keeps_the_prior_weight_it_was_trained_with() {
+        let mut setup = IdentifySetup {
+            tool: ToolModel::from_robot(&tossnet_sim::config::RobotConfig::default()),
+            sensor: SensorConfig::default(),
+            ft_delay_s: 4e-4,
+            window_s: None,
+            bias_prior_weight: None,
+        };
+        let old = serde_json::to_string(&setup).unwrap();
+        assert!(!old.contains("bias_prior_weight"), "{old}");
+        let back: IdentifySetup = serde_json::from_str(&old).unwrap();
+        assert_eq!(back.identify_config().bias_prior_weight, 1.0);
+        setup.bias_prior_weight = Some(0.35);
+        let new: IdentifySetup =
+            serde_json::from_str(&serde_json::to_string(&setup).unwrap()).unwrap();
+        assert_eq!(new.identify_config().bias_prior_weight, 0.35);
+        assert_eq!(
+            IdentifyConfig::default().bias_prior_weight,
+            0.35,
+            "docs/identification.md gives the default"
+        );
+    }
 }
