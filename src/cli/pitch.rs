@@ -40,7 +40,7 @@ pub struct Args {
     /// (bisection, nelder-mead, fit, land).
     #[arg(long = "search", value_parser = named::<Search>())]
     searches: Vec<Search>,
-    /// Most mocked throws per search (per Nelder–Mead for `fit`).
+    /// Most mocked throws per search (per Nelder–Mead for `fit` and `land`).
     #[arg(long, default_value_t = 30)]
     max_mocked: usize,
     /// `fit`: hand rolls screened, evenly spaced over the full turn.
