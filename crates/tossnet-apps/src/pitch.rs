@@ -408,6 +408,8 @@ impl<'a> Evaluator<'a> {
         seed: u64,
         reject_outside_m: Option<f64>,
     ) -> Self {
+        let object = &scene.objects[setup.object_id];
+        let land_model = (search == Search::Land).then(|| object.shape_model(object.mass.mass_kg));
         Self {
             scene,
             predictor,
@@ -418,12 +420,12 @@ impl<'a> Evaluator<'a> {
             count: 0,
             reject_outside_m,
             cfg,
-            fit_centroid_in_object_m: matches!(search, Search::Fit | Search::Land)
-                .then(|| scene.objects[setup.object_id].shape_centroid_in_object_m()),
-            land_model: (search == Search::Land).then(|| {
-                let object = &scene.objects[setup.object_id];
-                object.shape_model(object.mass.mass_kg)
-            }),
+            fit_centroid_in_object_m: match (&land_model, search) {
+                (Some(model), _) => Some(model.mass.com_in_object_m),
+                (None, Search::Fit) => Some(object.shape_centroid_in_object_m()),
+                (None, _) => None,
+            },
+            land_model,
             speed_observed: false,
         }
     }
@@ -517,16 +519,18 @@ impl<'a> Evaluator<'a> {
         let t0 = t_cross - self.cfg.cup.lead_s;
         let j = p.t_s.iter().rposition(|&t| t <= t0).unwrap_or(1);
         let s = p.state(j);
-        let tau = if j + 1 == p.t_s.len() {
-            (t0 - s.t_s).max(0.0)
+        let s = if j + 1 == p.t_s.len() {
+            s.carried((t0 - s.t_s).max(0.0))
         } else {
-            0.0
+            s
         };
-        let com = s.com_world + s.velocity_world * tau + g * (0.5 * tau * tau);
-        let v = s.velocity_world + g * tau;
-        let w = s.angular_velocity_world;
-        let q = UnitQuaternion::from_scaled_axis(w * tau) * s.frame_world;
-        let t = s.t_s + tau;
+        let (com, v, w, q, t) = (
+            s.com_world,
+            s.velocity_world,
+            s.angular_velocity_world,
+            s.frame_world,
+            s.t_s,
+        );
         let v0 = v - g * t;
         let sigma = self.cfg.exec_speed_sigma;
         let errors: Vec<f64> = if sigma > 0.0 && !self.speed_observed {

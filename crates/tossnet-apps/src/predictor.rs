@@ -130,6 +130,22 @@ pub struct PredictedState {
     pub angular_velocity_world: Vector3<f64>,
 }
 
+impl PredictedState {
+    /// The state `tau_s` later in free flight: the CoM on its parabola, b′ turning at
+    /// constant spin.
+    pub fn carried(&self, tau_s: f64) -> Self {
+        let g = gravity_world();
+        Self {
+            t_s: self.t_s + tau_s,
+            com_world: self.com_world + self.velocity_world * tau_s + g * (0.5 * tau_s * tau_s),
+            velocity_world: self.velocity_world + g * tau_s,
+            frame_world: UnitQuaternion::from_scaled_axis(self.angular_velocity_world * tau_s)
+                * self.frame_world,
+            angular_velocity_world: self.angular_velocity_world,
+        }
+    }
+}
+
 impl Predicted {
     /// From waypoint times and a (CoM, rotation vector of b′) trajectory.
     pub fn new(t_s: &[f32], traj: &Trajectory) -> Self {
