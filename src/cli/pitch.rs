@@ -67,6 +67,10 @@ pub struct Args {
     /// Closed loop: release instants within ± this of the planned one [s]; 0 turns it off.
     #[arg(long, default_value_t = 0.03)]
     window_s: f64,
+    /// Closed loop: the period at which the release can be commanded [s] (the robot
+    /// stream's, 500 Hz).
+    #[arg(long, default_value_t = 0.002)]
+    closed_step_s: f64,
     /// Relative standard deviation of the executed release speed (the arm's tracking error).
     #[arg(long, default_value_t = 0.01)]
     exec_speed_sigma: f64,
@@ -97,6 +101,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         seed: a.trials_of.seed,
         max_mocked: a.max_mocked,
         window_s: a.window_s,
+        closed_step_s: a.closed_step_s,
         exec_speed_sigma: a.exec_speed_sigma,
         sigma_reject: a.sigma_reject,
         fit_rolls_rad: (0..a.fit_rolls)
@@ -145,6 +150,9 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         if !(v.is_finite() && (0.0..0.5).contains(&v)) {
             anyhow::bail!("{name}: {v} is not in [0, 0.5)");
         }
+    }
+    if !(a.closed_step_s.is_finite() && a.closed_step_s > 0.0 && a.closed_step_s <= 0.05) {
+        anyhow::bail!("--closed-step-s: {} is not in (0, 0.05]", a.closed_step_s);
     }
     let predictors = a.predictors.load()?;
     let scene = a.trials_of.grasps(Scene::new(

@@ -37,9 +37,10 @@
 //! **Execution.** The chosen throw runs with the opening gripper, with an execution error of
 //! the arm's speed (the release twist scaled by 1 + ε, ε ~ N(0, [`PitchConfig::exec_speed_sigma`])),
 //! flies exactly and lands in rapier ([`tossnet_sim::cup`]). **Closed loop**: during that
-//! executed throw the predictor re-predicts from the streams so far at every 10 ms within
-//! ±[`PitchConfig::window_s`] of the planned release, and the hand opens at the instant whose
-//! prediction lands best ([`TossPlan::released_at`]); open and closed loop see the same ε.
+//! executed throw the predictor re-predicts from the streams so far at every 2 ms (the robot
+//! stream's period) from −[`PitchConfig::window_s`] on, and the hand opens, causally, when the
+//! predicted crossing is nearest the one the search validated ([`closed_release`],
+//! [`TossPlan::released_at`]); open and closed loop see the same ε.
 
 use crate::predictor::Predictor;
 use crate::scene::{tcp_ballistic, yaw_between, Scene};
@@ -101,6 +102,9 @@ pub struct PitchConfig {
     pub exec_speed_sigma: f64,
     /// Closed loop: release instants within ± this of the planned one [s] (0: open loop only).
     pub window_s: f64,
+    /// Closed loop: the period at which the release can be commanded, the robot stream's
+    /// (500 Hz: 2 ms) [s].
+    pub closed_step_s: f64,
     /// Trials whose predicted and executed CoM paths are kept for plots (per object).
     pub traces: usize,
     /// Toss draws per trial before it is given up.
@@ -151,6 +155,7 @@ impl Default for PitchConfig {
             max_mocked: 30,
             exec_speed_sigma: 0.01,
             window_s: 0.03,
+            closed_step_s: 0.002,
             traces: 2,
             max_draws: 50,
             sigma_reject: false,
@@ -366,9 +371,9 @@ struct Evaluator<'a> {
     /// [`Search::Land`]'s scoring: the planner's model of the object (its shape at one
     /// density, [`ObjectSpec::shape_model`]) whose landings are simulated.
     land_model: Option<ObjectSpec>,
-    /// The streams are the executed throw's (the closed loop): its speed error is in them,
-    /// so a landing is simulated at the predicted speed only.
-    speed_observed: bool,
+    /// The candidates are one executed throw released at different instants (the closed
+    /// loop): all draw that throw's random stream (its bias, grip force and noise).
+    one_stream: bool,
 }
 
 /// [`Search::Land`]: metres of objective for a candidate all of whose simulated landings fail
@@ -426,7 +431,7 @@ impl<'a> Evaluator<'a> {
                 (None, _) => None,
             },
             land_model,
-            speed_observed: false,
+            one_stream: false,
         }
     }
 
@@ -434,7 +439,13 @@ impl<'a> Evaluator<'a> {
     /// the grasp drops, or the prediction never comes down through the rim).
     fn eval(&mut self, plan: &TossPlan) -> Result<Option<Predicted>, AppError> {
         self.count += 1;
-        let mut rng = Rng::derive(self.seed, self.count as u64);
+        // The executed throw's stream is `execute`'s: Rng::derive(seed, 0).
+        let stream = if self.one_stream {
+            0
+        } else {
+            self.count as u64
+        };
+        let mut rng = Rng::derive(self.seed, stream);
         let rec = match simulate_planned_toss(
             &self.mock,
             &self.scene.objects[self.setup.object_id],
@@ -533,7 +544,7 @@ impl<'a> Evaluator<'a> {
         );
         let v0 = v - g * t;
         let sigma = self.cfg.exec_speed_sigma;
-        let errors: Vec<f64> = if sigma > 0.0 && !self.speed_observed {
+        let errors: Vec<f64> = if sigma > 0.0 {
             self.cfg.land_sigmas.iter().map(|k| k * sigma).collect()
         } else {
             vec![0.0]
@@ -616,6 +627,8 @@ pub struct Found {
     pub plan: TossPlan,
     /// Its predicted miss at the rim plane [m].
     pub miss_m: f64,
+    /// Its predicted miss as a horizontal vector (world x, y) [m].
+    pub miss_world_m: Vector2<f64>,
     /// Its predicted clearance of the opening (fit scoring only) [m].
     pub clearance_m: Option<f64>,
     /// Its simulated landings inside, and simulated (landing scoring only).
@@ -671,6 +684,7 @@ fn keep_best(best: &mut Option<Found>, plan: &TossPlan, p: &Predicted) {
         *best = Some(Found {
             plan: plan.clone(),
             miss_m: p.miss.norm(),
+            miss_world_m: p.miss,
             clearance_m: p.clearance,
             landings: p.landings,
             score: p.score,
@@ -962,6 +976,117 @@ fn landed(
     }
 }
 
+/// The closed loop's release instant for the executed throw `executed` of the search's
+/// result `found`, and the predicted miss there (None: no instant of the window could be
+/// predicted; the throw is released as planned).
+///
+/// **Causal.** At every commandable instant t_k (the robot's period
+/// [`PitchConfig::closed_step_s`], 2 ms) from −[`PitchConfig::window_s`] on, the predictor
+/// sees the executed throw's streams up to t_k and predicts the crossing of the rim plane for
+/// a release now. Along the throw (the horizontal direction from the release to the cup) it
+/// lies d_k past the crossing the search's landings validated (`found`'s predicted miss, not
+/// the cup's axis: an object that goes in off-centre is aimed where it goes in). The plan
+/// says how a later release moves the crossing: S(t), the shift of the TCP's crossing for a
+/// release commanded at t instead of 0, the hand carrying on at its twist of t for the
+/// gripper's latency and the TCP then flying free (closed form, known before the throw).
+/// So e_k = d_k − S(t_k) estimates how far past the validated crossing the executed throw
+/// would come down if released as planned — what the arm's speed error did. The estimates
+/// so far are averaged to ē, and the hand opens at t_k unless S(t_{k+1}) is nearer −ē than
+/// S(t_k) is; at the window's end at the latest. The timing corrects the along-track
+/// miss, not the sideways one. On the true flight e_k drifts by about 0.4 mm per 10 ms (the
+/// CoM is not the TCP), a tenth of a period's shift.
+///
+/// In simulation each instant's streams come from simulating the executed motion up to that
+/// instant with the executed throw's random draws (`Rng::derive(seed, 0)`, as [`execute`]):
+/// the same F/T bias, grip force and noise sequence, the noise laid on the window before that
+/// instant's release (a robot's one stream would share the samples of the common prefix
+/// too), and the predictor runs once per instant; a robot feeds the streaming predictor once
+/// and reads it at each.
+pub fn closed_release(
+    scene: &Scene,
+    setup: &Setup,
+    cfg: &PitchConfig,
+    predictor: &Predictor,
+    found: &Found,
+    executed: &TossPlan,
+    exec_seed: u64,
+) -> Result<Option<(f64, f64)>, AppError> {
+    let step = cfg.closed_step_s;
+    let mut seen = Evaluator::new(
+        scene,
+        predictor,
+        setup,
+        cfg,
+        Search::NelderMead,
+        exec_seed,
+        None,
+    );
+    seen.one_stream = true;
+    let rim = seen.rim;
+    let from = found.plan.release_pose_world.translation.vector;
+    let u = (rim - from).xy().normalize();
+    // The plan's own along-track crossing for a release commanded at t_r: the hand carries
+    // on at its twist of t_r for the gripper's latency, then the TCP flies free.
+    let latency_s = scene.sim.grasp.open_latency_s;
+    let along_tcp = |t_r: f64| {
+        let plan = found.plan.released_at(t_r);
+        tcp_crossing(&plan, latency_s, rim.z).map(|c| (c - rim).xy().dot(&u))
+    };
+    let n = (cfg.window_s / step).round() as i64;
+    let Some(a0) = along_tcp(0.0) else {
+        return Ok(None);
+    };
+    // S(t_k): the plan's shift of the crossing for a release at t_k instead of 0; nothing to
+    // correct by timing where a later release does not throw farther.
+    let mut shift = Vec::with_capacity((2 * n + 1) as usize);
+    for k in -n..=n {
+        match along_tcp(k as f64 * step) {
+            Some(a) => shift.push(a - a0),
+            None => return Ok(None),
+        }
+    }
+    if shift.windows(2).any(|w| w[1] <= w[0]) {
+        return Ok(None);
+    }
+    // The crossing the search's landings validated, not the cup's axis: an object that
+    // goes in off-centre (its outline, its bounce) is aimed where it goes in.
+    let target = found.miss_world_m.dot(&u);
+    let (mut sum, mut count) = (0.0, 0usize);
+    let mut last = None;
+    for k in -n..=n {
+        let t_r = k as f64 * step;
+        let Some(p) = seen.eval(&executed.released_at(t_r))? else {
+            continue;
+        };
+        // How long the executed throw released at 0 would land, from this prediction.
+        sum += p.miss.dot(&u) - target - shift[(k + n) as usize];
+        count += 1;
+        last = Some((t_r, p.miss.norm()));
+        // Release now unless the next instant's shift is nearer the correction −mean.
+        let want = -sum / count as f64;
+        let here = (shift[(k + n) as usize] - want).abs();
+        let next = shift.get((k + n + 1) as usize).map(|x| (x - want).abs());
+        if next.is_none_or(|nx| here <= nx) {
+            break;
+        }
+    }
+    Ok(last)
+}
+
+/// Where the TCP, carried on at `plan`'s release twist for `carry_s` and then flying free,
+/// comes down through the height `z` (None: it never reaches it).
+fn tcp_crossing(plan: &TossPlan, carry_s: f64, z: f64) -> Option<Vector3<f64>> {
+    let v = plan.release_velocity_world;
+    let p = plan.release_pose_world.translation.vector + v * carry_s;
+    let g = tossnet_sim::math::G_M_S2;
+    // p.z + v.z t − ½ g t² = z, the later root.
+    let disc = v.z * v.z + 2.0 * g * (p.z - z);
+    (disc >= 0.0).then(|| {
+        let t = (v.z + disc.sqrt()) / g;
+        p + v * t + 0.5 * tossnet_sim::math::gravity_world() * t * t
+    })
+}
+
 /// One trial for one predictor: every configured search, executed open (and closed) loop.
 pub fn pitch_trial(
     scene: &Scene,
@@ -1018,24 +1143,10 @@ pub fn pitch_trial(
             &open_run,
         );
         let closed = if cfg.window_s > 0.0 {
-            // Re-predict from the executed throw's streams at every 10 ms in the window.
-            let n = (cfg.window_s / 0.01).round() as i64;
-            // The instant is chosen by the search's own score (the fit's, for `fit`).
-            let mut best: Option<(f64, f64, Prediction)> = None;
-            let mut seen = Evaluator::new(scene, predictor, setup, cfg, *search, exec_seed, None);
-            seen.speed_observed = true;
-            for i in -n..=n {
-                let t_r = i as f64 * 0.01;
-                let Some(p) = seen.eval(&executed.released_at(t_r))? else {
-                    continue;
-                };
-                if best.is_none_or(|b| p.score < b.1) {
-                    best = Some((t_r, p.score, (p.miss.norm(), p.clearance, p.landings)));
-                }
-            }
-            Some(match best {
-                Some((t_r, _, predicted)) => {
-                    let r = execute(
+            let r = closed_release(scene, setup, cfg, predictor, &found, &executed, exec_seed)?;
+            Some(match r {
+                Some((t_r, miss)) => {
+                    let run = execute(
                         scene,
                         setup,
                         &exec,
@@ -1043,7 +1154,7 @@ pub fn pitch_trial(
                         &executed.released_at(t_r),
                         exec_seed,
                     );
-                    landed(t_r, predicted, &r)
+                    landed(t_r, (miss, None, None), &run)
                 }
                 None => open.clone(),
             })
@@ -1080,6 +1191,12 @@ pub fn pitch(
     on_trial: &(dyn Fn() + Sync),
 ) -> Result<PitchReport, AppError> {
     cfg.cup.validate().map_err(AppError::Config)?;
+    if cfg.window_s > 0.0 && !(cfg.closed_step_s > 0.0 && cfg.closed_step_s <= cfg.window_s) {
+        return Err(AppError::Config(format!(
+            "closed_step_s {} must be in (0, window_s {}]",
+            cfg.closed_step_s, cfg.window_s
+        )));
+    }
     if cfg.trials_per_object == 0 || predictors.is_empty() || cfg.searches.is_empty() {
         return Err(AppError::Config(
             "pitching needs at least one trial, predictor and search".into(),

@@ -6,7 +6,7 @@
 use nalgebra::Vector3;
 use std::path::PathBuf;
 use tossnet_apps::juggle::{catch_at, draw_toss, juggle, JuggleConfig};
-use tossnet_apps::pitch::{draw, execute_plan, pitch, search, PitchConfig, Search};
+use tossnet_apps::pitch::{closed_release, draw, execute_plan, pitch, search, PitchConfig, Search};
 use tossnet_apps::predictor::Predictor;
 use tossnet_apps::scene::Scene;
 use tossnet_apps::uncertainty::{calibrate, Ensemble, NOMINAL_2SIGMA};
@@ -250,6 +250,86 @@ fn the_land_search_predicts_the_landing_its_throw_then_has() {
         checked >= 3,
         "only {checked} of 4 searches simulated a landing"
     );
+}
+
+#[test]
+fn the_closed_loop_releases_a_fast_throw_earlier_and_lands_closer() {
+    // With the true flight as predictor, a throw executed 1.5 % too fast lands long when
+    // released as planned; the closed loop, seeing the executed streams, opens earlier and
+    // the throw comes down where the planned one would.
+    let scene = scene(&["ball_oak"], Preset::Unseen);
+    let cfg = PitchConfig {
+        exec_speed_sigma: 0.0,
+        max_mocked: 25,
+        ..PitchConfig::default()
+    };
+    let mut checked = 0;
+    for trial in 0..5 {
+        let setup = draw(&scene, &cfg, 0, trial).unwrap();
+        let (found, _) = search(
+            &scene,
+            &Predictor::Truth,
+            &cfg,
+            &setup,
+            Search::NelderMead,
+            5,
+        )
+        .unwrap();
+        let Some(found) = found.filter(|f| f.converged) else {
+            continue;
+        };
+        // None: the arm cannot make the throw that fast.
+        let offset = |plan: &tossnet_sim::robot::toss_plan::TossPlan| {
+            execute_plan(&scene, &setup, &cfg, plan, 11)
+                .ok()
+                .map(|o| o.entry_offset_m.unwrap())
+        };
+        let release = |executed| {
+            closed_release(
+                &scene,
+                &setup,
+                &cfg,
+                &Predictor::Truth,
+                &found,
+                executed,
+                11,
+            )
+            .unwrap()
+            .expect("a release instant")
+            .0
+        };
+        // 1.5 % fast: released earlier.
+        let fast = found.plan.aimed(0.0, 1.015);
+        let Some(open) = offset(&fast) else { continue };
+        let t_r = release(&fast);
+        assert!(t_r < 0.0, "trial {trial}: a fast throw released at {t_r} s");
+        let closed = offset(&fast.released_at(t_r)).unwrap();
+        // Where the planned throw comes down (the search's miss), within about half of the
+        // shift one 2 ms period makes; released as planned it lands long.
+        assert!(
+            closed < found.miss_m + 0.003 && (open < found.miss_m + 0.006 || closed < open),
+            "trial {trial}, fast: {closed} m from the axis closed loop, {open} m open, planned {}",
+            found.miss_m
+        );
+        // 1.5 % slow: not earlier, and no farther (past the planned release the arm may run
+        // into its joint speed limits: then it opens at the last instant it can make).
+        let slow = found.plan.aimed(0.0, 0.985);
+        let t_r = release(&slow);
+        assert!(
+            t_r >= 0.0,
+            "trial {trial}: a slow throw released at {t_r} s"
+        );
+        let (open, closed) = (
+            offset(&slow).unwrap(),
+            offset(&slow.released_at(t_r)).unwrap(),
+        );
+        assert!(
+            closed <= open + 1e-9,
+            "trial {trial}, slow: {closed} m from the axis closed loop, {open} m open"
+        );
+        checked += 1;
+    }
+    assert!(checked >= 2, "only {checked} of 5 trials checked");
 }
 
 fn tiny_data() -> PathBuf {
