@@ -72,7 +72,7 @@ columns! {
         release_com_world, release_object_quat_world, release_com_velocity_world,
         release_angular_velocity_world, object_id, object_in_gripper_release,
         slip_translation_m, slip_rotation_rad;
-    optional: gripper_width_m;
+    optional: gripper_width_m, ft_after_t_s, ft_after_wrench;
 }
 
 /// One loaded array: f32 rows of `row_shape` each (booleans become 0/1, ids become f32).

@@ -21,6 +21,7 @@ pub mod estimator;
 pub mod kinematics;
 pub mod physical;
 pub mod regressor;
+pub mod release;
 
 use crate::data::compensation::ToolModel;
 use estimator::{Estimator, EstimatorConfig, RawEstimate};
