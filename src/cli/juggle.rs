@@ -25,6 +25,12 @@ pub struct Args {
     /// Intercept times after release [s], comma-separated (waypoint times, 0.01 s apart).
     #[arg(long, value_delimiter = ',', default_value = "0.3,0.4,0.5,0.6")]
     intercept_s: Vec<f64>,
+    /// Also catch with the load-drop policy: the catcher waits for the F/T stream after the
+    /// open command (50 ms) and, where the release measurably disturbed the object (its
+    /// measured velocity more than this off a clean release's) [m/s], plans on the measured
+    /// flight.
+    #[arg(long)]
+    load_drop_m_s: Option<f64>,
     #[command(flatten)]
     trials_of: Trials,
     /// The catching hand and arm (TOML, the fields of `CatcherConfig`; missing fields take
@@ -55,6 +61,11 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
             anyhow::bail!("--intercept-s: {t} is not a time after release");
         }
     }
+    if let Some(v) = a.load_drop_m_s {
+        if !(v.is_finite() && v > 0.0) {
+            anyhow::bail!("--load-drop-m-s: {v} is not a positive speed");
+        }
+    }
     let predictors = a.predictors.load()?;
     let scene = a.trials_of.grasps(Scene::new(
         super::sim_config_with_robot(&a.trials_of.config, &a.trials_of.robot)?,
@@ -67,6 +78,7 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
         intercept_s: a.intercept_s.clone(),
         seed: a.trials_of.seed,
         catcher,
+        load_drop_m_s: a.load_drop_m_s,
         ..JuggleConfig::default()
     };
     let bar = ProgressBar::new(a.trials as u64);

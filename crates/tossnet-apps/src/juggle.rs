@@ -47,6 +47,11 @@ pub struct JuggleConfig {
     pub release_speed_m_s: Range,
     /// Release elevation of the drawn tosses [rad].
     pub elevation_rad: Range,
+    /// The "load-drop" policy beside the others (None: off): the catcher waits for the end of
+    /// the F/T stream after the open command (50 ms), and where the release measurably
+    /// disturbed the object (its measured velocity more than this off the clean release's
+    /// [m/s]) plans on the measured flight ([`release_impulse_of`]).
+    pub load_drop_m_s: Option<f64>,
 }
 
 impl Default for JuggleConfig {
@@ -60,6 +65,7 @@ impl Default for JuggleConfig {
             max_draws: 400,
             release_speed_m_s: Range::new(1.0, 2.5),
             elevation_rad: Range::new(0.7, 1.3),
+            load_drop_m_s: None,
         }
     }
 }
@@ -75,9 +81,10 @@ pub struct Catch {
     pub predictor: String,
     /// Intercept time [s].
     pub intercept_s: f64,
-    /// How the intercept time was chosen: "fixed" (each of the sweep), or "min-sigma" (the
-    /// reachable one of the sweep with the smallest predicted σ; predictors with an
-    /// uncertainty only).
+    /// How the catch was planned: "fixed" (each intercept time of the sweep), "min-sigma"
+    /// (the reachable one of the sweep with the smallest predicted σ; predictors with an
+    /// uncertainty only), or "load-drop" (each of the sweep, the catcher waiting for the F/T
+    /// stream after the open command: [`JuggleConfig::load_drop_m_s`]).
     pub policy: String,
     /// Predicted σ at the intercept [m], if the predictor has one.
     pub sigma_m: Option<f64>,
@@ -100,7 +107,7 @@ pub struct Rate {
     pub predictor: String,
     /// Intercept time [s] (NaN for the min-sigma policy, whose time varies).
     pub intercept_s: f64,
-    /// "fixed" or "min-sigma".
+    /// "fixed", "min-sigma" or "load-drop".
     pub policy: String,
     /// Catches tried.
     pub trials: usize,
@@ -211,24 +218,14 @@ pub fn draw_toss(scene: &Scene, cfg: &JuggleConfig, trial: usize) -> Result<Toss
     Err(AppError::NoToss { trial, reason })
 }
 
-/// The catch of `toss` at intercept time `t_s` planned on `predicted`: (miss [m], miss [rad],
-/// outcome or why it was unreachable).
-pub fn catch_at(
-    scene: &Scene,
+/// Where the hand is to meet the object at waypoint `j` of `predicted`.
+fn intercept_of(
     cfg: &CatcherConfig,
-    toss: &Toss,
+    rec: &TossRecord,
     predicted: &Predicted,
-    t_s: f64,
-) -> Result<(f64, f64, Result<tossnet_sim::catch::CatchOutcome, String>), AppError> {
-    let rec = &toss.record;
-    let j = predicted.index_at(t_s).ok_or_else(|| {
-        AppError::Config(format!("intercept time {t_s} s is not a waypoint time"))
-    })?;
+    j: usize,
+) -> Intercept {
     let p = predicted.state(j);
-    let truth_com = rec.flight.com_world[j];
-    let truth_frame = UnitQuaternion::from_scaled_axis(rec.mock.rotvec[j]);
-    let miss_m = (p.com_world - truth_com).norm();
-    let miss_rad = p.frame_world.angle_to(&truth_frame);
     let gap = (rec.gripper_width_m + 2.0 * cfg.clearance_m).min(cfg.max_gap_m);
     // Where the CoM sat in the tossing hand, from the robot's own state and the prediction:
     // at the first waypoint the hand has followed through at its release twist, and b′ has
@@ -238,7 +235,7 @@ pub fn catch_at(
         tossnet_sim::toss::follow_through(&rec.tcp_pose_release, &rec.tcp_twist_release, t1);
     let com_in_hand =
         predicted.frame_world[0].inverse() * (predicted.com_world[0] - hand_t1.translation.vector);
-    let intercept = Intercept {
+    Intercept {
         t_s: p.t_s,
         pose_world: tossnet_sim::math::iso(
             p.com_world - p.frame_world * com_in_hand,
@@ -248,14 +245,56 @@ pub fn catch_at(
         velocity_world: p.velocity_world,
         angular_velocity_world: p.angular_velocity_world,
         gap_m: gap,
-    };
+    }
+}
+
+/// The catch of `toss` at intercept time `t_s` planned on `predicted`: (miss [m], miss [rad],
+/// outcome or why it was unreachable).
+pub fn catch_at(
+    scene: &Scene,
+    cfg: &CatcherConfig,
+    toss: &Toss,
+    predicted: &Predicted,
+    t_s: f64,
+) -> Result<(f64, f64, Result<tossnet_sim::catch::CatchOutcome, String>), AppError> {
+    catch_at_from(scene, cfg, toss, predicted, t_s, None)
+}
+
+/// As [`catch_at`], and where `replan` gives a second prediction and an instant, the catcher
+/// re-plans on that prediction then, from where its first plan has brought it
+/// ([`CatchMotion::replan`]); the misses are the plan it ends with.
+pub fn catch_at_from(
+    scene: &Scene,
+    cfg: &CatcherConfig,
+    toss: &Toss,
+    predicted: &Predicted,
+    t_s: f64,
+    replan: Option<(&Predicted, f64)>,
+) -> Result<(f64, f64, Result<tossnet_sim::catch::CatchOutcome, String>), AppError> {
+    let rec = &toss.record;
+    let j = predicted.index_at(t_s).ok_or_else(|| {
+        AppError::Config(format!("intercept time {t_s} s is not a waypoint time"))
+    })?;
     // The catcher waits at its home, oriented as the tossing hand will be at release (the
     // plan says so before the toss).
     let home = Isometry3::from_parts(
         Vector3::from(cfg.home_position_m).into(),
         rec.plan.release_pose_world.rotation,
     );
-    let motion = match CatchMotion::plan(cfg, &home, intercept) {
+    let first = CatchMotion::plan(cfg, &home, intercept_of(cfg, rec, predicted, j));
+    let (final_prediction, motion) = match (first, replan) {
+        (Ok(m), Some((second, at_s))) => (
+            second,
+            m.replan(cfg, intercept_of(cfg, rec, second, j), at_s),
+        ),
+        (m, _) => (predicted, m),
+    };
+    let p = final_prediction.state(j);
+    let truth_com = rec.flight.com_world[j];
+    let truth_frame = UnitQuaternion::from_scaled_axis(rec.mock.rotvec[j]);
+    let miss_m = (p.com_world - truth_com).norm();
+    let miss_rad = p.frame_world.angle_to(&truth_frame);
+    let motion = match motion {
         Ok(m) => m,
         Err(e) => return Ok((miss_m, miss_rad, Err(e.0))),
     };
@@ -284,6 +323,31 @@ pub fn catch_at(
         f.t_s[k],
     );
     Ok((miss_m, miss_rad, Ok(outcome)))
+}
+
+/// What the release did to the object of the one toss in `data`, as the robot measures it
+/// ([`tossnet_model::identify::release`]): the object identified from the window (default
+/// settings), the release state sensed, the F/T stream after the open command integrated.
+/// None when the object is not identified or the stream is missing.
+pub fn release_impulse_of(
+    scene: &Scene,
+    data: &tossnet_data::loader::TossData,
+) -> Option<tossnet_model::identify::release::ReleaseImpulse> {
+    use tossnet_model::identify::{dataset, release, IdentifyConfig};
+    let mut id = dataset::identifier(data, &IdentifyConfig::default());
+    let est = dataset::identify_row(&mut id, data, 0).ok()?;
+    let r = tossnet_model::baseline::sensed_release_of(data, 0);
+    let tool = tossnet_model::data::compensation::ToolModel::from_robot(&scene.sim.robot);
+    let latency_s = tossnet_model::baseline::nominal_separation_s(data);
+    release::release_impulse(
+        data,
+        0,
+        &est,
+        &r,
+        &tool,
+        release::lowpass_time_constant_s(scene.sim.sensor.ft_lowpass_hz),
+        latency_s,
+    )
 }
 
 /// Run the experiment: every predictor on the same tosses; `on_trial` after each trial.
@@ -317,30 +381,47 @@ pub fn juggle(
             let toss = draw_toss(scene, cfg, trial)?;
             let data = scene.toss_data(toss.object_id, toss.grasp_id, &toss.record)?;
             let object = scene.objects[toss.object_id].name.clone();
+            let impulse = cfg
+                .load_drop_m_s
+                .and_then(|thr| release_impulse_of(scene, &data).map(|imp| (imp, thr)));
             let mut out = Vec::new();
             for p in predictors {
                 let predicted = p.predict(&data)?.remove(0);
-                let mut tried = Vec::new();
-                for &t in &cfg.intercept_s {
+                // One catch at intercept `t`, planned on `predicted` (re-planned as `replan`).
+                let catch = |t: f64, policy: &str, replan: Option<(&Predicted, f64)>| {
                     let (miss_m, miss_rad, outcome) =
-                        catch_at(scene, &cfg.catcher, &toss, &predicted, t)?;
+                        catch_at_from(scene, &cfg.catcher, &toss, &predicted, t, replan)?;
                     let (reachable, caught, reason) = match outcome {
                         Ok(o) => (true, o.caught, o.reason),
                         Err(why) => (false, false, format!("unreachable: {why}")),
                     };
-                    tried.push(Catch {
+                    Ok::<_, AppError>(Catch {
                         trial,
                         object: object.clone(),
                         predictor: p.name(),
                         intercept_s: t,
-                        policy: "fixed".into(),
+                        policy: policy.into(),
                         sigma_m: predicted.sigma_at(t),
                         miss_m,
                         miss_rad,
                         reachable,
                         caught,
                         reason,
-                    });
+                    })
+                };
+                // The load-drop policy: the catcher moves on the prediction at release and,
+                // when the F/T stream after the command says the release went wrong,
+                // re-plans on the measured flight at the end of that stream.
+                if let Some((imp, thr)) = &impulse {
+                    let measured = imp.disturbed(*thr).then(|| predicted.released(imp));
+                    for &t in &cfg.intercept_s {
+                        let replan = measured.as_ref().map(|m| (m, imp.t_s));
+                        out.push(catch(t, "load-drop", replan)?);
+                    }
+                }
+                let mut tried = Vec::new();
+                for &t in &cfg.intercept_s {
+                    tried.push(catch(t, "fixed", None)?);
                 }
                 // With an uncertainty: the reachable intercept the predictor is surest of (the
                 // catcher knows reachability from its plan, not from the outcome).
@@ -381,6 +462,11 @@ pub fn juggle(
         {
             groups.push((p.name(), f64::NAN, "min-sigma".into()));
         }
+        if cfg.load_drop_m_s.is_some() {
+            for &t in &cfg.intercept_s {
+                groups.push((p.name(), t, "load-drop".into()));
+            }
+        }
     }
     for (name, t, policy) in groups {
         let rows: Vec<&Catch> = catches
@@ -418,10 +504,10 @@ impl JuggleReport {
             "| predictor | intercept [s] | caught / trials | success | unreachable | median miss [m] |\n|---|---|---|---|---|---|\n",
         );
         for r in &self.rates {
-            let t = if r.policy == "min-sigma" {
-                "least σ".to_string()
-            } else {
-                format!("{:.2}", r.intercept_s)
+            let t = match r.policy.as_str() {
+                "min-sigma" => "least σ".to_string(),
+                "load-drop" => format!("{:.2}, load drop", r.intercept_s),
+                _ => format!("{:.2}", r.intercept_s),
             };
             s += &format!(
                 "| {} | {} | {} / {} | {:.1} % | {} | {:.2e} |\n",

@@ -188,6 +188,22 @@ impl Predicted {
         }
     }
 
+    /// The flight with what the release measurably did to the object
+    /// ([`tossnet_model::identify::release`]): every waypoint at or after the end of the F/T
+    /// stream after the open command follows the free flight from the CoM state measured
+    /// there; earlier waypoints and the orientation stay the prediction's.
+    pub fn released(&self, imp: &tossnet_model::identify::release::ReleaseImpulse) -> Self {
+        let g = gravity_world();
+        let mut out = self.clone();
+        for (t, c) in self.t_s.iter().zip(out.com_world.iter_mut()) {
+            let s = t - imp.t_s;
+            if s >= 0.0 {
+                *c = imp.com_world + imp.com_velocity_world * s + g * (0.5 * s * s);
+            }
+        }
+        out
+    }
+
     /// The waypoint index at time `t_s` (nearest).
     pub fn index_at(&self, t_s: f64) -> Option<usize> {
         let j = self

@@ -391,14 +391,16 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
         &JuggleConfig {
             trials: 3,
             intercept_s: vec![0.3, 0.4],
+            load_drop_m_s: Some(0.05),
             ..JuggleConfig::default()
         },
         &|| {},
     )
     .unwrap();
-    // Every predictor at both times; the ensemble also at the time of its least σ.
-    assert_eq!(j.catches.len(), 3 * 2 * 4 + 3);
-    assert_eq!(j.rates.len(), 4 * 2 + 1);
+    // Every predictor at both times, with and without the load-drop re-plan; the ensemble
+    // also at the time of its least σ.
+    assert_eq!(j.catches.len(), 2 * 3 * 2 * 4 + 3);
+    assert_eq!(j.rates.len(), 2 * 4 * 2 + 1);
     for c in j.catches.iter().filter(|c| c.policy == "min-sigma") {
         let sigmas: Vec<f64> = j
             .catches
@@ -413,7 +415,11 @@ fn juggling_and_pitching_run_end_to_end_with_a_trained_tossnet_and_an_ensemble()
         );
     }
     // The reference catches every reachable toss; its misses are the recorded flight's.
-    for c in j.catches.iter().filter(|c| c.predictor == "truth") {
+    for c in j
+        .catches
+        .iter()
+        .filter(|c| c.predictor == "truth" && c.policy == "fixed")
+    {
         assert!(c.miss_m < 1e-6);
         assert!(c.caught || !c.reachable, "{c:?}");
     }

@@ -15,11 +15,12 @@
 //! (the hand keeps its release twist through the follow-through, so its wrench is the
 //! centripetal one, [`ToolModel::reading`]) less the bias, rotated into the world by the
 //! hand's turning sensor frame. No separation time is needed: after it F_h is zero. The
-//! sensor's first-order low-pass (the identification's delay τ, 0.40 ms in simulation) is
-//! undone sample by sample, x = y + τ·ẏ, so that the integral holds the wrench that acted, not
-//! its smeared tail from before t = 0 (the throw's acceleration, several newtons). v(0) and
-//! p(0) are the rigid grasp's from the sensed release state and the identified CoM; m is the
-//! identified mass.
+//! fingers start to move only after the gripper's latency, so Newton starts at the first
+//! sample past half of it from the rigidly carried state, where the reading's transient from
+//! the throw's end has died away. The sensor's first-order low-pass (time constant τ =
+//! 1/(2π·f_c), 0.8 ms at 200 Hz) is undone in the integral, ∫x = ∫y + τ·Δy (by parts in the
+//! turning frame), so that it holds the wrench that acted. v and p at the start are the rigid
+//! grasp's from the sensed release state and the identified CoM; m is the identified mass.
 //!
 //! What limits it (O_s, default sensors): the noise integrated over the 50 ms, about 1 cm/s on
 //! a 60–150 g object, where a clean release is known to a fraction of that. So the correction
@@ -50,24 +51,36 @@ pub struct ReleaseImpulse {
     pub end_force_n: f64,
 }
 
+/// The hand's force on the object at the end of the stream below which the object counts as
+/// gone [N]: the reading's noise averaged over the last 5 ms is a few hundredths of a newton;
+/// a pad still pressing on a 60 g object is tenths.
+pub const LEFT_FORCE_N: f64 = 0.15;
+
 impl ReleaseImpulse {
-    /// The measured velocity differs from the clean release's by more than `threshold_m_s`.
+    /// The object had left the hand by the end of the stream ([`LEFT_FORCE_N`]): the measured
+    /// state is its free flight's.
+    pub fn left(&self) -> bool {
+        self.end_force_n < LEFT_FORCE_N
+    }
+
+    /// The object had left, and the measured velocity differs from the clean release's by
+    /// more than `threshold_m_s`: the release went wrong, and the measured flight says how.
     pub fn disturbed(&self, threshold_m_s: f64) -> bool {
-        (self.com_velocity_world - self.clean_velocity_world).norm() > threshold_m_s
+        self.left() && (self.com_velocity_world - self.clean_velocity_world).norm() > threshold_m_s
     }
 }
 
 /// The release impulse of toss row `i` of `data` from the identified object `est`, the sensed
-/// release state `r`, the robot's tool model, the F/T delay `delay_s` and the gripper's
-/// latency `latency_s`; None when the dataset has no F/T stream after the command (schema < 5)
-/// or it is too short.
+/// release state `r`, the robot's tool model, the reading's low-pass time constant `lag_s`
+/// ([`lowpass_time_constant_s`]) and the gripper's latency `latency_s`; None when the dataset
+/// has no F/T stream after the command (schema < 5) or it is too short.
 pub fn release_impulse(
     data: &TossData,
     i: usize,
     est: &PayloadEstimate,
     r: &Reference,
     tool: &ToolModel,
-    delay_s: f64,
+    lag_s: f64,
     latency_s: f64,
 ) -> Option<ReleaseImpulse> {
     let t_after = data.ft_after_t_s()?.row(i);
@@ -75,61 +88,79 @@ pub fn release_impulse(
     if t_after.len() < 4 {
         return None;
     }
-    // The last in-window sample, then the stream after the command.
-    let (t_win, w_win) = (data.ft_t_s().row(i), data.ft_wrench().row(i));
-    let k_last = t_win.len().checked_sub(1)?;
-    let mut t: Vec<f64> = vec![t_win[k_last] as f64];
-    let mut y: Vec<Vector3<f64>> = vec![v3(&w_win[6 * k_last..6 * k_last + 3])];
-    for (k, &tk) in t_after.iter().enumerate() {
-        t.push(tk as f64);
-        y.push(v3(&w_after[6 * k..6 * k + 3]));
-    }
     let m = est.mass_kg;
     let g = gravity_world();
     let bias = Vector3::new(est.bias[0], est.bias[1], est.bias[2]);
     let c_tcp = Vector3::from(est.com_in_tcp_m);
     let (v, w) = (r.velocity, r.angular_velocity);
     let arm0 = r.orientation * c_tcp;
-    let (p0, v0) = (r.position + arm0, v + w.cross(&arm0));
-    // The hand's force on the object at each sample after the command, the low-pass undone.
-    let mut f_h: Vec<(f64, Vector3<f64>)> = Vec::with_capacity(t.len());
-    for k in 1..t.len() {
-        let kn = (k + 1).min(t.len() - 1);
-        let dy = (y[kn] - y[k - 1]) / (t[kn] - t[k - 1]);
-        let x = y[k] + dy * delay_s;
-        let turn = UnitQuaternion::from_scaled_axis(w * t[k]);
-        let rot = turn * r.orientation;
-        let pos = r.position + v * t[k];
+    // The fingers only start to move after the gripper's latency: until then the object rides
+    // the hand's follow-through rigidly. Newton starts at the first sample past half of it,
+    // from that carried state, where the reading's transient from the throw's end (the hand
+    // stops accelerating at t = 0) has died away (5 ms against a 0.8 ms filter).
+    let start = t_after
+        .iter()
+        .position(|&tk| tk as f64 >= 0.5 * latency_s)?;
+    let t: Vec<f64> = t_after[start..].iter().map(|&tk| tk as f64).collect();
+    if t.len() < 3 {
+        return None;
+    }
+    let y: Vec<Vector3<f64>> = (start..t_after.len())
+        .map(|k| v3(&w_after[6 * k..6 * k + 3]))
+        .collect();
+    let t0 = t[0];
+    let arm_t0 = UnitQuaternion::from_scaled_axis(w * t0) * arm0;
+    let (p0, v0) = (r.position + v * t0 + arm_t0, v + w.cross(&arm_t0));
+    // The reading in the world (the sensor frame turns with the hand), and what the gripper
+    // and the bias put in it, at each sample.
+    let at = |tk: f64| UnitQuaternion::from_scaled_axis(w * tk) * r.orientation;
+    let gripper_and_bias = |tk: f64| {
+        let rot = at(tk);
+        let pos = r.position + v * tk;
         let q = rot.quaternion();
-        let pose = [
-            pos.x as f32,
-            pos.y as f32,
-            pos.z as f32,
-            q.w as f32,
-            q.i as f32,
-            q.j as f32,
-            q.k as f32,
-        ];
+        let pose = [pos.x, pos.y, pos.z, q.w, q.i, q.j, q.k].map(|c| c as f32);
         let twist = [v.x, v.y, v.z, w.x, w.y, w.z].map(|c| c as f32);
-        let gripper = tool.reading(&pose, &twist, &[0.0; 6]);
-        let object_on_sensor = x - bias - Vector3::new(gripper[0], gripper[1], gripper[2]);
-        f_h.push((t[k], -(rot * object_on_sensor)));
-    }
-    // From t = 0 to the first sample the first sample's force (the command's own instant).
-    let mut points = vec![(0.0, f_h[0].1)];
-    points.extend(f_h.iter().copied());
-    let (mut impulse, mut moment) = (Vector3::zeros(), Vector3::zeros());
-    for pair in points.windows(2) {
-        let ((ta, fa), (tb, fb)) = (pair[0], pair[1]);
+        let gr = tool.reading(&pose, &twist, &[0.0; 6]);
+        rot * (Vector3::new(gr[0], gr[1], gr[2]) + bias)
+    };
+    let samples: Vec<(f64, Vector3<f64>, Vector3<f64>)> = t
+        .iter()
+        .zip(&y)
+        .map(|(&tk, yk)| (tk, at(tk) * yk, gripper_and_bias(tk)))
+        .collect();
+    // The low-pass τ·ẏ + y = x undone in the integral, by parts in the turning frame:
+    // ∫R·x = ∫R·y + τ·(R·y)|ₜ₀ᵗ − τ·ω × ∫R·y. J(t): the object's impulse on the sensor since t0.
+    let y_start = samples[0].1;
+    let (mut int_y, mut int_g) = (Vector3::zeros(), Vector3::zeros());
+    let mut impulse_on_sensor = vec![(t0, Vector3::zeros())];
+    for pair in samples.windows(2) {
+        let ((ta, ya, ga), (tb, yb, gb)) = (pair[0], pair[1]);
         let dt = tb - ta;
-        // ∫₀ˢ F over the step, and the double integral's step: ∫(J(ta) + ∫F) ds.
-        let step = (fa + fb) * (0.5 * dt);
-        moment += impulse * dt + (fa * (2.0 / 3.0) + fb * (1.0 / 3.0)) * (0.5 * dt * dt);
-        impulse += step;
+        int_y += (ya + yb) * (0.5 * dt);
+        int_g += (ga + gb) * (0.5 * dt);
+        let j = int_y + (yb - y_start) * lag_s - w.cross(&int_y) * lag_s - int_g;
+        impulse_on_sensor.push((tb, j));
     }
+    // The hand's force on the object is minus the object's on the sensor.
+    let impulse = -impulse_on_sensor.last()?.1;
+    let mut moment = Vector3::zeros();
+    for pair in impulse_on_sensor.windows(2) {
+        let ((ta, ja), (tb, jb)) = (pair[0], pair[1]);
+        moment -= (ja + jb) * (0.5 * (tb - ta));
+    }
+    // The force the hand still puts on the object at the end (the low-pass undone).
+    let f_h: Vec<(f64, Vector3<f64>)> = samples
+        .windows(2)
+        .map(|p| {
+            let ((ta, ya, _), (tb, yb, gb)) = (p[0], p[1]);
+            (tb, -(yb + (yb - ya) * (lag_s / (tb - ta)) - gb))
+        })
+        .collect();
+    let points = &impulse_on_sensor;
     let t_end = points.last()?.0;
-    let com_velocity_world = v0 + impulse / m + g * t_end;
-    let com_world = p0 + v0 * t_end + g * (0.5 * t_end * t_end) + moment / m;
+    let span = t_end - t0;
+    let com_velocity_world = v0 + impulse / m + g * span;
+    let com_world = p0 + v0 * span + g * (0.5 * span * span) + moment / m;
     let arm_l = UnitQuaternion::from_scaled_axis(w * latency_s) * arm0;
     let clean_velocity_world = v + w.cross(&arm_l) + g * (t_end - latency_s);
     let tail: Vec<&Vector3<f64>> = f_h
@@ -145,6 +176,19 @@ pub fn release_impulse(
         clean_velocity_world,
         end_force_n,
     })
+}
+
+/// The time constant of a first-order low-pass at `cutoff_hz` [s], 1/(2π·f_c) (0 without a
+/// filter): what the integral of its output lags the integral of its input by per unit of
+/// change. On the simulator's tosses (a discrete filter at the 1 ms step, on midpoint
+/// wrenches) it left the clean releases of `unseen-ideal` with the smallest velocity errors of
+/// 0.4, 0.8 and 0.9 ms.
+pub fn lowpass_time_constant_s(cutoff_hz: f64) -> f64 {
+    if cutoff_hz > 0.0 {
+        1.0 / (std::f64::consts::TAU * cutoff_hz)
+    } else {
+        0.0
+    }
 }
 
 fn v3(s: &[f32]) -> Vector3<f64> {

@@ -175,6 +175,11 @@ pub struct Intercept {
 #[derive(Clone, Debug)]
 pub struct CatchMotion {
     home: Isometry3<f64>,
+    /// The approach starts then [s] (0: with the release command): from rest at the home, or
+    /// from the state of `before` there.
+    pub start_s: f64,
+    /// The motion this one took over from at `start_s` (a re-plan), if any.
+    before: Option<Box<CatchMotion>>,
     /// The intercept it was planned for.
     pub intercept: Intercept,
     /// Approach rotation vector (world) from the home to the intercept orientation.
@@ -225,6 +230,20 @@ fn cubic(
     ]
 }
 
+/// The cubic from `x0` with rate `r0` to `x1` with rate `r1` over `d`, at `tau`: value, rate,
+/// second derivative.
+fn hermite(
+    x0: Vector3<f64>,
+    r0: Vector3<f64>,
+    x1: Vector3<f64>,
+    r1: Vector3<f64>,
+    d: f64,
+    tau: f64,
+) -> [Vector3<f64>; 3] {
+    let [x, r, a] = cubic(x0, x1 - r0 * d, r1 - r0, d, tau);
+    [x + r0 * tau, r + r0, a]
+}
+
 impl CatchMotion {
     /// Plan the catch of `intercept` from rest at `home`, checked against the limits of `cfg`
     /// every millisecond.
@@ -232,6 +251,17 @@ impl CatchMotion {
         cfg: &CatcherConfig,
         home: &Isometry3<f64>,
         intercept: Intercept,
+    ) -> Result<Self, Unreachable> {
+        Self::plan_from(cfg, home, intercept, 0.0)
+    }
+
+    /// As [`CatchMotion::plan`], the hand leaving its home only at `start_s` (a catcher that
+    /// waits for something it learns after the release command).
+    pub fn plan_from(
+        cfg: &CatcherConfig,
+        home: &Isometry3<f64>,
+        intercept: Intercept,
+        start_s: f64,
     ) -> Result<Self, Unreachable> {
         let t_i = intercept.t_s;
         if !(t_i > 0.0 && t_i.is_finite()) {
@@ -243,13 +273,21 @@ impl CatchMotion {
         let closing_s = (0.5 * intercept.gap_m).min(cfg.clearance_m) / cfg.close_speed_m_s;
         let brake_start_s = t_i + closing_s + cfg.follow_s;
         let phi_end = (intercept.pose_world.rotation * home.rotation.inverse()).scaled_axis();
+        let matched_s = (t_i - cfg.lead_s).max(0.5 * t_i);
+        if !(start_s >= 0.0 && start_s < matched_s) {
+            return Err(Unreachable(format!(
+                "the hand would start at {start_s:.3} s, not before it must move with the object at {matched_s:.3} s"
+            )));
+        }
         let mut motion = Self {
             home: *home,
+            start_s,
+            before: None,
             intercept,
             phi_end,
             brake_start_s,
             brake_s: 1.0,
-            matched_s: (t_i - cfg.lead_s).max(0.5 * t_i),
+            matched_s,
         };
         motion.phi_end = (motion.follow(motion.matched_s - t_i).pose.rotation
             * home.rotation.inverse())
@@ -262,11 +300,38 @@ impl CatchMotion {
         Ok(motion)
     }
 
+    /// Re-plan at `start_s` for a new `intercept`: the hand moves as `self` until then and
+    /// from its state there (pose, velocity, approach rate) on to the new intercept, checked
+    /// against the limits from `start_s` on (`self` was checked before).
+    pub fn replan(
+        &self,
+        cfg: &CatcherConfig,
+        intercept: Intercept,
+        start_s: f64,
+    ) -> Result<Self, Unreachable> {
+        let mut next = Self::plan_from(cfg, &self.home, intercept, 0.0)?;
+        if !(start_s >= 0.0 && start_s < next.matched_s.min(self.matched_s)) {
+            return Err(Unreachable(format!(
+                "a re-plan at {start_s:.3} s comes after the approach"
+            )));
+        }
+        next.start_s = start_s;
+        next.before = Some(Box::new(self.clone()));
+        next.check(cfg)?;
+        Ok(next)
+    }
+
     fn check(&self, cfg: &CatcherConfig) -> Result<(), Unreachable> {
         let center = Vector3::from(cfg.reach_center_m);
         let end = self.brake_start_s + self.brake_s;
         let steps = (end / 1e-3).ceil() as usize;
-        for k in 0..=steps {
+        // A re-plan is checked from where it takes over.
+        let first = if self.before.is_some() {
+            (self.start_s / 1e-3).floor() as usize
+        } else {
+            0
+        };
+        for k in first..=steps {
             let t = (k as f64 * 1e-3).min(end);
             let h = self.state(t);
             let p = h.pose.translation.vector;
@@ -313,24 +378,45 @@ impl CatchMotion {
     pub fn state(&self, t_s: f64) -> HandState {
         let ic = &self.intercept;
         let t_i = ic.t_s;
+        if let Some(before) = self.before.as_ref().filter(|_| t_s < self.start_s) {
+            return before.state(t_s);
+        }
         if t_s <= self.matched_s {
-            // The approach ends moving with the predicted object, fingers open around it.
-            let tau = t_s.max(0.0);
+            // The approach, from rest at the home (or the take-over state) at `start_s`, ends
+            // moving with the predicted object, fingers open around it.
+            let tau = (t_s - self.start_s).max(0.0);
+            let d = self.matched_s - self.start_s;
             let m = self.follow(self.matched_s - t_i);
-            let [p, v, a] = cubic(
-                self.home.translation.vector,
-                m.pose.translation.vector,
-                m.velocity,
-                self.matched_s,
-                tau,
-            );
-            let [phi, w, al] = cubic(
-                Vector3::zeros(),
-                self.phi_end,
-                ic.angular_velocity_world,
-                self.matched_s,
-                tau,
-            );
+            let (p0, v0, phi0, w0) = match &self.before {
+                Some(before) => {
+                    let h = before.state(self.start_s);
+                    (
+                        h.pose.translation.vector,
+                        h.velocity,
+                        (h.pose.rotation * self.home.rotation.inverse()).scaled_axis(),
+                        h.angular_velocity,
+                    )
+                }
+                None => (
+                    self.home.translation.vector,
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                ),
+            };
+            let [p, v, a] = hermite(p0, v0, m.pose.translation.vector, m.velocity, d, tau);
+            let [phi, w, al] = hermite(phi0, w0, self.phi_end, ic.angular_velocity_world, d, tau);
+            // At rest before the start.
+            let (v, a, w, al) = if t_s < self.start_s {
+                (
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                )
+            } else {
+                (v, a, w, al)
+            };
             return HandState {
                 pose: crate::math::iso(
                     p,

@@ -87,11 +87,9 @@ fn a_catch_at_the_true_state_holds_and_one_5_cm_off_misses() {
     }
 }
 
-#[test]
-fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
-    let cfg = CatcherConfig::default();
-    let home = Isometry3::translation(0.9, 0.0, 0.3);
-    let ic = Intercept {
+/// An intercept at 0.4 s, the object moving and spinning.
+fn moving_intercept() -> Intercept {
+    Intercept {
         t_s: 0.4,
         pose_world: crate::math::iso(
             Vector3::new(1.0, 0.1, 0.2),
@@ -101,7 +99,14 @@ fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
         velocity_world: Vector3::new(1.5, 0.0, -1.0),
         angular_velocity_world: Vector3::new(0.0, 2.0, 0.0),
         gap_m: 0.07,
-    };
+    }
+}
+
+#[test]
+fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
+    let cfg = CatcherConfig::default();
+    let home = Isometry3::translation(0.9, 0.0, 0.3);
+    let ic = moving_intercept();
     let m = CatchMotion::plan(&cfg, &home, ic).unwrap();
     let s0 = m.state(0.0);
     assert!((s0.pose.translation.vector - home.translation.vector).norm() < 1e-12);
@@ -144,4 +149,39 @@ fn the_catch_motion_meets_its_boundary_conditions_and_limits() {
         err.0.contains("above the limit") || err.0.contains("reach"),
         "{err}"
     );
+}
+
+#[test]
+fn a_replanned_catch_takes_over_smoothly_and_meets_the_new_intercept() {
+    // The hand moves on a first plan, then re-plans at 50 ms for an intercept 3 cm away (what
+    // the load drop of a disturbed release says): until then it is the first motion, at the
+    // take-over its pose and velocity are continuous, and it meets the new intercept exactly.
+    let cfg = CatcherConfig::default();
+    let home = Isometry3::translation(0.9, 0.0, 0.3);
+    let ic = moving_intercept();
+    let first = CatchMotion::plan(&cfg, &home, ic).unwrap();
+    let moved = Intercept {
+        pose_world: crate::math::iso(
+            ic.pose_world.translation.vector + Vector3::new(0.0, 0.03, 0.0),
+            ic.pose_world.rotation,
+        ),
+        velocity_world: ic.velocity_world + Vector3::new(0.0, 0.1, 0.0),
+        ..ic
+    };
+    let at = 0.05;
+    let second = first.replan(&cfg, moved, at).unwrap();
+    for t in [0.0, 0.02, at - 1e-6] {
+        let (a, b) = (first.state(t), second.state(t));
+        assert_eq!(a.pose, b.pose, "{t}");
+    }
+    let (a, b) = (second.state(at - 1e-9), second.state(at + 1e-9));
+    assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-8);
+    assert!(a.pose.rotation.angle_to(&b.pose.rotation) < 1e-8);
+    assert!((a.velocity - b.velocity).norm() < 1e-6);
+    assert!((a.angular_velocity - b.angular_velocity).norm() < 1e-6);
+    let si = second.state(moved.t_s);
+    assert!((si.pose.translation.vector - moved.pose_world.translation.vector).norm() < 1e-12);
+    assert!(si.pose.rotation.angle_to(&moved.pose_world.rotation) < 1e-9);
+    // A re-plan after the approach has ended is refused.
+    assert!(first.replan(&cfg, moved, 0.39).is_err());
 }
