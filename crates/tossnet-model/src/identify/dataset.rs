@@ -77,6 +77,15 @@ pub fn identify_row(
             f += 1;
         }
     }
+    if id.config().after_release {
+        let r = crate::baseline::sensed_release_of(data, i);
+        let sim = &data.manifest.sim_config;
+        let tool = ToolModel::from_robot(&sim.robot);
+        let lag = super::release::lowpass_time_constant_s(sim.sensor.ft_lowpass_hz);
+        for (motion, reading) in super::release::unloaded_samples(data, i, &r, &tool, lag) {
+            id.push_unloaded(&motion, &reading);
+        }
+    }
     id.finish()
 }
 

@@ -101,10 +101,23 @@ impl Estimator {
     /// Add one (smoothed) F/T `reading` (sensor frame) taken while the sensor moved as
     /// `motion`.
     pub fn push(&mut self, motion: &SensorMotion, reading: &Vector6<f64>) {
+        self.push_row(motion, reading, true);
+    }
+
+    /// Add one F/T `reading` taken after the object has left the hand (sensor motion
+    /// `motion`): the gripper and the bias alone, so the row informs the bias only. Not
+    /// counted in [`Estimator::samples`].
+    pub fn push_unloaded(&mut self, motion: &SensorMotion, reading: &Vector6<f64>) {
+        self.push_row(motion, reading, false);
+    }
+
+    fn push_row(&mut self, motion: &SensorMotion, reading: &Vector6<f64>, loaded: bool) {
         let af = regressor_from_outer(&motion.a_minus_g, &motion.alpha, &motion.w_outer);
         let y: Vector6<f64> = -reading - af * self.tool;
         let mut h = SMatrix::<f64, 6, N_UNKNOWNS>::zeros();
-        h.fixed_view_mut::<6, N_PARAMS>(0, 0).copy_from(&af);
+        if loaded {
+            h.fixed_view_mut::<6, N_PARAMS>(0, 0).copy_from(&af);
+        }
         if self.cfg.estimate_bias {
             for r in 0..6 {
                 h[(r, N_PARAMS + r)] = -1.0;
@@ -141,6 +154,9 @@ impl Estimator {
         self.rhs = self.rhs * lam + hw * y;
         self.yy = self.yy * lam + (0..6).map(|r| w[r] * y[r] * y[r]).sum::<f64>();
         self.rows = self.rows * lam + 6.0;
+        if !loaded {
+            return;
+        }
         self.samples += 1;
         if self.cfg.huber_k > 0.0 && self.samples >= HUBER_START {
             self.since_refresh += 1;
@@ -318,6 +334,12 @@ mod tests {
     /// A held object's readings while the sensor tilts a little and accelerates: weight and
     /// bias are hard to tell apart, so the bias prior matters.
     fn fit(cfg: EstimatorConfig) -> RawEstimate {
+        fit_with(cfg, 0).0
+    }
+
+    /// As [`fit`], then `unloaded` noisy readings of the gripper alone (the object gone, the
+    /// sensor still); also the true mass.
+    fn fit_with(cfg: EstimatorConfig, unloaded: usize) -> (RawEstimate, f64) {
         let tool = params(0.9, &Vector3::new(0.0, 0.0, 0.06), &Matrix3::identity());
         let phi = params(
             0.2,
@@ -338,7 +360,42 @@ mod tests {
             let reading = -(a * (phi + tool)) + bias + noise;
             est.push(&motion, &reading);
         }
-        est.estimate().unwrap()
+        let still = SensorMotion::instant(
+            Vector3::new(0.0, 0.0, 9.81),
+            Vector3::zeros(),
+            Vector3::zeros(),
+        );
+        let a = regressor_from_outer(&still.a_minus_g, &still.alpha, &still.w_outer);
+        for _ in 0..unloaded {
+            let noise = Vector6::from_fn(|r, _| rng.gauss(if r < 3 { 0.02 } else { 5e-4 }));
+            est.push_unloaded(&still, &(-(a * tool) + bias + noise));
+        }
+        (est.estimate().unwrap(), phi[0])
+    }
+
+    /// Readings of the gripper alone after the object has left inform the bias only: they do
+    /// not count as samples, and with enough of them the bias is the reading's own and the
+    /// mass no longer pays for the window's confusion of weight and bias.
+    #[test]
+    fn readings_without_the_object_pin_the_bias_and_free_the_mass() {
+        let (window, m) = fit_with(config(1.0, 1.0), 0);
+        let (pinned, _) = fit_with(config(1.0, 1.0), 2000);
+        assert_eq!(window.samples, pinned.samples);
+        let bias_z = 0.015;
+        assert!(
+            (pinned.bias[2] - bias_z).abs() < 0.2 * (window.bias[2] - bias_z).abs(),
+            "bias z: window {} pinned {}",
+            window.bias[2],
+            pinned.bias[2]
+        );
+        let err = |e: &RawEstimate| (e.mass_kg() - m).abs();
+        assert!(
+            err(&pinned) < 0.5 * err(&window),
+            "mass error: window {} pinned {}",
+            err(&window),
+            err(&pinned)
+        );
+        assert!(pinned.mass_std_kg() < window.mass_std_kg());
     }
 
     /// The prior's weight scales its precision: a weight w with spread σ_b is the spread

@@ -91,6 +91,13 @@ pub struct IdentifyConfig {
     /// identifies from what it sees (None: every sample).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub from_s: Option<f64>,
+    /// Also use the F/T stream after the open command, once the object has left the hand
+    /// (the gripper and the bias alone: [`release::unloaded_samples`]), so that the bias is
+    /// pinned by a reading without the object. The estimate is then ready only at the end of
+    /// that stream (50 ms after the command), not at release: off by default, and for the
+    /// predictors at release.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub after_release: bool,
 }
 
 impl Default for IdentifyConfig {
@@ -106,6 +113,7 @@ impl Default for IdentifyConfig {
             min_samples: 50,
             inertia_observed_ratio: 0.3,
             from_s: None,
+            after_release: false,
         }
     }
 }
@@ -359,6 +367,17 @@ impl PayloadIdentifier {
     /// The raw (unprojected) least-squares estimate of the samples used so far.
     pub fn raw(&self) -> Option<RawEstimate> {
         self.est.estimate()
+    }
+
+    /// Its settings.
+    pub fn config(&self) -> &IdentifyConfig {
+        &self.cfg
+    }
+
+    /// Add an F/T reading taken after the object left the hand, the sensor moving as
+    /// `motion` (sensor frame): it informs the bias only ([`release::unloaded_samples`]).
+    pub fn push_unloaded(&mut self, motion: &kinematics::SensorMotion, reading: &Vector6<f64>) {
+        self.est.push_unloaded(motion, reading);
     }
 
     /// Use the F/T samples still waiting (the window ends at the last robot sample) and

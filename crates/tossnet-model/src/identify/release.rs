@@ -28,10 +28,11 @@
 //! differs from the clean release's by more than a threshold. It cannot see what happens after
 //! the stream ends (a pad still touching then, [`ReleaseImpulse::end_force_n`]).
 
+use super::kinematics::SensorMotion;
 use super::PayloadEstimate;
 use crate::data::compensation::ToolModel;
 use crate::data::features::Reference;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use tossnet_data::loader::TossData;
 use tossnet_sim::math::gravity_world;
 
@@ -176,6 +177,70 @@ pub fn release_impulse(
         clean_velocity_world,
         end_force_n,
     })
+}
+
+/// The F/T samples after the open command once the object has left the hand, with the
+/// sensor's motion then (sensor frame; the hand keeps its release twist): the gripper and the
+/// bias alone, what pins the bias the window cannot tell from the object's weight. The object
+/// counts as gone five filter time constants (4 ms at 200 Hz) after the last 5 samples whose
+/// mean force on the hand exceeds [`LEFT_FORCE_N`]. Empty when the stream is missing or the
+/// object had not left by its end.
+pub fn unloaded_samples(
+    data: &TossData,
+    i: usize,
+    r: &Reference,
+    tool: &ToolModel,
+    lag_s: f64,
+) -> Vec<(SensorMotion, Vector6<f64>)> {
+    let (Some(t_after), Some(w_after)) = (data.ft_after_t_s(), data.ft_after_wrench()) else {
+        return Vec::new();
+    };
+    let (t_after, w_after) = (t_after.row(i), w_after.row(i));
+    let (v, w) = (r.velocity, r.angular_velocity);
+    let g = gravity_world();
+    let sensor_in_tcp = Vector3::from(tool.sensor_in_tcp_m);
+    let reading =
+        |k: usize| Vector6::from_iterator(w_after[6 * k..6 * k + 6].iter().map(|&x| x as f64));
+    let at = |tk: f64| UnitQuaternion::from_scaled_axis(w * tk) * r.orientation;
+    let gripper = |tk: f64| {
+        let (rot, pos) = (at(tk), r.position + v * tk);
+        let q = rot.quaternion();
+        let pose = [pos.x, pos.y, pos.z, q.w, q.i, q.j, q.k].map(|c| c as f32);
+        let twist = [v.x, v.y, v.z, w.x, w.y, w.z].map(|c| c as f32);
+        Vector6::from(tool.reading(&pose, &twist, &[0.0; 6]))
+    };
+    let n = t_after.len();
+    // The object's force on the hand, averaged over 5 samples (one sample's noise, 0.06 N per
+    // axis, would trip the threshold by itself).
+    const SPAN: usize = 5;
+    let last_loaded = (SPAN..=n).rev().find_map(|end| {
+        let mean: Vector3<f64> = (end - SPAN..end)
+            .map(|k| {
+                (reading(k) - gripper(t_after[k] as f64))
+                    .fixed_rows::<3>(0)
+                    .into_owned()
+            })
+            .sum::<Vector3<f64>>()
+            / SPAN as f64;
+        (mean.norm() > LEFT_FORCE_N).then_some(end - 1)
+    });
+    let Some(last_loaded) = last_loaded else {
+        return Vec::new();
+    };
+    let gone_s = t_after[last_loaded] as f64 + 5.0 * lag_s;
+    (last_loaded + 1..n)
+        .filter(|&k| t_after[k] as f64 >= gone_s)
+        .map(|k| {
+            let tk = t_after[k] as f64;
+            let rot = at(tk);
+            // The sensor origin circles the TCP's straight line: centripetal only.
+            let arm = rot * sensor_in_tcp;
+            let a = w.cross(&w.cross(&arm));
+            let inv = rot.inverse();
+            let motion = SensorMotion::instant(inv * (a - g), inv * w, Vector3::zeros());
+            (motion, reading(k))
+        })
+        .collect()
 }
 
 /// The time constant of a first-order low-pass at `cutoff_hz` [s], 1/(2π·f_c) (0 without a
