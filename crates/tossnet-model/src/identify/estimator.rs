@@ -49,6 +49,10 @@ pub struct EstimatorConfig {
     pub forgetting: f64,
     /// Huber threshold in residual standard deviations (0: plain least squares).
     pub huber_k: f64,
+    /// Weight of a raw reading without the object ([`Estimator::push_unloaded`]) against
+    /// the smoothed rows, one per robot sample, each of which stands for the F/T samples
+    /// between robot samples: robot rate / F/T rate (0.5 at 500 Hz / 1 kHz).
+    pub unloaded_weight: f64,
 }
 
 /// Streaming estimator state (fixed size).
@@ -125,10 +129,17 @@ impl Estimator {
         }
         let sig = [self.cfg.force_sigma_n, self.cfg.torque_sigma_nm];
         let mut w = [0.0; 6];
+        let scale = if loaded {
+            1.0
+        } else {
+            self.cfg.unloaded_weight
+        };
         for r in 0..6 {
-            w[r] = 1.0 / (sig[r / 3] * sig[r / 3]);
+            w[r] = scale / (sig[r / 3] * sig[r / 3]);
         }
-        if let (Some(theta), true) = (self.theta, self.cfg.huber_k > 0.0) {
+        // Huber's scale is that of the smoothed rows; an unloaded row is raw, its noise the
+        // sensor's own, and it is taken at that weight.
+        if let (Some(theta), true) = (self.theta, self.cfg.huber_k > 0.0 && loaded) {
             let res = y - h * theta;
             let mut abs_sum = [0.0; 2];
             for r in 0..6 {
@@ -328,6 +339,7 @@ mod tests {
             bias_prior_weight: weight,
             forgetting: 1.0,
             huber_k: 0.0,
+            unloaded_weight: 0.5,
         }
     }
 

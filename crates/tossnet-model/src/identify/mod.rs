@@ -137,6 +137,11 @@ impl IdentifyConfig {
             bias_prior_weight: self.bias_prior_weight,
             forgetting: self.forgetting,
             huber_k: self.huber_k,
+            unloaded_weight: if sensor.ft_rate_hz > 0.0 {
+                sensor.robot_rate_hz / sensor.ft_rate_hz
+            } else {
+                1.0
+            },
         }
     }
 }
