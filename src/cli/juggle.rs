@@ -119,14 +119,24 @@ pub fn run(ctx: &Ctx, a: Args) -> Result<()> {
     let names: Vec<String> = predictors.iter().map(|p| p.name()).collect();
     let success: Vec<(String, Vec<(f64, f64)>)> = names
         .iter()
-        .map(|n| {
-            let pts = report
-                .rates
-                .iter()
-                .filter(|r| &r.predictor == n && r.policy == "fixed")
-                .map(|r| (r.intercept_s, 100.0 * r.success))
-                .collect();
-            (n.clone(), pts)
+        .flat_map(|n| {
+            // One line per predictor, and one more with the load-drop re-plan when it ran.
+            [
+                ("fixed", n.clone()),
+                ("load-drop", format!("{n} (load drop)")),
+            ]
+            .into_iter()
+            .map(|(policy, label)| {
+                let pts: Vec<(f64, f64)> = report
+                    .rates
+                    .iter()
+                    .filter(|r| &r.predictor == n && r.policy == policy)
+                    .map(|r| (r.intercept_s, 100.0 * r.success))
+                    .collect();
+                (label, pts)
+            })
+            .filter(|(_, pts)| !pts.is_empty())
+            .collect::<Vec<_>>()
         })
         .collect();
     line_chart(
