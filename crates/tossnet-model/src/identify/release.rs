@@ -116,13 +116,8 @@ pub fn release_impulse(
     // and the bias put in it, at each sample.
     let at = |tk: f64| UnitQuaternion::from_scaled_axis(w * tk) * r.orientation;
     let gripper_and_bias = |tk: f64| {
-        let rot = at(tk);
-        let pos = r.position + v * tk;
-        let q = rot.quaternion();
-        let pose = [pos.x, pos.y, pos.z, q.w, q.i, q.j, q.k].map(|c| c as f32);
-        let twist = [v.x, v.y, v.z, w.x, w.y, w.z].map(|c| c as f32);
-        let gr = tool.reading(&pose, &twist, &[0.0; 6]);
-        rot * (Vector3::new(gr[0], gr[1], gr[2]) + bias)
+        let gr = gripper_reading(tool, r, tk);
+        at(tk) * (Vector3::new(gr[0], gr[1], gr[2]) + bias)
     };
     let samples: Vec<(f64, Vector3<f64>, Vector3<f64>)> = t
         .iter()
@@ -196,19 +191,13 @@ pub fn unloaded_samples(
         return Vec::new();
     };
     let (t_after, w_after) = (t_after.row(i), w_after.row(i));
-    let (v, w) = (r.velocity, r.angular_velocity);
+    let w = r.angular_velocity;
     let g = gravity_world();
     let sensor_in_tcp = Vector3::from(tool.sensor_in_tcp_m);
     let reading =
         |k: usize| Vector6::from_iterator(w_after[6 * k..6 * k + 6].iter().map(|&x| x as f64));
     let at = |tk: f64| UnitQuaternion::from_scaled_axis(w * tk) * r.orientation;
-    let gripper = |tk: f64| {
-        let (rot, pos) = (at(tk), r.position + v * tk);
-        let q = rot.quaternion();
-        let pose = [pos.x, pos.y, pos.z, q.w, q.i, q.j, q.k].map(|c| c as f32);
-        let twist = [v.x, v.y, v.z, w.x, w.y, w.z].map(|c| c as f32);
-        Vector6::from(tool.reading(&pose, &twist, &[0.0; 6]))
-    };
+    let gripper = |tk: f64| gripper_reading(tool, r, tk);
     let n = t_after.len();
     // The object's force on the hand, averaged over 5 samples (one sample's noise, 0.06 N per
     // axis, would trip the threshold by itself).
@@ -254,6 +243,18 @@ pub fn lowpass_time_constant_s(cutoff_hz: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// The gripper's own reading (sensor frame) `t_s` after the command, the hand following
+/// through at the release twist of `r`: the TCP on its straight line, the hand turning at ω.
+fn gripper_reading(tool: &ToolModel, r: &Reference, t_s: f64) -> Vector6<f64> {
+    let (v, w) = (r.velocity, r.angular_velocity);
+    let rot = UnitQuaternion::from_scaled_axis(w * t_s) * r.orientation;
+    let pos = r.position + v * t_s;
+    let q = rot.quaternion();
+    let pose = [pos.x, pos.y, pos.z, q.w, q.i, q.j, q.k].map(|c| c as f32);
+    let twist = [v.x, v.y, v.z, w.x, w.y, w.z].map(|c| c as f32);
+    Vector6::from(tool.reading(&pose, &twist, &[0.0; 6]))
 }
 
 fn v3(s: &[f32]) -> Vector3<f64> {
