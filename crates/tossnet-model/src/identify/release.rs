@@ -6,10 +6,10 @@
 //! pad that drags or knocks the object breaks that (the juggling failures of
 //! docs/applications.md: centimetres at 0.3 s). The wrist sensor feels it: while a pad
 //! touches the object the reading holds the object's wrench on the hand, then only the
-//! gripper's. Newton on the object from the open command (t = 0) to the end of that stream T:
+//! gripper's. Newton on the object from t₀ (below) to the end of that stream T:
 //!
-//!   m·v(T) = m·v(0) + ∫₀ᵀ F_h dt + m·g·T,
-//!   p(T) = p(0) + v(0)·T + ½·g·T² + (1/m)·∫₀ᵀ∫₀ˢ F_h dτ ds,
+//!   m·v(T) = m·v(t₀) + ∫ F_h dt + m·g·(T − t₀),
+//!   p(T) = p(t₀) + v(t₀)·(T − t₀) + ½·g·(T − t₀)² + (1/m)·∫∫ F_h dτ ds,
 //!
 //! with F_h the force of the hand on the object: minus the reading less the gripper's own
 //! (the hand keeps its release twist through the follow-through, so its wrench is the
@@ -32,8 +32,9 @@ use super::kinematics::SensorMotion;
 use super::PayloadEstimate;
 use crate::data::compensation::ToolModel;
 use crate::data::features::Reference;
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Isometry3, Vector3, Vector6};
 use tossnet_data::loader::TossData;
+use tossnet_sim::flight::FlightInit;
 use tossnet_sim::math::gravity_world;
 
 /// The object's state at the end of the F/T stream after the open command, measured.
@@ -92,9 +93,16 @@ pub fn release_impulse(
     let m = est.mass_kg;
     let g = gravity_world();
     let bias = Vector3::new(est.bias[0], est.bias[1], est.bias[2]);
-    let c_tcp = Vector3::from(est.com_in_tcp_m);
-    let (v, w) = (r.velocity, r.angular_velocity);
-    let arm0 = r.orientation * c_tcp;
+    let w = r.angular_velocity;
+    // The rigid grasp's CoM state at t = 0, carried by the follow-through.
+    let arm0 = r.orientation * Vector3::from(est.com_in_tcp_m);
+    let rigid = FlightInit {
+        com_world: r.position + arm0,
+        com_velocity_world: r.velocity + w.cross(&arm0),
+        orientation_world: r.orientation,
+        angular_velocity_world: w,
+    };
+    let carried = |t_s: f64| crate::baseline::carried(&rigid, &r.position, &r.velocity, &w, t_s);
     // The fingers only start to move after the gripper's latency: until then the object rides
     // the hand's follow-through rigidly. Newton starts at the first sample past half of it,
     // from that carried state, where the reading's transient from the throw's end (the hand
@@ -110,11 +118,11 @@ pub fn release_impulse(
         .map(|k| v3(&w_after[6 * k..6 * k + 3]))
         .collect();
     let t0 = t[0];
-    let arm_t0 = UnitQuaternion::from_scaled_axis(w * t0) * arm0;
-    let (p0, v0) = (r.position + v * t0 + arm_t0, v + w.cross(&arm_t0));
+    let start_state = carried(t0);
+    let (p0, v0) = (start_state.com_world, start_state.com_velocity_world);
     // The reading in the world (the sensor frame turns with the hand), and what the gripper
     // and the bias put in it, at each sample.
-    let at = |tk: f64| UnitQuaternion::from_scaled_axis(w * tk) * r.orientation;
+    let at = |tk: f64| follow_through(r, tk).rotation;
     let gripper_and_bias = |tk: f64| {
         let gr = gripper_reading(tool, r, tk);
         at(tk) * (Vector3::new(gr[0], gr[1], gr[2]) + bias)
@@ -152,13 +160,11 @@ pub fn release_impulse(
             (tb, -(yb + (yb - ya) * (lag_s / (tb - ta)) - gb))
         })
         .collect();
-    let points = &impulse_on_sensor;
-    let t_end = points.last()?.0;
+    let t_end = impulse_on_sensor.last()?.0;
     let span = t_end - t0;
     let com_velocity_world = v0 + impulse / m + g * span;
     let com_world = p0 + v0 * span + g * (0.5 * span * span) + moment / m;
-    let arm_l = UnitQuaternion::from_scaled_axis(w * latency_s) * arm0;
-    let clean_velocity_world = v + w.cross(&arm_l) + g * (t_end - latency_s);
+    let clean_velocity_world = carried(latency_s).com_velocity_world + g * (t_end - latency_s);
     let tail: Vec<&Vector3<f64>> = f_h
         .iter()
         .filter(|(tk, _)| *tk >= t_end - 0.005)
@@ -196,7 +202,7 @@ pub fn unloaded_samples(
     let sensor_in_tcp = Vector3::from(tool.sensor_in_tcp_m);
     let reading =
         |k: usize| Vector6::from_iterator(w_after[6 * k..6 * k + 6].iter().map(|&x| x as f64));
-    let at = |tk: f64| UnitQuaternion::from_scaled_axis(w * tk) * r.orientation;
+    let at = |tk: f64| follow_through(r, tk).rotation;
     let gripper = |tk: f64| gripper_reading(tool, r, tk);
     let n = t_after.len();
     // The object's force on the hand, averaged over 5 samples (one sample's noise, 0.06 N per
@@ -249,12 +255,25 @@ pub fn lowpass_time_constant_s(cutoff_hz: f64) -> f64 {
 /// through at the release twist of `r`: the TCP on its straight line, the hand turning at ω.
 fn gripper_reading(tool: &ToolModel, r: &Reference, t_s: f64) -> Vector6<f64> {
     let (v, w) = (r.velocity, r.angular_velocity);
-    let rot = UnitQuaternion::from_scaled_axis(w * t_s) * r.orientation;
-    let pos = r.position + v * t_s;
-    let q = rot.quaternion();
+    let hand = follow_through(r, t_s);
+    let (pos, q) = (hand.translation.vector, hand.rotation.quaternion());
     let pose = [pos.x, pos.y, pos.z, q.w, q.i, q.j, q.k].map(|c| c as f32);
     let twist = [v.x, v.y, v.z, w.x, w.y, w.z].map(|c| c as f32);
     Vector6::from(tool.reading(&pose, &twist, &[0.0; 6]))
+}
+
+/// The hand `t_s` after the command, following through at the release twist of `r`.
+fn follow_through(r: &Reference, t_s: f64) -> Isometry3<f64> {
+    let twist = Vector6::new(
+        r.velocity.x,
+        r.velocity.y,
+        r.velocity.z,
+        r.angular_velocity.x,
+        r.angular_velocity.y,
+        r.angular_velocity.z,
+    );
+    let release = Isometry3::from_parts(r.position.into(), r.orientation);
+    tossnet_sim::toss::follow_through(&release, &twist, t_s)
 }
 
 fn v3(s: &[f32]) -> Vector3<f64> {

@@ -178,6 +178,9 @@ pub struct CatchMotion {
     /// The approach starts then [s] (0: with the release command): from rest at the home, or
     /// from the state of `before` there.
     pub start_s: f64,
+    /// Where the approach starts: position, velocity, rotation vector from the home's
+    /// orientation and its rate (at rest at the home for a first plan).
+    start: [Vector3<f64>; 4],
     /// The motion this one took over from at `start_s` (a re-plan), if any.
     before: Option<Box<CatchMotion>>,
     /// The intercept it was planned for.
@@ -252,17 +255,6 @@ impl CatchMotion {
         home: &Isometry3<f64>,
         intercept: Intercept,
     ) -> Result<Self, Unreachable> {
-        Self::plan_from(cfg, home, intercept, 0.0)
-    }
-
-    /// As [`CatchMotion::plan`], the hand leaving its home only at `start_s` (a catcher that
-    /// waits for something it learns after the release command).
-    pub fn plan_from(
-        cfg: &CatcherConfig,
-        home: &Isometry3<f64>,
-        intercept: Intercept,
-        start_s: f64,
-    ) -> Result<Self, Unreachable> {
         let t_i = intercept.t_s;
         if !(t_i > 0.0 && t_i.is_finite()) {
             return Err(Unreachable(format!(
@@ -273,21 +265,17 @@ impl CatchMotion {
         let closing_s = (0.5 * intercept.gap_m).min(cfg.clearance_m) / cfg.close_speed_m_s;
         let brake_start_s = t_i + closing_s + cfg.follow_s;
         let phi_end = (intercept.pose_world.rotation * home.rotation.inverse()).scaled_axis();
-        let matched_s = (t_i - cfg.lead_s).max(0.5 * t_i);
-        if !(start_s >= 0.0 && start_s < matched_s) {
-            return Err(Unreachable(format!(
-                "the hand would start at {start_s:.3} s, not before it must move with the object at {matched_s:.3} s"
-            )));
-        }
+        let zero = Vector3::zeros();
         let mut motion = Self {
             home: *home,
-            start_s,
+            start_s: 0.0,
+            start: [home.translation.vector, zero, zero, zero],
             before: None,
             intercept,
             phi_end,
             brake_start_s,
             brake_s: 1.0,
-            matched_s,
+            matched_s: (t_i - cfg.lead_s).max(0.5 * t_i),
         };
         motion.phi_end = (motion.follow(motion.matched_s - t_i).pose.rotation
             * home.rotation.inverse())
@@ -309,13 +297,20 @@ impl CatchMotion {
         intercept: Intercept,
         start_s: f64,
     ) -> Result<Self, Unreachable> {
-        let mut next = Self::plan_from(cfg, &self.home, intercept, 0.0)?;
+        let mut next = Self::plan(cfg, &self.home, intercept)?;
         if !(start_s >= 0.0 && start_s < next.matched_s.min(self.matched_s)) {
             return Err(Unreachable(format!(
                 "a re-plan at {start_s:.3} s comes after the approach"
             )));
         }
+        let h = self.state(start_s);
         next.start_s = start_s;
+        next.start = [
+            h.pose.translation.vector,
+            h.velocity,
+            (h.pose.rotation * self.home.rotation.inverse()).scaled_axis(),
+            h.angular_velocity,
+        ];
         next.before = Some(Box::new(self.clone()));
         next.check(cfg)?;
         Ok(next)
@@ -387,36 +382,9 @@ impl CatchMotion {
             let tau = (t_s - self.start_s).max(0.0);
             let d = self.matched_s - self.start_s;
             let m = self.follow(self.matched_s - t_i);
-            let (p0, v0, phi0, w0) = match &self.before {
-                Some(before) => {
-                    let h = before.state(self.start_s);
-                    (
-                        h.pose.translation.vector,
-                        h.velocity,
-                        (h.pose.rotation * self.home.rotation.inverse()).scaled_axis(),
-                        h.angular_velocity,
-                    )
-                }
-                None => (
-                    self.home.translation.vector,
-                    Vector3::zeros(),
-                    Vector3::zeros(),
-                    Vector3::zeros(),
-                ),
-            };
+            let [p0, v0, phi0, w0] = self.start;
             let [p, v, a] = hermite(p0, v0, m.pose.translation.vector, m.velocity, d, tau);
             let [phi, w, al] = hermite(phi0, w0, self.phi_end, ic.angular_velocity_world, d, tau);
-            // At rest before the start.
-            let (v, a, w, al) = if t_s < self.start_s {
-                (
-                    Vector3::zeros(),
-                    Vector3::zeros(),
-                    Vector3::zeros(),
-                    Vector3::zeros(),
-                )
-            } else {
-                (v, a, w, al)
-            };
             return HandState {
                 pose: crate::math::iso(
                     p,
