@@ -82,7 +82,9 @@ pub fn identify_row(
         let sim = &data.manifest.sim_config;
         let tool = ToolModel::from_robot(&sim.robot);
         let lag = super::release::lowpass_time_constant_s(sim.sensor.ft_lowpass_hz);
-        for (motion, reading) in super::release::unloaded_samples(data, i, &r, &tool, lag) {
+        for (motion, reading) in
+            super::release::unloaded_samples(data, i, &r, &tool, lag, sim_ft_delay_s(data))
+        {
             id.push_unloaded(&motion, &reading);
         }
     }

@@ -185,13 +185,16 @@ pub fn release_impulse(
 /// bias alone, what pins the bias the window cannot tell from the object's weight. The object
 /// counts as gone five filter time constants (4 ms at 200 Hz) after the last 5 samples whose
 /// mean force on the hand exceeds [`LEFT_FORCE_N`]. Empty when the stream is missing or the
-/// object had not left by its end.
+/// object had not left by its end. `delay_s` is how much the reading lags the motion (the
+/// sensor's filter, as for the window's rows: [`super::dataset::sim_ft_delay_s`]): each
+/// sample is paired with the hand's motion that much earlier.
 pub fn unloaded_samples(
     data: &TossData,
     i: usize,
     r: &Reference,
     tool: &ToolModel,
     lag_s: f64,
+    delay_s: f64,
 ) -> Vec<(SensorMotion, Vector6<f64>)> {
     let (Some(t_after), Some(w_after)) = (data.ft_after_t_s(), data.ft_after_wrench()) else {
         return Vec::new();
@@ -202,8 +205,10 @@ pub fn unloaded_samples(
     let sensor_in_tcp = Vector3::from(tool.sensor_in_tcp_m);
     let reading =
         |k: usize| Vector6::from_iterator(w_after[6 * k..6 * k + 6].iter().map(|&x| x as f64));
-    let at = |tk: f64| follow_through(r, tk).rotation;
-    let gripper = |tk: f64| gripper_reading(tool, r, tk);
+    // The hand turns gravity through the sensor frame at ω: at a few rad/s the filter's
+    // 0.4 ms is 10 mN of the gripper's weight, as much as the bias sought.
+    let at = |tk: f64| follow_through(r, tk - delay_s).rotation;
+    let gripper = |tk: f64| gripper_reading(tool, r, tk - delay_s);
     let n = t_after.len();
     // The object's force on the hand, averaged over 5 samples (one sample's noise, 0.06 N per
     // axis, would trip the threshold by itself).
