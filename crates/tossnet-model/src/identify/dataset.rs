@@ -4,6 +4,8 @@
 //! `object_in_gripper_release`, so in-hand slip during the window is part of the error) and
 //! the principal moments about the CoM.
 
+use super::bound::{mixture_abs_quantile, InformationBound, MassBound};
+use super::kinematics::Smoother;
 use super::{IdentifyConfig, IdentifyError, PayloadEstimate, PayloadIdentifier};
 use crate::data::compensation::ToolModel;
 use crate::data::features::quat_wxyz;
@@ -89,6 +91,69 @@ pub fn identify_row(
         }
     }
     id.finish()
+}
+
+/// The Cramér–Rao bound of toss row `i` ([`super::bound`]) for the samples `cfg` has the
+/// identifier use: every F/T sample of the window (after `from_s`, not saturated) whose
+/// robot-side motion the smoother covers, and with `after_release` the unloaded samples
+/// after the release. None for a sensor without noise.
+pub fn bound_row(data: &TossData, i: usize, cfg: &IdentifyConfig) -> Option<MassBound> {
+    let sim = &data.manifest.sim_config;
+    let mut bound = InformationBound::new(&sim.sensor)?;
+    let tool = ToolModel::from_robot(&sim.robot);
+    let delay = cfg.delay_s.unwrap_or_else(|| sim_ft_delay_s(data));
+    let (rt, rp, rw) = (
+        data.robot_t_s().row(i),
+        data.robot_pose().row(i),
+        data.robot_twist().row(i),
+    );
+    let (ft, fw) = (data.ft_t_s().row(i), data.ft_wrench().row(i));
+    let mut smoother = Smoother::new(
+        cfg.half_window_s,
+        delay,
+        cfg.acceleration_lag_s.unwrap_or(0.0),
+        sim.sensor.robot_rate_hz,
+        sim.sensor.ft_rate_hz,
+        Vector3::from(tool.sensor_in_tcp_m),
+    );
+    smoother.reserve(rt.len(), 0);
+    let kept = |t: f64| cfg.from_s.is_none_or(|from| t >= from);
+    for (r, &t) in rt.iter().enumerate() {
+        if !kept(t as f64) {
+            continue;
+        }
+        let p = &rp[7 * r..7 * r + 7];
+        let q = quat_wxyz(&p[3..7]);
+        let w = &rw[6 * r..6 * r + 6];
+        let v3 = |a: &[f32]| Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        smoother.push_robot(t as f64, &q, &v3(&w[..3]), &v3(&w[3..]));
+    }
+    let range = [
+        sim.sensor.ft_range_fxy_n,
+        sim.sensor.ft_range_fxy_n,
+        sim.sensor.ft_range_fz_n,
+        sim.sensor.ft_range_torque_nm,
+        sim.sensor.ft_range_torque_nm,
+        sim.sensor.ft_range_torque_nm,
+    ];
+    for (k, &t) in ft.iter().enumerate() {
+        let t = t as f64;
+        let saturated = (0..6).any(|c| (fw[6 * k + c] as f64).abs() >= range[c] * (1.0 - 1e-6));
+        if !kept(t) || saturated {
+            continue;
+        }
+        if let Some(m) = smoother.motion_at(t - delay) {
+            bound.push(&m);
+        }
+    }
+    if cfg.after_release {
+        let r = crate::baseline::sensed_release_of(data, i);
+        let lag = super::release::lowpass_time_constant_s(sim.sensor.ft_lowpass_hz);
+        for _ in super::release::unloaded_samples(data, i, &r, &tool, lag, delay) {
+            bound.push_unloaded();
+        }
+    }
+    bound.mass()
 }
 
 /// What the simulator knows about toss row `i`'s object.
@@ -198,11 +263,31 @@ pub struct ObjectScore {
     pub inertia_observed: f64,
     /// Largest relative principal-moment error, over tosses with an observed inertia.
     pub moments_rel_observed: Quantiles,
+    /// The relative mass error an estimator at the Cramér–Rao bound would score (the pooled
+    /// quantiles of |N(0, σ_i/m_i)| over the tosses with an estimate; NaN for a noiseless
+    /// sensor).
+    pub mass_rel_bound: Quantiles,
 }
 
-fn score(object: String, errs: &[Option<TossIdError>]) -> ObjectScore {
+fn score(object: String, errs: &[Option<TossIdError>], bounds: &[Option<f64>]) -> ObjectScore {
     let ok: Vec<&TossIdError> = errs.iter().flatten().collect();
+    let sig: Vec<f64> = errs
+        .iter()
+        .zip(bounds)
+        .filter_map(|(e, b)| e.and(*b))
+        .collect();
+    let pooled = |q: f64| {
+        if sig.len() == ok.len() {
+            mixture_abs_quantile(&sig, q)
+        } else {
+            f64::NAN
+        }
+    };
     ObjectScore {
+        mass_rel_bound: Quantiles {
+            median: pooled(0.5),
+            p90: pooled(0.9),
+        },
         object,
         tosses: errs.len(),
         failed: errs.len() - ok.len(),
@@ -242,6 +327,8 @@ pub struct TossResult {
     pub why_none: Option<String>,
     /// Its errors (None without an estimate).
     pub errors: Option<TossIdError>,
+    /// The Cramér–Rao bound of its samples ([`bound_row`]; None for a noiseless sensor).
+    pub bound: Option<MassBound>,
 }
 
 /// Identify every toss of `data` (in parallel; the result does not depend on the threads)
@@ -257,32 +344,44 @@ pub fn evaluate(data: &TossData, cfg: &IdentifyConfig) -> IdentifyReport {
                     Ok(e) => (Some(e), None),
                     Err(e) => (None, Some(e.to_string())),
                 };
-                let errors = estimate.as_ref().map(|e| errors(e, &truth_row(data, i)));
+                let truth = truth_row(data, i);
+                let errors = estimate.as_ref().map(|e| errors(e, &truth));
                 TossResult {
                     toss: data.indices[i],
                     estimate,
                     why_none,
                     errors,
+                    bound: bound_row(data, i, cfg),
                 }
             },
         )
         .collect();
     let errs: Vec<Option<TossIdError>> = results.iter().map(|r| r.errors).collect();
+    // The bound relative to the true mass, as the errors are.
+    let bounds: Vec<Option<f64>> = results
+        .iter()
+        .enumerate()
+        .map(|(i, r)| r.bound.map(|b| b.mass_std_kg / truth_row(data, i).mass_kg))
+        .collect();
     let names = data.manifest.object_names();
     let ids = data.object_id();
-    let mut by: std::collections::BTreeMap<String, Vec<Option<TossIdError>>> = Default::default();
+    type Rows = (Vec<Option<TossIdError>>, Vec<Option<f64>>);
+    let mut by: std::collections::BTreeMap<String, Rows> = Default::default();
     for (i, e) in errs.iter().enumerate() {
         let id = ids.row(i)[0] as usize;
         let name = names
             .get(id)
             .cloned()
             .unwrap_or_else(|| format!("object {id}"));
-        by.entry(name).or_default().push(*e);
+        let entry = by.entry(name).or_default();
+        entry.0.push(*e);
+        entry.1.push(bounds[i]);
     }
-    let mut rows: Vec<ObjectScore> = by.into_iter().map(|(n, e)| score(n, &e)).collect();
+    let mut rows: Vec<ObjectScore> = by.into_iter().map(|(n, (e, b))| score(n, &e, &b)).collect();
     rows.push(score(
         format!("all ({})", data.manifest.preset.name()),
         &errs,
+        &bounds,
     ));
     IdentifyReport {
         config: *cfg,
@@ -295,7 +394,7 @@ impl IdentifyReport {
     /// A Markdown table: per object, mass error [%], CoM error [mm], inertia.
     pub fn markdown(&self) -> String {
         let mut s = String::from(
-            "| object | tosses | failed | mass err median / p90 [%] | CoM err median / p90 [mm] | inertia observed | moment err median / p90 (observed) [%] |\n|---|---|---|---|---|---|---|\n",
+            "| object | tosses | failed | mass err median / p90 [%] | at the bound [%] | CoM err median / p90 [mm] | inertia observed | moment err median / p90 (observed) [%] |\n|---|---|---|---|---|---|---|---|\n",
         );
         let q = |x: &Quantiles, scale: f64, digits: usize| {
             if x.median.is_nan() {
@@ -312,11 +411,12 @@ impl IdentifyReport {
         };
         for r in &self.rows {
             s += &format!(
-                "| {} | {} | {} | {} | {} | {:.0} % | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {:.0} % | {} |\n",
                 r.object,
                 r.tosses,
                 r.failed,
                 q(&r.mass_rel, 100.0, 2),
+                q(&r.mass_rel_bound, 100.0, 2),
                 q(&r.com_m, 1e3, 2),
                 100.0 * r.inertia_observed,
                 q(&r.moments_rel_observed, 100.0, 0),

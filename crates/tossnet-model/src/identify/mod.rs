@@ -16,6 +16,7 @@
 //! does not allocate. [`dataset`] runs it over a dataset's tosses and scores it against the
 //! truth (`tossnet identify`).
 
+pub mod bound;
 pub mod dataset;
 pub mod estimator;
 pub mod kinematics;
