@@ -14,7 +14,7 @@
 //! streams have passed it by the smoother's half window, and [`PayloadIdentifier::finish`]
 //! makes the rest with the windows ending at the last samples. Buffers are reserved at construction; pushing
 //! does not allocate. [`dataset`] runs it over a dataset's tosses and scores it against the
-//! truth (`tossnet identify`).
+//! truth (`tossnet identify`), beside the Cramér–Rao bound of the same samples ([`bound`]).
 
 pub mod bound;
 pub mod dataset;
