@@ -51,4 +51,9 @@ pub use error::SimError;
 ///   The same tosses as revision 5 (same grasps, motions and noise); a toss's flight differs by
 ///   a median 0.6 µm / 19 µrad, the tosses that slip or rock by more (rapier's solve is
 ///   chaotic there); 20 000 O_s tosses take 96 s instead of 242 s.
-pub const PHYSICS_REVISION: u32 = 6;
+/// - 7 (2026-12-24): the arm's velocity loop integrates the joint positions by the trapezoid
+///   of its sub-steps' velocities (`robot::tracking::realize`); until 6 the symplectic form put
+///   every realised pose 50 µs ahead of the realised twist, so the robot stream's pose and
+///   twist disagreed by 50 µs and the F/T reading looked 37 µs later than its filter makes it.
+///   The same plans, grasps and noise; the realised motions move by up to v·50 µs.
+pub const PHYSICS_REVISION: u32 = 7;

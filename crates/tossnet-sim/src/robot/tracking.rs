@@ -156,7 +156,12 @@ pub fn realize(
         seed = q;
     }
 
-    // 2. Velocity-controlled tracking, integrated with 10 sub-steps per physics step.
+    // 2. Velocity-controlled tracking, integrated with 10 sub-steps per physics step: the
+    // velocity by explicit Euler on its first-order lag, the position by the trapezoid of the
+    // sub-step's velocities, so that q is the integral of q̇ (revision 7). The symplectic form
+    // q += h·q̇_new put every pose h/2 = 50 µs ahead of the twist: a robot stream whose pose and
+    // twist disagree by 50 µs, which the identification read as 37 µs more F/T latency
+    // (docs/results/2026-12-24-mass-bound.md).
     let sub = 10;
     let h = dt_s / sub as f64;
     let mut q = q_plan[0];
@@ -185,8 +190,9 @@ pub fn realize(
                 );
                 let cmd = qdp + cfg.position_gain_per_s * (qp - q[j]);
                 let qdd = (cmd - qd[j]) / cfg.velocity_lag_s;
+                let qd_before = qd[j];
                 qd[j] += h * qdd;
-                q[j] += h * qd[j];
+                q[j] += h * 0.5 * (qd_before + qd[j]);
             }
         }
         let t = t0 + (k + 1) as f64 * dt_s;
@@ -282,4 +288,45 @@ fn check_joint_limits(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::SimConfig;
+    use crate::rng::Rng;
+
+    /// The realised positions are the integral of the realised velocities, with no time offset
+    /// between them: over each physics step, the mean velocity Δq/dt is the velocity at the
+    /// step's midpoint, q̇(t + ½dt + δ) ≈ q̄̇ + δ·q̈ with δ fitted by least squares over a toss. The
+    /// symplectic sub-steps of revision 6 gave δ = h/2 = 50 µs.
+    #[test]
+    fn the_realised_pose_is_the_integral_of_the_realised_velocity() {
+        let cfg = SimConfig::default();
+        let arm = Arm::from_config(&cfg.robot);
+        let mut rng = Rng::new(11);
+        let mut fitted = Vec::new();
+        for _ in 0..40 {
+            let plan = TossPlan::sample(&cfg.toss, &arm, &mut rng);
+            let Ok(m) = realize(&plan, &arm, &cfg.robot, cfg.grasp.dt_s, cfg.grasp.settle_s) else {
+                continue;
+            };
+            let dt = m.dt_s;
+            let (mut num, mut den) = (0.0, 0.0);
+            for k in 1..m.len() - 1 {
+                for j in 0..6 {
+                    let mean = (m.q[k + 1][j] - m.q[k][j]) / dt;
+                    let mid = 0.5 * (m.qd[k + 1][j] + m.qd[k][j]);
+                    let acc = (m.qd[k + 1][j] - m.qd[k][j]) / dt;
+                    num += (mean - mid) * acc;
+                    den += acc * acc;
+                }
+            }
+            fitted.push(num / den);
+        }
+        assert!(fitted.len() >= 10, "{} tosses realised", fitted.len());
+        for d in &fitted {
+            assert!(d.abs() < 2e-6, "pose ahead of the twist by {d} s");
+        }
+    }
 }
