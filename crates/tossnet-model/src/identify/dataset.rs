@@ -84,9 +84,9 @@ pub fn identify_row(
         let sim = &data.manifest.sim_config;
         let tool = ToolModel::from_robot(&sim.robot);
         let lag = super::release::lowpass_time_constant_s(sim.sensor.ft_lowpass_hz);
-        for (motion, reading) in
-            super::release::unloaded_samples(data, i, &r, &tool, lag, sim_ft_delay_s(data))
-        {
+        // The delay the window's rows use (the config's, else the dataset's).
+        let delay = id.config().delay_s.unwrap_or_else(|| sim_ft_delay_s(data));
+        for (motion, reading) in super::release::unloaded_samples(data, i, &r, &tool, lag, delay) {
             id.push_unloaded(&motion, &reading);
         }
     }
