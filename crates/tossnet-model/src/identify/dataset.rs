@@ -128,18 +128,11 @@ pub fn bound_row(data: &TossData, i: usize, cfg: &IdentifyConfig) -> Option<Mass
         let v3 = |a: &[f32]| Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64);
         smoother.push_robot(t as f64, &q, &v3(&w[..3]), &v3(&w[3..]));
     }
-    let range = [
-        sim.sensor.ft_range_fxy_n,
-        sim.sensor.ft_range_fxy_n,
-        sim.sensor.ft_range_fz_n,
-        sim.sensor.ft_range_torque_nm,
-        sim.sensor.ft_range_torque_nm,
-        sim.sensor.ft_range_torque_nm,
-    ];
+    let range = super::ft_range(&sim.sensor);
     for (k, &t) in ft.iter().enumerate() {
         let t = t as f64;
-        let saturated = (0..6).any(|c| (fw[6 * k + c] as f64).abs() >= range[c] * (1.0 - 1e-6));
-        if !kept(t) || saturated {
+        let wrench: [f64; 6] = std::array::from_fn(|c| fw[6 * k + c] as f64);
+        if !kept(t) || super::saturated(&range, &wrench) {
             continue;
         }
         if let Some(m) = smoother.motion_at(t - delay) {

@@ -163,6 +163,26 @@ pub fn lowpass_delay_s(f_c_hz: f64, dt_s: Option<f64>) -> f64 {
     }
 }
 
+/// The sensor's range [Fx/Fy, Fz, torque], as [`saturated`] takes it.
+pub(crate) fn ft_range(sensor: &SensorConfig) -> [f64; 3] {
+    [
+        sensor.ft_range_fxy_n,
+        sensor.ft_range_fz_n,
+        sensor.ft_range_torque_nm,
+    ]
+}
+
+/// Whether a channel of `wrench` sits at the sensor's `range` ([`ft_range`]): the reading is
+/// clipped there and must not be used.
+pub(crate) fn saturated(range: &[f64; 3], wrench: &[f64; 6]) -> bool {
+    let lim = |i: usize| match i {
+        0 | 1 => range[0],
+        2 => range[1],
+        _ => range[2],
+    };
+    (0..6).any(|i| wrench[i].abs() >= lim(i) * (1.0 - 1e-6))
+}
+
 /// A physically consistent estimate of the held object, with its uncertainty.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PayloadEstimate {
@@ -253,11 +273,7 @@ impl PayloadIdentifier {
             pending: VecDeque::with_capacity(pending_cap),
             delay_s,
             sensor_in_tcp_m: s,
-            range: [
-                sensor.ft_range_fxy_n,
-                sensor.ft_range_fz_n,
-                sensor.ft_range_torque_nm,
-            ],
+            range: ft_range(sensor),
             saturated: 0,
             last_robot_t: f64::NEG_INFINITY,
             last_ft_t: f64::NEG_INFINITY,
@@ -333,16 +349,7 @@ impl PayloadIdentifier {
             return Ok(());
         }
         // A channel at the range limit is clipped: flag the sample, do not use it.
-        let lim = |i: usize| {
-            if i < 2 {
-                self.range[0]
-            } else if i == 2 {
-                self.range[1]
-            } else {
-                self.range[2]
-            }
-        };
-        if (0..6).any(|i| wrench[i].abs() >= lim(i) * (1.0 - 1e-6)) {
+        if saturated(&self.range, wrench) {
             self.saturated += 1;
             return Ok(());
         }
